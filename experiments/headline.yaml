@@ -11,7 +11,7 @@ reference:
 controller:
   gains: {K_D: [20.0, 20.0], Lambda: 5.0, K_F: 1.0}
   compensator: {type: neuro_fuzzy, initial_weights: zeros}
-  adaptation: {F_W: 5.0, F_c: 1.5, F_r: 0.08, k: 0.01, force_gain: 30.0}
+  adaptation: {F_W: 20.0, F_c: 1.5, F_r: 0.08, k: 0.01, force_gain: 30.0}
   robust: {K_z: 0.05, W_max: 1.0, eps: 0.01}
 disturbances: []
 simulation: {t_end: 10.0, dt: 0.001, integrator: rk4, controller: continuous}

@@ -7,11 +7,12 @@ from __future__ import annotations
 
 import json
 import sys
+from pathlib import Path
 from typing import List, Optional
 
 import typer
 
-from .config import ConfigError, Experiment, load_experiment, schema_markdown
+from .config import ConfigError, Experiment, load_experiment, resolve, schema_markdown
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                   help="Adaptive neuro-fuzzy force/position control of a constrained two-link arm: "
@@ -21,13 +22,17 @@ SET_HELP = ("Override a setting: path.to.key=value (value parsed as YAML, e.g. "
             "--set controller.gains.K_F=0.5 --set controller.gains.K_D=[5,5]); repeatable.")
 
 
+def _bad_input(err: ConfigError) -> typer.Exit:
+    for p in err.problems:
+        typer.echo(f"error: {p}", err=True)
+    return typer.Exit(2)
+
+
 def _load(file: str, sets: list[str]) -> Experiment:
     try:
         return load_experiment(file, sets=sets)
     except ConfigError as err:
-        for p in err.problems:
-            typer.echo(f"error: {p}", err=True)
-        raise typer.Exit(2)
+        raise _bad_input(err)
 
 
 @app.command()
@@ -39,7 +44,22 @@ def run(file: str = typer.Argument(..., help="experiment YAML file"),
     from .results import run_to_folder
 
     exp = _load(file, set_ or [])
-    r = run_to_folder(exp, out)
+    try:
+        exp = resolve(exp)  # every problem is reported before anything is written
+    except ConfigError as err:
+        raise _bad_input(err)
+    base = Path(out if out is not None else exp.output.dir)
+    try:
+        base.mkdir(parents=True, exist_ok=True)
+    except OSError as ex:
+        where = f"--out {out}" if out is not None else f"{file}: output.dir = {exp.output.dir!r}"
+        typer.echo(f"error: {where}: cannot create the results folder ({ex.strerror})", err=True)
+        raise typer.Exit(2)
+    try:
+        r = run_to_folder(exp, base)
+    except OSError as ex:
+        typer.echo(f"error: cannot write the run under {base} ({ex})", err=True)
+        raise typer.Exit(1)
     if quiet:
         typer.echo(str(r.folder))
     else:
@@ -79,7 +99,10 @@ def validate(file: str = typer.Argument(..., help="experiment YAML file"),
 
     exp = _load(file, set_ or [])
     if resolved:
-        typer.echo(dump_yaml(resolve(exp)), nl=False)
+        try:
+            typer.echo(dump_yaml(resolve(exp)), nl=False)
+        except ConfigError as err:
+            raise _bad_input(err)
     else:
         typer.echo(f"ok: {file} ({exp.name})")
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import re
+import typing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated, Any, Literal, Optional, Union
@@ -24,9 +25,35 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 
 class Strict(BaseModel):
-    """Base of every section: unknown keys are errors."""
+    """Base of every section: unknown keys are errors, numbers are finite, booleans are not numbers."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_bool(cls, data):
+        # YAML reads true/false/yes/no/on/off as booleans, which pydantic would take as 1/0:
+        # outside bool fields, wrap them so that they fail validation (reported as such)
+        if isinstance(data, dict):
+            data = dict(data)
+            for name, v in data.items():
+                fld = cls.model_fields.get(name) if isinstance(name, str) else None
+                if fld is None or fld.annotation is bool:
+                    continue
+                if isinstance(v, bool):
+                    data[name] = _Bool(v)
+                elif isinstance(v, (list, tuple)):
+                    data[name] = [_Bool(x) if isinstance(x, bool) else x for x in v]
+                elif isinstance(v, dict) and typing.get_origin(fld.annotation) is dict:
+                    data[name] = {k: _Bool(x) if isinstance(x, bool) else x for k, x in v.items()}
+        return data
+
+
+@dataclass(frozen=True)
+class _Bool:
+    """A YAML boolean given where a number or a name is expected (never validates)."""
+
+    value: bool
 
 
 def F(default: Any = ..., unit: str = "", **kw) -> Any:
@@ -81,8 +108,9 @@ class Plant(Strict):
                 raise ValueError(
                     f"the mass matrix is not positive definite for every q: need a1 > 0, a3 > 0 and "
                     f"a1*a3 > a2^2 (a1={a1}, a2={a2}, a3={a3})")
-            if self.a4 < 0 or self.a5 < 0:
-                raise ValueError("friction a4, a5 must be >= 0")
+            for name in ("a4", "a5"):
+                if getattr(self, name) < 0:
+                    raise _PathError((name,), getattr(self, name), "friction must be >= 0")
             return self
         # physical data: fill the documented defaults in place (so the resolved file shows them)
         if self.m1 is None:
@@ -163,7 +191,7 @@ class PathRef(Strict):
         for which in ("start", "end"):
             d, r = getattr(self, f"{which}_deg"), getattr(self, f"{which}_rad")
             if d is not None and r is not None:
-                raise ValueError(f"give {which}_deg or {which}_rad, not both")
+                raise _PathError((f"{which}_rad",), r, f"give {which}_deg or {which}_rad, not both")
         if self.start_deg is None and self.start_rad is None:
             self.start_deg = 30.0
         if self.end_deg is None and self.end_rad is None:
@@ -214,7 +242,7 @@ class Gains(Strict):
     @model_validator(mode="after")
     def _kd(self):
         if min(self.K_D) < 0:
-            raise ValueError(f"K_D entries must be >= 0 (got {list(self.K_D)})")
+            raise _PathError(("K_D",), list(self.K_D), "entries must be >= 0")
         return self
 
 
@@ -235,11 +263,11 @@ class MFInput(Strict):
         for name in ("centres", "widths"):
             v = getattr(self, name)
             if v is not None and len(v) != self.n:
-                raise ValueError(f"{name} has {len(v)} values but n = {self.n}")
+                raise _PathError((name,), v, f"has {len(v)} values but n = {self.n}")
         if self.widths is not None and min(self.widths) <= 0:
-            raise ValueError("widths must be > 0")
+            raise _PathError(("widths",), self.widths, "widths must be > 0")
         if self.range is not None and not self.range[1] > self.range[0]:
-            raise ValueError(f"range must be [lo, hi] with hi > lo (got {list(self.range)})")
+            raise _PathError(("range",), list(self.range), "range must be [lo, hi] with hi > lo")
         return self
 
 
@@ -322,7 +350,7 @@ class _Window(Strict):
     @model_validator(mode="after")
     def _win(self):
         if self.t_end is not None and self.t_end <= self.t_start:
-            raise ValueError(f"t_end ({self.t_end}) must be after t_start ({self.t_start})")
+            raise _PathError(("t_end",), self.t_end, f"must be after t_start = {self.t_start:g}")
         return self
 
 
@@ -435,10 +463,10 @@ class Experiment(Strict):
             raise _PathError(("constraint", "radius"), c.radius,
                              f"unreachable: need |l1 - l2| < R < l1 + l2, i.e. {lo:g} < R < {hi:g} m")
         n = s.t_end / s.dt
+        if not n <= 50_000_000.5:  # (also catches an overflow to inf)
+            raise _PathError(("simulation", "dt"), s.dt, "more than 5e7 steps")
         if abs(n - round(n)) > 1e-6 * max(1.0, n):
             raise _PathError(("simulation", "t_end"), s.t_end, f"must be a whole number of steps dt = {s.dt:g} s")
-        if round(n) > 50_000_000:
-            raise _PathError(("simulation", "dt"), s.dt, "more than 5e7 steps")
         if s.controller_dt is not None:
             if s.controller != "sampled":
                 raise _PathError(("simulation", "controller_dt"), s.controller_dt, "only used with controller: sampled")
@@ -491,7 +519,7 @@ class ConfigProblem:
         where = f"{self.source}:{self.line}: " if self.line and self.source else (f"{self.source}: " if self.source else "")
         val = "" if self.value is _MISSING else f" = {_short(self.value)}"
         path = self.path or "(top level)"
-        return f"{where}{path}{val}: {self.reason}"
+        return f"{where}{path}{val}: {self.reason}".replace("\n", " ")
 
 
 class ConfigError(Exception):
@@ -560,35 +588,44 @@ def _lookup(data: Any, loc: tuple) -> Any:
 
 
 def _problems_from_validation(err: ValidationError, data: Any, lines: dict, source: str,
-                              set_paths: dict[tuple, str]) -> list[ConfigProblem]:
+                              set_paths: dict[tuple, tuple[str, Any]]) -> list[ConfigProblem]:
     out = []
     for e in err.errors(include_url=False):
-        loc = tuple(e["loc"])
+        # drop the union-tag part pydantic adds for discriminated unions (e.g. 'torque_step')
+        # and the '[key]' it adds for a bad dict key
+        loc, raw = [], tuple(e["loc"])
+        for i, part in enumerate(raw):
+            if part == "[key]":
+                continue
+            if isinstance(part, str) and i > 0 and isinstance(raw[i - 1], int):
+                here = _lookup(data, tuple(loc))
+                if isinstance(here, dict) and here.get("type") == part:
+                    continue
+            loc.append(part)
+        loc = tuple(loc)
         ctx_err = (e.get("ctx") or {}).get("error")
         if isinstance(ctx_err, _PathError):
             loc = loc + ctx_err.loc
             value, reason = ctx_err.value, ctx_err.msg
         else:
-            # drop the union-tag part pydantic adds for discriminated unions (e.g. 'torque_step')
-            clean = []
-            for i, part in enumerate(loc):
-                if (isinstance(part, str) and i > 0 and isinstance(loc[i - 1], int)
-                        and _lookup(data, tuple(clean)) is not _MISSING
-                        and isinstance(_lookup(data, tuple(clean)), dict)
-                        and _lookup(data, tuple(clean)).get("type") == part):
-                    continue
-                clean.append(part)
-            loc = tuple(clean)
             value = e.get("input", _MISSING)
             reason = e["msg"]
             if reason.startswith("Value error, "):
                 reason = reason[len("Value error, "):]
-            if e["type"] == "extra_forbidden":
+            if isinstance(value, _Bool):
+                value, reason = value.value, "true/false is not allowed here (YAML reads yes/no/on/off as booleans)"
+            elif e["type"] == "extra_forbidden":
                 reason = "unknown key"
                 value = _lookup(data, loc)
             elif e["type"] == "missing":
                 value = _MISSING
                 reason = "required"
+            elif e["type"] in ("union_tag_invalid", "union_tag_not_found"):
+                ctx = e.get("ctx") or {}
+                loc = loc + (ctx.get("discriminator", "type").strip("'"),)
+                value = _lookup(data, loc)
+                reason = (f"unknown type (expected one of: {ctx['expected_tags']})"
+                          if e["type"] == "union_tag_invalid" else "required")
             elif isinstance(value, dict) and len(loc) and e["type"] not in ("model_type", "dict_type"):
                 value = _MISSING  # whole-section validators: the section is not a useful 'value'
         path = _fmt_loc(loc)
@@ -598,9 +635,15 @@ def _problems_from_validation(err: ValidationError, data: Any, lines: dict, sour
                 line = lines[loc[:n]]
                 break
         src = source
-        if loc in set_paths or any(loc[:n] in set_paths for n in range(1, len(loc))):
-            key = loc if loc in set_paths else next(loc[:n] for n in range(len(loc), 0, -1) if loc[:n] in set_paths)
-            src, line = "--set " + set_paths[key], None
+        # a problem inside a --set value, or in a section only a --set created, or in a list
+        # whose element a --set replaced
+        key = next((loc[:n] for n in range(len(loc), 0, -1) if loc[:n] in set_paths), None)
+        if key is None and loc and (loc not in lines or not isinstance(_lookup(data, loc), dict)):
+            key = next((k for k in set_paths if k[:len(loc)] == loc), None)
+            if key is not None and loc not in lines:
+                path, value = set_paths[key][0], set_paths[key][1]
+        if key is not None:
+            src, line = "--set " + set_paths[key][0], None
             if e.get("type") == "extra_forbidden":
                 reason = "no such setting"
         out.append(ConfigProblem(path, value, reason, line, src))
@@ -644,39 +687,27 @@ def apply_sets(data: dict, sets: list[tuple[tuple, Any, str]]) -> list[ConfigPro
         if parts[0] not in known_sections:
             probs.append(ConfigProblem(key, val, f"no such setting (top-level keys: {', '.join(sorted(known_sections))})", source="--set"))
             continue
-        cur = data
-        ok = True
-        for i, part in enumerate(parts[:-1]):
-            nxt = parts[i + 1]
-            if isinstance(cur, dict):
-                if part not in cur or cur[part] is None:
-                    if isinstance(nxt, int):
-                        probs.append(ConfigProblem(key, val, f"{_fmt_loc(parts[:i + 1])} is not a list in this file", source="--set"))
-                        ok = False
-                        break
-                    cur[part] = {}
-                cur = cur[part]
-            elif isinstance(cur, list) and isinstance(part, int):
-                if part >= len(cur):
-                    probs.append(ConfigProblem(key, val, f"index {part} out of range (length {len(cur)})", source="--set"))
-                    ok = False
-                    break
-                cur = cur[part]
-            else:
-                probs.append(ConfigProblem(key, val, f"{_fmt_loc(parts[:i + 1])} is not a section", source="--set"))
-                ok = False
+        cur, problem = data, None
+        for i, part in enumerate(parts):
+            last = i == len(parts) - 1
+            here = _fmt_loc(parts[:i])
+            if isinstance(part, int):
+                if not isinstance(cur, list):
+                    problem = f"{here} is not a list" + (" in this file" if cur is None else "")
+                elif part >= len(cur):
+                    problem = f"index {part} out of range (length {len(cur)})"
+            elif not isinstance(cur, dict):
+                problem = f"{here} is not a section"
+            if problem:
                 break
-        if not ok:
-            continue
-        last = parts[-1]
-        if isinstance(cur, dict) and isinstance(last, str):
-            cur[last] = val
-        elif isinstance(cur, list) and isinstance(last, int) and last < len(cur):
-            cur[last] = val
-        elif isinstance(cur, (list, tuple)) and isinstance(last, int):
-            probs.append(ConfigProblem(key, val, f"index {last} out of range (length {len(cur)})", source="--set"))
-        else:
-            probs.append(ConfigProblem(key, val, f"{_fmt_loc(parts[:-1])} is not a section", source="--set"))
+            if last:
+                cur[part] = val
+            else:
+                if isinstance(cur, dict) and cur.get(part) is None and not isinstance(parts[i + 1], int):
+                    cur[part] = {}  # a section the file leaves to its defaults
+                cur = cur.get(part) if isinstance(cur, dict) else cur[part]
+        if problem:
+            probs.append(ConfigProblem(key, val, problem, source="--set"))
     return probs
 
 
@@ -693,6 +724,8 @@ def load_experiment(path: str | Path | None = None, sets: list[str] | None = Non
             text = Path(path).read_text()
         except OSError as ex:
             raise ConfigError([ConfigProblem("", _MISSING, f"cannot read file ({ex.strerror})", source=source)])
+        except UnicodeDecodeError as ex:
+            raise ConfigError([ConfigProblem("", _MISSING, f"not a text file ({ex.reason})", source=source)])
     try:
         data = yaml.safe_load(text)
     except yaml.YAMLError as ex:
@@ -701,15 +734,15 @@ def load_experiment(path: str | Path | None = None, sets: list[str] | None = Non
         what = getattr(ex, "problem", None) or str(ex).splitlines()[0]
         raise ConfigError([ConfigProblem("", _MISSING, f"YAML syntax error: {what}", line, source)])
     if data is None:
-        data = {}
+        raise ConfigError([ConfigProblem("", _MISSING, "the file is empty (write {} for all defaults)", None, source)])
     if not isinstance(data, dict):
-        raise ConfigError([ConfigProblem("", _short(data), "the file must be a mapping of sections", 1, source)])
+        raise ConfigError([ConfigProblem("", data, "the file must be a mapping of sections", 1, source)])
     lines = _line_map(text)
     parsed = parse_set(sets or [])
     probs = apply_sets(data, parsed)
     if probs:
         raise ConfigError(probs)
-    set_paths = {p: k for p, _, k in parsed}
+    set_paths = {p: (k, v) for p, v, k in parsed}
     try:
         return Experiment.model_validate(data)
     except ValidationError as err:
@@ -734,7 +767,11 @@ def resolve(exp: Experiment) -> Experiment:
         for inp in sub.inputs:
             if inp.range is None and inp.centres is None:
                 inp.range = ranges[inp.signal]
-    return Experiment.model_validate(exp.model_dump())
+    data = exp.model_dump()
+    try:
+        return Experiment.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(_problems_from_validation(err, data, {}, "(resolved)", {})) from None
 
 
 def dump_yaml(exp: Experiment) -> str:
@@ -751,7 +788,7 @@ def schema_markdown() -> str:
 
     def typename(ann) -> str:
         s = str(ann).replace("typing.", "").replace("nfexp.config.", "")
-        s = re.sub(r"Annotated\[(.*), FieldInfo.*\]", r"\1", s)
+        s = re.sub(r"Annotated\[(.*), FieldInfo\([^()]*\)\]", r"\1", s)
         s = s.replace("<class '", "").replace("'>", "")
         s = s.replace("NoneType", "null")
         return s.replace("|", "\\|")
@@ -777,8 +814,9 @@ def schema_markdown() -> str:
                 rows.append(f"| **{path}** | section | | | {fld.description or ''} |")
                 walk(sub, path + ".")
             else:
-                rows.append(f"| `{path}` | {typename(ann)} | {default} | {unit} | {(fld.description or '').replace('|', '/')} |")
-                if sub is not None:
+                desc = (fld.description or "").replace("|", "\\|")
+                rows.append(f"| `{path}` | {typename(ann)} | {default} | {unit} | {desc} |")
+                if sub is not None and len(_models_of(ann)) == 1:  # a union of events has its own table
                     walk(sub, path + "[i].")
 
     walk(Experiment, "")
@@ -802,13 +840,12 @@ def _is_list(ann) -> bool:
     return "list[" in str(ann) or "tuple[" in str(ann)
 
 
-def _model_of(ann):
-    import typing
-
+def _models_of(ann) -> list:
     if isinstance(ann, type) and issubclass(ann, BaseModel):
-        return ann
-    for a in typing.get_args(ann):
-        m = _model_of(a)
-        if m is not None:
-            return m
-    return None
+        return [ann]
+    return list(dict.fromkeys(m for a in typing.get_args(ann) for m in _models_of(a)))
+
+
+def _model_of(ann):
+    models = _models_of(ann)
+    return models[0] if models else None

@@ -37,7 +37,9 @@ def subsystem_eval(x1, x2, x, oW, oC, oR, first, nr, phi, dphi_dc, dphi_dr):
         r2 = x[oR + 2 * j + 1]
         d1 = x1 - c1
         d2 = x2 - c2
-        p = math.exp(-(r1 * d1) ** 2 - (r2 * d2) ** 2)
+        z1 = r1 * d1
+        z2 = r2 * d2
+        p = math.exp(-(z1 * z1 + z2 * z2))
         phi[j] = p
         dphi_dc[j, 0] = 2.0 * r1 * r1 * d1 * p
         dphi_dc[j, 1] = 2.0 * r2 * r2 * d2 * p

@@ -167,3 +167,59 @@ def pack(exp) -> Packed:
     cdt = sim.controller_dt if sim.controller_dt is not None else sim.dt
     ctrl_every = max(1, int(round(cdt / sim.dt)))
     return Packed(P, NF, PLANT, DIST, NOISE, x0, NR, n_steps, ctrl_every)
+
+
+# --- documentation of the signal table (README "results files"; kept true by a test) ------
+SIG_DOC = {
+    "t": ("s", "time"),
+    "q1": ("rad", "absolute angle of link 1"),
+    "q2": ("rad", "absolute angle of link 2"),
+    "dq1": ("rad/s", "joint velocity 1"),
+    "dq2": ("rad/s", "joint velocity 2"),
+    "ddq1": ("rad/s^2", "acceleration 1, solved together with lam at this instant"),
+    "ddq2": ("rad/s^2", "acceleration 2, solved together with lam at this instant"),
+    "theta": ("rad", "reduced coordinate theta = q1 (eq. 2.7)"),
+    "dtheta": ("rad/s", "its rate"),
+    "theta_d": ("rad", "desired theta (inverse kinematics of phi_d)"),
+    "dtheta_d": ("rad/s", "desired rate"),
+    "ddtheta_d": ("rad/s^2", "desired acceleration"),
+    "e": ("rad", "motion error theta_d - theta (eq. 3.1)"),
+    "de": ("rad/s", "its rate"),
+    "s": ("rad/s", "filtered error de + Lambda e"),
+    "v": ("rad/s", "upsilon = dtheta_d + Lambda e"),
+    "dv": ("rad/s^2", "its rate"),
+    "lam": ("N/m", "Lagrange multiplier: the contact force (tip force 2 R lam)"),
+    "lam_meas": ("N/m", "force the controller measured (lam plus sensor noise; sampled mode: at the last tick)"),
+    "lam_d": ("N/m", "desired lambda"),
+    "lam_err": ("N/m", "lam_d - lam"),
+    "u1": ("N m", "applied generalised force 1 = uc1 + upd1 - uf1 - ur1 (eq. 3.5)"),
+    "u2": ("N m", "applied generalised force 2"),
+    "uc1": ("N m", "compensator f_hat, component 1"),
+    "uc2": ("N m", "compensator f_hat, component 2"),
+    "upd1": ("N m", "PD part K_D L s, 1"),
+    "upd2": ("N m", "PD part K_D L s, 2"),
+    "uf1": ("N m", "force part J^T (lam_d + K_F lam_err), 1 (subtracted)"),
+    "uf2": ("N m", "force part, 2 (subtracted)"),
+    "ur1": ("N m", "robust term sigma, 1 (subtracted)"),
+    "ur2": ("N m", "robust term sigma, 2 (subtracted)"),
+    "tau_d1": ("N m", "disturbance torque on q1"),
+    "tau_d2": ("N m", "disturbance torque on q2"),
+    "x": ("m", "tip x"),
+    "y": ("m", "tip y"),
+    "h": ("m^2", "constraint residual h(q) (drift)"),
+    "W_norm": ("N m", "norm of all conclusions W"),
+    "phi": ("rad", "tip polar angle"),
+    "phi_d": ("rad", "desired tip polar angle"),
+    "F_tip": ("N", "tip normal force 2 R lam"),
+    "E1": ("rad/s", "learning signal, component 1 (L s, or force-augmented)"),
+    "E2": ("rad/s", "learning signal, component 2"),
+}
+
+
+def signals_markdown() -> str:
+    """The signal-table reference as Markdown (for the README)."""
+    rows = ["| column | unit | meaning |", "|---|---|---|"]
+    rows += [f"| `{k}` | {u} | {m} |" for k, (u, m) in SIG_DOC.items()]
+    rows.append("| `ghat_k` | N m | output of neuro-fuzzy subsystem k (k = 1..n_sub; exact compensator: its g_k) |")
+    rows.append("| `g_k` | N m | the true g_k (eq. 3.7) of the plant as it is at that time |")
+    return "\n".join(rows) + "\n"

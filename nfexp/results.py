@@ -107,18 +107,18 @@ def run_to_folder(exp, base: str | Path | None = None) -> Run:
     _write_json(folder / "run.json", record)
     try:
         sim = simulate(res)
-    except Exception as ex:  # a failed run keeps its record and says why
+        sim.signals.to_parquet(folder / "timeseries.parquet", index=False)
+        sim.rulebase.to_parquet(folder / "rulebase.parquet", index=False)
+        m = compute_metrics(sim.signals, res.metrics.last_window, res.metrics.force_from)
+        m["wall_s"] = sim.wall_s
+        m["realtime_factor"] = (m.get("sim_s") or 0.0) / sim.wall_s if sim.wall_s > 0 else None
+        m["steps"] = sim.n_steps
+        _write_json(folder / "metrics.json", m)
+    except Exception as ex:  # a failed run keeps its record (and whatever it wrote) and says why
         record.update(status="failed", message=f"{type(ex).__name__}: {ex}",
                       wall_s=time.perf_counter() - t_wall)
         _write_json(folder / "run.json", record)
         return Run(folder, "failed", record["message"], {}, record)
-    sim.signals.to_parquet(folder / "timeseries.parquet", index=False)
-    sim.rulebase.to_parquet(folder / "rulebase.parquet", index=False)
-    m = compute_metrics(sim.signals, res.metrics.last_window, res.metrics.force_from)
-    m["wall_s"] = sim.wall_s
-    m["realtime_factor"] = (m.get("sim_s") or 0.0) / sim.wall_s if sim.wall_s > 0 else None
-    m["steps"] = sim.n_steps
-    _write_json(folder / "metrics.json", m)
     record.update(status=sim.status, message=sim.message, t_stop=sim.t_stop,
                   wall_s=time.perf_counter() - t_wall, kernel_wall_s=sim.wall_s,
                   n_rules=int(sim.packed.n_rules), n_states=int(sim.packed.x0.shape[0]),

@@ -142,11 +142,12 @@ def rhs_continuous(t, x, P, NF, NR, PLANT, DIST, NOISE, a_true, sv, ghat, phi, d
 
 @jit
 def _diverged(x, P):
-    """Non-finite state, or a joint speed above simulation.max_speed."""
-    acc = 0.0
-    for i in range(x.shape[0]):
-        acc += x[i]
-    if not math.isfinite(acc):
+    """Non-finite joint state, or a joint speed above simulation.max_speed.
+
+    Only q, dq are checked: a non-finite weight, centre or width reaches q'' (through f_hat)
+    at the next evaluation, so it shows here one step later.
+    """
+    if not (math.isfinite(x[0]) and math.isfinite(x[1]) and math.isfinite(x[2]) and math.isfinite(x[3])):
         return True
     vmax = P[MAX_SPEED]
     return abs(x[2]) > vmax or abs(x[3]) > vmax
@@ -174,6 +175,8 @@ def run_continuous(x0, dt, n_steps, every, rb_every, P, NF, NR, PLANT, DIST, NOI
     dc = np.empty((max(NR, 1), 2))
     dr = np.empty((max(NR, 1), 2))
     co = np.empty(13)
+    # only the rule base evolves besides q, dq; with another compensator integrate q, dq alone
+    ni = nx if int(P[COMP]) == 2 else NQ
     row = 0
     rrow = 0
     for n in range(n_steps + 1):
@@ -192,16 +195,18 @@ def run_continuous(x0, dt, n_steps, every, rb_every, P, NF, NR, PLANT, DIST, NOI
         if n == n_steps:
             break
         h2 = 0.5 * dt
-        for i in range(nx):
+        for i in range(ni, nx):
+            xt[i] = x[i]
+        for i in range(ni):
             xt[i] = x[i] + h2 * k1[i]
         rhs_continuous(t + h2, xt, P, NF, NR, PLANT, DIST, NOISE, a_true, sv, ghat, phi, dc, dr, co, k2, log, -1)
-        for i in range(nx):
+        for i in range(ni):
             xt[i] = x[i] + h2 * k2[i]
         rhs_continuous(t + h2, xt, P, NF, NR, PLANT, DIST, NOISE, a_true, sv, ghat, phi, dc, dr, co, k3, log, -1)
-        for i in range(nx):
+        for i in range(ni):
             xt[i] = x[i] + dt * k3[i]
         rhs_continuous(t + dt, xt, P, NF, NR, PLANT, DIST, NOISE, a_true, sv, ghat, phi, dc, dr, co, k4, log, -1)
-        for i in range(nx):
+        for i in range(ni):
             x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return row, rrow, 0, n_steps
 

@@ -1,0 +1,40 @@
+"""Run every shipped experiment and print the README's results table (Markdown).
+
+Run:  python benchmarks/experiments_table.py
+Ratios are to the PD baseline (baseline-pd.yaml): < 1 means smaller error than PD.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from nfexp import load_experiment, resolve  # noqa: E402
+from nfexp.metrics import compute_metrics  # noqa: E402
+from nfexp.simulate import simulate  # noqa: E402
+
+NAMES = ["paper", "paper-pretrained", "baseline-pd", "computed-torque", "headline", "headline-disturbed"]
+
+
+def main() -> None:
+    rows = {}
+    for n in NAMES:
+        exp = resolve(load_experiment(ROOT / "experiments" / f"{n}.yaml"))
+        r = simulate(exp)
+        m = compute_metrics(r.signals, exp.metrics.last_window, exp.metrics.force_from)
+        m["status"] = r.status
+        rows[n] = m
+    pd_ = rows["baseline-pd"]
+    print("| experiment | e RMS [mrad] | e RMS last 2 s [mrad] | e max [mrad] | force err RMS [%] | force err max [%] | "
+          "e RMS last / PD | force RMS / PD |")
+    print("|---|---|---|---|---|---|---|---|")
+    for n, m in rows.items():
+        print(f"| `{n}` | {1e3 * m['e_rms']:.4g} | {1e3 * m['e_rms_last']:.4g} | {1e3 * m['e_max']:.4g} | "
+              f"{m['force_err_rms_pct']:.3g} | {m['force_err_max_pct']:.3g} | "
+              f"{m['e_rms_last'] / pd_['e_rms_last']:.2g} | {m['force_err_rms_pct'] / pd_['force_err_rms_pct']:.2g} |")
+
+
+if __name__ == "__main__":
+    main()

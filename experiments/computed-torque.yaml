@@ -1,0 +1,17 @@
+name: computed-torque
+description: >
+  Upper bound: the headline gains with the exact nominal model as compensator (computed
+  torque, f_hat = f of eq. 3.4) and no robust term.
+seed: 0
+plant: {m1: 1.0, m2: 0.8, l1: 0.4, l2: 0.3, b1: 0.2, b2: 0.2, g: 9.81}
+constraint: {type: circle, radius: 0.5, elbow: down}
+reference:
+  path: {start_deg: 30, end_deg: 120, profile: quintic, duration: 8.0}
+  force: {value: 10.0, unit: lambda, profile: quintic_ramp, rise_time: 1.0}
+controller:
+  gains: {K_D: [20.0, 20.0], Lambda: 5.0, K_F: 1.0}
+  compensator: {type: exact}
+  robust: {K_z: 0.0}
+disturbances: []
+simulation: {t_end: 10.0, dt: 0.001, integrator: rk4, controller: continuous}
+output: {dir: results}

@@ -1,0 +1,21 @@
+name: headline-disturbed
+description: >
+  The headline controller under disturbances: a 0.5 N m torque step on joint 1 from 4 s, and
+  a payload of 0.24 kg (+30 % of m2) picked up at the tip at 5 s. The controller's nominal
+  model is not told.
+seed: 0
+plant: {m1: 1.0, m2: 0.8, l1: 0.4, l2: 0.3, b1: 0.2, b2: 0.2, g: 9.81}
+constraint: {type: circle, radius: 0.5, elbow: down}
+reference:
+  path: {start_deg: 30, end_deg: 120, profile: quintic, duration: 8.0}
+  force: {value: 10.0, unit: lambda, profile: quintic_ramp, rise_time: 1.0}
+controller:
+  gains: {K_D: [20.0, 20.0], Lambda: 5.0, K_F: 1.0}
+  compensator: {type: neuro_fuzzy, initial_weights: zeros}
+  adaptation: {F_W: 20.0, F_c: 1.5, F_r: 0.08, k: 0.01, force_gain: 30.0}
+  robust: {K_z: 0.05, W_max: 1.0, eps: 0.01}
+disturbances:
+  - {type: torque_step, joint: 1, t_start: 4.0, amplitude: 0.5}
+  - {type: payload, t: 5.0, mass: 0.24}
+simulation: {t_end: 10.0, dt: 0.001, integrator: rk4, controller: continuous}
+output: {dir: results}

@@ -1,0 +1,318 @@
+"""Closed-loop behaviour and the integrators: computed torque, NF vs PD, the adaptation law,
+RK4 vs solve_ivp, sampled vs continuous controller, compiled vs plain-Python kernels."""
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import _arm
+from conftest import ROOT, experiment, run
+
+
+def _rms(x):
+    x = np.asarray(x)
+    return float(np.sqrt(np.mean(x * x)))
+
+
+def _phys(exp):
+    pl = exp.plant
+    p = {k: float(getattr(pl, k)) for k in ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "b1", "b2", "g")}
+    p["R"] = exp.constraint.radius
+    return p
+
+
+# ----------------------------------------------------------------------------- closed loop
+
+
+def test_computed_torque_is_exact():
+    """With f_hat = f (eq. 3.4) and a start on the reference, e = 0 and lam = lam_d solve the loop.
+
+    Projecting the dynamics on J (NOTES.md) gives lam - lam_d = J (M q'' + C q' + F + G - f_hat) /
+    ((1 + K_F) |J|^2) = 0 when q follows the reference, so only integration error remains
+    (measured ~2e-12 rad and ~1e-8 N/m at dt = 1e-3).
+    """
+    r = run("computed-torque")
+    df = r.signals
+    assert df["t"].iloc[-1] == pytest.approx(10.0)
+    assert np.abs(df["e"]).max() < 1e-8
+    assert np.abs(df["de"]).max() < 1e-7
+    assert np.abs(df["lam_err"]).max() < 1e-6
+    assert df["lam_d"].max() == pytest.approx(10.0)            # a real force is being tracked
+    for k in range(1, 7):                                      # the compensator is the true model
+        np.testing.assert_allclose(df[f"ghat_{k}"], df[f"g_{k}"], atol=1e-12)
+
+
+def _metrics(df, window=2.0, force_from=2.0):
+    t = df["t"].to_numpy()
+    last = t >= t[-1] - window - 1e-12
+    f = t >= force_from
+    return (_rms(df["e"].to_numpy()[last]),
+            _rms(df["lam_err"].to_numpy()[f]) / _rms(df["lam_d"].to_numpy()[f]))
+
+
+def test_neuro_fuzzy_beats_pd():
+    """Same gains, same plant: adding the adaptive compensator must cut both errors by far."""
+    e_nf, f_nf = _metrics(run("headline").signals)
+    e_pd, f_pd = _metrics(run("baseline-pd").signals)
+    assert e_nf < 0.2 * e_pd
+    assert f_nf < 0.2 * f_pd
+
+
+# ----------------------------------------------------------------------------- adaptation law
+
+
+def _rhs_at(exp, x, t):
+    """dx and the logged row of nfexp.simulate.rhs_continuous at (t, x)."""
+    from nfexp.params import NSIG_BASE, S, pack
+    from nfexp.simulate import rhs_continuous
+
+    pk = pack(exp)
+    NR, n_sub = int(pk.n_rules), pk.n_sub
+    dx = np.zeros_like(x)
+    log = np.zeros((1, NSIG_BASE + 2 * n_sub))
+    rhs_continuous(t, x, pk.P, pk.NF, NR, pk.PLANT, pk.DIST, pk.NOISE, np.empty(7), np.empty(10),
+                   np.empty(n_sub), np.empty(NR), np.empty((NR, 2)), np.empty((NR, 2)), np.empty(13),
+                   dx, log, 0)
+    return dx, dict(zip(S, log[0]))
+
+
+def _own_closed_loop(exp, x, t):
+    """Eqs. 3.1, 3.5, 4.5, 4.8-4.10 and the KKT solve, in numpy, from the config alone.
+
+    Returns (dx, lam, E): dx is the full state derivative; E the learning signal per output.
+    """
+    from nfexp.reference import force_ref, theta_ref
+    from nfexp.params import pack
+
+    P = pack(exp).P
+    ctl = exp.controller
+    KD, Lam, KF = ctl.gains.K_D, ctl.gains.Lambda, ctl.gains.K_F
+    ad, rb = ctl.adaptation, ctl.robust
+    p = _phys(exp)
+    subs = ctl.compensator.subsystems
+    NR = sum(s.inputs[0].n * s.inputs[1].n for s in subs)
+    q1, q2, dq1, dq2 = x[:4]
+    W = x[4:4 + NR]
+    C = x[4 + NR:4 + 3 * NR].reshape(NR, 2)
+    Rw = x[4 + 3 * NR:].reshape(NR, 2)
+    th_d, dth_d, ddth_d = theta_ref(t, P)
+    e, de = th_d - q1, dth_d - dq1
+    s = de + Lam * e
+    sig = {"theta": q1, "dtheta": dq1, "v": dth_d + Lam * e, "dv": ddth_d + Lam * de, "e": e, "de": de,
+           "s": s, "theta_d": th_d, "dtheta_d": dth_d, "ddtheta_d": ddth_d}
+    # rule base (eq. 4.5) and its derivatives A = dPhi/dr, B = dPhi/dc
+    Phi, A, B, out = np.zeros(NR), np.zeros((NR, 2)), np.zeros((NR, 2)), np.zeros(NR, dtype=int)
+    first = 0
+    for sub in subs:
+        n = sub.inputs[0].n * sub.inputs[1].n
+        xin = np.array([sig[sub.inputs[0].signal], sig[sub.inputs[1].signal]])
+        sl = slice(first, first + n)
+        d = xin - C[sl]
+        Phi[sl] = np.exp(-np.sum((Rw[sl] * d) ** 2, axis=1))
+        B[sl] = 2 * Rw[sl] ** 2 * d * Phi[sl, None]
+        A[sl] = -2 * Rw[sl] * d ** 2 * Phi[sl, None]
+        out[sl] = sub.output - 1
+        first += n
+    fhat = np.array([np.sum((W * Phi)[out == 0]), np.sum((W * Phi)[out == 1])])
+    # control (eq. 3.5) with the measured force still unknown: u = u0 + K_F J^T lam
+    _, J = _arm.constraint(p, np.array([q1]), np.array([q2]))
+    J = J[0]
+    lam_d = force_ref(t, P)
+    Ls = np.array([s, s])
+    n_ls = np.linalg.norm(Ls)
+    sigma = -rb.K_z * (np.linalg.norm(W) + rb.W_max) * Ls / (n_ls + rb.eps)
+    u0 = fhat + np.array(KD) * Ls - J * (lam_d + KF * lam_d) - sigma
+    # KKT with Baumgarte: [[M, -(1+K_F) J^T], [J, 0]] [q''; lam] = [u0 - Cq' - F - G; -J'q' - 2a Jq' - b^2 h]
+    M, Cdq, F, G = (v[0] for v in _arm.dynamics(p, *(np.array([v]) for v in (q1, q2, dq1, dq2))))
+    h, _ = _arm.constraint(p, np.array([q1]), np.array([q2]))
+    pt = np.array(_arm.tip(p, q1, q2))
+    Jt = np.array([[-p["l1"] * math.sin(q1), -p["l2"] * math.sin(q2)],
+                   [p["l1"] * math.cos(q1), p["l2"] * math.cos(q2)]])
+    vt = Jt @ [dq1, dq2]
+    at = -np.array([p["l1"] * math.cos(q1) * dq1 ** 2 + p["l2"] * math.cos(q2) * dq2 ** 2,
+                    p["l1"] * math.sin(q1) * dq1 ** 2 + p["l2"] * math.sin(q2) * dq2 ** 2])
+    Jdq = 2 * vt @ vt + 2 * pt @ at             # d/dt(J) q' for h = |p|^2 - R^2
+    al, be = exp.simulation.baumgarte.alpha, exp.simulation.baumgarte.beta
+    K = np.zeros((3, 3))
+    K[:2, :2] = M
+    K[:2, 2] = -(1 + KF) * J
+    K[2, :2] = J
+    rhs = np.concatenate([u0 - Cdq - F - G, [-Jdq - 2 * al * (J @ [dq1, dq2]) - be ** 2 * h[0]]])
+    ddq1, ddq2, lam = np.linalg.solve(K, rhs)
+    # learning signal (documented in nfexp.controller.adaptation_error) and eqs. 4.8-4.9
+    gam, kD = ad.force_gain, float(np.mean(KD))
+    E = Ls - gam * (1 + KF) * J * (lam_d - lam) / kD
+    Eo = E[out]
+    ke = ad.k * n_ls
+    lin = Phi - np.sum(A * Rw, 1) - np.sum(B * C, 1)
+    dW = ad.F_W * (lin * Eo - ke * W)
+    dr = ad.F_r * (A * (W * Eo)[:, None] - ke * Rw)
+    dc = ad.F_c * (B * (W * Eo)[:, None] - ke * C)
+    dx = np.concatenate([[dq1, dq2, ddq1, ddq2], dW, dc.ravel(), dr.ravel()])
+    return dx, lam, E
+
+
+def _test_state(exp, t, seed=3):
+    """A state on the circle, off the reference, with a rule base moved away from its grid."""
+    from nfexp.params import pack
+    from nfexp.reference import theta_ref
+
+    pk = pack(exp)
+    NR = int(pk.n_rules)
+    rng = np.random.default_rng(seed)
+    x = pk.x0.copy()
+    th_d, dth_d, _ = theta_ref(t, pk.P)
+    l1, l2, R = exp.plant.l1, exp.plant.l2, exp.constraint.radius
+    delta = math.acos((R * R - l1 * l1 - l2 * l2) / (2 * l1 * l2))
+    x[0] = th_d + 0.004
+    x[1] = x[0] - delta
+    x[2] = x[3] = dth_d - 0.01
+    x[4:4 + NR] = rng.normal(scale=0.5, size=NR)
+    C = x[4 + NR:4 + 3 * NR]
+    x[4 + NR:4 + 3 * NR] = C + rng.normal(scale=0.02, size=C.shape)
+    Rw = x[4 + 3 * NR:]
+    x[4 + 3 * NR:] = Rw * (1 + 0.1 * rng.normal(size=Rw.shape))
+    return x
+
+
+@pytest.mark.parametrize("force_gain", [0.0, 30.0])
+def test_adaptation_rates_match_eqs_4_8_4_9(force_gain):
+    t = 2.3
+    exp = experiment("headline", [f"controller.adaptation.force_gain={force_gain}"])
+    x = _test_state(exp, t)
+    dx, row = _rhs_at(exp, x, t)
+    mine, lam, E = _own_closed_loop(exp, x, t)
+    assert row["lam"] == pytest.approx(lam, rel=1e-10)
+    np.testing.assert_allclose(dx[:4], mine[:4], rtol=1e-9, atol=1e-11)
+    scale = np.abs(mine[4:]).max()
+    assert scale > 1e-3
+    np.testing.assert_allclose(dx[4:], mine[4:], rtol=1e-9, atol=1e-12 * scale)
+    np.testing.assert_allclose([row["E1"], row["E2"]], E, rtol=1e-9, atol=1e-14)
+    if force_gain == 0.0:
+        assert E[0] == E[1] == row["s"]                     # the paper's law: E = L s
+
+
+def test_force_gain_changes_rates_by_the_E_term_only():
+    """gamma enters only through E = L s - gamma (1 + K_F) J^T lam_err / k_D: nothing else moves."""
+    t = 2.3
+    ex0 = experiment("headline", ["controller.adaptation.force_gain=0.0"])
+    ex1 = experiment("headline", ["controller.adaptation.force_gain=30.0"])
+    x = _test_state(ex0, t)
+    dx0, row0 = _rhs_at(ex0, x, t)
+    dx1, row1 = _rhs_at(ex1, x, t)
+    assert dx0[:4] == pytest.approx(dx1[:4], rel=1e-14, abs=1e-14)   # the plant/control do not see gamma
+    assert row0["u1"] == row1["u1"] and row0["lam"] == row1["lam"]
+    s, lam_err = row0["s"], row0["lam_d"] - row0["lam"]
+    assert abs(lam_err) > 1e-3                                # the force term is really exercised
+    _, J = _arm.constraint(_phys(ex0), np.array([x[0]]), np.array([x[1]]))
+    dE = -30.0 * (1 + ex0.controller.gains.K_F) * J[0] * lam_err / np.mean(ex0.controller.gains.K_D)
+    np.testing.assert_allclose([row1["E1"] - s, row1["E2"] - s], dE, rtol=1e-9)
+    # the rates are linear in E apart from the leakage, which uses ||L s|| in both
+    diff = dx1[4:] - dx0[4:]
+    assert np.abs(diff).max() > 1e-3 * np.abs(dx0[4:]).max()
+    # recompute gamma = 30 from gamma = 0 by scaling the E-proportional part rule by rule
+    from nfexp.params import pack
+    NR = int(pack(ex0).n_rules)
+    out = np.concatenate([[sub.output - 1] * (sub.inputs[0].n * sub.inputs[1].n)
+                          for sub in ex0.controller.compensator.subsystems])
+    ad = ex0.controller.adaptation
+    ke = ad.k * math.sqrt(2) * abs(s)
+    W = x[4:4 + NR]
+    Cc, Rr = x[4 + NR:4 + 3 * NR], x[4 + 3 * NR:]
+    leak = np.concatenate([-ad.F_W * ke * W, -ad.F_c * ke * Cc, -ad.F_r * ke * Rr])
+    per_E = (dx0[4:] - leak) / s                                 # the rate per unit of E at E = L s
+    E1 = np.array([row1["E1"], row1["E2"]])[out]
+    scale_E = np.concatenate([E1, np.repeat(E1, 2), np.repeat(E1, 2)])
+    np.testing.assert_allclose(dx1[4:], leak + per_E * scale_E, rtol=1e-8, atol=1e-12 * np.abs(dx1[4:]).max())
+
+
+# ----------------------------------------------------------------------------- integrators
+
+
+def test_rk4_agrees_with_solve_ivp():
+    """Fixed-step RK4 (dt = 1e-3) against DOP853 at rtol 1e-10 over 2 s of the headline run.
+
+    RK4's own error is estimated by Richardson extrapolation from the same run at dt/2:
+    err(dt) ~ |x(dt) - x(dt/2)| * 16/15.  Measured: |e_rk4 - e_ivp| = 1.3e-6 rad with the
+    estimate 1.3e-6 rad, and at dt/2 the distance drops ~20x.  So the two integrators agree to
+    the accuracy RK4 claims, and the remaining gap is RK4's (4th order), not a model mismatch.
+    """
+    sets = ["simulation.t_end=2.0"]
+    a = run("headline", sets).signals
+    b = run("headline", sets + ["simulation.dt=0.0005", "output.every=2"]).signals
+    c = run("headline", sets + ["simulation.integrator=solve_ivp"]).signals
+    np.testing.assert_allclose(a["t"], c["t"], atol=1e-12)
+    np.testing.assert_allclose(b["t"], c["t"], atol=1e-12)
+    for col in ("e", "lam", "u1", "W_norm"):
+        da = np.abs(a[col] - c[col]).max()
+        db = np.abs(b[col] - c[col]).max()
+        est = np.abs(a[col] - b[col]).max() * 16 / 15
+        assert da <= 2.0 * est + 1e-12, col
+        assert da >= 0.5 * est, col                         # ... and solve_ivp is the more accurate one
+        assert db <= da / 8, col                            # 4th order: ~16x per halving
+    assert np.abs(a["e"] - c["e"]).max() < 1e-5             # vs |e| ~ 3 mrad
+    assert np.abs(c["h"]).max() < 1e-9
+
+
+def test_sampled_controller_converges_to_continuous():
+    """Zero-order hold at period T lags the loop by ~T/2: the gap to the continuous loop is O(T).
+
+    K_F = 0.5 keeps the sampled force loop's pole at z = -K_F away from the unit circle (NOTES.md:
+    at K_F = 1 a period-2 ripple in lam is marginal).  Measured over 10 s: max|e_s - e_c| =
+    3.5e-5 rad at T = 1 ms and 8.7e-6 rad at T = 0.25 ms (ratio 4.0); rms lam gap 1.2e-2 and
+    2.7e-3 N/m (ratio 4.4).
+    """
+    base = ["controller.gains.K_F=0.5"]
+    ref = run("headline", base + ["simulation.dt=0.00025", "output.every=4"]).signals
+    gaps = {}
+    for dt, every in ((1e-3, 1), (2.5e-4, 4)):
+        s = run("headline", base + ["simulation.controller=sampled", f"simulation.dt={dt}",
+                                    f"output.every={every}"]).signals
+        np.testing.assert_allclose(s["t"], ref["t"], atol=1e-12)
+        gaps[dt] = (np.abs(s["e"] - ref["e"]).max(), _rms(s["lam"] - ref["lam"]), _rms(s["u1"] - ref["u1"]))
+    (e1, l1, u1), (e2, l2, u2) = gaps[1e-3], gaps[2.5e-4]
+    assert e1 < 1e-3                                          # already close at 1 kHz
+    assert 3.0 < e1 / e2 < 6.0                                # first order in T
+    assert 3.0 < l1 / l2 < 6.0
+    assert 3.0 < u1 / u2 < 6.0
+
+
+_NOJIT = r"""
+import sys
+import numpy as np
+import nfexp.jit
+assert not nfexp.jit.ENABLED
+from nfexp.config import load_experiment, resolve
+from nfexp.simulate import simulate
+exp = resolve(load_experiment(sys.argv[1], sets=sys.argv[3:]))
+r = simulate(exp)
+np.savez(sys.argv[2], sig=r.signals.to_numpy(), rb=r.rulebase.to_numpy())
+"""
+
+
+@pytest.mark.parametrize("mode", ["continuous", "sampled"])
+def test_plain_python_equals_compiled(tmp_path, mode):
+    """NFEXP_JIT=0 runs the same functions uncompiled (measured: bit-identical here)."""
+    from nfexp.config import load_experiment, resolve
+    from nfexp.simulate import simulate
+
+    sets = ["simulation.t_end=0.05", f"simulation.controller={mode}"]
+    script = tmp_path / "nojit.py"
+    script.write_text(_NOJIT)
+    out = tmp_path / "nojit.npz"
+    env = {**os.environ, "NFEXP_JIT": "0"}
+    path = str(ROOT / "experiments" / "headline.yaml")
+    subprocess.run([sys.executable, str(script), path, str(out), *sets], env=env, check=True,
+                   cwd=tmp_path, timeout=120)
+    plain = np.load(out)
+    r = simulate(resolve(load_experiment(path, sets=sets)))
+    sig, rb = r.signals.to_numpy(), r.rulebase.to_numpy()
+    assert plain["sig"].shape == sig.shape == (51, sig.shape[1])
+    np.testing.assert_allclose(plain["sig"], sig, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(plain["rb"], rb, rtol=1e-12, atol=1e-12)
+    assert np.abs(sig[-1, 1:]).max() > 1.0 and np.ptp(rb[:, 1:], axis=0).max() > 1e-4   # it moved and learnt
