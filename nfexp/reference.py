@@ -111,15 +111,19 @@ def reference_table(P: np.ndarray, t: np.ndarray) -> np.ndarray:
 def signal_ranges(exp) -> dict[str, tuple[float, float]]:
     """Default spread of the membership-function centres for each input signal.
 
-    theta (and theta_d) span the reference's theta_d; velocities (dtheta, v, dtheta_d) span
+    Spans are taken over the whole move (one period for periodic motion), independent of
+    simulation.t_end.  theta (and theta_d) span the reference's theta_d; velocities (dtheta, v, dtheta_d) span
     +-max|theta_d'|; accelerations (dv, ddtheta_d) +-max|theta_d''|; e: +-0.05 rad;
     de, s: +-0.2 rad/s.  Degenerate spans get a floor (0.1 rad, 0.05 rad/s, 0.05 rad/s^2).
     """
     from .params import pack_reference_only
 
     P = pack_reference_only(exp)
-    t_end = exp.simulation.t_end
-    t = np.linspace(0.0, t_end, max(201, int(t_end * 200) + 1))
+    pa = exp.reference.path
+    # the whole move (one period if periodic), whatever simulation.t_end: the rule base of a
+    # shortened run is the rule base of the full one
+    t_span = pa.t_start + (pa.duration if pa.motion == "point_to_point" else 2.0 * (pa.duration + pa.dwell))
+    t = np.linspace(0.0, t_span, max(201, int(t_span * 200) + 1))
     tab = reference_table(P, t)
     th_lo, th_hi = float(tab[:, 0].min()), float(tab[:, 0].max())
     if th_hi - th_lo < 0.2:

@@ -71,8 +71,10 @@ def log_row(out, t, x, P, NF, sv, ddq1, ddq2, lam, lam_meas, lam_d, co, td1, td2
     out[34] = yt
     out[35] = h
     out[36] = co[12]
-    out[37] = math.atan2(yt, xt)
-    out[38] = sv[7] - P[TH_OFF]
+    phi_d = sv[7] - P[TH_OFF]
+    dphi = math.atan2(yt, xt) - phi_d       # the tip's polar angle on phi_d's branch (unwrapped)
+    out[37] = phi_d + dphi - 2.0 * math.pi * math.floor(dphi / (2.0 * math.pi) + 0.5)
+    out[38] = phi_d
     out[39] = 2.0 * P[RAD] * lam
     out[40] = co[10]
     out[41] = co[11]

@@ -47,6 +47,38 @@ def test_computed_torque_is_exact():
         np.testing.assert_allclose(df[f"ghat_{k}"], df[f"g_{k}"], atol=1e-12)
 
 
+@pytest.mark.parametrize("elbow", ["down", "up"])
+@pytest.mark.parametrize("radius", [0.25, 0.6])
+def test_computed_torque_error_dynamics_closed_form(elbow, radius):
+    """Started off the reference, the exact compensator leaves a linear error system.
+
+    With f_hat = f, eq. 3.3 becomes  Mbar s' = -Vbar s - L^T K_D L s, and on the circle
+    Vbar = L^T [a2 sin(d) theta', -a2 sin(d) theta'] = 0, Mbar = a1 + 2 a2 hc + a3.  So
+    s = s0 exp(-k t) with k = (K_D1 + K_D2) / Mbar, and e' + Lambda e = s gives e(t) in closed
+    form, whatever the reference does.  Measured |e - e_exact| <= 1.2e-8 rad (RK4 at k dt ~ 0.2).
+    """
+    eps = 0.02
+    sets = [f"constraint.elbow={elbow}", f"constraint.radius={radius}",
+            f"simulation.initial.theta_error={eps}", "simulation.t_end=3.0"]
+    exp = experiment("computed-torque", sets)
+    df = run("computed-torque", sets).signals
+    pl = exp.plant
+    a1 = pl.m1 * pl.lc1 ** 2 + pl.I1 + pl.m2 * pl.l1 ** 2
+    a2 = pl.m2 * pl.l1 * pl.lc2
+    a3 = pl.m2 * pl.lc2 ** 2 + pl.I2
+    hc = (radius ** 2 - pl.l1 ** 2 - pl.l2 ** 2) / (2 * pl.l1 * pl.l2)
+    KD, Lam = exp.controller.gains.K_D, exp.controller.gains.Lambda
+    k = (KD[0] + KD[1]) / (a1 + 2 * a2 * hc + a3)
+    e0 = -eps                                      # e = theta_d - theta, theta(0) = theta_d(0) + eps
+    s0 = Lam * e0                                  # de(0) = 0: both at rest
+    t = df["t"].to_numpy()
+    s = s0 * np.exp(-k * t)
+    e = (e0 - s0 / (Lam - k)) * np.exp(-Lam * t) + s0 / (Lam - k) * np.exp(-k * t)
+    assert np.abs(df["e"] - e).max() < 1e-7
+    assert np.abs(df["s"] - s).max() < 1e-4 * abs(s0)
+    assert abs(e[-1]) < 1e-3 * eps                 # it did converge within the run
+
+
 def _metrics(df, window=2.0, force_from=2.0):
     t = df["t"].to_numpy()
     last = t >= t[-1] - window - 1e-12
@@ -169,6 +201,8 @@ def _test_state(exp, t, seed=3):
     th_d, dth_d, _ = theta_ref(t, pk.P)
     l1, l2, R = exp.plant.l1, exp.plant.l2, exp.constraint.radius
     delta = math.acos((R * R - l1 * l1 - l2 * l2) / (2 * l1 * l2))
+    if exp.constraint.elbow == "up":
+        delta = -delta
     x[0] = th_d + 0.004
     x[1] = x[0] - delta
     x[2] = x[3] = dth_d - 0.01
@@ -180,10 +214,12 @@ def _test_state(exp, t, seed=3):
     return x
 
 
+@pytest.mark.parametrize("geometry", [(), ("constraint.radius=0.6", "constraint.elbow=up")],
+                         ids=["R050_down", "R060_up"])
 @pytest.mark.parametrize("force_gain", [0.0, 30.0])
-def test_adaptation_rates_match_eqs_4_8_4_9(force_gain):
+def test_adaptation_rates_match_eqs_4_8_4_9(force_gain, geometry):
     t = 2.3
-    exp = experiment("headline", [f"controller.adaptation.force_gain={force_gain}"])
+    exp = experiment("headline", [f"controller.adaptation.force_gain={force_gain}", *geometry])
     x = _test_state(exp, t)
     dx, row = _rhs_at(exp, x, t)
     mine, lam, E = _own_closed_loop(exp, x, t)
@@ -243,9 +279,17 @@ def test_rk4_agrees_with_solve_ivp():
     the accuracy RK4 claims, and the remaining gap is RK4's (4th order), not a model mismatch.
     """
     sets = ["simulation.t_end=2.0"]
-    a = run("headline", sets).signals
-    b = run("headline", sets + ["simulation.dt=0.0005", "output.every=2"]).signals
-    c = run("headline", sets + ["simulation.integrator=solve_ivp"]).signals
+    ra = run("headline", sets)
+    rb = run("headline", sets + ["simulation.dt=0.0005", "output.every=2", "output.rulebase_every=20"])
+    rc = run("headline", sets + ["simulation.integrator=solve_ivp"])
+    a, b, c = ra.signals, rb.signals, rc.signals
+    # the rule base (weights, centres, widths) too
+    wa, wb, wc = (r.rulebase.to_numpy() for r in (ra, rb, rc))
+    assert wa.shape == wb.shape == wc.shape
+    np.testing.assert_allclose(wa[:, 0], wc[:, 0], atol=1e-12)
+    assert np.abs(wa - wc).max() <= 2.0 * np.abs(wa - wb).max() * 16 / 15
+    assert np.abs(wb - wc).max() <= np.abs(wa - wc).max() / 8
+    assert np.ptp(wc[:, 1:], axis=0).max() > 0.1                  # it learnt something
     np.testing.assert_allclose(a["t"], c["t"], atol=1e-12)
     np.testing.assert_allclose(b["t"], c["t"], atol=1e-12)
     for col in ("e", "lam", "u1", "W_norm"):
@@ -254,7 +298,10 @@ def test_rk4_agrees_with_solve_ivp():
         est = np.abs(a[col] - b[col]).max() * 16 / 15
         assert da <= 2.0 * est + 1e-12, col
         assert da >= 0.5 * est, col                         # ... and solve_ivp is the more accurate one
-        assert db <= da / 8, col                            # 4th order: ~16x per halving
+        # 4th order: ~16x per halving (measured 21x for e, 11x for lam, 18x for W_norm); u1 holds
+        # the robust term, whose ||Ls|| = sqrt(2)|s| has a kink at s = 0, where RK4 loses order
+        # locally (measured 6.4x): there at least 2nd order is asked for
+        assert db <= da / (4 if col == "u1" else 8), col
     assert np.abs(a["e"] - c["e"]).max() < 1e-5             # vs |e| ~ 3 mrad
     assert np.abs(c["h"]).max() < 1e-9
 

@@ -353,3 +353,12 @@ def test_fit_interpolates_nominal_g_on_centre_grid():
         np.testing.assert_allclose(fit, y, rtol=0, atol=1e-10 * max(1.0, np.abs(y).max()))
         assert np.abs(y).max() > 1e-3           # a non-trivial target on every subsystem
         first += n
+
+
+def test_logged_phi_is_on_the_branch_of_phi_d():
+    """phi - phi_d = -(theta_d - theta) = -e, since theta = q1 = phi + constant offset."""
+    from conftest import run
+
+    df = run("computed-torque", ["reference.path.start_deg=150", "reference.path.end_deg=250",
+                                 "reference.path.duration=4.0", "simulation.t_end=5.0"]).signals
+    np.testing.assert_allclose(df["phi"] - df["phi_d"], -df["e"], atol=1e-9)

@@ -33,6 +33,7 @@ def _disturbed_yaml(tmp_path):
         {"type": "payload", "t": 1.5, "mass": 0.24},
     ]
     cfg["simulation"]["t_end"] = T_END
+    cfg["constraint"]["radius"] = 0.58         # q1 - q2 != 90 deg: the payload's M12 term is seen too
     p = tmp_path / "disturbed.yaml"
     p.write_text(yaml.safe_dump(cfg, sort_keys=False))
     return p
@@ -78,7 +79,14 @@ def _residual(df, p, tau, m_tip):
 CASES = {
     "continuous": ("headline", [f"simulation.t_end={T_END}"]),
     "sampled": ("headline", [f"simulation.t_end={T_END}", "simulation.controller=sampled"]),
+    "solve_ivp": ("headline", [f"simulation.t_end={T_END}", "simulation.integrator=solve_ivp"]),
     "disturbed": (None, []),
+    # R = 0.5 makes q1 - q2 = 90 deg, where every cos(q1 - q2) term (M12, the J' q' curvature)
+    # vanishes; another radius and the other branch exercise them
+    "elbow_up_R062": ("headline", [f"simulation.t_end={T_END}", "constraint.radius=0.62",
+                                   "constraint.elbow=up"]),
+    "sampled_R035": ("headline", [f"simulation.t_end={T_END}", "constraint.radius=0.35",
+                                  "simulation.controller=sampled"]),
 }
 
 
@@ -169,7 +177,7 @@ def test_control_parts(runs, case):
     np.testing.assert_allclose(df["uf1"], J[:, 0] * lam_f, atol=1e-10)
     np.testing.assert_allclose(df["uf2"], J[:, 1] * lam_f, atol=1e-10)
     np.testing.assert_allclose(df["lam_err"], lam_d - df["lam"].to_numpy(), atol=EXACT)
-    if case == "sampled":
+    if "sampled" in case:
         # the controller sees the force of the previous hold, not the one it causes
         assert np.abs(df["lam_meas"] - df["lam"]).max() > 1e-6
     else:
@@ -184,10 +192,10 @@ UNFORCED = ["plant.b1=0", "plant.b2=0", "controller.compensator.type=none",
             "simulation.initial.dtheta=1.0", "simulation.t_end=5.0"]
 
 
-def _energy_drift(dt):
+def _energy_drift(dt, extra=()):
     from nfexp.simulate import simulate
 
-    exp = experiment("headline", UNFORCED + [f"simulation.dt={dt}"])
+    exp = experiment("headline", UNFORCED + [f"simulation.dt={dt}"] + list(extra))
     r = simulate(exp)
     assert r.status == "ok", r.message
     df = r.signals
@@ -201,7 +209,9 @@ def _energy_drift(dt):
     return np.abs(E - E[0]).max(), T.max(), np.ptp(q[0])
 
 
-def test_energy_conserved_frictionless_unforced():
+@pytest.mark.parametrize("geometry", [(), ("constraint.radius=0.62", "constraint.elbow=up")],
+                         ids=["R050_down", "R062_up"])
+def test_energy_conserved_frictionless_unforced(geometry):
     """The constraint force does no work: kinetic + potential energy is constant.
 
     Measured here: max|E - E0| / max(T) = 4.2e-12 at dt = 1e-3 and 2.5e-13 at dt = 5e-4
@@ -209,8 +219,67 @@ def test_energy_conserved_frictionless_unforced():
     is checked to lie around 16, so the drift is the integrator's, not a modelling error (a
     missing or wrong term would not shrink with dt).
     """
-    d1, Tmax, swing = _energy_drift(1e-3)
-    d2, _, _ = _energy_drift(5e-4)
+    d1, Tmax, swing = _energy_drift(1e-3, geometry)
+    d2, _, _ = _energy_drift(5e-4, geometry)
+    print(f"energy drift {geometry}: {d1 / Tmax:.3g} (dt = 1e-3), {d2 / Tmax:.3g} (dt = 5e-4), ratio {d1 / d2:.3g}")
     assert Tmax > 1.0 and swing > 1.0                 # the arm really swings (about 9.6 J of kinetic energy)
     assert d1 / Tmax <= 1e-10
     assert 11.0 <= d1 / d2 <= 23.0
+
+
+def test_logged_g_k_are_eq_3_7_of_the_true_plant(runs):
+    """g_k columns: the paper's g1..g6 (eq. 3.7) of the plant as it is, payload included.
+
+    Rebuilt from the independent model on the constraint (q2 = q1 - delta, q' = L theta'):
+    g1, g4 = (M L) dv;  g2, g5 = (C(q, L) L) theta' v  (C q' is quadratic: C(q, L theta') L v =
+    theta' v C(q, L) L);  g3, g6 = F + G.
+    """
+    df, cfg = runs["disturbed"]
+    p = _arm.phys_from_yaml(cfg)
+    t = df["t"].to_numpy()
+    _, m_tip = _expected_disturbances(cfg, t)
+    hc = (p["R"] ** 2 - p["l1"] ** 2 - p["l2"] ** 2) / (2 * p["l1"] * p["l2"])
+    th, dth, v, dv = (df[c].to_numpy() for c in ("theta", "dtheta", "v", "dv"))
+    q2 = th - np.arccos(hc)
+    one = np.ones_like(th)
+    M, C1, _, G = _arm.dynamics(p, th, q2, one, one, m_tip)      # C1 = C(q, L) L
+    ML = M.sum(-1)
+    g = [ML[:, 0] * dv, C1[:, 0] * dth * v, p["b1"] * dth + G[:, 0],
+         ML[:, 1] * dv, C1[:, 1] * dth * v, p["b2"] * dth + G[:, 1]]
+    for k in range(6):
+        scale = max(1e-3, np.abs(g[k]).max())
+        np.testing.assert_allclose(df[f"g_{k + 1}"], g[k], rtol=0, atol=1e-12 * scale, err_msg=f"g_{k + 1}")
+    # the payload really changed them: without it, g3 and g6 would be off by ~m g l ~ 0.7 N m
+    after = t >= 1.5
+    _, _, _, G0 = _arm.dynamics(p, th, q2, one, one, 0.0)
+    assert np.abs(G - G0)[after].max() > 0.1
+    assert np.abs(G - G0)[~after].max() == 0.0
+
+
+def test_metrics_file_recomputed_from_parquet(tmp_path):
+    """metrics.json holds what its docstring says, recomputed here from the table alone."""
+    import json
+
+    from nfexp.config import load_experiment
+    from nfexp.results import run_to_folder
+
+    run = run_to_folder(load_experiment(EXPERIMENTS / "headline.yaml", sets=[f"simulation.t_end={T_END}"]),
+                        tmp_path)
+    df = pd.read_parquet(run.folder / "timeseries.parquet")
+    cfg = yaml.safe_load((run.folder / "config.resolved.yaml").read_text())
+    m = json.loads((run.folder / "metrics.json").read_text())
+    rec = json.loads((run.folder / "run.json").read_text())
+    assert rec["status"] == "ok"
+    win, f0 = cfg["metrics"]["last_window"], cfg["metrics"]["force_from"]
+    t, e = df["t"].to_numpy(), df["e"].to_numpy()
+    last = t >= t[-1] - win - 1e-12
+    f = t >= f0 - 1e-12
+    rms = lambda x: float(np.sqrt(np.mean(np.square(x))))  # noqa: E731
+    assert m["e_rms"] == pytest.approx(rms(e), rel=1e-12)
+    assert m["e_max"] == pytest.approx(np.abs(e).max(), rel=1e-12)
+    assert m["e_rms_last"] == pytest.approx(rms(e[last]), rel=1e-12)
+    lam_err = (df["lam_d"] - df["lam"]).to_numpy()[f]
+    assert m["force_err_rms_pct"] == pytest.approx(100 * rms(lam_err) / rms(df["lam_d"].to_numpy()[f]), rel=1e-9)
+    assert m["h_max"] == pytest.approx(np.abs(df["h"]).max(), rel=1e-12, abs=1e-300)
+    assert m["sim_s"] == pytest.approx(T_END)
+    assert m["samples"] == len(df) == int(round(T_END / cfg["simulation"]["dt"])) + 1
