@@ -91,6 +91,14 @@ def log_row(out, t, x, P, NF, sv, ddq1, ddq2, lam, lam_meas, lam_d, co, td1, td2
 
 
 @jit
+def log_rulebase(out, t, x):
+    """One row of the rule-base table: t, then W, c, r as laid out in the state vector."""
+    out[0] = t
+    for i in range(NQ, x.shape[0]):
+        out[1 + i - NQ] = x[i]
+
+
+@jit
 def rhs_continuous(t, x, P, NF, NR, PLANT, DIST, NOISE, a_true, sv, ghat, phi, dphi_dc, dphi_dr,
                    co, dx, log, row):
     """dx/dt of the continuous closed loop; logs into log[row] when row >= 0."""
@@ -188,9 +196,7 @@ def run_continuous(x0, dt, n_steps, every, rb_every, P, NF, NR, PLANT, DIST, NOI
         if lr >= 0:
             row += 1
         if n % rb_every == 0:
-            rb[rrow, 0] = t
-            for i in range(NQ, nx):
-                rb[rrow, 1 + i - NQ] = x[i]
+            log_rulebase(rb[rrow], t, x)
             rrow += 1
         if _diverged(x, P):
             return row, rrow, 1, n
@@ -289,9 +295,7 @@ def run_sampled(x0, dt, n_steps, m, every, rb_every, P, NF, NR, PLANT, DIST, NOI
             log_row(log[row], t, x, P, NF, sv, ddq1, ddq2, lam, lam_meas, force_ref(t, P), co, td1, td2, h, ghat, a_true)
             row += 1
         if n % rb_every == 0:
-            rb[rrow, 0] = t
-            for i in range(NQ, nx):
-                rb[rrow, 1 + i - NQ] = x[i]
+            log_rulebase(rb[rrow], t, x)
             rrow += 1
         if _diverged(x, P):
             return row, rrow, 1, n
