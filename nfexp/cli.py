@@ -36,9 +36,9 @@ def _load(file: str, sets: list[str]) -> Experiment:
 
 
 @app.command()
-def run(file: str = typer.Argument(..., help="experiment YAML file"),
-        set_: Optional[List[str]] = typer.Option(None, "--set", help=SET_HELP),
-        out: Optional[str] = typer.Option(None, "--out", help="base results folder (default: output.dir of the file)"),
+def run(file: str = typer.Argument(..., metavar="FILE", help="experiment YAML file"),
+        set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
+        out: Optional[str] = typer.Option(None, "--out", metavar="DIR", help="base results folder (default: output.dir of the file)"),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="print only the run folder")):
     """Simulate an experiment; write results/<name>/<run-id>/ and print a summary."""
     from .results import run_to_folder
@@ -91,8 +91,8 @@ def _summary(name: str, r) -> None:
 
 
 @app.command()
-def validate(file: str = typer.Argument(..., help="experiment YAML file"),
-             set_: Optional[List[str]] = typer.Option(None, "--set", help=SET_HELP),
+def validate(file: str = typer.Argument(..., metavar="FILE", help="experiment YAML file"),
+             set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
              resolved: bool = typer.Option(False, "--resolved", help="print the resolved experiment as YAML")):
     """Check an experiment file (and overrides) without running it."""
     from .config import dump_yaml, resolve

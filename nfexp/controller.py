@@ -70,12 +70,7 @@ def compensator(x, P, NF, NR, sv, ghat, phi, dphi_dc, dphi_dr):
     if comp == 1:
         g = g_functions(P[A_NOM:A_NOM + 7], P[SIN_D], P[COS_D], P[DELTA], sv[0], sv[1], sv[2], sv[3])
         for k in range(n_sub):
-            gk = 0.0
-            tk = NF[k, 3]
-            for m in range(6):
-                if m == tk:
-                    gk = g[m]
-            ghat[k] = gk
+            ghat[k] = g[NF[k, 3]]
         return g[0] + g[1] + g[2], g[3] + g[4] + g[5]
     oW = NQ
     oC = NQ + NR

@@ -48,6 +48,10 @@ TGT_JOINT1, TGT_JOINT2, TGT_FORCE = 0, 1, 2
 # --- state ---------------------------------------------------------------------------------
 NQ = 4   # q1, q2, dq1, dq2
 
+# --- controller outputs ``co`` (both modes; the sampled controller's output vector) ----------
+# [u1, u2, uc1, uc2, upd1, upd2, uf1, uf2, ur1, ur2, E1, E2, W_norm]
+CO_N = 13
+
 # --- logged signals (one row per output sample) --------------------------------------------
 SIG_BASE = (
     "t", "q1", "q2", "dq1", "dq2", "ddq1", "ddq2", "theta", "dtheta", "theta_d", "dtheta_d",

@@ -27,14 +27,10 @@ from .controller import (SQRT2, adaptation_error, adaptation_rates, compensator,
                          controller_step, tracking_signals, weight_norm)
 from .disturbances import disturbance
 from .jit import jit
-from .params import (COMP, COS_D, DELTA, KF, MAX_SPEED, NQ, NSIG_BASE, RAD, SIN_D, TH_OFF, pack,
+from .params import (CO_N, COMP, COS_D, DELTA, KF, MAX_SPEED, NQ, NSIG_BASE, RAD, SIN_D, TH_OFF, pack,
                      signal_names)
 from .plant import g_functions, kkt_solve, true_params
 from .reference import force_ref
-
-# indices into the controller-output vector ``co`` (both modes)
-CO_N = 13
-
 
 @jit
 def log_row(out, t, x, P, NF, sv, ddq1, ddq2, lam, lam_meas, lam_d, co, td1, td2, h, ghat, a_true):
@@ -82,12 +78,7 @@ def log_row(out, t, x, P, NF, sv, ddq1, ddq2, lam, lam_meas, lam_d, co, td1, td2
     g = g_functions(a_true, P[SIN_D], P[COS_D], P[DELTA], sv[0], sv[1], sv[2], sv[3])
     for k in range(n_sub):
         out[42 + k] = ghat[k]
-        tk = NF[k, 3]
-        gk = 0.0
-        for m in range(6):
-            if m == tk:
-                gk = g[m]
-        out[42 + n_sub + k] = gk
+        out[42 + n_sub + k] = g[NF[k, 3]]
 
 
 @jit
@@ -184,7 +175,7 @@ def run_continuous(x0, dt, n_steps, every, rb_every, P, NF, NR, PLANT, DIST, NOI
     phi = np.empty(max(NR, 1))
     dc = np.empty((max(NR, 1), 2))
     dr = np.empty((max(NR, 1), 2))
-    co = np.empty(13)
+    co = np.empty(CO_N)
     # only the rule base evolves besides q, dq; with another compensator integrate q, dq alone
     ni = nx if int(P[COMP]) == 2 else NQ
     row = 0
@@ -266,7 +257,7 @@ def run_sampled(x0, dt, n_steps, m, every, rb_every, P, NF, NR, PLANT, DIST, NOI
     phi = np.empty(max(NR, 1))
     dc = np.empty((max(NR, 1), 2))
     dr = np.empty((max(NR, 1), 2))
-    co = np.zeros(13)
+    co = np.zeros(CO_N)
     dxw = np.zeros(nx)
     y = np.empty(4)
     rhs_continuous(0.0, x, P, NF, NR, PLANT, DIST, NOISE, a_true, sv, ghat, phi, dc, dr, co, dxw, log, -1)
@@ -384,7 +375,7 @@ def _run_solve_ivp(pk, exp, log, rb):
     n_sub = NF.shape[0]
     a_true, sv = np.empty(7), np.empty(10)
     ghat, phi = np.empty(max(n_sub, 1)), np.empty(max(NR, 1))
-    dc, dr, co = np.empty((max(NR, 1), 2)), np.empty((max(NR, 1), 2)), np.empty(13)
+    dc, dr, co = np.empty((max(NR, 1), 2)), np.empty((max(NR, 1), 2)), np.empty(CO_N)
     dx = np.empty(pk.x0.shape[0])
     dummy = np.empty((1, log.shape[1]))
 
