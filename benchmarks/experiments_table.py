@@ -1,6 +1,6 @@
 """Run every shipped experiment and print the README's results table (Markdown).
 
-Run:  python benchmarks/experiments_table.py
+Run:  python benchmarks/experiments_table.py [--update]   (--update rewrites the README's table)
 Ratios are to the PD baseline (baseline-pd.yaml): < 1 means smaller error than PD.
 """
 from __future__ import annotations
@@ -18,7 +18,7 @@ from nfexp.simulate import simulate  # noqa: E402
 NAMES = ["paper", "paper-pretrained", "baseline-pd", "computed-torque", "headline", "headline-disturbed"]
 
 
-def main() -> None:
+def table() -> str:
     rows = {}
     for n in NAMES:
         exp = resolve(load_experiment(ROOT / "experiments" / f"{n}.yaml"))
@@ -27,13 +27,25 @@ def main() -> None:
         m["status"] = r.status
         rows[n] = m
     pd_ = rows["baseline-pd"]
-    print("| experiment | e RMS [mrad] | e RMS last 2 s [mrad] | e max [mrad] | force err RMS [%] | force err max [%] | "
-          "e RMS last / PD | force RMS / PD |")
-    print("|---|---|---|---|---|---|---|---|")
+    out = ["| experiment | e RMS [mrad] | e RMS last 2 s [mrad] | e max [mrad] | force err RMS [%] | "
+           "force err max [%] | e RMS last / PD | force RMS / PD |",
+           "|---|---|---|---|---|---|---|---|"]
     for n, m in rows.items():
-        print(f"| `{n}` | {1e3 * m['e_rms']:.4g} | {1e3 * m['e_rms_last']:.4g} | {1e3 * m['e_max']:.4g} | "
-              f"{m['force_err_rms_pct']:.3g} | {m['force_err_max_pct']:.3g} | "
-              f"{m['e_rms_last'] / pd_['e_rms_last']:.2g} | {m['force_err_rms_pct'] / pd_['force_err_rms_pct']:.2g} |")
+        out.append(f"| `{n}` | {1e3 * m['e_rms']:.4g} | {1e3 * m['e_rms_last']:.4g} | {1e3 * m['e_max']:.4g} | "
+                   f"{m['force_err_rms_pct']:.3g} | {m['force_err_max_pct']:.3g} | "
+                   f"{m['e_rms_last'] / pd_['e_rms_last']:.2g} | {m['force_err_rms_pct'] / pd_['force_err_rms_pct']:.2g} |")
+    return "\n".join(out) + "\n"
+
+
+def main() -> None:
+    tab = table()
+    print(tab, end="")
+    if "--update" in sys.argv[1:]:
+        readme = ROOT / "README.md"
+        text = readme.read_text()
+        start, end = "<!-- results-table:start -->\n", "<!-- results-table:end -->"
+        a, b = text.index(start) + len(start), text.index(end)
+        readme.write_text(text[:a] + tab + text[b:])
 
 
 if __name__ == "__main__":
