@@ -754,7 +754,8 @@ def resolve(exp: Experiment) -> Experiment:
 
     The subsystems default to the paper's (eq. 3.7); an input's ``range: null`` becomes the
     span of its signal along the reference (see :func:`nfexp.reference.signal_ranges`).
-    Returns a new :class:`Experiment`; loading its dump gives the same object.
+    Returns a new :class:`Experiment`; loading its dump gives the same object, and resolving a
+    resolved experiment changes nothing (and evaluates no reference).
     """
     from .reference import signal_ranges
 
@@ -762,11 +763,12 @@ def resolve(exp: Experiment) -> Experiment:
     comp = exp.controller.compensator
     if comp.subsystems is None:
         comp.subsystems = paper_subsystems()
-    ranges = signal_ranges(exp)
-    for sub in comp.subsystems:
-        for inp in sub.inputs:
-            if inp.range is None and inp.centres is None:
-                inp.range = ranges[inp.signal]
+    open_inputs = [inp for sub in comp.subsystems for inp in sub.inputs
+                   if inp.range is None and inp.centres is None]
+    if open_inputs:
+        ranges = signal_ranges(exp)
+        for inp in open_inputs:
+            inp.range = ranges[inp.signal]
     data = exp.model_dump()
     try:
         return Experiment.model_validate(data)
