@@ -95,7 +95,7 @@ def validate(file: str = typer.Argument(..., metavar="FILE", help="experiment YA
              set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
              resolved: bool = typer.Option(False, "--resolved", help="print the resolved experiment as YAML")):
     """Check an experiment file (and overrides) without running it."""
-    from .config import dump_yaml, resolve
+    from .config import dump_yaml
 
     exp = _load(file, set_ or [])
     if resolved:

@@ -112,8 +112,8 @@ def signal_ranges(exp) -> dict[str, tuple[float, float]]:
     """Default spread of the membership-function centres for each input signal.
 
     Spans are taken over the whole move (one period for periodic motion), independent of
-    simulation.t_end.  theta (and theta_d) span the reference's theta_d; velocities (dtheta, v, dtheta_d) span
-    +-max|theta_d'|; accelerations (dv, ddtheta_d) +-max|theta_d''|; e: +-0.05 rad;
+    simulation.t_end.  theta (and theta_d) span the reference's theta_d; velocities (dtheta, v,
+    dtheta_d) span +-max|theta_d'|; accelerations (dv, ddtheta_d) +-max|theta_d''|; e: +-0.05 rad;
     de, s: +-0.2 rad/s.  Degenerate spans get a floor (0.1 rad, 0.05 rad/s, 0.05 rad/s^2).
     """
     from .params import pack_reference_only

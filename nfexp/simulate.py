@@ -177,7 +177,10 @@ def run_continuous(x0, dt, n_steps, every, rb_every, P, NF, NR, PLANT, DIST, NOI
     dr = np.empty((max(NR, 1), 2))
     co = np.empty(CO_N)
     # only the rule base evolves besides q, dq; with another compensator integrate q, dq alone
+    # (the constant tail of the stage state is then copied once, here)
     ni = nx if int(P[COMP]) == 2 else NQ
+    for i in range(ni, nx):
+        xt[i] = x[i]
     row = 0
     rrow = 0
     for n in range(n_steps + 1):
@@ -194,8 +197,6 @@ def run_continuous(x0, dt, n_steps, every, rb_every, P, NF, NR, PLANT, DIST, NOI
         if n == n_steps:
             break
         h2 = 0.5 * dt
-        for i in range(ni, nx):
-            xt[i] = x[i]
         for i in range(ni):
             xt[i] = x[i] + h2 * k1[i]
         rhs_continuous(t + h2, xt, P, NF, NR, PLANT, DIST, NOISE, a_true, sv, ghat, phi, dc, dr, co, k2, log, -1)
