@@ -23,8 +23,7 @@ sys.path.insert(0, str(ROOT))
 
 
 def best_kernel(path: str, sets: list[str], repeat: int) -> tuple[float, float]:
-    from nfexp import load_experiment, resolve
-    from nfexp.simulate import simulate
+    from nfexp import load_experiment, resolve, simulate
 
     exp = resolve(load_experiment(ROOT / path, sets=sets))
     walls = [simulate(exp).wall_s for _ in range(repeat)]
@@ -33,7 +32,7 @@ def best_kernel(path: str, sets: list[str], repeat: int) -> tuple[float, float]:
 
 def python_per_step(steps: int) -> float:
     code = (
-        "import time,sys; from nfexp import load_experiment, resolve; from nfexp.simulate import simulate;"
+        "import time,sys; from nfexp import load_experiment, resolve, simulate;"
         f"exp=resolve(load_experiment(r'{ROOT / 'experiments/headline.yaml'}', sets=['simulation.t_end={steps / 1000}']));"
         "r=simulate(exp); print(r.wall_s/r.n_steps)")
     env = dict(os.environ, NFEXP_JIT="0")

@@ -11,9 +11,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from nfexp import load_experiment, resolve  # noqa: E402
-from nfexp.metrics import compute_metrics  # noqa: E402
-from nfexp.simulate import simulate  # noqa: E402
+from nfexp import load_experiment, resolve, simulate  # noqa: E402
+from nfexp.runs.metrics import compute_metrics  # noqa: E402
 
 NAMES = ["paper", "paper-pretrained", "baseline-pd", "computed-torque", "headline", "headline-disturbed"]
 

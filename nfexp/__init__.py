@@ -1,19 +1,37 @@
 """nfexp: adaptive neuro-fuzzy hybrid position/force control of a constrained two-link arm.
 
-The method is Gierlak/Hendzel-style neuro-fuzzy control ("Neuro-fuzzy control of a robotic
-manipulator", Int. J. of Applied Mechanics and Engineering, 2014).  Python entry points:
+The method is "Neuro-fuzzy control of a robotic manipulator" (Int. J. of Applied Mechanics and
+Engineering, 2014).  Python entry points (loaded on first use, so ``import nfexp`` is cheap):
 
->>> from nfexp import load_experiment, run_experiment
->>> exp = load_experiment("experiments/headline.yaml")
->>> result = run_experiment(exp)            # in memory; see nfexp.results for the run folder
+>>> from nfexp import load_experiment, resolve, simulate
+>>> exp = resolve(load_experiment("experiments/headline.yaml"))
+>>> result = simulate(exp)                   # in memory: result.signals, result.rulebase (pandas)
+>>> from nfexp import run_to_folder
+>>> run = run_to_folder(exp, "results")      # the same, written to a run folder
+
+Layers, importing downwards only: :mod:`nfexp.layout` (declarations) -> :mod:`nfexp.config`
+(schema, loading) and :mod:`nfexp.models` (the compiled models) -> :mod:`nfexp.build`
+(resolution, packing) -> :mod:`nfexp.sim` (loops) -> :mod:`nfexp.runs` (run folders) -> CLI.
 """
-__version__ = "0.1.0"
+from .version import __version__
 
-from .config import ConfigError, Experiment, load_experiment, resolve  # noqa: E402,F401
+_LAZY = {
+    "load_experiment": ("nfexp.config", "load_experiment"),
+    "dump_yaml": ("nfexp.config", "dump_yaml"),
+    "Experiment": ("nfexp.config", "Experiment"),
+    "ConfigError": ("nfexp.config", "ConfigError"),
+    "resolve": ("nfexp.build", "resolve"),
+    "simulate": ("nfexp.sim", "simulate"),
+    "run_to_folder": ("nfexp.runs", "run_to_folder"),
+}
+
+__all__ = ["__version__", *_LAZY]
 
 
-def run_experiment(exp, **kw):
-    """Resolve and simulate an experiment in memory (see :func:`nfexp.simulate.simulate`)."""
-    from .simulate import simulate
+def __getattr__(name):
+    if name in _LAZY:
+        import importlib
 
-    return simulate(resolve(exp), **kw)
+        mod, attr = _LAZY[name]
+        return getattr(importlib.import_module(mod), attr)
+    raise AttributeError(f"module 'nfexp' has no attribute {name!r}")

@@ -12,7 +12,7 @@ from typing import List, Optional
 
 import typer
 
-from .config import ConfigError, Experiment, load_experiment, resolve, schema_markdown
+from .config import ConfigError, Experiment, load_experiment, schema_markdown
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                   help="Adaptive neuro-fuzzy force/position control of a constrained two-link arm: "
@@ -41,7 +41,8 @@ def run(file: str = typer.Argument(..., metavar="FILE", help="experiment YAML fi
         out: Optional[str] = typer.Option(None, "--out", metavar="DIR", help="base results folder (default: output.dir of the file)"),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="print only the run folder")):
     """Simulate an experiment; write results/<name>/<run-id>/ and print a summary."""
-    from .results import run_to_folder
+    from .build import resolve
+    from .runs import run_to_folder
 
     exp = _load(file, set_ or [])
     try:
@@ -56,7 +57,7 @@ def run(file: str = typer.Argument(..., metavar="FILE", help="experiment YAML fi
         typer.echo(f"error: {where}: cannot create the results folder ({ex.strerror})", err=True)
         raise typer.Exit(2)
     try:
-        r = run_to_folder(exp, base)
+        r = run_to_folder(exp, base, command=_COMMAND)
     except OSError as ex:
         typer.echo(f"error: cannot write the run under {base} ({ex})", err=True)
         raise typer.Exit(1)
@@ -95,6 +96,7 @@ def validate(file: str = typer.Argument(..., metavar="FILE", help="experiment YA
              set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
              resolved: bool = typer.Option(False, "--resolved", help="print the resolved experiment as YAML")):
     """Check an experiment file (and overrides) without running it."""
+    from .build import resolve
     from .config import dump_yaml
 
     exp = _load(file, set_ or [])
@@ -116,9 +118,16 @@ def schema(markdown: bool = typer.Option(False, "--markdown", help="the config r
         typer.echo(json.dumps(Experiment.model_json_schema(), indent=2))
 
 
-def main() -> None:  # pragma: no cover
+_COMMAND: list[str] | None = None
+"""The command line the user typed, when run as the ``nfexp`` program (recorded in run.json)."""
+
+
+def main() -> None:
+    """The ``nfexp`` program: records the command line, then runs the app."""
+    global _COMMAND
+    _COMMAND = ["nfexp", *sys.argv[1:]]
     app()
 
 
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+if __name__ == "__main__":
+    main()

@@ -10,7 +10,7 @@ import sys
 from pathlib import Path
 
 from .config import schema_markdown
-from .params import signals_markdown
+from .layout import signals_markdown
 
 BLOCKS = {"config-reference": schema_markdown, "signals-reference": signals_markdown}
 

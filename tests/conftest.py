@@ -15,7 +15,8 @@ if str(TESTS) not in sys.path:          # so that the tests can import the indep
 
 def experiment(name: str, sets=(), text: str | None = None):
     """Load and resolve experiments/<name>.yaml (or YAML text) with --set style overrides."""
-    from nfexp.config import load_experiment, resolve
+    from nfexp.build import resolve
+    from nfexp.config import load_experiment
 
     if text is not None:
         return resolve(load_experiment(text=text, sets=list(sets)))
@@ -24,7 +25,7 @@ def experiment(name: str, sets=(), text: str | None = None):
 
 def run(name: str, sets=(), text: str | None = None):
     """Simulate in memory; fails the test if the run did not finish."""
-    from nfexp.simulate import simulate
+    from nfexp.sim import simulate
 
     r = simulate(experiment(name, sets, text))
     assert r.status == "ok", r.message
@@ -36,3 +37,32 @@ def tmp_results(tmp_path):
     d = tmp_path / "results"
     d.mkdir()
     return d
+
+
+def packed(name: str = "headline", sets=(), text: str | None = None):
+    """The numeric blocks (nfexp.build.pack) of an experiment."""
+    from nfexp.build import pack
+
+    return pack(experiment(name, sets, text))
+
+
+def theta_ref_of(P):
+    """theta_d, theta_d', theta_d'' of the controller block P at time t (phi_d + the IK offset)."""
+    from nfexp.layout import PC
+    from nfexp.models.reference import path_ref
+
+    def theta_ref(t):
+        phi, dphi, ddphi = path_ref(float(t), P)
+        return phi + P[PC.theta_offset], dphi, ddphi
+
+    return theta_ref
+
+
+def rule_base(z0, NR):
+    """W (NR,), C (NR, 2), R (NR, 2) from a controller state z = [W, c1, c2, r1, r2]."""
+    import numpy as np
+
+    W = z0[:NR]
+    C = np.stack([z0[NR:2 * NR], z0[2 * NR:3 * NR]], axis=1)
+    R = np.stack([z0[3 * NR:4 * NR], z0[4 * NR:5 * NR]], axis=1)
+    return W, C, R

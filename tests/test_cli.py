@@ -14,7 +14,8 @@ import yaml
 from typer.testing import CliRunner
 
 from nfexp.cli import app
-from nfexp.config import Experiment, dump_yaml, load_experiment, resolve
+from nfexp.build import resolve
+from nfexp.config import Experiment, dump_yaml, load_experiment
 
 ROOT = Path(__file__).resolve().parents[1]
 HEADLINE = ROOT / "experiments" / "headline.yaml"

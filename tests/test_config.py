@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from nfexp.config import (ConfigError, Experiment, dump_yaml, load_experiment, resolve,
-                          schema_markdown)
+from nfexp.build import resolve
+from nfexp.config import ConfigError, Experiment, dump_yaml, load_experiment, schema_markdown
 
 ROOT = Path(__file__).resolve().parents[1]
 EXPERIMENTS = sorted((ROOT / "experiments").glob("*.yaml"))

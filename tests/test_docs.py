@@ -2,7 +2,6 @@
 from pathlib import Path
 
 from nfexp.docs import render
-from nfexp.params import SIG_BASE, SIG_DOC
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -10,10 +9,6 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_readme_references_are_current():
     text = (ROOT / "README.md").read_text()
     assert render(text) == text, "README references are stale: run `python -m nfexp.docs`"
-
-
-def test_every_signal_is_documented():
-    assert tuple(SIG_DOC) == SIG_BASE
 
 
 def test_ci_runs_the_readme_commands():

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from nfexp import load_experiment, resolve
-from nfexp.metrics import compute_metrics
-from nfexp.simulate import simulate
+from nfexp.runs.metrics import compute_metrics
+from nfexp.sim import simulate
 
 EXP = Path(__file__).resolve().parents[1] / "experiments"
 _cache: dict = {}

@@ -99,106 +99,73 @@ def test_neuro_fuzzy_beats_pd():
 
 
 def _rhs_at(exp, x, t):
-    """dx and the logged row of nfexp.simulate.rhs_continuous at (t, x)."""
-    from nfexp.params import NSIG_BASE, S, pack
-    from nfexp.simulate import rhs_continuous
+    """dx and the logged row of nfexp.sim.loops.rhs_continuous at (t, x), x = [q, dq, z]."""
+    from nfexp.build import pack
+    from nfexp.layout import SIGNAL_TABLE, SG_N
+    from nfexp.sim.loops import rhs_continuous, workspace
 
     pk = pack(exp)
-    NR, n_sub = int(pk.n_rules), pk.n_sub
+    c, p, d = pk.controller, pk.plant, pk.disturbances
+    ws = workspace(c.n_rules, c.n_sub, x.size)
     dx = np.zeros_like(x)
-    log = np.zeros((1, NSIG_BASE + 2 * n_sub))
-    rhs_continuous(t, x, pk.P, pk.NF, NR, pk.PLANT, pk.DIST, pk.NOISE, np.empty(7), np.empty(10),
-                   np.empty(n_sub), np.empty(NR), np.empty((NR, 2)), np.empty((NR, 2)), np.empty(13),
-                   dx, log, 0)
-    return dx, dict(zip(S, log[0]))
+    log = np.zeros((1, SG_N + 2 * c.n_sub))
+    rhs_continuous(t, x, c.P, c.NF, p.P, p.SEG, d.DIST, d.NOISE, d.noise_dt, *ws[:4], dx, log, 0)
+    return dx, dict(zip(SIGNAL_TABLE.names, log[0]))
 
 
 def _own_closed_loop(exp, x, t):
-    """Eqs. 3.1, 3.5, 4.5, 4.8-4.10 and the KKT solve, in numpy, from the config alone.
+    """The continuous closed loop in numpy, from the resolved config alone (tests/_ctrl.py, tests/_arm.py).
 
-    Returns (dx, lam, E): dx is the full state derivative; E the learning signal per output.
+    The controller is affine in the force it measures: u(lam) = u(0) + K_F J_c^T lam, so the KKT
+    system with Baumgarte stabilisation is [[M, -(J^T + K_F J_c^T)], [J, 0]] [q''; lam] =
+    [u(0) - C q' - F - G; -J' q' - 2 alpha J q' - beta^2 h].  Returns (dx, lam, E).
     """
-    from nfexp.reference import force_ref, theta_ref
-    from nfexp.params import pack
+    import yaml
 
-    P = pack(exp).P
-    ctl = exp.controller
-    KD, Lam, KF = ctl.gains.K_D, ctl.gains.Lambda, ctl.gains.K_F
-    ad, rb = ctl.adaptation, ctl.robust
+    import _ctrl
+    from nfexp.config import dump_yaml
+
+    cfg = yaml.safe_load(dump_yaml(exp))
     p = _phys(exp)
-    subs = ctl.compensator.subsystems
-    NR = sum(s.inputs[0].n * s.inputs[1].n for s in subs)
-    q1, q2, dq1, dq2 = x[:4]
-    W = x[4:4 + NR]
-    C = x[4 + NR:4 + 3 * NR].reshape(NR, 2)
-    Rw = x[4 + 3 * NR:].reshape(NR, 2)
-    th_d, dth_d, ddth_d = theta_ref(t, P)
-    e, de = th_d - q1, dth_d - dq1
-    s = de + Lam * e
-    sig = {"theta": q1, "dtheta": dq1, "v": dth_d + Lam * e, "dv": ddth_d + Lam * de, "e": e, "de": de,
-           "s": s, "theta_d": th_d, "dtheta_d": dth_d, "ddtheta_d": ddth_d}
-    # rule base (eq. 4.5) and its derivatives A = dPhi/dr, B = dPhi/dc
-    Phi, A, B, out = np.zeros(NR), np.zeros((NR, 2)), np.zeros((NR, 2)), np.zeros(NR, dtype=int)
-    first = 0
-    for sub in subs:
-        n = sub.inputs[0].n * sub.inputs[1].n
-        xin = np.array([sig[sub.inputs[0].signal], sig[sub.inputs[1].signal]])
-        sl = slice(first, first + n)
-        d = xin - C[sl]
-        Phi[sl] = np.exp(-np.sum((Rw[sl] * d) ** 2, axis=1))
-        B[sl] = 2 * Rw[sl] ** 2 * d * Phi[sl, None]
-        A[sl] = -2 * Rw[sl] * d ** 2 * Phi[sl, None]
-        out[sl] = sub.output - 1
-        first += n
-    fhat = np.array([np.sum((W * Phi)[out == 0]), np.sum((W * Phi)[out == 1])])
-    # control (eq. 3.5) with the measured force still unknown: u = u0 + K_F J^T lam
-    _, J = _arm.constraint(p, np.array([q1]), np.array([q2]))
+    q, dq = x[:2], x[2:4]
+    NR = (x.size - 4) // 5
+    W, C, R = x[4:4 + NR], np.stack([x[4 + NR:4 + 2 * NR], x[4 + 2 * NR:4 + 3 * NR]], 1), \
+        np.stack([x[4 + 3 * NR:4 + 4 * NR], x[4 + 4 * NR:]], 1)
+    o0 = _ctrl.outputs(cfg, t, q, dq, 0.0, W, C, R)
+    KF = cfg["controller"]["gains"]["K_F"]
+    M, Cdq, F, G = (v[0] for v in _arm.dynamics(p, *(np.array([v]) for v in (*q, *dq))))
+    h, J = _arm.constraint(p, np.array([q[0]]), np.array([q[1]]))
     J = J[0]
-    lam_d = force_ref(t, P)
-    Ls = np.array([s, s])
-    n_ls = np.linalg.norm(Ls)
-    sigma = -rb.K_z * (np.linalg.norm(W) + rb.W_max) * Ls / (n_ls + rb.eps)
-    u0 = fhat + np.array(KD) * Ls - J * (lam_d + KF * lam_d) - sigma
-    # KKT with Baumgarte: [[M, -(1+K_F) J^T], [J, 0]] [q''; lam] = [u0 - Cq' - F - G; -J'q' - 2a Jq' - b^2 h]
-    M, Cdq, F, G = (v[0] for v in _arm.dynamics(p, *(np.array([v]) for v in (q1, q2, dq1, dq2))))
-    h, _ = _arm.constraint(p, np.array([q1]), np.array([q2]))
-    pt = np.array(_arm.tip(p, q1, q2))
-    Jt = np.array([[-p["l1"] * math.sin(q1), -p["l2"] * math.sin(q2)],
-                   [p["l1"] * math.cos(q1), p["l2"] * math.cos(q2)]])
-    vt = Jt @ [dq1, dq2]
-    at = -np.array([p["l1"] * math.cos(q1) * dq1 ** 2 + p["l2"] * math.cos(q2) * dq2 ** 2,
-                    p["l1"] * math.sin(q1) * dq1 ** 2 + p["l2"] * math.sin(q2) * dq2 ** 2])
+    pt = np.array(_arm.tip(p, *q))
+    Jt = np.array([[-p["l1"] * math.sin(q[0]), -p["l2"] * math.sin(q[1])],
+                   [p["l1"] * math.cos(q[0]), p["l2"] * math.cos(q[1])]])
+    vt = Jt @ dq
+    at = -np.array([p["l1"] * math.cos(q[0]) * dq[0] ** 2 + p["l2"] * math.cos(q[1]) * dq[1] ** 2,
+                    p["l1"] * math.sin(q[0]) * dq[0] ** 2 + p["l2"] * math.sin(q[1]) * dq[1] ** 2])
     Jdq = 2 * vt @ vt + 2 * pt @ at             # d/dt(J) q' for h = |p|^2 - R^2
     al, be = exp.simulation.baumgarte.alpha, exp.simulation.baumgarte.beta
     K = np.zeros((3, 3))
     K[:2, :2] = M
-    K[:2, 2] = -(1 + KF) * J
+    K[:2, 2] = -(J + KF * o0["J"])
     K[2, :2] = J
-    rhs = np.concatenate([u0 - Cdq - F - G, [-Jdq - 2 * al * (J @ [dq1, dq2]) - be ** 2 * h[0]]])
+    rhs = np.concatenate([o0["u"] - Cdq - F - G, [-Jdq - 2 * al * (J @ dq) - be ** 2 * h[0]]])
     ddq1, ddq2, lam = np.linalg.solve(K, rhs)
-    # learning signal (documented in nfexp.controller.adaptation_error) and eqs. 4.8-4.9
-    gam, kD = ad.force_gain, float(np.mean(KD))
-    E = Ls - gam * (1 + KF) * J * (lam_d - lam) / kD
-    Eo = E[out]
-    ke = ad.k * n_ls
-    lin = Phi - np.sum(A * Rw, 1) - np.sum(B * C, 1)
-    dW = ad.F_W * (lin * Eo - ke * W)
-    dr = ad.F_r * (A * (W * Eo)[:, None] - ke * Rw)
-    dc = ad.F_c * (B * (W * Eo)[:, None] - ke * C)
-    dx = np.concatenate([[dq1, dq2, ddq1, ddq2], dW, dc.ravel(), dr.ravel()])
-    return dx, lam, E
+    o = _ctrl.outputs(cfg, t, q, dq, lam, W, C, R)
+    dW, dC, dR = _ctrl.derivative(cfg, o, W, C, R)
+    dx = np.concatenate([[dq[0], dq[1], ddq1, ddq2], dW, dC[:, 0], dC[:, 1], dR[:, 0], dR[:, 1]])
+    return dx, lam, o["E"]
 
 
 def _test_state(exp, t, seed=3):
     """A state on the circle, off the reference, with a rule base moved away from its grid."""
-    from nfexp.params import pack
-    from nfexp.reference import theta_ref
+    from conftest import theta_ref_of
+    from nfexp.build import pack
 
     pk = pack(exp)
-    NR = int(pk.n_rules)
+    NR = pk.controller.n_rules
     rng = np.random.default_rng(seed)
-    x = pk.x0.copy()
-    th_d, dth_d, _ = theta_ref(t, pk.P)
+    x = np.concatenate([pk.plant.xp0, pk.controller.z0])
+    th_d, dth_d, _ = theta_ref_of(pk.controller.P)(t)
     l1, l2, R = exp.plant.l1, exp.plant.l2, exp.constraint.radius
     delta = math.acos((R * R - l1 * l1 - l2 * l2) / (2 * l1 * l2))
     if exp.constraint.elbow == "up":
@@ -230,7 +197,7 @@ def test_adaptation_rates_match_eqs_4_8_4_9(force_gain, geometry):
     np.testing.assert_allclose(dx[4:], mine[4:], rtol=1e-9, atol=1e-12 * scale)
     np.testing.assert_allclose([row["E1"], row["E2"]], E, rtol=1e-9, atol=1e-14)
     if force_gain == 0.0:
-        assert E[0] == E[1] == row["s"]                     # the paper's law: E = L s
+        assert row["E1"] == row["E2"] == row["s"]           # the paper's law: E = L s
 
 
 def test_force_gain_changes_rates_by_the_E_term_only():
@@ -252,8 +219,7 @@ def test_force_gain_changes_rates_by_the_E_term_only():
     diff = dx1[4:] - dx0[4:]
     assert np.abs(diff).max() > 1e-3 * np.abs(dx0[4:]).max()
     # recompute gamma = 30 from gamma = 0 by scaling the E-proportional part rule by rule
-    from nfexp.params import pack
-    NR = int(pack(ex0).n_rules)
+    NR = (x.size - 4) // 5
     out = np.concatenate([[sub.output - 1] * (sub.inputs[0].n * sub.inputs[1].n)
                           for sub in ex0.controller.compensator.subsystems])
     ad = ex0.controller.adaptation
@@ -263,7 +229,7 @@ def test_force_gain_changes_rates_by_the_E_term_only():
     leak = np.concatenate([-ad.F_W * ke * W, -ad.F_c * ke * Cc, -ad.F_r * ke * Rr])
     per_E = (dx0[4:] - leak) / s                                 # the rate per unit of E at E = L s
     E1 = np.array([row1["E1"], row1["E2"]])[out]
-    scale_E = np.concatenate([E1, np.repeat(E1, 2), np.repeat(E1, 2)])
+    scale_E = np.tile(E1, 5)                                      # blocks W, c1, c2, r1, r2
     np.testing.assert_allclose(dx1[4:], leak + per_E * scale_E, rtol=1e-8, atol=1e-12 * np.abs(dx1[4:]).max())
 
 
@@ -334,8 +300,9 @@ import sys
 import numpy as np
 import nfexp.jit
 assert not nfexp.jit.ENABLED
-from nfexp.config import load_experiment, resolve
-from nfexp.simulate import simulate
+from nfexp.build import resolve
+from nfexp.config import load_experiment
+from nfexp.sim import simulate
 exp = resolve(load_experiment(sys.argv[1], sets=sys.argv[3:]))
 r = simulate(exp)
 np.savez(sys.argv[2], sig=r.signals.to_numpy(), rb=r.rulebase.to_numpy())
@@ -345,8 +312,9 @@ np.savez(sys.argv[2], sig=r.signals.to_numpy(), rb=r.rulebase.to_numpy())
 @pytest.mark.parametrize("mode", ["continuous", "sampled"])
 def test_plain_python_equals_compiled(tmp_path, mode):
     """NFEXP_JIT=0 runs the same functions uncompiled (measured: bit-identical here)."""
-    from nfexp.config import load_experiment, resolve
-    from nfexp.simulate import simulate
+    from nfexp.build import resolve
+    from nfexp.config import load_experiment
+    from nfexp.sim import simulate
 
     sets = ["simulation.t_end=0.05", f"simulation.controller={mode}"]
     script = tmp_path / "nojit.py"

@@ -6,13 +6,11 @@ import math
 import numpy as np
 import pytest
 
-from conftest import experiment
+from conftest import experiment, packed, rule_base, theta_ref_of
 
 
 def _packed(name="headline", sets=()):
-    from nfexp.params import pack
-
-    return pack(experiment(name, list(sets)))
+    return packed(name, list(sets))
 
 
 def _geometry(exp):
@@ -36,11 +34,9 @@ def _wrap(a):
 @pytest.mark.parametrize("radius", [0.2, 0.5, 0.65])
 @pytest.mark.parametrize("start_deg", [-75.0, 0.0, 30.0, 100.0, 170.0])
 def test_initial_state_on_circle_at_phi_d(elbow, radius, start_deg):
-    exp = experiment("headline", [f"constraint.elbow={elbow}", f"constraint.radius={radius}",
-                                  f"reference.path.start_deg={start_deg}"])
-    from nfexp.params import pack
-
-    x0 = pack(exp).x0
+    sets = [f"constraint.elbow={elbow}", f"constraint.radius={radius}", f"reference.path.start_deg={start_deg}"]
+    exp = experiment("headline", sets)
+    x0 = packed("headline", sets).plant.xp0
     l1, l2, R, hc = _geometry(exp)
     q1, q2, dq1, dq2 = x0[:4]
     x, y = _fk(l1, l2, q1, q2)
@@ -54,11 +50,9 @@ def test_initial_state_on_circle_at_phi_d(elbow, radius, start_deg):
 
 def test_initial_offset_and_velocity_stay_on_circle():
     """initial.theta_error moves the tip along the circle; initial.dtheta is a tangent velocity."""
-    exp = experiment("headline", ["simulation.initial.theta_error=0.1", "simulation.initial.dtheta=0.7",
-                                  "constraint.radius=0.6"])
-    from nfexp.params import pack
-
-    q1, q2, dq1, dq2 = pack(exp).x0[:4]
+    sets = ["simulation.initial.theta_error=0.1", "simulation.initial.dtheta=0.7", "constraint.radius=0.6"]
+    exp = experiment("headline", sets)
+    q1, q2, dq1, dq2 = packed("headline", sets).plant.xp0
     l1, l2, R, _ = _geometry(exp)
     x, y = _fk(l1, l2, q1, q2)
     assert math.hypot(x, y) == pytest.approx(R, abs=1e-13)
@@ -67,7 +61,7 @@ def test_initial_offset_and_velocity_stay_on_circle():
 
 
 def test_logged_initial_row_matches_reference():
-    from nfexp.simulate import simulate
+    from nfexp.sim import simulate
 
     exp = experiment("headline", ["simulation.t_end=0.01", "constraint.radius=0.35", "constraint.elbow=up"])
     df = simulate(exp).signals
@@ -115,16 +109,14 @@ def _switch_times(name, pa):
 
 @pytest.mark.parametrize("name", list(PROFILES))
 def test_theta_ref_derivatives_match_finite_differences(name):
-    from nfexp.reference import theta_ref
-
     exp = experiment("headline", COMMON + PROFILES[name])
-    P = _packed("headline", COMMON + PROFILES[name]).P
+    theta_ref = theta_ref_of(_packed("headline", COMMON + PROFILES[name]).controller.P)
     pa = exp.reference.path
     h = 1e-5
     ts = np.linspace(0.0, 7.9, 1581)
     sw = np.array(_switch_times(name, pa))
     ts = ts[np.min(np.abs(ts[:, None] - sw[None, :]), axis=1) > 20 * h]
-    f = lambda t: np.array(theta_ref(float(t), P))  # noqa: E731
+    f = lambda t: np.array(theta_ref(float(t)))  # noqa: E731
     moving = 0
     for t in ts:
         th, dth, ddth = f(t)
@@ -139,61 +131,57 @@ def test_theta_ref_derivatives_match_finite_differences(name):
 @pytest.mark.parametrize("name", ["quintic", "trapezoidal", "cycloidal"])
 def test_point_to_point_shape(name):
     """Start, end, midpoint and peak speed of each move, from the profile's formula."""
-    from nfexp.reference import theta_ref
-
     exp = experiment("headline", COMMON + PROFILES[name])
-    P = _packed("headline", COMMON + PROFILES[name]).P
+    theta_ref = theta_ref_of(_packed("headline", COMMON + PROFILES[name]).controller.P)
     pa = exp.reference.path
     t0, T, span = pa.t_start, pa.duration, pa.phi1 - pa.phi0
     l1, l2, _, hc = _geometry(exp)
     d = math.acos(hc)
     off = math.atan2(l2 * math.sin(d), l1 + l2 * math.cos(d))     # theta = phi + off (elbow down)
-    assert theta_ref(0.0, P) == pytest.approx((pa.phi0 + off, 0.0, 0.0), abs=1e-14)
-    assert theta_ref(t0 + T + 1.0, P) == pytest.approx((pa.phi1 + off, 0.0, 0.0), abs=1e-14)
-    th, dth, _ = theta_ref(t0 + T / 2, P)
+    assert theta_ref(0.0) == pytest.approx((pa.phi0 + off, 0.0, 0.0), abs=1e-14)
+    assert theta_ref(t0 + T + 1.0) == pytest.approx((pa.phi1 + off, 0.0, 0.0), abs=1e-14)
+    th, dth, _ = theta_ref(t0 + T / 2)
     assert th == pytest.approx(pa.phi0 + off + span / 2, abs=1e-12)   # all three are symmetric
     peak = {"quintic": 15.0 / 8.0, "cycloidal": 2.0, "trapezoidal": 1.0 / (1.0 - pa.accel_fraction)}[name]
     assert dth == pytest.approx(peak * span / T, rel=1e-12)
     ts = np.linspace(0, 8, 4001)
-    v = np.array([theta_ref(t, P)[1] for t in ts])
+    v = np.array([theta_ref(t)[1] for t in ts])
     assert v.max() == pytest.approx(peak * span / T, rel=1e-3) and v.min() >= -1e-15
 
 
 def test_periodic_motion_is_periodic_and_mirrored():
-    from nfexp.reference import theta_ref
-
-    P = _packed("headline", COMMON + PROFILES["periodic"]).P
+    theta_ref = theta_ref_of(_packed("headline", COMMON + PROFILES["periodic"]).controller.P)
     exp = experiment("headline", COMMON + PROFILES["periodic"])
     pa = exp.reference.path
     t0, T, dw = pa.t_start, pa.duration, pa.dwell
     period = 2 * (T + dw)
     for tau in np.linspace(0.01, T - 0.01, 17):
-        fwd = theta_ref(t0 + tau, P)
-        again = theta_ref(t0 + 2 * period + tau, P)
-        back = theta_ref(t0 + T + dw + (T - tau), P)       # the way back at the mirrored time
+        fwd = theta_ref(t0 + tau)
+        again = theta_ref(t0 + 2 * period + tau)
+        back = theta_ref(t0 + T + dw + (T - tau))       # the way back at the mirrored time
         assert again == pytest.approx(fwd, abs=1e-12)
         assert back[0] == pytest.approx(fwd[0], abs=1e-12)
         assert back[1] == pytest.approx(-fwd[1], abs=1e-12)
-    th_hold = theta_ref(t0 + T + dw / 2, P)
+    th_hold = theta_ref(t0 + T + dw / 2)
     assert th_hold[1] == th_hold[2] == 0.0
-    assert theta_ref(t0 + period - dw / 2, P)[0] == pytest.approx(theta_ref(0.0, P)[0], abs=1e-14)
+    assert theta_ref(t0 + period - dw / 2)[0] == pytest.approx(theta_ref(0.0)[0], abs=1e-14)
 
 
 @pytest.mark.parametrize("unit", ["lambda", "N"])
 def test_force_ref_profiles(unit):
-    from nfexp.reference import force_ref
+    from nfexp.models.reference import force_ref
 
     R = 0.5
     scale = 1.0 / (2 * R) if unit == "N" else 1.0          # F_tip = 2 R lam (NOTES.md)
     base = [f"reference.force.unit={unit}", "reference.force.value=12.0", "reference.force.t_start=0.5"]
 
-    P = _packed("headline", base + ["reference.force.profile=constant"]).P
+    P = _packed("headline", base + ["reference.force.profile=constant"]).controller.P
     assert force_ref(0.0, P) == force_ref(3.0, P) == pytest.approx(12.0 * scale)
 
-    P = _packed("headline", base + ["reference.force.profile=step"]).P
+    P = _packed("headline", base + ["reference.force.profile=step"]).controller.P
     assert force_ref(0.49, P) == 0.0 and force_ref(0.5, P) == pytest.approx(12.0 * scale)
 
-    P = _packed("headline", base + ["reference.force.profile=quintic_ramp", "reference.force.rise_time=2.0"]).P
+    P = _packed("headline", base + ["reference.force.profile=quintic_ramp", "reference.force.rise_time=2.0"]).controller.P
     ts = np.linspace(0, 4, 801)
     lam = np.array([force_ref(t, P) for t in ts])
     assert np.all(lam[ts <= 0.5] == 0.0)
@@ -204,7 +192,7 @@ def test_force_ref_profiles(unit):
     assert force_ref(0.5 + 2 * tau, P) == pytest.approx(12.0 * scale * (10 * tau**3 - 15 * tau**4 + 6 * tau**5))
 
     P = _packed("headline", base + ["reference.force.profile=sine", "reference.force.amplitude=3.0",
-                                    "reference.force.frequency=2.0"]).P
+                                    "reference.force.frequency=2.0"]).controller.P
     for t in (0.5, 0.6, 1.37):
         assert force_ref(t, P) == pytest.approx(scale * (12.0 + 3.0 * math.sin(2 * math.pi * 2.0 * (t - 0.5))))
 
@@ -227,7 +215,7 @@ def _phi_ref(X, c, r):
 
 
 def test_phi_and_grads_finite_differences():
-    from nfexp.fuzzy import phi_and_grads
+    from nfexp.models.fuzzy import phi_and_grads
 
     rng = np.random.default_rng(1)
     c, r = _random_rules(rng)
@@ -248,35 +236,33 @@ def test_phi_and_grads_finite_differences():
 
 
 def test_kernel_matches_vectorised():
-    from nfexp.fuzzy import phi_and_grads, subsystem_eval
+    """nfexp.models.fuzzy.premises (the per-step kernel) against the vectorised numpy form."""
+    from nfexp.layout import RULE_WORK, RW
+    from nfexp.models.fuzzy import phi_and_grads, premises
 
     rng = np.random.default_rng(2)
-    n_before, nr = 6, 12                       # the evaluated subsystem does not start at rule 0
-    NR = n_before + nr
+    NR = 18
     c, r = _random_rules(rng, NR)
     w = rng.normal(size=NR)
-    oW, oC, oR = 4, 4 + NR, 4 + 3 * NR
-    x = np.concatenate([rng.normal(size=4), w, c.ravel(), r.ravel()])
-    for x1, x2 in [(0.3, -0.2), (-1.1, 0.9), (0.0, 0.0)]:
-        phi = np.full(NR, np.nan)
-        dphi_dc = np.full((NR, 2), np.nan)
-        dphi_dr = np.full((NR, 2), np.nan)
-        g = subsystem_eval(x1, x2, x, oW, oC, oR, n_before, nr, phi, dphi_dc, dphi_dr)
-        sl = slice(n_before, NR)
-        pv, dcv, drv = phi_and_grads(np.array([[x1, x2]]), c[sl], r[sl])
-        np.testing.assert_allclose(phi[sl], pv[0], rtol=1e-13, atol=1e-300)
-        np.testing.assert_allclose(dphi_dc[sl], dcv[0], rtol=1e-13, atol=1e-300)
-        np.testing.assert_allclose(dphi_dr[sl], drv[0], rtol=1e-13, atol=1e-300)
-        assert g == pytest.approx(float(w[sl] @ pv[0]), rel=1e-13)
-        assert np.all(np.isnan(phi[:n_before]))            # other subsystems' rows untouched
+    z = np.concatenate([w, c[:, 0], c[:, 1], r[:, 0], r[:, 1]])
+    X = rng.uniform(-1.5, 1.5, size=(NR, 2))            # every rule its own inputs
+    Rw = np.full((len(RULE_WORK), NR), np.nan)
+    Rw[RW.x1], Rw[RW.x2] = X[:, 0], X[:, 1]
+    premises(z, Rw)
+    for j in range(NR):
+        pv, dcv, drv = phi_and_grads(X[j:j + 1], c[j:j + 1], r[j:j + 1])
+        assert Rw[RW.phi, j] == pytest.approx(pv[0, 0], rel=1e-13, abs=1e-300)
+        np.testing.assert_allclose([Rw[RW.dphi_dc1, j], Rw[RW.dphi_dc2, j]], dcv[0, 0], rtol=1e-13, atol=1e-300)
+        np.testing.assert_allclose([Rw[RW.dphi_dr1, j], Rw[RW.dphi_dr2, j]], drv[0, 0], rtol=1e-13, atol=1e-300)
+    assert np.all(np.isfinite(Rw[:5])) and np.abs(Rw[RW.phi]).max() > 0.1
 
 
 # ----------------------------------------------------------------------------- offline fit (eq. 3.7)
 
 
 def _g_nominal(exp, target, x1, x2):
-    """g1..g6 of eq. 3.7 from the physical data, on the paper's default inputs."""
-    pl = exp.plant
+    """g1..g6 of eq. 3.7 from the controller's nominal physical data, on the paper's default inputs."""
+    pl = exp.controller.model
     m1, m2, l1, l2, lc1, lc2, I1, I2 = pl.m1, pl.m2, pl.l1, pl.l2, pl.lc1, pl.lc2, pl.I1, pl.I2
     g = pl.g
     a1 = m1 * lc1 ** 2 + I1 + m2 * l1 ** 2
@@ -284,7 +270,8 @@ def _g_nominal(exp, target, x1, x2):
     a3 = m2 * lc2 ** 2 + I2
     a6 = (m1 * lc1 + m2 * l1) * g
     a7 = m2 * lc2 * g
-    _, _, _, hc = _geometry(exp)
+    R = exp.constraint.radius
+    hc = (R * R - l1 * l1 - l2 * l2) / (2 * l1 * l2)
     sq = math.sqrt(1 - hc * hc)
     return {
         "g1": lambda th, dv: (a1 + a2 * hc) * dv,
@@ -304,15 +291,10 @@ def _my_mfs(inp):
 
 
 def _fit_case(sets):
-    from nfexp.params import pack
-
-    exp = experiment("paper-pretrained", ["constraint.radius=0.6"] + list(sets))   # hc != 0
-    pk = pack(exp)
-    NR = pk.n_rules
-    W0 = pk.x0[4:4 + NR]
-    C0 = pk.x0[4 + NR:4 + 3 * NR].reshape(NR, 2)
-    R0 = pk.x0[4 + 3 * NR:].reshape(NR, 2)
-    return exp, W0, C0, R0
+    sets = ["constraint.radius=0.6"] + list(sets)                                 # hc != 0
+    exp = experiment("paper-pretrained", sets)
+    ctl = packed("paper-pretrained", sets).controller
+    return (exp, *rule_base(ctl.z0, ctl.n_rules))
 
 
 def test_fit_is_ridge_least_squares_to_eq_3_7():

@@ -41,7 +41,7 @@ def _disturbed_yaml(tmp_path):
 
 def _run_folder(path, sets, base):
     from nfexp.config import load_experiment
-    from nfexp.results import run_to_folder
+    from nfexp.runs import run_to_folder
 
     run = run_to_folder(load_experiment(path, sets=list(sets)), base)
     assert run.status == "ok", run.message
@@ -193,7 +193,7 @@ UNFORCED = ["plant.b1=0", "plant.b2=0", "controller.compensator.type=none",
 
 
 def _energy_drift(dt, extra=()):
-    from nfexp.simulate import simulate
+    from nfexp.sim import simulate
 
     exp = experiment("headline", UNFORCED + [f"simulation.dt={dt}"] + list(extra))
     r = simulate(exp)
@@ -261,7 +261,7 @@ def test_metrics_file_recomputed_from_parquet(tmp_path):
     import json
 
     from nfexp.config import load_experiment
-    from nfexp.results import run_to_folder
+    from nfexp.runs import run_to_folder
 
     run = run_to_folder(load_experiment(EXPERIMENTS / "headline.yaml", sets=[f"simulation.t_end={T_END}"]),
                         tmp_path)

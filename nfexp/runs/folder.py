@@ -6,7 +6,7 @@ Files of a run:
   reproduces the run: a run is a pure function of this file);
 * ``timeseries.parquet``  - the signal table, one row per output sample (README: results files);
 * ``rulebase.parquet``    - t, then every weight, centre and width, every ``output.rulebase_every`` steps;
-* ``metrics.json``        - :func:`nfexp.metrics.compute_metrics` plus timing;
+* ``metrics.json``        - :func:`nfexp.runs.metrics.compute_metrics` plus timing;
 * ``run.json``            - status, message, versions, git commit, seed, start time, wall time.
 
 A run folder is created exclusively (never reused); a failed or diverged run still writes what
@@ -18,16 +18,18 @@ import json
 import os
 import platform
 import secrets
-import subprocess
-import sys
+import shlex
 import time
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
-from . import __version__
-from .config import dump_yaml
+from ..build.resolve import resolve
+from ..config.loader import dump_yaml
+from ..sim import simulate
+from ..version import __version__
 from .metrics import compute_metrics
+from .provenance import git_commit, package_versions
 
 
 @dataclass
@@ -54,39 +56,12 @@ def new_run_folder(base: Path, name: str) -> Path:
     raise RuntimeError(f"could not create a new run folder under {parent}")
 
 
-def git_commit() -> str | None:
-    try:
-        here = Path(__file__).resolve().parent
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True, timeout=5)
-        if out.returncode != 0:
-            return None
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
-                               capture_output=True, text=True, timeout=5).stdout.strip()
-        return out.stdout.strip() + ("-dirty" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        return None
-
-
-def package_versions() -> dict:
-    from importlib.metadata import PackageNotFoundError, version
-
-    vers = {"python": platform.python_version()}
-    for p in ("numpy", "scipy", "numba", "pandas", "pyarrow", "pydantic", "typer", "pyyaml"):
-        try:
-            vers[p] = version(p)
-        except PackageNotFoundError:
-            vers[p] = None
-    return vers
-
-
-def run_to_folder(exp, base: str | Path | None = None) -> Run:
+def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None = None) -> Run:
     """Resolve, simulate and write a run; returns :class:`Run`.
 
     ``exp`` must be validated (:func:`nfexp.config.load_experiment`); it is resolved here.
+    ``command`` is the command line the user typed (the CLI passes it); from Python it is absent.
     """
-    from .config import resolve
-    from .simulate import simulate
-
     started = datetime.now(timezone.utc)
     t_wall = time.perf_counter()
     res = resolve(exp)
@@ -99,7 +74,7 @@ def run_to_folder(exp, base: str | Path | None = None) -> Run:
         "seed": res.seed,
         "name": res.name,
         "started_utc": started.isoformat(timespec="seconds"),
-        "command": " ".join(sys.argv),
+        "command": shlex.join(command) if command is not None else None,
         "host": platform.node(),
         "packages": package_versions(),
         "jit": os.environ.get("NFEXP_JIT", "1") != "0",
@@ -121,10 +96,15 @@ def run_to_folder(exp, base: str | Path | None = None) -> Run:
         return Run(folder, "failed", record["message"], {}, record)
     record.update(status=sim.status, message=sim.message, t_stop=sim.t_stop,
                   wall_s=time.perf_counter() - t_wall, kernel_wall_s=sim.wall_s,
-                  n_rules=int(sim.packed.n_rules), n_states=int(sim.packed.x0.shape[0]),
-                  lumped=dict(zip([f"a{i}" for i in range(1, 8)], map(float, res.plant.lumped()))))
+                  n_rules=int(sim.packed.controller.n_rules),
+                  n_states=4 + int(sim.packed.controller.z0.shape[0]),
+                  lumped=_named_a(res.plant.lumped()), nominal_lumped=_named_a(res.controller.model.lumped()))
     _write_json(folder / "run.json", record)
     return Run(folder, sim.status, sim.message, m, record)
+
+
+def _named_a(a) -> dict:
+    return {f"a{i + 1}": float(v) for i, v in enumerate(a)}
 
 
 def _write_json(path: Path, obj) -> None:

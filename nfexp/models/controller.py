@@ -1,0 +1,254 @@
+"""The hybrid position/force controller as a model of its own (eqs. 3.1, 3.5, 4.6-4.10).
+
+The controller has its own parameter block ``P`` (layout :data:`nfexp.layout.PC`: its nominal
+model, gains, rates, robust constants and both references), its rule-base structure ``NF``
+(:data:`nfexp.layout.NF`), its state ``z = [W, c, r]`` and its inputs q1, q2, dq1, dq2 and the
+measured force lam.  Two functions are the whole model; every loop (continuous, sampled, the
+co-simulation master, the C FMU) calls these and nothing else:
+
+* :func:`controller_outputs`    - y = outputs(t, inputs, z): the references theta_d and lam_d,
+  the tracking signals (eq. 3.1), the compensator f_hat (eq. 4.6), the control u and its parts
+  (eq. 3.5, robust term eq. 4.10), the learning signal E; layout :data:`nfexp.layout.CO`, then
+  one ghat_k per subsystem;
+* :func:`controller_derivative` - dz/dt (eqs. 4.8-4.9) at the point of the last outputs call.
+
+:func:`controller_outputs` runs in two stages, :func:`controller_motion` (everything that does not
+depend on the measured force) and :func:`controller_force` (the force law and E, which do).  The
+outputs are affine in the measured force, du/dlam = K_F J^T (:func:`force_feedthrough`); the
+continuous loop uses the two stages to close that algebraic loop exactly
+(:func:`nfexp.sim.loops.closed_loop`).
+
+Sign conventions of the logged parts: u = uc + upd - uf - ur with uc = f_hat, upd = K_D L s,
+uf = J^T (lam_d + K_F lam_tilde), ur = sigma, L = [1, 1]^T on the circle (eq. 2.8).
+
+The robust term, whose D and Y the paper leaves open, is sigma = -K_z (||W|| + W_max) Ls /
+(||Ls|| + eps) (our choice: a smoothed sliding term scaled by the current weight norm).
+"""
+import math
+
+from ..jit import jit
+from ..layout import CO, CO_N, COMPENSATORS, NF as NFC, PC, RS, RW, TRACKING
+from .arm import g_functions
+from .fuzzy import premises
+from .geometry import circle, elbow_geometry
+from .reference import force_ref, path_ref
+
+SQRT2 = math.sqrt(2.0)
+_COMP = COMPENSATORS.code
+_TR = TRACKING.index
+
+
+@jit
+def tracking_signals(t, q1, dq1, P, y):
+    """The references and eq. 3.1 with theta = q1 (eq. 2.7), into y (layout CO).
+
+    e = theta_d - theta, s = de + Lambda e, v = dtheta_d + Lambda e, dv = ddtheta_d + Lambda de,
+    theta_d = phi_d + theta_offset (the controller's inverse kinematics), lam_d = lam_d(t).
+    """
+    phi_d, dphi_d, ddphi_d = path_ref(t, P)
+    theta_d = phi_d + P[PC.theta_offset]
+    lam = P[PC.Lambda]
+    e = theta_d - q1
+    de = dphi_d - dq1
+    y[CO.theta] = q1
+    y[CO.dtheta] = dq1
+    y[CO.v] = dphi_d + lam * e
+    y[CO.dv] = ddphi_d + lam * de
+    y[CO.e] = e
+    y[CO.de] = de
+    y[CO.s] = de + lam * e
+    y[CO.theta_d] = theta_d
+    y[CO.dtheta_d] = dphi_d
+    y[CO.ddtheta_d] = ddphi_d
+    y[CO.phi_d] = phi_d
+    y[CO.lam_d] = force_ref(t, P)
+
+
+@jit
+def compensator(z, P, NF, Rw, y):
+    """f_hat = [f_nf1, f_nf2] (eq. 4.6); writes each subsystem's ghat_k to y[CO_N + k].
+
+    P[PC.compensator]: none (f_hat = 0), exact (the nominal f of eq. 3.4, split as g1..g6),
+    neuro_fuzzy (each subsystem's W^T Phi on its two input signals, eq. 4.2).
+    """
+    comp = int(P[PC.compensator])
+    n_sub = NF.shape[0]
+    f1 = 0.0
+    f2 = 0.0
+    if comp == _COMP.none:
+        for k in range(n_sub):
+            y[CO_N + k] = 0.0
+        return f1, f2
+    if comp == _COMP.exact:
+        g = g_functions(P[PC.a1:PC.a7 + 1], P[PC.sin_delta], P[PC.cos_delta], P[PC.delta],
+                        y[_TR.theta], y[_TR.dtheta], y[_TR.v], y[_TR.dv])
+        for k in range(n_sub):
+            y[CO_N + k] = g[NF[k, NFC.target]]
+        return g[0] + g[1] + g[2], g[3] + g[4] + g[5]
+    for k in range(n_sub):
+        first = NF[k, NFC.first]
+        x1 = y[NF[k, NFC.input1]]
+        x2 = y[NF[k, NFC.input2]]
+        for j in range(first, first + NF[k, NFC.n1] * NF[k, NFC.n2]):
+            Rw[RW.x1, j] = x1
+            Rw[RW.x2, j] = x2
+    premises(z, Rw)
+    for k in range(n_sub):
+        first = NF[k, NFC.first]
+        gk = 0.0
+        for j in range(first, first + NF[k, NFC.n1] * NF[k, NFC.n2]):
+            gk += z[j] * Rw[RW.phi, j]
+        y[CO_N + k] = gk
+        if NF[k, NFC.output] == 0:
+            f1 += gk
+        else:
+            f2 += gk
+    return f1, f2
+
+
+@jit
+def weight_norm(z):
+    """||W_hat|| (Frobenius norm of all conclusions: the W block of z)."""
+    acc = 0.0
+    for j in range(z.shape[0] // 5):
+        acc += z[j] * z[j]
+    return math.sqrt(acc)
+
+
+@jit
+def controller_motion(t, q1, q2, dq1, dq2, z, P, NF, Rw, y):
+    """Stage 1 of the outputs: references, tracking signals, the controller's J, f_hat, ||W||."""
+    tracking_signals(t, q1, dq1, P, y)
+    _, J1, J2, _ = circle(q1, q2, dq1, dq2, P[PC.l1], P[PC.l2], P[PC.R])
+    y[CO.J1] = J1
+    y[CO.J2] = J2
+    f1, f2 = compensator(z, P, NF, Rw, y)
+    y[CO.uc1] = f1
+    y[CO.uc2] = f2
+    y[CO.W_norm] = weight_norm(z)
+
+
+@jit
+def controller_force(lam_meas, P, y):
+    """Stage 2 of the outputs: eq. 3.5 and the learning signal, from stage 1 and the measured force.
+
+    u = f_hat + K_D L s - J^T (lam_d + K_F lam_tilde) - sigma, lam_tilde = lam_d - lam_meas,
+    sigma = -K_z (||W|| + W_max) L s / (||L s|| + eps) (eq. 4.10, our choice of D and Y);
+    E = L s - gamma (1 + K_F) J^T lam_tilde / k_D (gamma = 0: the paper's law, E = L s;
+    k_D the mean K_D entry): in quasi-steady state E ~ (P_L f_err + gamma P_J f_err) / k_D, so
+    the normal part of the model error is learnt too.
+    """
+    s = y[CO.s]
+    lam_d = y[CO.lam_d]
+    J1 = y[CO.J1]
+    J2 = y[CO.J2]
+    upd1 = P[PC.K_D1] * s
+    upd2 = P[PC.K_D2] * s
+    lam_t = lam_d - lam_meas
+    lam_f = lam_d + P[PC.K_F] * lam_t
+    uf1 = J1 * lam_f
+    uf2 = J2 * lam_f
+    n_ls = SQRT2 * abs(s)
+    gain = P[PC.K_z] * (y[CO.W_norm] + P[PC.W_max]) / (n_ls + P[PC.eps])
+    ur1 = -gain * s
+    ur2 = -gain * s
+    y[CO.lam_tilde] = lam_t
+    y[CO.upd1] = upd1
+    y[CO.upd2] = upd2
+    y[CO.uf1] = uf1
+    y[CO.uf2] = uf2
+    y[CO.ur1] = ur1
+    y[CO.ur2] = ur2
+    y[CO.u1] = y[CO.uc1] + upd1 - uf1 - ur1
+    y[CO.u2] = y[CO.uc2] + upd2 - uf2 - ur2
+    E1 = s
+    E2 = s
+    gam = P[PC.gamma]
+    if gam != 0.0:
+        k = gam * (1.0 + P[PC.K_F]) * lam_t / P[PC.K_D_mean]
+        E1 -= k * J1
+        E2 -= k * J2
+    y[CO.E1] = E1
+    y[CO.E2] = E2
+
+
+@jit
+def force_feedthrough(P, y):
+    """du/dlam_meas = K_F J^T (the controller's J, from stage 1): u is affine in the measured force."""
+    return P[PC.K_F] * y[CO.J1], P[PC.K_F] * y[CO.J2]
+
+
+@jit
+def controller_outputs(t, q1, q2, dq1, dq2, lam_meas, z, P, NF, Rw, y):
+    """The controller's outputs y (layout CO, then ghat_k) from its inputs, parameters and state.
+
+    ``Rw`` is its workspace (layout RW: the premises and their derivatives at this point, reused
+    by :func:`controller_derivative`).
+    """
+    controller_motion(t, q1, q2, dq1, dq2, z, P, NF, Rw, y)
+    controller_force(lam_meas, P, y)
+
+
+@jit
+def controller_derivative(z, P, NF, Rw, y, dz):
+    """dz/dt of the rule base (eqs. 4.8-4.9), rule by rule, at the last outputs call.
+
+    With E (y[E1] or y[E2], by the rule's output) in place of L s and the e-modification on ||L s||:
+    dW_j  = F_W [(phi_j - A_j^T r_j - B_j^T c_j) E - k ||Ls|| w_j]
+    dr_ji = F_r [dphi_j/dr_ji w_j E - k ||Ls|| r_ji]
+    dc_ji = F_c [dphi_j/dc_ji w_j E - k ||Ls|| c_ji]
+    Each class can be switched off (adapt_W, adapt_c, adapt_r); with another compensator than the
+    rule base nothing adapts.
+    """
+    NR = Rw.shape[1]
+    if int(P[PC.compensator]) != _COMP.neuro_fuzzy:
+        for i in range(5 * NR):
+            dz[i] = 0.0
+        return
+    fw = P[PC.F_W] * P[PC.adapt_W]
+    fc = P[PC.F_c] * P[PC.adapt_c]
+    fr = P[PC.F_r] * P[PC.adapt_r]
+    ke = P[PC.k] * (SQRT2 * abs(y[CO.s]))
+    for k in range(NF.shape[0]):
+        Ek = y[CO.E1] if NF[k, NFC.output] == 0 else y[CO.E2]
+        first = NF[k, NFC.first]
+        for j in range(first, first + NF[k, NFC.n1] * NF[k, NFC.n2]):
+            Rw[RW.E, j] = Ek
+    W = z[0:NR]
+    c1 = z[RS.c1 * NR:RS.c1 * NR + NR]
+    c2 = z[RS.c2 * NR:RS.c2 * NR + NR]
+    r1 = z[RS.r1 * NR:RS.r1 * NR + NR]
+    r2 = z[RS.r2 * NR:RS.r2 * NR + NR]
+    dW = dz[0:NR]
+    dc1 = dz[RS.c1 * NR:RS.c1 * NR + NR]
+    dc2 = dz[RS.c2 * NR:RS.c2 * NR + NR]
+    dr1 = dz[RS.r1 * NR:RS.r1 * NR + NR]
+    dr2 = dz[RS.r2 * NR:RS.r2 * NR + NR]
+    phi = Rw[RW.phi]
+    A1 = Rw[RW.dphi_dr1]
+    A2 = Rw[RW.dphi_dr2]
+    B1 = Rw[RW.dphi_dc1]
+    B2 = Rw[RW.dphi_dc2]
+    E = Rw[RW.E]
+    for j in range(NR):
+        w = W[j]
+        lin = (phi[j] - (A1[j] * r1[j] + A2[j] * r2[j])) - (B1[j] * c1[j] + B2[j] * c2[j])
+        dW[j] = fw * (lin * E[j] - ke * w)
+        dr1[j] = fr * (A1[j] * w * E[j] - ke * r1[j])
+        dr2[j] = fr * (A2[j] * w * E[j] - ke * r2[j])
+        dc1[j] = fc * (B1[j] * w * E[j] - ke * c1[j])
+        dc2[j] = fc * (B2[j] * w * E[j] - ke * c2[j])
+
+
+@jit
+def controller_calculated_parameters(P):
+    """Fill the calculatedParameter slots of a controller block from its parameters.
+
+    delta, sin delta, cos delta, theta_offset (eq. 2.7, the nominal geometry) and the mean K_D.
+    """
+    d, sd, cd, off = elbow_geometry(P[PC.l1], P[PC.l2], P[PC.R], P[PC.elbow])
+    P[PC.delta] = d
+    P[PC.sin_delta] = sd
+    P[PC.cos_delta] = cd
+    P[PC.theta_offset] = off
+    P[PC.K_D_mean] = 0.5 * (P[PC.K_D1] + P[PC.K_D2])

@@ -1,0 +1,111 @@
+"""Disturbances: torques tau_d on the joints (eq. 2.5) and noise on the force sensor.
+
+The events are a table (layout :data:`nfexp.layout.DT`), evaluated at any time t by
+:func:`disturbance` inside the kernels.  Noise events read a table of unit-RMS noise on the
+grid ``noise_dt`` (dt / 2: the RK4 stage times), made by :class:`NoiseStream`.
+
+* torque_step / torque_sine / torque_noise add to tau_d1 or tau_d2 while t_start <= t < t_end;
+* force_noise adds to the *measured* force (the controller sees it, the plant does not).
+
+Band-limited noise (our choice): seeded white Gaussian noise through a causal 4th-order
+Butterworth low-pass, started in its stationary state and scaled by the filter's exact noise
+gain, so its RMS is the requested one in expectation.  It is causal and streamed: a realisation
+depends only on its seeds, the grid and the bandwidth, so a shorter run sees a prefix of a longer
+one, and a run can be made chunk by chunk.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..jit import jit
+from ..layout import DISTURBANCE_KINDS, DISTURBANCE_TARGETS, DT
+
+_K = DISTURBANCE_KINDS.code
+_T = DISTURBANCE_TARGETS.code
+
+
+@jit
+def disturbance(t, DIST, NOISE, noise_dt, noise_t0):
+    """(tau_d1, tau_d2, force-measurement noise) at time t; torques in N m, noise in N/m.
+
+    NOISE[row, k] is the unit-RMS noise of row ``row`` at time noise_t0 + k noise_dt (linear
+    interpolation between grid points; the RK4 stage times are grid points).
+    """
+    td1 = 0.0
+    td2 = 0.0
+    nl = 0.0
+    for i in range(DIST.shape[0]):
+        if t < DIST[i, DT.t_start] or t >= DIST[i, DT.t_end]:
+            continue
+        kind = int(DIST[i, DT.kind])
+        amp = DIST[i, DT.amplitude]
+        if kind == _K.torque_step:
+            val = amp
+        elif kind == _K.torque_sine:
+            val = amp * math.sin(2.0 * math.pi * DIST[i, DT.frequency] * (t - DIST[i, DT.t_start])
+                                 + DIST[i, DT.phase])
+        else:
+            row = int(DIST[i, DT.noise_row])
+            zz = (t - noise_t0) / noise_dt
+            k = int(math.floor(zz))
+            last = NOISE.shape[1] - 1
+            if k >= last:
+                val = amp * NOISE[row, last]
+            elif k < 0:
+                val = amp * NOISE[row, 0]
+            else:
+                fr = zz - k
+                val = amp * ((1.0 - fr) * NOISE[row, k] + fr * NOISE[row, k + 1])
+        tgt = int(DIST[i, DT.target])
+        if tgt == _T.joint1:
+            td1 += val
+        elif tgt == _T.joint2:
+            td2 += val
+        else:
+            nl += val
+    return td1, td2, nl
+
+
+class NoiseStream:
+    """Unit-RMS band-limited Gaussian noise on a grid of spacing ``dt``, generated in order.
+
+    ``seed`` is a sequence of ints (numpy ``SeedSequence`` entropy); ``bandwidth`` the cut-off of
+    the 4th-order Butterworth in Hz (at or above 0.95 x Nyquist the noise is white).  The filter
+    starts in its stationary state (a burn-in of 23 of its slowest time constants) and the output is divided by
+    the filter's noise gain sqrt(sum h_n^2), so E[x^2] = 1.  ``take(n)`` returns the next n samples.
+    """
+
+    def __init__(self, seed, bandwidth: float, dt: float):
+        self.rng = np.random.default_rng(np.random.SeedSequence(list(seed)))
+        nyq = 0.5 / dt
+        self.sos = None
+        self.zi = None
+        self.gain = 1.0
+        if bandwidth < 0.95 * nyq:
+            from scipy.signal import butter, sosfilt
+
+            self._sosfilt = sosfilt
+            self.sos = butter(4, bandwidth, fs=1.0 / dt, output="sos")
+            # the slowest pole of a 4th-order Butterworth decays at 2 pi bandwidth sin(pi/8):
+            # 60 / (2 pi bandwidth) seconds are 23 of its time constants, so the impulse response
+            # over that span holds all of the filter's energy to round-off, and a burn-in as long
+            # leaves the state stationary
+            n_tail = int(math.ceil(60.0 / (2.0 * math.pi * bandwidth * dt))) + 64
+            imp = np.zeros(n_tail)
+            imp[0] = 1.0
+            h = sosfilt(self.sos, imp)
+            self.gain = float(np.sqrt(np.sum(h * h)))
+            self.zi = np.zeros((self.sos.shape[0], 2))
+            self._burn_in(n_tail)
+
+    def _burn_in(self, n: int) -> None:
+        _, self.zi = self._sosfilt(self.sos, self.rng.standard_normal(n), zi=self.zi)
+
+    def take(self, n: int) -> np.ndarray:
+        white = self.rng.standard_normal(n)
+        if self.sos is None:
+            return white
+        out, self.zi = self._sosfilt(self.sos, white, zi=self.zi)
+        return out / self.gain

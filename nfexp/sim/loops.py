@@ -1,0 +1,259 @@
+"""The simulation loops: the controller and the plant side by side, integrated in time.
+
+* ``continuous`` - controller and plant are one ODE in x = [q, dq, z] (4 + 5 NR states; 274 with
+  the paper's rule base), integrated by fixed-step RK4 (:func:`run_continuous`, compiled) or by
+  scipy's DOP853 (:mod:`nfexp.sim.ivp`).  The controller's outputs depend directly on the force it
+  measures, and the force on the outputs: :func:`closed_loop` closes that loop exactly.
+* ``sampled`` - the twin of a co-simulation (:func:`run_sampled`): every ``controller_dt`` the
+  controller reads q, dq and the force measured just before (under the previous held u), computes
+  its outputs u_k (held, zero-order) and takes one explicit Euler step of its laws; the plant is
+  integrated by RK4 under the held u.
+
+Every loop logs, for each output sample, the accelerations and lambda solved together at that
+instant, so the signal table satisfies the equations of motion row by row; the rule-base table
+logs the rule base the controller used at that instant.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..jit import jit
+from ..layout import (CO, CO_N, COMPENSATORS, CONTROLLER_OUTPUTS, NF as NFC, PC, PLANT_OUTPUTS, PO, PP,
+                      RULE_WORK, SG, SG_N, SIG_FROM_CO, SIG_FROM_PO)
+from ..models.arm import g_functions
+from ..models.controller import (controller_derivative, controller_force, controller_motion,
+                                 controller_outputs, force_feedthrough, tracking_signals)
+from ..models.disturbances import disturbance
+from ..models.plant import plant_outputs, plant_rk4_step, plant_segment, plant_solve
+
+STATUS_OK, STATUS_DIVERGED = 0, 1
+_NEURO_FUZZY = COMPENSATORS.code.neuro_fuzzy
+_CO_SRC = np.array([c for _, c in SIG_FROM_CO], dtype=np.int64)
+_CO_DST = np.array([s for s, _ in SIG_FROM_CO], dtype=np.int64)
+_PO_SRC = np.array([p for _, p in SIG_FROM_PO], dtype=np.int64)
+_PO_DST = np.array([s for s, _ in SIG_FROM_PO], dtype=np.int64)
+N_CO = len(CONTROLLER_OUTPUTS)
+N_PO = len(PLANT_OUTPUTS)
+
+
+@jit
+def closed_loop(t, xp, z, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, a, Rw, yc, dz):
+    """The continuous closed loop at (t, xp, z): outputs yc, dz/dt and (ddq1, ddq2, lam, h, td1, td2, noise).
+
+    The one adapter that closes the algebraic loop through the measured force.  The controller's
+    outputs are affine in what it measures, u(lam_meas) = u(noise) + D lam with D = K_F J_c^T
+    (:func:`nfexp.models.controller.force_feedthrough`), so:
+      1. the controller's motion stage, then its force stage at lam_meas = noise (u with lam = 0);
+      2. the plant's KKT system with that u and the feedthrough D, which solves q'' and lam together;
+      3. the controller's force stage again at lam_meas = lam + noise: the outputs at the solution;
+      4. the learning laws at that point.
+    """
+    td1, td2, noise = disturbance(t, DIST, NOISE, noise_dt, 0.0)
+    controller_motion(t, xp[0], xp[1], xp[2], xp[3], z, Pc, NF, Rw, yc)
+    controller_force(noise, Pc, yc)
+    D1, D2 = force_feedthrough(Pc, yc)
+    plant_segment(t, SEG, a)
+    ddq1, ddq2, lam, h = plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], yc[CO.u1], yc[CO.u2], td1, td2, D1, D2)
+    controller_force(lam + noise, Pc, yc)
+    controller_derivative(z, Pc, NF, Rw, yc, dz)
+    return ddq1, ddq2, lam, h, td1, td2, noise
+
+
+@jit
+def log_row(out, t, yp, yc, lam_meas, td1, td2, NF, Pp, a):
+    """One row of the signal table (layout SG, then ghat_k, then the true g_k).
+
+    Columns the signal table shares with the controller's or the plant's outputs are copied by
+    name (:data:`nfexp.layout.SIG_FROM_CO`, ``SIG_FROM_PO``); ``phi`` is put on phi_d's branch.
+    """
+    out[SG.t] = t
+    for i in range(_CO_SRC.shape[0]):
+        out[_CO_DST[i]] = yc[_CO_SRC[i]]
+    for i in range(_PO_SRC.shape[0]):
+        out[_PO_DST[i]] = yp[_PO_SRC[i]]
+    out[SG.lam_meas] = lam_meas
+    out[SG.lam_err] = yc[CO.lam_d] - yp[PO.lam]
+    out[SG.tau_d1] = td1
+    out[SG.tau_d2] = td2
+    phi_d = yc[CO.phi_d]
+    dphi = yp[PO.phi] - phi_d
+    out[SG.phi] = phi_d + dphi - 2.0 * math.pi * math.floor(dphi / (2.0 * math.pi) + 0.5)
+    n_sub = NF.shape[0]
+    g = g_functions(a, Pp[PP.sin_delta], Pp[PP.cos_delta], Pp[PP.delta],
+                    yc[CO.theta], yc[CO.dtheta], yc[CO.v], yc[CO.dv])
+    for k in range(n_sub):
+        out[SG_N + k] = yc[CO_N + k]
+        out[SG_N + n_sub + k] = g[NF[k, NFC.target]]
+
+
+@jit
+def log_rulebase(out, t, z):
+    """One row of the rule-base table: t, then W, c, r as laid out in the controller state."""
+    out[0] = t
+    for i in range(z.shape[0]):
+        out[1 + i] = z[i]
+
+
+@jit
+def diverged(xp, max_speed):
+    """Non-finite joint state, or a joint speed above ``max_speed``.
+
+    Only q, dq are checked: a non-finite weight, centre or width reaches q'' (through f_hat)
+    at the next evaluation, so it shows here one step later.
+    """
+    for i in range(4):
+        if not math.isfinite(xp[i]):
+            return True
+    return abs(xp[2]) > max_speed or abs(xp[3]) > max_speed
+
+
+@jit
+def rhs_continuous(t, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, a, Rw, yc, yp, dx, log, row):
+    """dx/dt of the continuous closed loop in x = [q, dq, z]; logs into log[row] when row >= 0."""
+    xp = x[:4]
+    ddq1, ddq2, lam, h, td1, td2, noise = closed_loop(t, xp, x[4:], Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, a,
+                                                      Rw, yc, dx[4:])
+    dx[0] = xp[2]
+    dx[1] = xp[3]
+    dx[2] = ddq1
+    dx[3] = ddq2
+    if row >= 0:
+        plant_outputs(xp, Pp, ddq1, ddq2, lam, h, yp)
+        log_row(log[row], t, yp, yc, lam + noise, td1, td2, NF, Pp, a)
+
+
+def workspace(NR: int, n_sub: int, nx: int):
+    """Scratch arrays of a loop, allocated here so that no kernel allocates (or reference-counts).
+
+    a (7: the plant's a1..a7 now), Rw (the controller's per-rule workspace, layout RW), yc (controller outputs),
+    yp (plant outputs), ylog (a copy of yc), X (10, nx: RK4 stage vectors, or the sampled loop's
+    xp, z, dz, tau_d and plant RK4 rows).
+    """
+    n = max(NR, 1)
+    return (np.zeros(7), np.zeros((len(RULE_WORK), n)), np.zeros(N_CO + max(n_sub, 1)),
+            np.zeros(N_PO), np.zeros(N_CO + max(n_sub, 1)), np.zeros((10, max(nx, 6))))
+
+
+@jit
+def run_continuous(x0, dt, n_steps, every, rb_every, max_speed, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, log, rb,
+                   a, Rw, yc, yp, ylog, X):
+    """Fixed-step RK4 of the continuous closed loop.  Returns (rows, rb_rows, status, last step).
+
+    status STATUS_OK: finished; STATUS_DIVERGED: non-finite, or |dq| > max_speed, at step ``last``.
+    The derivative at the start of each step (RK4's k1) is also the logged sample.  The scratch
+    arrays from a (on) are :func:`workspace`'s.
+    """
+    nx = x0.shape[0]
+    x = X[0, :nx]
+    xt = X[1, :nx]
+    k1 = X[2, :nx]
+    k2 = X[3, :nx]
+    k3 = X[4, :nx]
+    k4 = X[5, :nx]
+    for i in range(nx):
+        x[i] = x0[i]
+    # only the rule base evolves besides q, dq; with another compensator integrate q, dq alone
+    # (the constant tail of the stage state is then copied once, here)
+    ni = nx if int(Pc[PC.compensator]) == _NEURO_FUZZY else 4
+    for i in range(ni, nx):
+        xt[i] = x[i]
+    row = 0
+    rrow = 0
+    for n in range(n_steps + 1):
+        t = n * dt
+        lr = row if n % every == 0 else -1
+        rhs_continuous(t, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, a, Rw, yc, yp, k1, log, lr)
+        if lr >= 0:
+            row += 1
+        if n % rb_every == 0:
+            log_rulebase(rb[rrow], t, x[4:])
+            rrow += 1
+        if diverged(x, max_speed):
+            return row, rrow, STATUS_DIVERGED, n
+        if n == n_steps:
+            break
+        h2 = 0.5 * dt
+        for i in range(ni):
+            xt[i] = x[i] + h2 * k1[i]
+        rhs_continuous(t + h2, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, a, Rw, yc, yp, k2, log, -1)
+        for i in range(ni):
+            xt[i] = x[i] + h2 * k2[i]
+        rhs_continuous(t + h2, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, a, Rw, yc, yp, k3, log, -1)
+        for i in range(ni):
+            xt[i] = x[i] + dt * k3[i]
+        rhs_continuous(t + dt, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, a, Rw, yc, yp, k4, log, -1)
+        for i in range(ni):
+            x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    return row, rrow, STATUS_OK, n_steps
+
+
+@jit
+def run_sampled(x0, dt, n_steps, m, every, rb_every, max_speed, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, log, rb,
+                a, Rw, yc, yp, ylog, X):
+    """Sampled controller (period m dt, zero-order hold) on the RK4-integrated plant.
+
+    At each controller tick t_k, in this order:
+      1. the plant reports q, dq and lam(t_k) under the u held since t_{k-1};
+      2. the controller reads them (lam plus sensor noise) and computes its outputs u_k;
+      3. the rows of t_k are logged (the rule base the controller used at t_k);
+      4. the controller takes one Euler step of its laws, z += T dz, and u_k is held for the period.
+    Before the first tick the held u is the continuous-mode u at t = 0 (a consistent start, so
+    lam(0) gets no kick).  Between ticks the logged tracking signals are the current ones (the
+    error really made), the control and its parts those held.  Returns as :func:`run_continuous`.
+    """
+    nx = x0.shape[0]
+    NR = (nx - 4) // 5
+    xp = X[0, :4]
+    z = X[1, :5 * NR]
+    dz = X[2, :5 * NR]
+    td = X[3, :6].reshape((3, 2))
+    work = X[5:10, :4]
+    for i in range(4):
+        xp[i] = x0[i]
+    for i in range(5 * NR):
+        z[i] = x0[4 + i]
+    closed_loop(0.0, xp, z, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, a, Rw, yc, dz)
+    u1 = yc[CO.u1]
+    u2 = yc[CO.u2]
+    T = m * dt
+    lam_meas = 0.0
+    row = 0
+    rrow = 0
+    for n in range(n_steps + 1):
+        t = n * dt
+        tick = n % m == 0
+        if tick:
+            td1, td2, noise = disturbance(t, DIST, NOISE, noise_dt, 0.0)
+            plant_segment(t, SEG, a)
+            lam_prev = plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], u1, u2, td1, td2, 0.0, 0.0)[2]
+            lam_meas = lam_prev + noise
+            controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_meas, z, Pc, NF, Rw, yc)
+            controller_derivative(z, Pc, NF, Rw, yc, dz)
+            u1 = yc[CO.u1]
+            u2 = yc[CO.u2]
+        if n % every == 0:
+            td1, td2, _ = disturbance(t, DIST, NOISE, noise_dt, 0.0)
+            plant_segment(t, SEG, a)
+            ddq1, ddq2, lam, h = plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], u1, u2, td1, td2, 0.0, 0.0)
+            plant_outputs(xp, Pp, ddq1, ddq2, lam, h, yp)
+            for i in range(yc.shape[0]):
+                ylog[i] = yc[i]
+            tracking_signals(t, xp[0], xp[2], Pc, ylog)
+            log_row(log[row], t, yp, ylog, lam_meas, td1, td2, NF, Pp, a)
+            row += 1
+        if n % rb_every == 0:
+            log_rulebase(rb[rrow], t, z)
+            rrow += 1
+        if tick:
+            for i in range(5 * NR):
+                z[i] += T * dz[i]
+        if diverged(xp, max_speed):
+            return row, rrow, STATUS_DIVERGED, n
+        if n == n_steps:
+            break
+        for k in range(3):
+            td[k, 0], td[k, 1], _ = disturbance(t + 0.5 * k * dt, DIST, NOISE, noise_dt, 0.0)
+        plant_rk4_step(t, dt, xp, u1, u2, td, Pp, SEG, a, work)
+    return row, rrow, STATUS_OK, n_steps

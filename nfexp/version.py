@@ -1,0 +1,2 @@
+"""The package version (one place; pyproject.toml reads it)."""
+__version__ = "0.2.0"
