@@ -14,7 +14,7 @@ sys.path.insert(0, str(ROOT))
 from nfexp import load_experiment, resolve, simulate  # noqa: E402
 from nfexp.runs.metrics import compute_metrics  # noqa: E402
 
-NAMES = ["paper", "paper-pretrained", "baseline-pd", "computed-torque", "headline", "headline-disturbed"]
+NAMES = ["paper", "paper-pretrained", "baseline-pd", "computed-torque", "headline", "headline-disturbed", "mismatch"]
 
 
 def table() -> str:
@@ -26,12 +26,12 @@ def table() -> str:
         m["status"] = r.status
         rows[n] = m
     pd_ = rows["baseline-pd"]
-    out = ["| experiment | e RMS [mrad] | e RMS last 2 s [mrad] | e max [mrad] | force err RMS [%] | "
-           "force err max [%] | e RMS last / PD | force RMS / PD |",
-           "|---|---|---|---|---|---|---|---|"]
+    out = ["| experiment | e RMS [mrad] | e RMS last 2 s [mrad] | e max [mrad] | tip err RMS last 2 s [mrad] | "
+           "force err RMS [%] | force err max [%] | e RMS last / PD | force RMS / PD |",
+           "|---|---|---|---|---|---|---|---|---|"]
     for n, m in rows.items():
         out.append(f"| `{n}` | {1e3 * m['e_rms']:.4g} | {1e3 * m['e_rms_last']:.4g} | {1e3 * m['e_max']:.4g} | "
-                   f"{m['force_err_rms_pct']:.3g} | {m['force_err_max_pct']:.3g} | "
+                   f"{1e3 * m['tip_err_rms_last']:.4g} | {m['force_err_rms_pct']:.3g} | {m['force_err_max_pct']:.3g} | "
                    f"{m['e_rms_last'] / pd_['e_rms_last']:.2g} | {m['force_err_rms_pct'] / pd_['force_err_rms_pct']:.2g} |")
     return "\n".join(out) + "\n"
 
