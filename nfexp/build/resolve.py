@@ -1,0 +1,78 @@
+"""Resolution: fill every default that depends on the models, so a config stands alone.
+
+The subsystems default to the paper's (eq. 3.7); an input's ``range: null`` becomes the span of
+its signal along the controller's reference over the whole move (whatever ``simulation.t_end``,
+so a shortened run has the rule base of the full one).  The result is written to
+``config.resolved.yaml``; loading and resolving it again gives the same experiment, and a run is
+a pure function of it.
+"""
+from __future__ import annotations
+
+import numpy as np
+from pydantic import ValidationError
+
+from ..config.errors import ConfigError
+from ..config.loader import problems_from_validation
+from ..config.schema import Experiment, paper_subsystems
+from ..layout import PC
+from ..models.reference import path_ref
+from .pack import controller_params
+
+
+def reference_table(P: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """phi_d, phi_d', phi_d'' of the controller (block P, layout PC) at the times t (rows)."""
+    out = np.empty((len(t), 3))
+    for i, ti in enumerate(t):
+        out[i] = path_ref(float(ti), P)
+    return out
+
+
+def signal_ranges(exp: Experiment) -> dict[str, tuple[float, float]]:
+    """Default spread of the membership-function centres for each input signal.
+
+    Spans are taken over the whole move (one period for periodic motion), independent of
+    simulation.t_end.  theta (and theta_d) span the controller's theta_d; velocities (dtheta, v,
+    dtheta_d) span +-max|theta_d'|; accelerations (dv, ddtheta_d) +-max|theta_d''|; e: +-0.05 rad;
+    de, s: +-0.2 rad/s.  Degenerate spans get a floor (0.1 rad, 0.05 rad/s, 0.05 rad/s^2).
+    """
+    P = controller_params(exp)
+    pa = exp.reference.path
+    t_span = pa.t_start + (pa.duration if pa.motion == "point_to_point" else 2.0 * (pa.duration + pa.dwell))
+    t = np.linspace(0.0, t_span, max(201, int(t_span * 200) + 1))
+    tab = reference_table(P, t)
+    theta = tab[:, 0] + P[PC.theta_offset]
+    th_lo, th_hi = float(theta.min()), float(theta.max())
+    if th_hi - th_lo < 0.2:
+        mid = 0.5 * (th_lo + th_hi)
+        th_lo, th_hi = mid - 0.1, mid + 0.1
+    vmax = max(float(np.abs(tab[:, 1]).max()), 0.05)
+    amax = max(float(np.abs(tab[:, 2]).max()), 0.05)
+    r = lambda x: round(x, 6)  # noqa: E731 - keep the resolved file readable
+    th = (r(th_lo), r(th_hi))
+    vel = (r(-vmax), r(vmax))
+    acc = (r(-amax), r(amax))
+    return {"theta": th, "theta_d": th, "dtheta": vel, "v": vel, "dtheta_d": vel,
+            "dv": acc, "ddtheta_d": acc, "e": (-0.05, 0.05), "de": (-0.2, 0.2), "s": (-0.2, 0.2)}
+
+
+def resolve(exp: Experiment) -> Experiment:
+    """A new :class:`Experiment` with the rule base and its centre spans filled in.
+
+    Loading its dump gives the same object, and resolving a resolved experiment changes nothing
+    (and evaluates no reference).
+    """
+    exp = exp.model_copy(deep=True)
+    comp = exp.controller.compensator
+    if comp.subsystems is None:
+        comp.subsystems = paper_subsystems()
+    open_inputs = [inp for sub in comp.subsystems for inp in sub.inputs
+                   if inp.range is None and inp.centres is None]
+    if open_inputs:
+        ranges = signal_ranges(exp)
+        for inp in open_inputs:
+            inp.range = ranges[inp.signal]
+    data = exp.model_dump()
+    try:
+        return Experiment.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError(problems_from_validation(err, data, {}, "(resolved)", {})) from None
