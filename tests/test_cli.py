@@ -171,11 +171,25 @@ def test_validate_resolved_loads_again():
 
 
 def test_schema_is_json_schema():
+    """What `nfexp schema` prints is a JSON Schema that agrees with the loader, as an editor uses it:
+    every shipped experiment (and its resolved form) validates, and files the loader refuses for a
+    type, a bound, an enum or an unknown key are refused by it too."""
+    import jsonschema
+
     res = invoke("schema")
     assert res.exit_code == 0
     s = json.loads(res.stdout)
-    assert s == json.loads(json.dumps(Experiment.model_json_schema()))
-    assert set(s["properties"]) == set(Experiment.model_fields)
+    jsonschema.Draft202012Validator.check_schema(s)
+    v = jsonschema.Draft202012Validator(s)
+    for p in sorted((ROOT / "experiments").glob("*.yaml")):
+        data = yaml.safe_load(p.read_text())
+        assert not list(v.iter_errors(data)), p.name
+        resolved = yaml.safe_load(dump_yaml(resolve(load_experiment(p))))
+        assert not list(v.iter_errors(resolved)), p.name
+    for bad in ("controller: {gains: {K_F: -1}}", "controller: {gains: {K_X: 1}}",
+                "reference: {path: {profile: sideways}}", "simulation: {t_end: fast}",
+                "disturbances: [{type: kick}]"):
+        assert list(v.iter_errors(yaml.safe_load(bad))), bad
 
 
 def test_schema_markdown_has_every_field():
@@ -291,3 +305,51 @@ def test_written_resolved_config_runs_again(tmp_path):
     pd.testing.assert_frame_equal(a, b)  # a run is a pure function of its resolved file
     ya, yb = (yaml.safe_load((f / "config.resolved.yaml").read_text()) for f in folders)
     assert ya == yb
+
+
+# ----------------------------------------------------------------------------- the record of a run
+
+
+def test_command_line_is_recorded_only_when_typed(tmp_path):
+    """run.json holds the command the user typed (the nfexp program), and none from Python."""
+    from nfexp.runs import run_to_folder
+
+    out = tmp_path / "out"
+    p = subprocess.run([sys.executable, "-m", "nfexp.cli", "run", str(HEADLINE), "--out", str(out), "-q",
+                        "--set", "simulation.t_end=0.05"], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert p.returncode == 0, p.stderr
+    rec = json.loads((Path(p.stdout.strip()) / "run.json").read_text())
+    assert rec["command"] == f"nfexp run {HEADLINE} --out {out} -q --set simulation.t_end=0.05"
+    run = run_to_folder(load_experiment(HEADLINE, sets=["simulation.t_end=0.05"]), tmp_path / "py")
+    assert json.loads((run.folder / "run.json").read_text())["command"] is None
+
+
+def test_provenance_is_asked_once_per_process(monkeypatch, tmp_path):
+    """git is asked once in a process, however many runs it makes (a sweep's worker makes many)."""
+    import nfexp.runs.provenance as prov
+    from nfexp.runs import run_to_folder
+
+    calls = []
+    real = prov.subprocess.run
+    monkeypatch.setattr(prov.subprocess, "run", lambda *a, **k: calls.append(a) or real(*a, **k))
+    prov.git_commit.cache_clear()
+    for i in range(3):
+        run_to_folder(load_experiment(HEADLINE, sets=["simulation.t_end=0.02"]), tmp_path / str(i))
+    assert 1 <= len(calls) <= 2            # rev-parse (and status when in a repository), once
+    commit = prov.git_commit()
+    head = real(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True).stdout.strip()
+    assert commit is None or commit.split("-")[0] == head
+
+
+def test_set_reaches_a_section_the_file_leaves_out(tmp_path):
+    """--set controller.model.l1=0.42 on the headline file (which has no controller.model): only the
+    controller's belief changes; the plant keeps l1 = 0.4."""
+    out = tmp_path / "out"
+    res = invoke("run", HEADLINE, "--out", out, "-q", *SHORT, "--set", "controller.model.l1=0.42")
+    assert res.exit_code == 0, res.output
+    (folder,) = run_folders(out)
+    cfg = yaml.safe_load((folder / "config.resolved.yaml").read_text())
+    assert cfg["controller"]["model"]["l1"] == 0.42 and cfg["plant"]["l1"] == 0.4
+    rec = json.loads((folder / "run.json").read_text())
+    assert rec["nominal_lumped"]["a1"] != rec["lumped"]["a1"]        # m2 l1^2 believed with l1 = 0.42
+    assert rec["nominal_lumped"]["a4"] == rec["lumped"]["a4"]

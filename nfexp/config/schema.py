@@ -386,22 +386,21 @@ class NominalModel(Strict):
         return tuple(a)
 
     def fill_from(self, plant: "Plant") -> None:
-        """Take the plant's value for every field left out (in place); raise PathError on a misfit."""
+        """Take the plant's value for every field left out (in place); raise PathError on a misfit.
+
+        A believed a_i given (or a plant given as a1..a7) makes the belief lumped: the a_j left out
+        take the plant's a_j (its data before the payload) and no physical data may be given.
+        """
         mine_a = [getattr(self, n) is not None for n in _A_NAMES]
         mine_phys = [n for n in _PHYS if getattr(self, n) is not None]
-        if any(mine_a):
-            if not all(mine_a):
-                missing = [n for n, given in zip(_A_NAMES, mine_a) if not given]
-                raise PathError(("controller", "model"), None, f"give all of a1..a7 or none; missing {', '.join(missing)}")
+        if any(mine_a) or plant.a1 is not None:
             if mine_phys:
-                raise PathError(("controller", "model", mine_phys[0]), getattr(self, mine_phys[0]),
-                                "give either a1..a7 or the physical data, not both")
-        elif plant.a1 is not None:
-            if mine_phys:
-                raise PathError(("controller", "model", mine_phys[0]), getattr(self, mine_phys[0]),
-                                "the plant is given as a1..a7: give the nominal model as a1..a7 too (or use scale)")
-            for n in _A_NAMES:
-                setattr(self, n, getattr(plant, n))
+                why = ("the plant is given as a1..a7: give the believed model as a1..a7 too (or use scale)"
+                       if not any(mine_a) else "give either a1..a7 or the physical data, not both")
+                raise PathError(("controller", "model", mine_phys[0]), getattr(self, mine_phys[0]), why)
+            for n, a in zip(_A_NAMES, lumped_of(plant)):
+                if getattr(self, n) is None:
+                    setattr(self, n, a)
         else:
             for n in _PHYS:
                 if getattr(self, n) is None:
