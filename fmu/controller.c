@@ -1,0 +1,461 @@
+/* The hybrid position/force controller (eqs. 3.1, 3.5, 4.2-4.10): the C twin of
+ * nfexp/models/reference.py, fuzzy.py and controller.py, function by function, with the same
+ * operation order, so that the FMU and the Python model agree to round-off.
+ *
+ * Slot names (PC_*, CO_*, NF_*, RS_*, RW_*) come from nfexp_layout.h, the sizes and the
+ * variable table from config.h: both generated from nfexp/layout.py and the experiment.
+ *
+ * Arrays as in Python: P (layout PC), NF (n_sub rows of NF_N int64), z = [W, c1, c2, r1, r2]
+ * (5 blocks of NR), Rw (RW_N rows of NR), y (CO_N outputs, then one ghat_k per subsystem).
+ */
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "nfexp_layout.h"
+#include "config.h"
+#include "model.h"
+#include "geometry.h"
+#include "arm.h"
+
+#ifndef NFEXP_API
+#define NFEXP_API __attribute__((visibility("default")))
+#endif
+
+/* ------------------------------------------------------------------ reference.py */
+
+/* normalised move p(tau) on [0, 1], dp/dtau, d2p/dtau2 */
+static void profile(int kind, double tau, double accel_fraction, double *p, double *dp, double *ddp)
+{
+    if (tau <= 0.0) { *p = 0.0; *dp = 0.0; *ddp = 0.0; return; }
+    if (tau >= 1.0) { *p = 1.0; *dp = 0.0; *ddp = 0.0; return; }
+    if (kind == PATHPROFILE_quintic) {
+        double t2 = tau * tau;
+        double t3 = t2 * tau;
+        *p = t3 * (10.0 - 15.0 * tau + 6.0 * t2);
+        *dp = 30.0 * t2 * (1.0 - 2.0 * tau + t2);
+        *ddp = 60.0 * tau * (1.0 - 3.0 * tau + 2.0 * t2);
+        return;
+    }
+    if (kind == PATHPROFILE_trapezoidal) {
+        double fa = accel_fraction;
+        double vmax = 1.0 / (1.0 - fa);
+        double acc = vmax / fa;
+        double r;
+        if (tau < fa) { *p = 0.5 * acc * tau * tau; *dp = acc * tau; *ddp = acc; return; }
+        if (tau <= 1.0 - fa) { *p = 0.5 * acc * fa * fa + vmax * (tau - fa); *dp = vmax; *ddp = 0.0; return; }
+        r = 1.0 - tau;
+        *p = 1.0 - 0.5 * acc * r * r;
+        *dp = acc * r;
+        *ddp = -acc;
+        return;
+    }
+    {
+        double w = 2.0 * M_PI;
+        *p = tau - sin(w * tau) / w;
+        *dp = 1.0 - cos(w * tau);
+        *ddp = w * sin(w * tau);
+    }
+}
+
+/* phi_d, phi_d', phi_d'' of the tip's polar angle at time t [rad, rad/s, rad/s^2] */
+static void path_ref(double t, const double *P, double *phi, double *dphi, double *ddphi)
+{
+    int kind = (int)P[PC_path_profile];
+    double phi0 = P[PC_phi_start], phi1 = P[PC_phi_end], T = P[PC_path_duration];
+    double tl = t - P[PC_path_t_start];
+    double p, dp, ddp, span;
+    if (tl <= 0.0) { *phi = phi0; *dphi = 0.0; *ddphi = 0.0; return; }
+    if ((int)P[PC_path_motion] == PATHMOTION_periodic) {
+        double dw = P[PC_dwell];
+        double period = 2.0 * (T + dw);
+        double sgn, base;
+        tl = tl - period * floor(tl / period);
+        if (tl <= T) {
+            profile(kind, tl / T, P[PC_accel_fraction], &p, &dp, &ddp);
+            sgn = 1.0;
+            base = phi0;
+        } else if (tl <= T + dw) {
+            *phi = phi1; *dphi = 0.0; *ddphi = 0.0; return;
+        } else if (tl <= 2.0 * T + dw) {
+            profile(kind, (tl - T - dw) / T, P[PC_accel_fraction], &p, &dp, &ddp);
+            sgn = -1.0;
+            base = phi1;
+        } else {
+            *phi = phi0; *dphi = 0.0; *ddphi = 0.0; return;
+        }
+        span = sgn * (phi1 - phi0);
+        *phi = base + span * p;
+        *dphi = span * dp / T;
+        *ddphi = span * ddp / (T * T);
+        return;
+    }
+    profile(kind, tl / T, P[PC_accel_fraction], &p, &dp, &ddp);
+    span = phi1 - phi0;
+    *phi = phi0 + span * p;
+    *dphi = span * dp / T;
+    *ddphi = span * ddp / (T * T);
+}
+
+/* lam_d(t) [N/m] */
+static double force_ref(double t, const double *P)
+{
+    int kind = (int)P[PC_force_profile];
+    double val = P[PC_lam_d_value];
+    if (kind == FORCEPROFILE_constant)
+        return val;
+    if (kind == FORCEPROFILE_quintic_ramp) {
+        double p, dp, ddp;
+        profile(PATHPROFILE_quintic, (t - P[PC_force_t_start]) / P[PC_rise_time], 0.25, &p, &dp, &ddp);
+        return val * p;
+    }
+    if (kind == FORCEPROFILE_step)
+        return t >= P[PC_force_t_start] ? val : 0.0;
+    return val + P[PC_force_amplitude] * sin(2.0 * M_PI * P[PC_force_frequency] * (t - P[PC_force_t_start]));
+}
+
+/* ------------------------------------------------------------------ fuzzy.py */
+
+/* phi_j (eq. 4.5) and its derivatives for every rule, at Rw[x1], Rw[x2] */
+static void premises(const double *z, double *Rw, int NR)
+{
+    const double *c1 = z + RS_c1 * NR, *c2 = z + RS_c2 * NR, *r1 = z + RS_r1 * NR, *r2 = z + RS_r2 * NR;
+    const double *x1 = Rw + RW_x1 * NR, *x2 = Rw + RW_x2 * NR;
+    double *phi = Rw + RW_phi * NR;
+    double *B1 = Rw + RW_dphi_dc1 * NR, *B2 = Rw + RW_dphi_dc2 * NR;
+    double *A1 = Rw + RW_dphi_dr1 * NR, *A2 = Rw + RW_dphi_dr2 * NR;
+    int j;
+    for (j = 0; j < NR; j++) {
+        double z1 = r1[j] * (x1[j] - c1[j]);
+        double z2 = r2[j] * (x2[j] - c2[j]);
+        phi[j] = -(z1 * z1 + z2 * z2);
+    }
+    for (j = 0; j < NR; j++)
+        phi[j] = exp(phi[j]);
+    for (j = 0; j < NR; j++) {
+        double d1 = x1[j] - c1[j];
+        double d2 = x2[j] - c2[j];
+        double p = phi[j];
+        B1[j] = 2.0 * r1[j] * r1[j] * d1 * p;
+        B2[j] = 2.0 * r2[j] * r2[j] * d2 * p;
+        A1[j] = -2.0 * r1[j] * d1 * d1 * p;
+        A2[j] = -2.0 * r2[j] * d2 * d2 * p;
+    }
+}
+
+/* ------------------------------------------------------------------ controller.py */
+
+/* the references and eq. 3.1 with theta = q1, into y */
+static void tracking_signals(double t, double q1, double dq1, const double *P, double *y)
+{
+    double phi_d, dphi_d, ddphi_d, theta_d, lam, e, de;
+    path_ref(t, P, &phi_d, &dphi_d, &ddphi_d);
+    theta_d = phi_d + P[PC_theta_offset];
+    lam = P[PC_Lambda];
+    e = theta_d - q1;
+    de = dphi_d - dq1;
+    y[CO_theta] = q1;
+    y[CO_dtheta] = dq1;
+    y[CO_v] = dphi_d + lam * e;
+    y[CO_dv] = ddphi_d + lam * de;
+    y[CO_e] = e;
+    y[CO_de] = de;
+    y[CO_s] = de + lam * e;
+    y[CO_theta_d] = theta_d;
+    y[CO_dtheta_d] = dphi_d;
+    y[CO_ddtheta_d] = ddphi_d;
+    y[CO_phi_d] = phi_d;
+    y[CO_lam_d] = force_ref(t, P);
+}
+
+/* f_hat (eq. 4.6); each subsystem's ghat_k into y[CO_N + k] */
+static void compensator(const double *z, const double *P, const int64_t *NF, int n_sub, double *Rw, int NR,
+                        double *y, double *f1, double *f2)
+{
+    int comp = (int)P[PC_compensator];
+    int k;
+    int64_t j;
+    *f1 = 0.0;
+    *f2 = 0.0;
+    if (comp == COMPENSATOR_none) {
+        for (k = 0; k < n_sub; k++)
+            y[CO_N + k] = 0.0;
+        return;
+    }
+    if (comp == COMPENSATOR_exact) {
+        double g[6];
+        g_functions(P + PC_a1, P[PC_sin_delta], P[PC_cos_delta], P[PC_delta],
+                    y[TR_theta], y[TR_dtheta], y[TR_v], y[TR_dv], g);
+        for (k = 0; k < n_sub; k++)
+            y[CO_N + k] = g[NF[k * NF_N + NF_target]];
+        *f1 = g[0] + g[1] + g[2];
+        *f2 = g[3] + g[4] + g[5];
+        return;
+    }
+    for (k = 0; k < n_sub; k++) {
+        const int64_t *row = NF + k * NF_N;
+        double x1 = y[row[NF_input1]];
+        double x2 = y[row[NF_input2]];
+        for (j = row[NF_first]; j < row[NF_first] + row[NF_n1] * row[NF_n2]; j++) {
+            Rw[RW_x1 * NR + j] = x1;
+            Rw[RW_x2 * NR + j] = x2;
+        }
+    }
+    premises(z, Rw, NR);
+    for (k = 0; k < n_sub; k++) {
+        const int64_t *row = NF + k * NF_N;
+        double gk = 0.0;
+        for (j = row[NF_first]; j < row[NF_first] + row[NF_n1] * row[NF_n2]; j++)
+            gk += z[j] * Rw[RW_phi * NR + j];
+        y[CO_N + k] = gk;
+        if (row[NF_output] == 0)
+            *f1 += gk;
+        else
+            *f2 += gk;
+    }
+}
+
+/* ||W_hat||: the W block of z */
+static double weight_norm(const double *z, int NR)
+{
+    double acc = 0.0;
+    int j;
+    for (j = 0; j < NR; j++)
+        acc += z[j] * z[j];
+    return sqrt(acc);
+}
+
+/* stage 1: references, tracking signals, the controller's J, f_hat, ||W|| */
+static void controller_motion(double t, double q1, double q2, double dq1, double dq2, const double *z,
+                              const double *P, const int64_t *NF, int n_sub, double *Rw, int NR, double *y)
+{
+    double h, J1, J2, Jdq, f1, f2;
+    tracking_signals(t, q1, dq1, P, y);
+    circle(q1, q2, dq1, dq2, P[PC_l1], P[PC_l2], P[PC_R], &h, &J1, &J2, &Jdq);
+    y[CO_J1] = J1;
+    y[CO_J2] = J2;
+    compensator(z, P, NF, n_sub, Rw, NR, y, &f1, &f2);
+    y[CO_uc1] = f1;
+    y[CO_uc2] = f2;
+    y[CO_W_norm] = weight_norm(z, NR);
+}
+
+/* stage 2: eq. 3.5 and the learning signal E, from stage 1 and the measured force */
+static void controller_force(double lam_meas, const double *P, double *y)
+{
+    const double SQRT2 = sqrt(2.0);
+    double s = y[CO_s], lam_d = y[CO_lam_d], J1 = y[CO_J1], J2 = y[CO_J2];
+    double upd1 = P[PC_K_D1] * s;
+    double upd2 = P[PC_K_D2] * s;
+    double lam_t = lam_d - lam_meas;
+    double lam_f = lam_d + P[PC_K_F] * lam_t;
+    double uf1 = J1 * lam_f;
+    double uf2 = J2 * lam_f;
+    double n_ls = SQRT2 * fabs(s);
+    double gain = P[PC_K_z] * (y[CO_W_norm] + P[PC_W_max]) / (n_ls + P[PC_eps]);
+    double ur1 = -gain * s;
+    double ur2 = -gain * s;
+    double E1, E2, gam;
+    y[CO_lam_tilde] = lam_t;
+    y[CO_upd1] = upd1;
+    y[CO_upd2] = upd2;
+    y[CO_uf1] = uf1;
+    y[CO_uf2] = uf2;
+    y[CO_ur1] = ur1;
+    y[CO_ur2] = ur2;
+    y[CO_u1] = y[CO_uc1] + upd1 - uf1 - ur1;
+    y[CO_u2] = y[CO_uc2] + upd2 - uf2 - ur2;
+    E1 = s;
+    E2 = s;
+    gam = P[PC_gamma];
+    if (gam != 0.0) {
+        double k = gam * (1.0 + P[PC_K_F]) * lam_t / P[PC_K_D_mean];
+        E1 -= k * J1;
+        E2 -= k * J2;
+    }
+    y[CO_E1] = E1;
+    y[CO_E2] = E2;
+}
+
+/* the outputs y from the inputs, parameters and state (nfexp.models.controller.controller_outputs) */
+NFEXP_API void nfexp_controller_outputs(double t, double q1, double q2, double dq1, double dq2, double lam_meas,
+                                        const double *z, const double *P, const int64_t *NF, int n_sub,
+                                        double *Rw, int NR, double *y)
+{
+    controller_motion(t, q1, q2, dq1, dq2, z, P, NF, n_sub, Rw, NR, y);
+    controller_force(lam_meas, P, y);
+}
+
+/* dz/dt of the rule base (eqs. 4.8-4.9) at the last outputs call */
+NFEXP_API void nfexp_controller_derivative(const double *z, const double *P, const int64_t *NF, int n_sub,
+                                           double *Rw, int NR, const double *y, double *dz)
+{
+    const double SQRT2 = sqrt(2.0);
+    const double *W = z, *c1 = z + RS_c1 * NR, *c2 = z + RS_c2 * NR, *r1 = z + RS_r1 * NR, *r2 = z + RS_r2 * NR;
+    double *dW = dz, *dc1 = dz + RS_c1 * NR, *dc2 = dz + RS_c2 * NR, *dr1 = dz + RS_r1 * NR, *dr2 = dz + RS_r2 * NR;
+    const double *phi = Rw + RW_phi * NR, *A1 = Rw + RW_dphi_dr1 * NR, *A2 = Rw + RW_dphi_dr2 * NR;
+    const double *B1 = Rw + RW_dphi_dc1 * NR, *B2 = Rw + RW_dphi_dc2 * NR;
+    double *E = Rw + RW_E * NR;
+    double fw, fc, fr, ke;
+    int k, j;
+    if ((int)P[PC_compensator] != COMPENSATOR_neuro_fuzzy) {
+        for (j = 0; j < 5 * NR; j++)
+            dz[j] = 0.0;
+        return;
+    }
+    fw = P[PC_F_W] * P[PC_adapt_W];
+    fc = P[PC_F_c] * P[PC_adapt_c];
+    fr = P[PC_F_r] * P[PC_adapt_r];
+    ke = P[PC_k] * (SQRT2 * fabs(y[CO_s]));
+    for (k = 0; k < n_sub; k++) {
+        const int64_t *row = NF + k * NF_N;
+        double Ek = row[NF_output] == 0 ? y[CO_E1] : y[CO_E2];
+        int64_t i;
+        for (i = row[NF_first]; i < row[NF_first] + row[NF_n1] * row[NF_n2]; i++)
+            E[i] = Ek;
+    }
+    for (j = 0; j < NR; j++) {
+        double w = W[j];
+        double lin = (phi[j] - (A1[j] * r1[j] + A2[j] * r2[j])) - (B1[j] * c1[j] + B2[j] * c2[j]);
+        dW[j] = fw * (lin * E[j] - ke * w);
+        dr1[j] = fr * (A1[j] * w * E[j] - ke * r1[j]);
+        dr2[j] = fr * (A2[j] * w * E[j] - ke * r2[j]);
+        dc1[j] = fc * (B1[j] * w * E[j] - ke * c1[j]);
+        dc2[j] = fc * (B2[j] * w * E[j] - ke * c2[j]);
+    }
+}
+
+/* delta, sin, cos, theta offset (eq. 2.7, nominal geometry) and the mean K_D */
+NFEXP_API void nfexp_controller_calculated_parameters(double *P)
+{
+    elbow_geometry(P[PC_l1], P[PC_l2], P[PC_R], P[PC_elbow],
+                   &P[PC_delta], &P[PC_sin_delta], &P[PC_cos_delta], &P[PC_theta_offset]);
+    P[PC_K_D_mean] = 0.5 * (P[PC_K_D1] + P[PC_K_D2]);
+}
+
+/* ------------------------------------------------------------------ the model behind the FMU */
+
+#define NZ (5 * NR_ALLOC)
+
+struct Model {
+    double time;
+    double P[PC_N];          /* parameters, layout PC */
+    double z0[NZ];           /* initial rule base (parameters init.*) */
+    double z[NZ];            /* state: the rule base now (local variables) */
+    double dz[NZ];
+    double Rw[RW_N * NR_ALLOC];
+    double in[CI_N];         /* inputs q1, q2, dq1, dq2, lam (measured) */
+    double y[CO_N + NSUB_ALLOC];
+    int stale;
+    model_log_fn log;
+    void *env;
+};
+
+static void report(Model *m, const char *fmt, const char *name, double v)
+{
+    char buf[256];
+    snprintf(buf, sizeof buf, fmt, name, v);
+    if (m->log)
+        m->log(m->env, 1, buf);
+}
+
+Model *model_new(model_log_fn log, void *env)
+{
+    Model *m = (Model *)calloc(1, sizeof(Model));
+    if (!m)
+        return NULL;
+    m->log = log;
+    m->env = env;
+    m->stale = 1;
+    return m;
+}
+
+void model_free(Model *m) { free(m); }
+
+double *model_real(Model *m, int kind, int index)
+{
+    switch (kind) {
+    case KIND_TIME: return &m->time;
+    case KIND_PARAM: return index < PC_N ? &m->P[index] : NULL;
+    case KIND_START: return index < 5 * N_RULES ? &m->z0[index] : NULL;
+    case KIND_STATE: return index < 5 * N_RULES ? &m->z[index] : NULL;
+    case KIND_INPUT: return index < CI_N ? &m->in[index] : NULL;
+    case KIND_OUTPUT: return index < CO_N + N_SUB ? &m->y[index] : NULL;
+    default: return NULL;
+    }
+}
+
+int *model_int(Model *m, int kind, int index) { (void)m; (void)kind; (void)index; return NULL; }
+
+void model_parameters_changed(Model *m)
+{
+    nfexp_controller_calculated_parameters(m->P);
+    m->stale = 1;
+}
+
+void model_inputs_changed(Model *m) { m->stale = 1; }
+
+int model_initialize(Model *m, double t0)
+{
+    int i;
+    for (i = 0; i < 5 * N_RULES; i++) {
+        if (!isfinite(m->z0[i])) {
+            report(m, "initial rule base (%s): an entry is %g", "init.*", m->z0[i]);
+            return 1;
+        }
+        m->z[i] = m->z0[i];
+    }
+    m->time = t0;
+    model_parameters_changed(m);
+    return model_update(m);
+}
+
+int model_update(Model *m)
+{
+    static const char *names[CI_N] = CI_NAMES;
+    int i;
+    if (!m->stale)
+        return 0;
+    for (i = 0; i < CI_N; i++) {
+        if (!isfinite(m->in[i])) {
+            report(m, "input %s = %g is not finite", names[i], m->in[i]);
+            return 1;
+        }
+    }
+    nfexp_controller_outputs(m->time, m->in[CI_q1], m->in[CI_q2], m->in[CI_dq1], m->in[CI_dq2], m->in[CI_lam],
+                             m->z, m->P, NF_TABLE, N_SUB, m->Rw, NR_ALLOC, m->y);
+    for (i = 0; i < CO_N + N_SUB; i++) {
+        if (!isfinite(m->y[i])) {
+            report(m, "output %s = %g is not finite (the rule base or a parameter diverged)",
+                   i < CO_N ? "u or one of its parts" : "ghat", m->y[i]);
+            return 1;
+        }
+    }
+    m->stale = 0;
+    return 0;
+}
+
+int model_do_step(Model *m, double t, double h)
+{
+    int i;
+    if (t != m->time) {
+        m->time = t;
+        m->stale = 1;
+    }
+    if (model_update(m))
+        return 1;
+    nfexp_controller_derivative(m->z, m->P, NF_TABLE, N_SUB, m->Rw, NR_ALLOC, m->y, m->dz);
+    for (i = 0; i < 5 * N_RULES; i++)
+        m->z[i] += h * m->dz[i];
+    for (i = 0; i < 5 * N_RULES; i++) {
+        if (!isfinite(m->z[i])) {
+            report(m, "the rule base diverged (%s) in the step to t = %g s", "non-finite", t + h);
+            return 1;
+        }
+    }
+    m->time = t + h;
+    m->stale = 1;
+    return 0;
+}

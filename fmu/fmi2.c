@@ -1,0 +1,407 @@
+/* FMI 2.0 co-simulation glue, written once for every nfexp model (model.h).
+ *
+ * Each instance owns its Model (no global state).  Outputs are evaluated from the current
+ * inputs, state and time when they are read (or when a step needs them); doStep advances the
+ * state over [t, t + h] with the inputs held.  Communication times are computed from a step
+ * index (t_base + n h) while the master keeps a constant step, so they carry no summed round-off.
+ * A non-finite input, a diverging state or a call in the wrong state returns fmi2Error with a
+ * logged message.
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi2Functions.h"
+#include "nfexp_layout.h"
+#include "config.h"
+#include "model.h"
+
+typedef enum { ST_INSTANTIATED, ST_INIT, ST_STEP, ST_TERMINATED, ST_ERROR } State;
+
+typedef struct {
+    Model *model;
+    fmi2CallbackFunctions cb;
+    char name[128];
+    int logging;
+    State state;
+    double t_start, t_base, h;
+    long long n;
+} Instance;
+
+static void logf_(Instance *inst, fmi2Status status, const char *fmt, ...)
+{
+    char buf[512];
+    va_list ap;
+    if (!inst || !inst->cb.logger)
+        return;
+    if (status == fmi2OK && !inst->logging)
+        return;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    inst->cb.logger(inst->cb.componentEnvironment, inst->name, status, status == fmi2OK ? "logAll" : "logStatusError",
+                    "%s", buf);
+}
+
+static void model_log(void *env, int error, const char *message)
+{
+    logf_((Instance *)env, error ? fmi2Error : fmi2OK, "%s", message);
+}
+
+static fmi2Status fail(Instance *inst, const char *fmt, const char *what)
+{
+    logf_(inst, fmi2Error, fmt, what);
+    inst->state = ST_ERROR;
+    return fmi2Error;
+}
+
+static void apply_start_values(Instance *inst)
+{
+    int vr;
+    for (vr = 0; vr < NV; vr++) {
+        const VarInfo *v = &VARS[vr];
+        if (!v->has_start)
+            continue;
+        if (v->type == T_REAL) {
+            double *p = model_real(inst->model, v->kind, v->index);
+            if (p) *p = v->start;
+        } else {
+            int *p = model_int(inst->model, v->kind, v->index);
+            if (p) *p = (int)v->start;
+        }
+    }
+    model_parameters_changed(inst->model);
+}
+
+const char *fmi2GetTypesPlatform(void) { return fmi2TypesPlatform; }
+const char *fmi2GetVersion(void) { return fmi2Version; }
+
+fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories, const fmi2String categories[])
+{
+    (void)nCategories; (void)categories;
+    if (!c) return fmi2Error;
+    ((Instance *)c)->logging = loggingOn ? 1 : 0;
+    return fmi2OK;
+}
+
+fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                              fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                              fmi2Boolean visible, fmi2Boolean loggingOn)
+{
+    Instance *inst;
+    (void)fmuResourceLocation; (void)visible;
+    if (!functions || !functions->logger)
+        return NULL;
+    inst = (Instance *)calloc(1, sizeof(Instance));
+    if (!inst)
+        return NULL;
+    inst->cb = *functions;
+    snprintf(inst->name, sizeof inst->name, "%s", instanceName ? instanceName : "?");
+    inst->logging = loggingOn ? 1 : 0;
+    if (fmuType != fmi2CoSimulation) {
+        logf_(inst, fmi2Error, "%s supports co-simulation only", MODEL_IDENTIFIER);
+        free(inst);
+        return NULL;
+    }
+    if (!fmuGUID || strcmp(fmuGUID, INSTANTIATION_TOKEN) != 0) {
+        logf_(inst, fmi2Error, "wrong GUID %s (this binary is %s)", fmuGUID ? fmuGUID : "(null)", INSTANTIATION_TOKEN);
+        free(inst);
+        return NULL;
+    }
+    inst->model = model_new(model_log, inst);
+    if (!inst->model) {
+        free(inst);
+        return NULL;
+    }
+    apply_start_values(inst);
+    inst->state = ST_INSTANTIATED;
+    return inst;
+}
+
+void fmi2FreeInstance(fmi2Component c)
+{
+    Instance *inst = (Instance *)c;
+    if (!inst) return;
+    model_free(inst->model);
+    free(inst);
+}
+
+fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                               fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    Instance *inst = (Instance *)c;
+    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+    if (!inst) return fmi2Error;
+    if (inst->state != ST_INSTANTIATED)
+        return fail(inst, "%s: setupExperiment only after instantiate or reset", "fmi2SetupExperiment");
+    inst->t_start = startTime;
+    *model_real(inst->model, KIND_TIME, 0) = startTime;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    Instance *inst = (Instance *)c;
+    if (!inst) return fmi2Error;
+    if (inst->state != ST_INSTANTIATED)
+        return fail(inst, "%s: not after instantiate", "fmi2EnterInitializationMode");
+    inst->state = ST_INIT;
+    return fmi2OK;
+}
+
+fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    Instance *inst = (Instance *)c;
+    if (!inst) return fmi2Error;
+    if (inst->state != ST_INIT)
+        return fail(inst, "%s: not in initialization mode", "fmi2ExitInitializationMode");
+    if (model_initialize(inst->model, inst->t_start)) {
+        inst->state = ST_ERROR;
+        return fmi2Error;
+    }
+    inst->t_base = inst->t_start;
+    inst->n = 0;
+    inst->h = 0.0;
+    inst->state = ST_STEP;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Terminate(fmi2Component c)
+{
+    Instance *inst = (Instance *)c;
+    if (!inst) return fmi2Error;
+    inst->state = ST_TERMINATED;
+    return fmi2OK;
+}
+
+fmi2Status fmi2Reset(fmi2Component c)
+{
+    Instance *inst = (Instance *)c;
+    Model *fresh;
+    if (!inst) return fmi2Error;
+    fresh = model_new(model_log, inst);
+    if (!fresh) return fmi2Error;
+    model_free(inst->model);
+    inst->model = fresh;
+    apply_start_values(inst);
+    inst->t_start = 0.0;
+    inst->state = ST_INSTANTIATED;
+    return fmi2OK;
+}
+
+/* evaluate the outputs when a master reads any of them in initialization or step mode */
+static fmi2Status refresh(Instance *inst)
+{
+    if (inst->state == ST_INIT) {
+        /* outputs during initialization: from the start values, the state as it will start */
+        if (model_initialize(inst->model, inst->t_start))
+            return fmi2Error;
+        return fmi2OK;
+    }
+    if (inst->state == ST_STEP && model_update(inst->model))
+        return fmi2Error;
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[])
+{
+    Instance *inst = (Instance *)c;
+    size_t i;
+    int refreshed = 0;
+    if (!inst) return fmi2Error;
+    if (inst->state == ST_ERROR) return fmi2Error;
+    for (i = 0; i < nvr; i++) {
+        const VarInfo *v;
+        double *p;
+        if (vr[i] >= NV || VARS[vr[i]].type != T_REAL)
+            return fail(inst, "fmi2GetReal: value reference %s is not a Real", "given");
+        v = &VARS[vr[i]];
+        if (!refreshed && (v->causality == C_OUTPUT || v->causality == C_CALCULATED || v->causality == C_LOCAL)) {
+            if (refresh(inst) != fmi2OK) {
+                inst->state = ST_ERROR;
+                return fmi2Error;
+            }
+            refreshed = 1;
+        }
+        p = model_real(inst->model, v->kind, v->index);
+        value[i] = p ? *p : NAN;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[])
+{
+    Instance *inst = (Instance *)c;
+    size_t i;
+    if (!inst) return fmi2Error;
+    for (i = 0; i < nvr; i++) {
+        int *p;
+        if (vr[i] >= NV || VARS[vr[i]].type != T_INTEGER)
+            return fail(inst, "fmi2GetInteger: value reference %s is not an Integer", "given");
+        p = model_int(inst->model, VARS[vr[i]].kind, VARS[vr[i]].index);
+        value[i] = p ? *p : 0;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[])
+{
+    (void)vr; (void)value;
+    if (!c) return fmi2Error;
+    return nvr == 0 ? fmi2OK : fail((Instance *)c, "%s: the model has no Boolean variables", "fmi2GetBoolean");
+}
+
+fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
+{
+    (void)vr; (void)value;
+    if (!c) return fmi2Error;
+    return nvr == 0 ? fmi2OK : fail((Instance *)c, "%s: the model has no String variables", "fmi2GetString");
+}
+
+/* may this variable be set now? */
+static int settable(const Instance *inst, const VarInfo *v)
+{
+    if (v->causality == C_INPUT)
+        return inst->state == ST_INSTANTIATED || inst->state == ST_INIT || inst->state == ST_STEP;
+    if (v->causality == C_PARAMETER) {
+        if (inst->state == ST_INSTANTIATED || inst->state == ST_INIT)
+            return 1;
+        return inst->state == ST_STEP && v->variability == V_TUNABLE;
+    }
+    return 0;
+}
+
+fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
+{
+    Instance *inst = (Instance *)c;
+    size_t i;
+    int params = 0, inputs = 0;
+    if (!inst) return fmi2Error;
+    if (inst->state == ST_ERROR) return fmi2Error;
+    for (i = 0; i < nvr; i++) {
+        const VarInfo *v;
+        double *p;
+        if (vr[i] >= NV || VARS[vr[i]].type != T_REAL)
+            return fail(inst, "fmi2SetReal: value reference %s is not a Real", "given");
+        v = &VARS[vr[i]];
+        if (!settable(inst, v))
+            return fail(inst, "fmi2SetReal: %s cannot be set now", v->name);
+        if (!isfinite(value[i])) {
+            logf_(inst, fmi2Error, "fmi2SetReal: %s = %g is not finite", v->name, value[i]);
+            inst->state = ST_ERROR;
+            return fmi2Error;
+        }
+        p = model_real(inst->model, v->kind, v->index);
+        if (!p)
+            return fail(inst, "fmi2SetReal: %s has no slot", v->name);
+        *p = value[i];
+        if (v->causality == C_INPUT) inputs = 1; else params = 1;
+    }
+    if (params) model_parameters_changed(inst->model);
+    if (inputs) model_inputs_changed(inst->model);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[])
+{
+    Instance *inst = (Instance *)c;
+    size_t i;
+    if (!inst) return fmi2Error;
+    for (i = 0; i < nvr; i++) {
+        const VarInfo *v;
+        int *p;
+        if (vr[i] >= NV || VARS[vr[i]].type != T_INTEGER)
+            return fail(inst, "fmi2SetInteger: value reference %s is not an Integer", "given");
+        v = &VARS[vr[i]];
+        if (!settable(inst, v))
+            return fail(inst, "fmi2SetInteger: %s cannot be set now", v->name);
+        p = model_int(inst->model, v->kind, v->index);
+        if (!p)
+            return fail(inst, "fmi2SetInteger: %s has no slot", v->name);
+        *p = value[i];
+    }
+    model_parameters_changed(inst->model);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[])
+{
+    (void)vr; (void)value;
+    if (!c) return fmi2Error;
+    return nvr == 0 ? fmi2OK : fail((Instance *)c, "%s: the model has no Boolean variables", "fmi2SetBoolean");
+}
+
+fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[])
+{
+    (void)vr; (void)value;
+    if (!c) return fmi2Error;
+    return nvr == 0 ? fmi2OK : fail((Instance *)c, "%s: the model has no String variables", "fmi2SetString");
+}
+
+/* FMU state, derivatives: not supported (canGetAndSetFMUstate, providesDirectionalDerivative false) */
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; return c ? fail((Instance *)c, "%s not supported", "fmi2GetFMUstate") : fmi2Error; }
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { (void)s; return c ? fail((Instance *)c, "%s not supported", "fmi2SetFMUstate") : fmi2Error; }
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; return c ? fail((Instance *)c, "%s not supported", "fmi2FreeFMUstate") : fmi2Error; }
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n) { (void)s; (void)n; return c ? fail((Instance *)c, "%s not supported", "fmi2SerializedFMUstateSize") : fmi2Error; }
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n) { (void)s; (void)b; (void)n; return c ? fail((Instance *)c, "%s not supported", "fmi2SerializeFMUstate") : fmi2Error; }
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s) { (void)s; (void)b; (void)n; return c ? fail((Instance *)c, "%s not supported", "fmi2DeSerializeFMUstate") : fmi2Error; }
+fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference k[], size_t nk, const fmi2Real dk[], fmi2Real du[])
+{ (void)u; (void)nu; (void)k; (void)nk; (void)dk; (void)du; return c ? fail((Instance *)c, "%s not supported", "fmi2GetDirectionalDerivative") : fmi2Error; }
+
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer order[], const fmi2Real value[])
+{ (void)vr; (void)nvr; (void)order; (void)value; return c ? fail((Instance *)c, "%s not supported (inputs are held)", "fmi2SetRealInputDerivatives") : fmi2Error; }
+fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer order[], fmi2Real value[])
+{ (void)vr; (void)nvr; (void)order; (void)value; return c ? fail((Instance *)c, "%s not supported", "fmi2GetRealOutputDerivatives") : fmi2Error; }
+
+fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    Instance *inst = (Instance *)c;
+    double t_next;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!inst) return fmi2Error;
+    if (inst->state != ST_STEP)
+        return fail(inst, "%s: not in step mode", "fmi2DoStep");
+    if (!(h > 0.0) || !isfinite(t) || !isfinite(h)) {
+        logf_(inst, fmi2Error, "fmi2DoStep: bad step t = %g, h = %g", t, h);
+        inst->state = ST_ERROR;
+        return fmi2Error;
+    }
+    if (h != inst->h || t != inst->t_base + (double)inst->n * h) {
+        inst->t_base = t;
+        inst->h = h;
+        inst->n = 0;
+    }
+    t_next = inst->t_base + (double)(inst->n + 1) * h;
+    if (model_do_step(inst->model, t, h)) {
+        inst->state = ST_ERROR;
+        return fmi2Error;
+    }
+    inst->n += 1;
+    *model_real(inst->model, KIND_TIME, 0) = t_next;
+    model_inputs_changed(inst->model);
+    return fmi2OK;
+}
+
+fmi2Status fmi2CancelStep(fmi2Component c) { return c ? fail((Instance *)c, "%s: steps are never asynchronous", "fmi2CancelStep") : fmi2Error; }
+
+fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value) { (void)s; (void)value; return c ? fmi2Discard : fmi2Error; }
+fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
+{
+    Instance *inst = (Instance *)c;
+    if (!inst) return fmi2Error;
+    if (s == fmi2LastSuccessfulTime) {
+        *value = *model_real(inst->model, KIND_TIME, 0);
+        return fmi2OK;
+    }
+    return fmi2Discard;
+}
+fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value) { (void)s; (void)value; return c ? fmi2Discard : fmi2Error; }
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
+{
+    if (!c) return fmi2Error;
+    if (s == fmi2Terminated) { *value = fmi2False; return fmi2OK; }
+    return fmi2Discard;
+}
+fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) { (void)s; (void)value; return c ? fmi2Discard : fmi2Error; }

@@ -1,0 +1,485 @@
+/* FMI 3.0 co-simulation glue, written once for every nfexp model (model.h).
+ *
+ * The same semantics as fmi2.c: outputs from the current inputs, state and time when read;
+ * doStep advances over [t, t + h] with the inputs held; times from a step index; errors logged.
+ * fmpy binds every fmi3* function when it loads a binary, so the model-exchange, scheduled-
+ * execution, clock and typed accessors this FMU does not support exist and return fmi3Error.
+ */
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi3Functions.h"
+#include "nfexp_layout.h"
+#include "config.h"
+#include "model.h"
+
+typedef enum { ST_INSTANTIATED, ST_INIT, ST_STEP, ST_TERMINATED, ST_ERROR } State;
+
+typedef struct {
+    Model *model;
+    fmi3InstanceEnvironment env;
+    fmi3LogMessageCallback logger;
+    char name[128];
+    int logging;
+    State state;
+    double t_start, t_base, h;
+    long long n;
+} Instance;
+
+static void logf_(Instance *inst, fmi3Status status, const char *fmt, ...)
+{
+    char buf[512];
+    va_list ap;
+    if (!inst || !inst->logger)
+        return;
+    if (status == fmi3OK && !inst->logging)
+        return;
+    va_start(ap, fmt);
+    vsnprintf(buf, sizeof buf, fmt, ap);
+    va_end(ap);
+    inst->logger(inst->env, status, status == fmi3OK ? "logAll" : "logStatusError", buf);
+}
+
+static void model_log(void *env, int error, const char *message)
+{
+    logf_((Instance *)env, error ? fmi3Error : fmi3OK, "%s", message);
+}
+
+static fmi3Status fail(Instance *inst, const char *what)
+{
+    logf_(inst, fmi3Error, "%s", what);
+    inst->state = ST_ERROR;
+    return fmi3Error;
+}
+
+static fmi3Status unsupported(fmi3Instance instance, const char *fn)
+{
+    Instance *inst = (Instance *)instance;
+    if (inst)
+        logf_(inst, fmi3Error, "%s is not supported by this co-simulation FMU", fn);
+    return fmi3Error;
+}
+
+static void apply_start_values(Instance *inst)
+{
+    int vr;
+    for (vr = 0; vr < NV; vr++) {
+        const VarInfo *v = &VARS[vr];
+        if (!v->has_start)
+            continue;
+        if (v->type == T_REAL) {
+            double *p = model_real(inst->model, v->kind, v->index);
+            if (p) *p = v->start;
+        } else {
+            int *p = model_int(inst->model, v->kind, v->index);
+            if (p) *p = (int)v->start;
+        }
+    }
+    model_parameters_changed(inst->model);
+}
+
+const char *fmi3GetVersion(void) { return fmi3Version; }
+
+fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories, const fmi3String categories[])
+{
+    (void)nCategories; (void)categories;
+    if (!instance) return fmi3Error;
+    ((Instance *)instance)->logging = loggingOn ? 1 : 0;
+    return fmi3OK;
+}
+
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
+                                         fmi3Boolean visible, fmi3Boolean loggingOn, fmi3Boolean eventModeUsed,
+                                         fmi3Boolean earlyReturnAllowed, const fmi3ValueReference requiredIntermediateVariables[],
+                                         size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment,
+                                         fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate)
+{
+    Instance *inst;
+    (void)resourcePath; (void)visible; (void)earlyReturnAllowed; (void)requiredIntermediateVariables;
+    (void)nRequiredIntermediateVariables; (void)intermediateUpdate;
+    inst = (Instance *)calloc(1, sizeof(Instance));
+    if (!inst)
+        return NULL;
+    inst->env = instanceEnvironment;
+    inst->logger = logMessage;
+    inst->logging = loggingOn ? 1 : 0;
+    snprintf(inst->name, sizeof inst->name, "%s", instanceName ? instanceName : "?");
+    if (eventModeUsed) {
+        logf_(inst, fmi3Error, "%s has no events: eventModeUsed must be false", MODEL_IDENTIFIER);
+        free(inst);
+        return NULL;
+    }
+    if (!instantiationToken || strcmp(instantiationToken, INSTANTIATION_TOKEN) != 0) {
+        logf_(inst, fmi3Error, "wrong instantiation token %s (this binary is %s)",
+              instantiationToken ? instantiationToken : "(null)", INSTANTIATION_TOKEN);
+        free(inst);
+        return NULL;
+    }
+    inst->model = model_new(model_log, inst);
+    if (!inst->model) {
+        free(inst);
+        return NULL;
+    }
+    apply_start_values(inst);
+    inst->state = ST_INSTANTIATED;
+    return inst;
+}
+
+fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
+                                          fmi3Boolean visible, fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment,
+                                          fmi3LogMessageCallback logMessage)
+{
+    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
+    if (logMessage)
+        logMessage(instanceEnvironment, fmi3Error, "logStatusError", MODEL_IDENTIFIER " supports co-simulation only");
+    return NULL;
+}
+
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
+                                               fmi3Boolean visible, fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment,
+                                               fmi3LogMessageCallback logMessage, fmi3ClockUpdateCallback clockUpdate,
+                                               fmi3LockPreemptionCallback lockPreemption, fmi3UnlockPreemptionCallback unlockPreemption)
+{
+    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
+    (void)clockUpdate; (void)lockPreemption; (void)unlockPreemption;
+    if (logMessage)
+        logMessage(instanceEnvironment, fmi3Error, "logStatusError", MODEL_IDENTIFIER " supports co-simulation only");
+    return NULL;
+}
+
+void fmi3FreeInstance(fmi3Instance instance)
+{
+    Instance *inst = (Instance *)instance;
+    if (!inst) return;
+    model_free(inst->model);
+    free(inst);
+}
+
+fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
+                                       fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime)
+{
+    Instance *inst = (Instance *)instance;
+    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+    if (!inst) return fmi3Error;
+    if (inst->state != ST_INSTANTIATED)
+        return fail(inst, "fmi3EnterInitializationMode: not after instantiate or reset");
+    inst->t_start = startTime;
+    *model_real(inst->model, KIND_TIME, 0) = startTime;
+    inst->state = ST_INIT;
+    return fmi3OK;
+}
+
+fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
+{
+    Instance *inst = (Instance *)instance;
+    if (!inst) return fmi3Error;
+    if (inst->state != ST_INIT)
+        return fail(inst, "fmi3ExitInitializationMode: not in initialization mode");
+    if (model_initialize(inst->model, inst->t_start)) {
+        inst->state = ST_ERROR;
+        return fmi3Error;
+    }
+    inst->t_base = inst->t_start;
+    inst->n = 0;
+    inst->h = 0.0;
+    inst->state = ST_STEP;
+    return fmi3OK;
+}
+
+fmi3Status fmi3EnterEventMode(fmi3Instance instance) { return unsupported(instance, "fmi3EnterEventMode"); }
+
+fmi3Status fmi3Terminate(fmi3Instance instance)
+{
+    Instance *inst = (Instance *)instance;
+    if (!inst) return fmi3Error;
+    inst->state = ST_TERMINATED;
+    return fmi3OK;
+}
+
+fmi3Status fmi3Reset(fmi3Instance instance)
+{
+    Instance *inst = (Instance *)instance;
+    Model *fresh;
+    if (!inst) return fmi3Error;
+    fresh = model_new(model_log, inst);
+    if (!fresh) return fmi3Error;
+    model_free(inst->model);
+    inst->model = fresh;
+    apply_start_values(inst);
+    inst->t_start = 0.0;
+    inst->state = ST_INSTANTIATED;
+    return fmi3OK;
+}
+
+static fmi3Status refresh(Instance *inst)
+{
+    if (inst->state == ST_INIT)
+        return model_initialize(inst->model, inst->t_start) ? fmi3Error : fmi3OK;
+    if (inst->state == ST_STEP && model_update(inst->model))
+        return fmi3Error;
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[], size_t nValues)
+{
+    Instance *inst = (Instance *)instance;
+    size_t i;
+    int refreshed = 0;
+    if (!inst || inst->state == ST_ERROR) return fmi3Error;
+    if (nValues < nvr) return fail(inst, "fmi3GetFloat64: nValues < nValueReferences");
+    for (i = 0; i < nvr; i++) {
+        const VarInfo *v;
+        double *p;
+        if (vr[i] >= NV || VARS[vr[i]].type != T_REAL)
+            return fail(inst, "fmi3GetFloat64: a value reference is not a Float64");
+        v = &VARS[vr[i]];
+        if (!refreshed && (v->causality == C_OUTPUT || v->causality == C_CALCULATED || v->causality == C_LOCAL)) {
+            if (refresh(inst) != fmi3OK) {
+                inst->state = ST_ERROR;
+                return fmi3Error;
+            }
+            refreshed = 1;
+        }
+        p = model_real(inst->model, v->kind, v->index);
+        values[i] = p ? *p : NAN;
+    }
+    return fmi3OK;
+}
+
+static int settable(const Instance *inst, const VarInfo *v)
+{
+    if (v->causality == C_INPUT)
+        return inst->state == ST_INSTANTIATED || inst->state == ST_INIT || inst->state == ST_STEP;
+    if (v->causality == C_PARAMETER) {
+        if (inst->state == ST_INSTANTIATED || inst->state == ST_INIT)
+            return 1;
+        return inst->state == ST_STEP && v->variability == V_TUNABLE;
+    }
+    return 0;
+}
+
+fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 values[], size_t nValues)
+{
+    Instance *inst = (Instance *)instance;
+    size_t i;
+    int params = 0, inputs = 0;
+    if (!inst || inst->state == ST_ERROR) return fmi3Error;
+    if (nValues < nvr) return fail(inst, "fmi3SetFloat64: nValues < nValueReferences");
+    for (i = 0; i < nvr; i++) {
+        const VarInfo *v;
+        double *p;
+        if (vr[i] >= NV || VARS[vr[i]].type != T_REAL)
+            return fail(inst, "fmi3SetFloat64: a value reference is not a Float64");
+        v = &VARS[vr[i]];
+        if (!settable(inst, v)) {
+            logf_(inst, fmi3Error, "fmi3SetFloat64: %s cannot be set now", v->name);
+            inst->state = ST_ERROR;
+            return fmi3Error;
+        }
+        if (!isfinite(values[i])) {
+            logf_(inst, fmi3Error, "fmi3SetFloat64: %s = %g is not finite", v->name, values[i]);
+            inst->state = ST_ERROR;
+            return fmi3Error;
+        }
+        p = model_real(inst->model, v->kind, v->index);
+        if (!p) return fail(inst, "fmi3SetFloat64: a variable has no slot");
+        *p = values[i];
+        if (v->causality == C_INPUT) inputs = 1; else params = 1;
+    }
+    if (params) model_parameters_changed(inst->model);
+    if (inputs) model_inputs_changed(inst->model);
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Int32 values[], size_t nValues)
+{
+    Instance *inst = (Instance *)instance;
+    size_t i;
+    if (!inst) return fmi3Error;
+    if (nValues < nvr) return fail(inst, "fmi3GetInt32: nValues < nValueReferences");
+    for (i = 0; i < nvr; i++) {
+        int *p;
+        if (vr[i] >= NV || VARS[vr[i]].type != T_INTEGER)
+            return fail(inst, "fmi3GetInt32: a value reference is not an Int32");
+        p = model_int(inst->model, VARS[vr[i]].kind, VARS[vr[i]].index);
+        values[i] = p ? *p : 0;
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Int32 values[], size_t nValues)
+{
+    Instance *inst = (Instance *)instance;
+    size_t i;
+    if (!inst || inst->state == ST_ERROR) return fmi3Error;
+    if (nValues < nvr) return fail(inst, "fmi3SetInt32: nValues < nValueReferences");
+    for (i = 0; i < nvr; i++) {
+        const VarInfo *v;
+        int *p;
+        if (vr[i] >= NV || VARS[vr[i]].type != T_INTEGER)
+            return fail(inst, "fmi3SetInt32: a value reference is not an Int32");
+        v = &VARS[vr[i]];
+        if (!settable(inst, v)) {
+            logf_(inst, fmi3Error, "fmi3SetInt32: %s cannot be set now", v->name);
+            inst->state = ST_ERROR;
+            return fmi3Error;
+        }
+        p = model_int(inst->model, v->kind, v->index);
+        if (!p) return fail(inst, "fmi3SetInt32: a variable has no slot");
+        *p = values[i];
+    }
+    model_parameters_changed(inst->model);
+    return fmi3OK;
+}
+
+fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 t, fmi3Float64 h, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                      fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn,
+                      fmi3Float64 *lastSuccessfulTime)
+{
+    Instance *inst = (Instance *)instance;
+    double t_next;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!inst) return fmi3Error;
+    if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
+    if (terminateSimulation) *terminateSimulation = fmi3False;
+    if (earlyReturn) *earlyReturn = fmi3False;
+    if (inst->state != ST_STEP)
+        return fail(inst, "fmi3DoStep: not in step mode");
+    if (!(h > 0.0) || !isfinite(t) || !isfinite(h)) {
+        logf_(inst, fmi3Error, "fmi3DoStep: bad step t = %g, h = %g", t, h);
+        inst->state = ST_ERROR;
+        return fmi3Error;
+    }
+    if (h != inst->h || t != inst->t_base + (double)inst->n * h) {
+        inst->t_base = t;
+        inst->h = h;
+        inst->n = 0;
+    }
+    t_next = inst->t_base + (double)(inst->n + 1) * h;
+    if (model_do_step(inst->model, t, h)) {
+        inst->state = ST_ERROR;
+        if (lastSuccessfulTime) *lastSuccessfulTime = t;
+        return fmi3Error;
+    }
+    inst->n += 1;
+    *model_real(inst->model, KIND_TIME, 0) = t_next;
+    model_inputs_changed(inst->model);
+    if (lastSuccessfulTime) *lastSuccessfulTime = t_next;
+    return fmi3OK;
+}
+
+fmi3Status fmi3EnterStepMode(fmi3Instance instance) { return unsupported(instance, "fmi3EnterStepMode"); }
+
+/* ---- typed accessors of types this FMU has none of: only the empty call succeeds */
+#define NO_VARS_GET(NAME, T) \
+fmi3Status NAME(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, T values[], size_t nValues) \
+{ (void)vr; (void)values; (void)nValues; if (!instance) return fmi3Error; return nvr == 0 ? fmi3OK : unsupported(instance, #NAME); }
+#define NO_VARS_SET(NAME, T) \
+fmi3Status NAME(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const T values[], size_t nValues) \
+{ (void)vr; (void)values; (void)nValues; if (!instance) return fmi3Error; return nvr == 0 ? fmi3OK : unsupported(instance, #NAME); }
+
+NO_VARS_GET(fmi3GetFloat32, fmi3Float32)
+NO_VARS_GET(fmi3GetInt8, fmi3Int8)
+NO_VARS_GET(fmi3GetUInt8, fmi3UInt8)
+NO_VARS_GET(fmi3GetInt16, fmi3Int16)
+NO_VARS_GET(fmi3GetUInt16, fmi3UInt16)
+NO_VARS_GET(fmi3GetUInt32, fmi3UInt32)
+NO_VARS_GET(fmi3GetInt64, fmi3Int64)
+NO_VARS_GET(fmi3GetUInt64, fmi3UInt64)
+NO_VARS_GET(fmi3GetBoolean, fmi3Boolean)
+NO_VARS_GET(fmi3GetString, fmi3String)
+NO_VARS_SET(fmi3SetFloat32, fmi3Float32)
+NO_VARS_SET(fmi3SetInt8, fmi3Int8)
+NO_VARS_SET(fmi3SetUInt8, fmi3UInt8)
+NO_VARS_SET(fmi3SetInt16, fmi3Int16)
+NO_VARS_SET(fmi3SetUInt16, fmi3UInt16)
+NO_VARS_SET(fmi3SetUInt32, fmi3UInt32)
+NO_VARS_SET(fmi3SetInt64, fmi3Int64)
+NO_VARS_SET(fmi3SetUInt64, fmi3UInt64)
+NO_VARS_SET(fmi3SetBoolean, fmi3Boolean)
+NO_VARS_SET(fmi3SetString, fmi3String)
+
+fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, size_t valueSizes[], fmi3Binary values[], size_t nValues)
+{ (void)vr; (void)valueSizes; (void)values; (void)nValues; if (!instance) return fmi3Error; return nvr == 0 ? fmi3OK : unsupported(instance, "fmi3GetBinary"); }
+fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const size_t valueSizes[], const fmi3Binary values[], size_t nValues)
+{ (void)vr; (void)valueSizes; (void)values; (void)nValues; if (!instance) return fmi3Error; return nvr == 0 ? fmi3OK : unsupported(instance, "fmi3SetBinary"); }
+fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Clock values[])
+{ (void)vr; (void)values; if (!instance) return fmi3Error; return nvr == 0 ? fmi3OK : unsupported(instance, "fmi3GetClock"); }
+fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Clock values[])
+{ (void)vr; (void)values; if (!instance) return fmi3Error; return nvr == 0 ? fmi3OK : unsupported(instance, "fmi3SetClock"); }
+
+/* ---- everything else: not supported (the modelDescription says so) */
+fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference, size_t *nDependencies)
+{ (void)valueReference; (void)nDependencies; return unsupported(instance, "fmi3GetNumberOfVariableDependencies"); }
+fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent, size_t elementIndicesOfDependent[],
+                                       fmi3ValueReference independents[], size_t elementIndicesOfIndependents[],
+                                       fmi3DependencyKind dependencyKinds[], size_t nDependencies)
+{ (void)dependent; (void)elementIndicesOfDependent; (void)independents; (void)elementIndicesOfIndependents; (void)dependencyKinds; (void)nDependencies;
+  return unsupported(instance, "fmi3GetVariableDependencies"); }
+fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) { (void)FMUState; return unsupported(instance, "fmi3GetFMUState"); }
+fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) { (void)FMUState; return unsupported(instance, "fmi3SetFMUState"); }
+fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) { (void)FMUState; return unsupported(instance, "fmi3FreeFMUState"); }
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size) { (void)FMUState; (void)size; return unsupported(instance, "fmi3SerializedFMUStateSize"); }
+fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size)
+{ (void)FMUState; (void)serializedState; (void)size; return unsupported(instance, "fmi3SerializeFMUState"); }
+fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size, fmi3FMUState *FMUState)
+{ (void)FMUState; (void)serializedState; (void)size; return unsupported(instance, "fmi3DeserializeFMUState"); }
+fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
+                                        const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
+                                        fmi3Float64 sensitivity[], size_t nSensitivity)
+{ (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity; (void)nSensitivity;
+  return unsupported(instance, "fmi3GetDirectionalDerivative"); }
+fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
+                                    const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
+                                    fmi3Float64 sensitivity[], size_t nSensitivity)
+{ (void)unknowns; (void)nUnknowns; (void)knowns; (void)nKnowns; (void)seed; (void)nSeed; (void)sensitivity; (void)nSensitivity;
+  return unsupported(instance, "fmi3GetAdjointDerivative"); }
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) { return unsupported(instance, "fmi3EnterConfigurationMode"); }
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) { return unsupported(instance, "fmi3ExitConfigurationMode"); }
+fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[])
+{ (void)vr; (void)nvr; (void)intervals; (void)qualifiers; return unsupported(instance, "fmi3GetIntervalDecimal"); }
+fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3UInt64 counters[], fmi3UInt64 resolutions[], fmi3IntervalQualifier qualifiers[])
+{ (void)vr; (void)nvr; (void)counters; (void)resolutions; (void)qualifiers; return unsupported(instance, "fmi3GetIntervalFraction"); }
+fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 shifts[])
+{ (void)vr; (void)nvr; (void)shifts; return unsupported(instance, "fmi3GetShiftDecimal"); }
+fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, fmi3UInt64 counters[], fmi3UInt64 resolutions[])
+{ (void)vr; (void)nvr; (void)counters; (void)resolutions; return unsupported(instance, "fmi3GetShiftFraction"); }
+fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 intervals[])
+{ (void)vr; (void)nvr; (void)intervals; return unsupported(instance, "fmi3SetIntervalDecimal"); }
+fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[])
+{ (void)vr; (void)nvr; (void)counters; (void)resolutions; return unsupported(instance, "fmi3SetIntervalFraction"); }
+fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Float64 shifts[])
+{ (void)vr; (void)nvr; (void)shifts; return unsupported(instance, "fmi3SetShiftDecimal"); }
+fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[])
+{ (void)vr; (void)nvr; (void)counters; (void)resolutions; return unsupported(instance, "fmi3SetShiftFraction"); }
+fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) { return unsupported(instance, "fmi3EvaluateDiscreteStates"); }
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate, fmi3Boolean *terminateSimulation,
+                                    fmi3Boolean *nominalsOfContinuousStatesChanged, fmi3Boolean *valuesOfContinuousStatesChanged,
+                                    fmi3Boolean *nextEventTimeDefined, fmi3Float64 *nextEventTime)
+{ (void)discreteStatesNeedUpdate; (void)terminateSimulation; (void)nominalsOfContinuousStatesChanged; (void)valuesOfContinuousStatesChanged;
+  (void)nextEventTimeDefined; (void)nextEventTime; return unsupported(instance, "fmi3UpdateDiscreteStates"); }
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) { return unsupported(instance, "fmi3EnterContinuousTimeMode"); }
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation)
+{ (void)noSetFMUStatePriorToCurrentPoint; (void)enterEventMode; (void)terminateSimulation; return unsupported(instance, "fmi3CompletedIntegratorStep"); }
+fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) { (void)time; return unsupported(instance, "fmi3SetTime"); }
+fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[], size_t nContinuousStates)
+{ (void)continuousStates; (void)nContinuousStates; return unsupported(instance, "fmi3SetContinuousStates"); }
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[], size_t nContinuousStates)
+{ (void)derivatives; (void)nContinuousStates; return unsupported(instance, "fmi3GetContinuousStateDerivatives"); }
+fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators)
+{ (void)eventIndicators; (void)nEventIndicators; return unsupported(instance, "fmi3GetEventIndicators"); }
+fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates)
+{ (void)continuousStates; (void)nContinuousStates; return unsupported(instance, "fmi3GetContinuousStates"); }
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[], size_t nContinuousStates)
+{ (void)nominals; (void)nContinuousStates; return unsupported(instance, "fmi3GetNominalsOfContinuousStates"); }
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators)
+{ (void)nEventIndicators; return unsupported(instance, "fmi3GetNumberOfEventIndicators"); }
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates)
+{ (void)nContinuousStates; return unsupported(instance, "fmi3GetNumberOfContinuousStates"); }
+fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues)
+{ (void)vr; (void)nvr; (void)orders; (void)values; (void)nValues; return unsupported(instance, "fmi3GetOutputDerivatives"); }
+fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference, fmi3Float64 activationTime)
+{ (void)clockReference; (void)activationTime; return unsupported(instance, "fmi3ActivateModelPartition"); }

@@ -1,0 +1,282 @@
+/* The constrained two-link arm (eqs. 2.1-2.6): the C twin of nfexp/models/plant.py, function by
+ * function, with the same operation order.
+ *
+ *   [ M    -(J^T + D) ] [q''] = [ u - C q' - F - G - tau_d          ]
+ *   [ J     0         ] [lam]   [ -J'q' - 2 alpha J q' - beta^2 h    ]
+ *
+ * with D = 0 (the plant alone: the input u is held over a communication step).  P has layout
+ * PP, SEG rows (t, a1..a7) of the true lumped parameters from t on (payloads, parameter changes).
+ */
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "nfexp_layout.h"
+#include "config.h"
+#include "model.h"
+#include "geometry.h"
+#include "arm.h"
+
+#ifndef NFEXP_API
+#define NFEXP_API __attribute__((visibility("default")))
+#endif
+
+/* the true a1..a7 in force at time t, into a */
+NFEXP_API void nfexp_plant_segment(double t, const double *SEG, int n_seg, double *a)
+{
+    int row = 0, i, j;
+    for (i = 0; i < n_seg; i++)
+        if (t >= SEG[i * SEGC_N])
+            row = i;
+    for (j = 0; j < 7; j++)
+        a[j] = SEG[row * SEGC_N + 1 + j];
+}
+
+/* the KKT system above: out = (ddq1, ddq2, lam, h) */
+NFEXP_API void nfexp_plant_solve(const double *a, const double *P, double q1, double q2, double dq1, double dq2,
+                                 double u1, double u2, double td1, double td2, double D1, double D2, double *out)
+{
+    double o[9], h, J1, J2, Jdq, b1, b2, al, be, c, det, y1, y2, K1, K2, z1, z2, lam;
+    dynamics_terms(a, q1, q2, dq1, dq2, o);
+    circle(q1, q2, dq1, dq2, P[PP_l1], P[PP_l2], P[PP_R], &h, &J1, &J2, &Jdq);
+    b1 = u1 - o[3] - o[5] - o[7] - td1;
+    b2 = u2 - o[4] - o[6] - o[8] - td2;
+    al = P[PP_alpha];
+    be = P[PP_beta];
+    c = -Jdq - 2.0 * al * (J1 * dq1 + J2 * dq2) - be * be * h;
+    det = o[0] * o[2] - o[1] * o[1];
+    y1 = (o[2] * b1 - o[1] * b2) / det;
+    y2 = (o[0] * b2 - o[1] * b1) / det;
+    K1 = J1 + D1;
+    K2 = J2 + D2;
+    z1 = (o[2] * K1 - o[1] * K2) / det;
+    z2 = (o[0] * K2 - o[1] * K1) / det;
+    lam = (c - (J1 * y1 + J2 * y2)) / (J1 * z1 + J2 * z2);
+    out[0] = y1 + lam * z1;
+    out[1] = y2 + lam * z2;
+    out[2] = lam;
+    out[3] = h;
+}
+
+/* the outputs (layout PO) at state xp with the solved ddq, lam and h */
+NFEXP_API void nfexp_plant_outputs(const double *xp, const double *P, double ddq1, double ddq2, double lam,
+                                   double h, double *yp)
+{
+    double q1 = xp[0], q2 = xp[1], xt, yt;
+    yp[PO_q1] = q1;
+    yp[PO_q2] = q2;
+    yp[PO_dq1] = xp[2];
+    yp[PO_dq2] = xp[3];
+    yp[PO_ddq1] = ddq1;
+    yp[PO_ddq2] = ddq2;
+    yp[PO_lam] = lam;
+    tip(q1, q2, P[PP_l1], P[PP_l2], &xt, &yt);
+    yp[PO_x] = xt;
+    yp[PO_y] = yt;
+    yp[PO_h] = h;
+    yp[PO_phi] = atan2(yt, xt);
+    yp[PO_F_tip] = 2.0 * P[PP_R] * lam;
+}
+
+/* dxp of the plant alone (D = 0) */
+static void plant_derivative(double t, const double *xp, double u1, double u2, double td1, double td2,
+                             const double *P, const double *SEG, int n_seg, double *a, double *dxp)
+{
+    double s[4];
+    nfexp_plant_segment(t, SEG, n_seg, a);
+    nfexp_plant_solve(a, P, xp[0], xp[1], xp[2], xp[3], u1, u2, td1, td2, 0.0, 0.0, s);
+    dxp[0] = xp[2];
+    dxp[1] = xp[3];
+    dxp[2] = s[0];
+    dxp[3] = s[1];
+}
+
+/* one RK4 step of xp (in place) under u held; td[0..5] = tau_d at t, t + dt/2, t + dt */
+NFEXP_API void nfexp_plant_rk4_step(double t, double dt, double *xp, double u1, double u2, const double *td,
+                                    const double *P, const double *SEG, int n_seg, double *a)
+{
+    double k1[4], k2[4], k3[4], k4[4], xs[4], h2 = 0.5 * dt, w;
+    int i;
+    plant_derivative(t, xp, u1, u2, td[0], td[1], P, SEG, n_seg, a, k1);
+    for (i = 0; i < 4; i++)
+        xs[i] = xp[i] + h2 * k1[i];
+    plant_derivative(t + h2, xs, u1, u2, td[2], td[3], P, SEG, n_seg, a, k2);
+    for (i = 0; i < 4; i++)
+        xs[i] = xp[i] + h2 * k2[i];
+    plant_derivative(t + h2, xs, u1, u2, td[2], td[3], P, SEG, n_seg, a, k3);
+    for (i = 0; i < 4; i++)
+        xs[i] = xp[i] + dt * k3[i];
+    plant_derivative(t + dt, xs, u1, u2, td[4], td[5], P, SEG, n_seg, a, k4);
+    w = dt / 6.0;
+    for (i = 0; i < 4; i++)
+        xp[i] += w * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+}
+
+/* delta, sin, cos, offset of the initial branch (eq. 2.7) */
+NFEXP_API void nfexp_plant_calculated_parameters(double *P)
+{
+    elbow_geometry(P[PP_l1], P[PP_l2], P[PP_R], P[PP_elbow],
+                   &P[PP_delta], &P[PP_sin_delta], &P[PP_cos_delta], &P[PP_theta_offset]);
+}
+
+/* ------------------------------------------------------------------ the model behind the FMU */
+
+struct Model {
+    double time;
+    double P[PP_N];              /* parameters, layout PP */
+    double SEG[N_SEG * SEGC_N];  /* first row: t = -inf and a1..a7; then one row per change */
+    double xp0[XP_N];            /* initial state (parameters q1_0 ...) */
+    double xp[XP_N];             /* state q1, q2, dq1, dq2 */
+    double in[PI_N];             /* inputs u1, u2, tau_d1, tau_d2 */
+    double yp[PO_N];
+    double extra[1];             /* max_speed */
+    int substeps;
+    double a[7];
+    int stale;
+    model_log_fn log;
+    void *env;
+};
+
+static void report(Model *m, const char *msg)
+{
+    if (m->log)
+        m->log(m->env, 1, msg);
+}
+
+Model *model_new(model_log_fn log, void *env)
+{
+    Model *m = (Model *)calloc(1, sizeof(Model));
+    if (!m)
+        return NULL;
+    m->log = log;
+    m->env = env;
+    m->stale = 1;
+    return m;
+}
+
+void model_free(Model *m) { free(m); }
+
+double *model_real(Model *m, int kind, int index)
+{
+    switch (kind) {
+    case KIND_TIME: return &m->time;
+    case KIND_PARAM: return index < PP_N ? &m->P[index] : NULL;
+    case KIND_SEG: return index < N_SEG * SEGC_N ? &m->SEG[index] : NULL;
+    case KIND_START: return index < XP_N ? &m->xp0[index] : NULL;
+    case KIND_INPUT: return index < PI_N ? &m->in[index] : NULL;
+    case KIND_OUTPUT: return index < PO_N ? &m->yp[index] : NULL;
+    case KIND_EXTRA: return index < 1 ? &m->extra[index] : NULL;
+    default: return NULL;
+    }
+}
+
+int *model_int(Model *m, int kind, int index)
+{
+    return (kind == KIND_INT && index == 0) ? &m->substeps : NULL;
+}
+
+void model_parameters_changed(Model *m)
+{
+    nfexp_plant_calculated_parameters(m->P);
+    m->SEG[0] = -INFINITY;
+    m->stale = 1;
+}
+
+void model_inputs_changed(Model *m) { m->stale = 1; }
+
+static int check_state(Model *m, double t)
+{
+    char buf[256];
+    int i;
+    for (i = 0; i < XP_N; i++) {
+        if (!isfinite(m->xp[i])) {
+            snprintf(buf, sizeof buf, "the plant state diverged at t = %g s (non-finite)", t);
+            report(m, buf);
+            return 1;
+        }
+    }
+    if (fabs(m->xp[2]) > m->extra[0] || fabs(m->xp[3]) > m->extra[0]) {
+        snprintf(buf, sizeof buf, "the plant diverged at t = %g s: |dq| = %g rad/s > max_speed = %g rad/s",
+                 t, fmax(fabs(m->xp[2]), fabs(m->xp[3])), m->extra[0]);
+        report(m, buf);
+        return 1;
+    }
+    return 0;
+}
+
+int model_initialize(Model *m, double t0)
+{
+    int i;
+    if (m->substeps < 1) {
+        report(m, "substeps must be >= 1");
+        return 1;
+    }
+    for (i = 0; i < XP_N; i++)
+        m->xp[i] = m->xp0[i];
+    m->time = t0;
+    model_parameters_changed(m);
+    if (check_state(m, t0))
+        return 1;
+    return model_update(m);
+}
+
+int model_update(Model *m)
+{
+    static const char *names[PI_N] = PI_NAMES;
+    double s[4];
+    char buf[256];
+    int i;
+    if (!m->stale)
+        return 0;
+    for (i = 0; i < PI_N; i++) {
+        if (!isfinite(m->in[i])) {
+            snprintf(buf, sizeof buf, "input %s = %g is not finite", names[i], m->in[i]);
+            report(m, buf);
+            return 1;
+        }
+    }
+    nfexp_plant_segment(m->time, m->SEG, N_SEG, m->a);
+    nfexp_plant_solve(m->a, m->P, m->xp[0], m->xp[1], m->xp[2], m->xp[3], m->in[PI_u1], m->in[PI_u2],
+                      m->in[PI_tau_d1], m->in[PI_tau_d2], 0.0, 0.0, s);
+    nfexp_plant_outputs(m->xp, m->P, s[0], s[1], s[2], s[3], m->yp);
+    if (!isfinite(m->yp[PO_lam])) {
+        snprintf(buf, sizeof buf, "the contact force is not finite at t = %g s (singular constraint Jacobian)", m->time);
+        report(m, buf);
+        return 1;
+    }
+    m->stale = 0;
+    return 0;
+}
+
+int model_do_step(Model *m, double t, double h)
+{
+    double td[6], dt;
+    int i, n = m->substeps;
+    if (n < 1) {
+        report(m, "substeps must be >= 1");
+        return 1;
+    }
+    for (i = 0; i < PI_N; i++) {
+        if (!isfinite(m->in[i])) {
+            char buf[128];
+            snprintf(buf, sizeof buf, "input %d is not finite at t = %g s", i, t);
+            report(m, buf);
+            return 1;
+        }
+    }
+    for (i = 0; i < 3; i++) {
+        td[2 * i] = m->in[PI_tau_d1];
+        td[2 * i + 1] = m->in[PI_tau_d2];
+    }
+    dt = h / n;
+    for (i = 0; i < n; i++) {
+        nfexp_plant_rk4_step(t + i * dt, dt, m->xp, m->in[PI_u1], m->in[PI_u2], td, m->P, m->SEG, N_SEG, m->a);
+        if (check_state(m, t + (i + 1) * dt))
+            return 1;
+    }
+    m->time = t + h;
+    m->stale = 1;
+    return 0;
+}

@@ -1,0 +1,45 @@
+"""``nfexp fmu export``: a resolved experiment's controller or plant as an FMU, or the loop as SSP."""
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..build import pack, resolve
+from .build import build_fmu, sha256
+from .spec import ModelSpec, controller_spec, plant_spec
+
+MODELS = ("controller", "plant")
+
+
+@dataclass
+class Exported:
+    path: Path
+    spec: ModelSpec
+    fmi_version: int
+    sha256: str
+
+
+def model_spec(exp, model: str, rename: dict | None = None) -> ModelSpec:
+    """The interface of ``model`` (controller | plant) for an experiment (resolved here)."""
+    res = resolve(exp)
+    pk = pack(res)
+    if model == "controller":
+        return controller_spec(res, pk, rename)
+    if model == "plant":
+        return plant_spec(res, pk, rename)
+    raise ValueError(f"model {model!r}: use one of {', '.join(MODELS)}")
+
+
+def export_fmu(exp, model: str, out, fmi_version: int = 2, rename: dict | None = None,
+               build_dir=None) -> Exported:
+    """Build ``out`` (.fmu) for ``model`` of the experiment; the unzipped tree goes to ``build_dir``
+    (default: a temporary folder, removed afterwards)."""
+    spec = model_spec(exp, model, rename)
+    out = Path(out)
+    if build_dir is not None:
+        build_fmu(spec, fmi_version, out, Path(build_dir))
+    else:
+        with tempfile.TemporaryDirectory(prefix="nfexp-fmu-") as tmp:
+            build_fmu(spec, fmi_version, out, Path(tmp) / spec.identifier)
+    return Exported(out, spec, fmi_version, sha256(out))

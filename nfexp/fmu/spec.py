@@ -1,0 +1,256 @@
+"""Each model's FMI interface, derived from :mod:`nfexp.layout` and a packed experiment.
+
+A :class:`ModelSpec` lists the FMU's variables in value-reference order: the independent time,
+the inputs, the outputs, the parameters (with the experiment's values as start values), the
+initial state and, for the controller, the rule base now (local variables, so it can be read
+out).  Every name, unit and description comes from the layout; the C header (:mod:`.cgen`) and
+the modelDescription.xml (:mod:`.describe`) are both made from this one list.
+
+Exchange semantics (README "Co-simulation"): an FMU's outputs are evaluated from its current
+inputs, state and time when they are read; ``doStep(t, h)`` advances the state over [t, t + h]
+with the inputs held.  :data:`CONTROLLER_DEPENDS` and :data:`PLANT_DEPENDS` declare which inputs
+each output depends on directly (the ModelStructure); a test checks them against the Python
+models by perturbing each input.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import uuid
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..build.pack import Packed
+from ..layout import (CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, CONTROLLER_PARAMS, CO, CO_N, GHAT_DOC, NF as NFC,
+                      PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMS, PLANT_SEGMENTS, PLANT_STATES, RULE_STATE,
+                      TRACKING, rulebase_names)
+from ..models.plant import plant_segment, plant_solve
+from ..sim.loops import closed_loop, workspace
+from .units import inverse
+
+CONTROLLER_ID = "NFController"
+PLANT_ID = "NFPlant"
+
+#: what each tracking signal depends on among the controller's inputs (eq. 3.1 with theta = q1)
+_TRACK_DEPS = {"theta": {"q1"}, "dtheta": {"dq1"}, "v": {"q1"}, "dv": {"dq1"}, "e": {"q1"}, "de": {"dq1"},
+               "s": {"q1", "dq1"}, "theta_d": set(), "dtheta_d": set(), "ddtheta_d": set()}
+_COMP = {"q1", "dq1"}   # f_hat and every ghat_k: a function of tracking signals (any compensator)
+
+#: controller output -> the inputs it depends on directly (eq. 3.5: u is affine in lam;
+#: J depends on q1 - q2; nothing depends on dq2, which only enters J'q')
+CONTROLLER_DEPENDS: dict[str, set[str]] = {
+    **_TRACK_DEPS,
+    "phi_d": set(), "lam_d": set(), "lam_tilde": {"lam"},
+    "uc1": _COMP, "uc2": _COMP, "upd1": {"q1", "dq1"}, "upd2": {"q1", "dq1"},
+    "uf1": {"q1", "q2", "lam"}, "uf2": {"q1", "q2", "lam"}, "ur1": {"q1", "dq1"}, "ur2": {"q1", "dq1"},
+    "u1": {"q1", "q2", "dq1", "lam"}, "u2": {"q1", "q2", "dq1", "lam"},
+    "E1": {"q1", "q2", "dq1", "lam"}, "E2": {"q1", "q2", "dq1", "lam"},
+    "W_norm": set(), "J1": {"q1", "q2"}, "J2": {"q1", "q2"},
+}
+GHAT_DEPENDS = _COMP
+
+#: plant output -> inputs it depends on directly: the KKT solve gives q'' and lam from u and tau_d
+_KKT = {"u1", "u2", "tau_d1", "tau_d2"}
+PLANT_DEPENDS: dict[str, set[str]] = {
+    "q1": set(), "q2": set(), "dq1": set(), "dq2": set(), "ddq1": _KKT, "ddq2": _KKT, "lam": _KKT,
+    "x": set(), "y": set(), "h": set(), "phi": set(), "F_tip": _KKT,
+}
+
+#: controller parameters that may change during a run (FMI variability "tunable"): the gains,
+#: rates, robust constants and the nominal model; the references and codes are fixed
+CONTROLLER_TUNABLE = {f"a{i}" for i in range(1, 8)} | {
+    "l1", "l2", "K_D1", "K_D2", "Lambda", "K_F", "F_W", "F_c", "F_r", "k", "gamma", "adapt_W", "adapt_c",
+    "adapt_r", "K_z", "W_max", "eps"}
+PLANT_TUNABLE = {"alpha", "beta"}
+
+
+@dataclass
+class FmuVar:
+    """One FMI variable: name, value reference, type and causality, where the C model keeps it."""
+
+    name: str
+    vr: int
+    type: str                  # Real | Integer
+    causality: str             # independent | parameter | calculatedParameter | input | output | local
+    variability: str           # fixed | tunable | continuous
+    kind: str                  # TIME PARAM START STATE INPUT OUTPUT SEG EXTRA INT (the C slot kind)
+    index: int
+    start: float | None = None
+    unit: str = ""
+    description: str = ""
+    depends: tuple[str, ...] | None = None   # outputs: the inputs they depend on directly
+    ours: str = ""             # our (layout) name, when renamed
+
+    @property
+    def initial(self) -> str | None:
+        if self.causality in ("parameter", "input"):
+            return "exact" if self.causality == "parameter" else None
+        if self.causality in ("output", "calculatedParameter", "local"):
+            return "calculated"
+        return None
+
+
+@dataclass
+class ModelSpec:
+    """An FMU's interface: identifier, variables (value-reference order), sizes, the rule-base table."""
+
+    model: str                 # controller | plant
+    identifier: str
+    description: str
+    vars: list[FmuVar]
+    sizes: dict
+    nf: np.ndarray | None = None
+    token: str = ""
+    experiment: dict = field(default_factory=dict)   # start/stop/step of the DefaultExperiment
+
+    def by_name(self, name: str) -> FmuVar:
+        for v in self.vars:
+            if v.name == name:
+                return v
+        raise KeyError(name)
+
+    def of(self, causality: str) -> list[FmuVar]:
+        return [v for v in self.vars if v.causality == causality]
+
+
+class _Builder:
+    def __init__(self, rename):
+        self.vars: list[FmuVar] = []
+        self.rename = dict(rename or {})
+
+    def add(self, name, type_, causality, variability, kind, index, start=None, unit="", description="", depends=None):
+        fmi_name = self.rename.get(name, name)
+        dep = None if depends is None else tuple(self.rename.get(d, d) for d in depends)
+        self.vars.append(FmuVar(fmi_name, len(self.vars), type_, causality, variability, kind, int(index),
+                                None if start is None else float(start), unit, description, dep, name))
+
+
+def initial_exchange(pk: Packed) -> dict:
+    """The consistent start of the loop at t = 0, from the Python models.
+
+    u0: the controller's output with the algebraic loop through the measured force solved
+    exactly (:func:`nfexp.sim.loops.closed_loop`); lam_meas0: the force the plant gives under u0
+    (plus sensor noise) - what the controller measures at t = 0.  These are the start values of
+    the plant's and the controller's inputs, so any master (whether or not it exchanges values
+    during initialisation) starts the two FMUs consistently.
+    """
+    ctl, pl, di = pk.controller, pk.plant, pk.disturbances
+    a, Rw, yc, _, _, _ = workspace(ctl.n_rules, ctl.n_sub, 4 + ctl.z0.shape[0])
+    dz = np.zeros(ctl.z0.shape[0])
+    xp = pl.xp0.copy()
+    _, _, _, _, td1, td2, noise = closed_loop(0.0, xp, ctl.z0.copy(), ctl.P, ctl.NF, pl.P, pl.SEG, di.DIST, di.NOISE,
+                                              di.noise_dt, a, Rw, yc, dz)
+    u1, u2 = float(yc[CO.u1]), float(yc[CO.u2])
+    plant_segment(0.0, pl.SEG, a)
+    lam = plant_solve(a, pl.P, xp[0], xp[1], xp[2], xp[3], u1, u2, td1, td2, 0.0, 0.0)[2]
+    return {"u1": u1, "u2": u2, "tau_d1": float(td1), "tau_d2": float(td2), "q1": float(xp[0]), "q2": float(xp[1]),
+            "dq1": float(xp[2]), "dq2": float(xp[3]), "lam": float(lam + noise)}
+
+
+def _token(identifier: str, vars_: list[FmuVar], sizes: dict, nf) -> str:
+    h = hashlib.sha256(identifier.encode())
+    h.update(json.dumps([(v.name, v.vr, v.type, v.causality, v.variability, v.kind, v.index) for v in vars_]).encode())
+    h.update(json.dumps(sizes, sort_keys=True).encode())
+    if nf is not None:
+        h.update(np.ascontiguousarray(nf, dtype=np.int64).tobytes())
+    return "{" + str(uuid.UUID(bytes=h.digest()[:16])) + "}"
+
+
+def _experiment(exp, pk: Packed) -> dict:
+    h = pk.dt * pk.ctrl_every
+    return {"startTime": 0.0, "stopTime": float(exp.simulation.t_end), "stepSize": h}
+
+
+def controller_spec(exp, pk: Packed, rename: dict | None = None) -> ModelSpec:
+    """The controller FMU's interface for a resolved experiment and its packed blocks."""
+    ctl = pk.controller
+    start = initial_exchange(pk)
+    b = _Builder(rename)
+    b.add("time", "Real", "independent", "continuous", "TIME", 0, unit="s", description="time")
+    for i, v in enumerate(CONTROLLER_INPUTS):
+        b.add(v.name, "Real", "input", "continuous", "INPUT", i, start[v.name], v.unit, v.description)
+    for i, v in enumerate(CONTROLLER_OUTPUTS):
+        b.add(v.name, "Real", "output", "continuous", "OUTPUT", i, None, v.unit, v.description,
+              sorted(CONTROLLER_DEPENDS[v.name]))
+    for k in range(ctl.n_sub):
+        b.add(f"ghat_{k + 1}", "Real", "output", "continuous", "OUTPUT", CO_N + k, None, GHAT_DOC[0],
+              GHAT_DOC[1].replace("k (", f"{k + 1} ("), sorted(GHAT_DEPENDS))
+    for i, v in enumerate(CONTROLLER_PARAMS):
+        calc = v.causality == "calculatedParameter"
+        var = "tunable" if (v.name in CONTROLLER_TUNABLE or calc) else "fixed"
+        b.add(v.name, "Real", v.causality, var, "PARAM", i, None if calc else ctl.P[i], v.unit, v.description)
+    NR = ctl.n_rules
+    sizes_r = [int(r[NFC.n1] * r[NFC.n2]) for r in ctl.NF]
+    names = rulebase_names(sizes_r)[1:]
+    units = _rule_units(ctl.NF)
+    for i, n in enumerate(names):
+        blk = RULE_STATE.vars[i // NR]
+        b.add(f"init.{n}", "Real", "parameter", "fixed", "START", i, ctl.z0[i], units[i],
+              f"initial {blk.description}")
+    for i, n in enumerate(names):
+        blk = RULE_STATE.vars[i // NR]
+        b.add(n, "Real", "local", "continuous", "STATE", i, None, units[i], f"now: {blk.description}")
+    sizes = {"N_SUB": ctl.n_sub, "N_RULES": NR}
+    spec = ModelSpec("controller", CONTROLLER_ID,
+                     f"nfexp neuro-fuzzy hybrid position/force controller of experiment {exp.name!r} "
+                     "(eqs. 3.1, 3.5, 4.2-4.10); references generated inside", b.vars, sizes, ctl.NF.copy(),
+                     experiment=_experiment(exp, pk))
+    spec.token = _token(spec.identifier, spec.vars, sizes, spec.nf)
+    return spec
+
+
+def _rule_units(NF) -> list[str]:
+    """Units of the rule-base entries, block by block: W in N m, c in its input's unit, r in 1/unit."""
+    per_rule = []
+    for row in NF:
+        u1 = TRACKING.vars[int(row[NFC.input1])].unit
+        u2 = TRACKING.vars[int(row[NFC.input2])].unit
+        per_rule += [(u1, u2)] * int(row[NFC.n1] * row[NFC.n2])
+    out = []
+    out += [RULE_STATE["W"].unit] * len(per_rule)
+    out += [a for a, _ in per_rule]
+    out += [b_ for _, b_ in per_rule]
+    out += [inverse(a) for a, _ in per_rule]
+    out += [inverse(b_) for _, b_ in per_rule]
+    return out
+
+
+def plant_spec(exp, pk: Packed, rename: dict | None = None) -> ModelSpec:
+    """The plant FMU's interface: inputs u, tau_d; outputs q, dq, lam, tip, h, F_tip; its parameters."""
+    pl = pk.plant
+    start = initial_exchange(pk)
+    b = _Builder(rename)
+    b.add("time", "Real", "independent", "continuous", "TIME", 0, unit="s", description="time")
+    for i, v in enumerate(PLANT_INPUTS):
+        b.add(v.name, "Real", "input", "continuous", "INPUT", i, start[v.name], v.unit, v.description)
+    for i, v in enumerate(PLANT_OUTPUTS):
+        b.add(v.name, "Real", "output", "continuous", "OUTPUT", i, None, v.unit, v.description,
+              sorted(PLANT_DEPENDS[v.name]))
+    for i, v in enumerate(PLANT_PARAMS):
+        calc = v.causality == "calculatedParameter"
+        var = "tunable" if v.name in PLANT_TUNABLE else "fixed"
+        b.add(v.name, "Real", v.causality, var, "PARAM", i, None if calc else pl.P[i], v.unit, v.description)
+    nseg = pl.SEG.shape[0]
+    ncol = len(PLANT_SEGMENTS)
+    for r in range(nseg):
+        for c, col in enumerate(PLANT_SEGMENTS):
+            if r == 0 and c == 0:
+                continue  # the first row holds from -inf
+            name = col.name if r == 0 else f"change_{r}.{col.name}"
+            desc = (f"true lumped {col.name} (eq. 2.5) from t = 0" if r == 0 else
+                    (f"time of change {r} (payload or parameter change)" if c == 0 else
+                     f"true lumped {col.name} from change {r} on"))
+            b.add(name, "Real", "parameter", "fixed", "SEG", r * ncol + c, pl.SEG[r, c], col.unit, desc)
+    for i, v in enumerate(PLANT_STATES):
+        b.add(f"{v.name}_0", "Real", "parameter", "fixed", "START", i, pl.xp0[i], v.unit, f"initial {v.description}")
+    b.add("max_speed", "Real", "parameter", "fixed", "EXTRA", 0, exp.simulation.max_speed, "rad/s",
+          "the step fails (error status) when |dq| exceeds this or the state turns non-finite")
+    b.add("substeps", "Integer", "parameter", "fixed", "INT", 0, pk.ctrl_every, "",
+          "RK4 steps per communication step")
+    sizes = {"N_SEG": nseg}
+    spec = ModelSpec("plant", PLANT_ID,
+                     f"nfexp constrained two-link arm of experiment {exp.name!r} (eqs. 2.1-2.6; KKT with "
+                     "Baumgarte stabilisation, RK4)", b.vars, sizes, None, experiment=_experiment(exp, pk))
+    spec.token = _token(spec.identifier, spec.vars, sizes, None)
+    return spec
