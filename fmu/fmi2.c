@@ -38,11 +38,19 @@ static void logf_(Instance *inst, fmi2Status status, const char *fmt, ...)
         return;
     if (status == fmi2OK && !inst->logging)
         return;
+    char esc[1024];
+    size_t i, j = 0;
     va_start(ap, fmt);
     vsnprintf(buf, sizeof buf, fmt, ap);
     va_end(ap);
+    /* the logger's message is a format string: pass the text with every % doubled */
+    for (i = 0; buf[i] && j + 2 < sizeof esc; i++) {
+        if (buf[i] == '%') esc[j++] = '%';
+        esc[j++] = buf[i];
+    }
+    esc[j] = 0;
     inst->cb.logger(inst->cb.componentEnvironment, inst->name, status, status == fmi2OK ? "logAll" : "logStatusError",
-                    "%s", buf);
+                    esc);
 }
 
 static void model_log(void *env, int error, const char *message)

@@ -523,6 +523,9 @@ class Simulation(Strict):
     controller: Literal["continuous", "sampled"] = F(
         "continuous", description="continuous: the lambda-loop solved exactly; sampled: zero-order hold at controller_dt from the last measured force (the co-simulation twin)")
     controller_dt: Optional[float] = F(None, "s", gt=0, description="sampled only: controller period, a multiple of dt (null = dt)")
+    delay: Literal[0, 1] = F(0, "", description="sampled only: controller periods between measurement and actuation; "
+                             "0: u_k from the force and state measured at t_k (a Gauss-Seidel co-simulation); "
+                             "1: u_k from those of t_(k-1) (a Jacobi master such as libcosim or Ecos with the FMUs)")
     rtol: float = F(1e-10, "", gt=0, description="solve_ivp only: relative tolerance")
     atol: float = F(1e-12, "", gt=0, description="solve_ivp only: absolute tolerance")
     baumgarte: Baumgarte = F(default_factory=Baumgarte, description="constraint stabilisation in the KKT solve")
@@ -593,6 +596,8 @@ class Experiment(Strict):
             if m < 1 - 1e-9 or abs(m - round(m)) > 1e-6:
                 raise PathError(("simulation", "controller_dt"), s.controller_dt,
                                  f"must be a whole multiple of dt = {s.dt:g} s")
+        if s.delay != 0 and s.controller != "sampled":
+            raise PathError(("simulation", "delay"), s.delay, "only used with controller: sampled")
         if s.integrator == "solve_ivp" and s.controller == "sampled":
             raise PathError(("simulation", "integrator"), s.integrator, "solve_ivp is for controller: continuous only")
         comp = self.controller.compensator

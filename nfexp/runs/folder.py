@@ -56,11 +56,14 @@ def new_run_folder(base: Path, name: str) -> Path:
     raise RuntimeError(f"could not create a new run folder under {parent}")
 
 
-def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None = None) -> Run:
+def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None = None,
+                  simulator=None, extra: dict | None = None) -> Run:
     """Resolve, simulate and write a run; returns :class:`Run`.
 
     ``exp`` must be validated (:func:`nfexp.config.load_experiment`); it is resolved here.
     ``command`` is the command line the user typed (the CLI passes it); from Python it is absent.
+    ``simulator(resolved, folder) -> SimResult`` replaces :func:`nfexp.sim.simulate` (the
+    co-simulation master uses it); what it puts into ``extra`` goes into ``run.json``.
     """
     started = datetime.now(timezone.utc)
     t_wall = time.perf_counter()
@@ -81,7 +84,7 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
     }
     _write_json(folder / "run.json", record)
     try:
-        sim = simulate(res)
+        sim = simulate(res) if simulator is None else simulator(res, folder)
         sim.signals.to_parquet(folder / "timeseries.parquet", index=False)
         sim.rulebase.to_parquet(folder / "rulebase.parquet", index=False)
         m = compute_metrics(sim.signals, res.metrics.last_window, res.metrics.force_from)
@@ -90,6 +93,7 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
         m["steps"] = sim.n_steps
         _write_json(folder / "metrics.json", m)
     except Exception as ex:  # a failed run keeps its record (and whatever it wrote) and says why
+        record.update(extra or {})
         record.update(status="failed", message=f"{type(ex).__name__}: {ex}",
                       wall_s=time.perf_counter() - t_wall)
         _write_json(folder / "run.json", record)
@@ -99,6 +103,7 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
                   n_rules=int(sim.packed.controller.n_rules),
                   n_states=4 + int(sim.packed.controller.z0.shape[0]),
                   lumped=_named_a(res.plant.lumped()), nominal_lumped=_named_a(res.controller.model.lumped()))
+    record.update(extra or {})
     _write_json(folder / "run.json", record)
     return Run(folder, sim.status, sim.message, m, record)
 

@@ -33,7 +33,7 @@ def simulate(exp, packed: Packed | None = None) -> SimResult:
         wall = time.perf_counter() - t0
     else:
         fn = run_sampled if sim.controller == "sampled" else run_continuous
-        extra = (pk.ctrl_every,) if sim.controller == "sampled" else ()
+        extra = (pk.ctrl_every, sim.delay) if sim.controller == "sampled" else ()
         ws = workspace(ctl.n_rules, n_sub, x0.shape[0])
         # warm-up call (JIT compile or cache load) on zero steps, excluded from the timing
         fn(x0, pk.dt, 0, *extra, 1, 1, sim.max_speed, *blocks, log[:1].copy(), rb[:1].copy(), *ws)

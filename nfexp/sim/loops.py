@@ -128,12 +128,13 @@ def workspace(NR: int, n_sub: int, nx: int):
     """Scratch arrays of a loop, allocated here so that no kernel allocates (or reference-counts).
 
     a (7: the plant's a1..a7 now), Rw (the controller's per-rule workspace, layout RW), yc (controller outputs),
-    yp (plant outputs), ylog (a copy of yc), X (10, nx: RK4 stage vectors, or the sampled loop's
-    xp, z, dz, tau_d and plant RK4 rows).
+    yp (plant outputs), ylog (a copy of yc), X (12 rows: RK4 stage vectors, or the sampled loop's
+    xp, z, dz, tau_d, plant RK4 rows, the learning outputs and the held measurement).
     """
     n = max(NR, 1)
-    return (np.zeros(7), np.zeros((len(RULE_WORK), n)), np.zeros(N_CO + max(n_sub, 1)),
-            np.zeros(N_PO), np.zeros(N_CO + max(n_sub, 1)), np.zeros((10, max(nx, 6))))
+    ny = N_CO + max(n_sub, 1)
+    return (np.zeros(7), np.zeros((len(RULE_WORK), n)), np.zeros(ny),
+            np.zeros(N_PO), np.zeros(ny), np.zeros((12, max(nx, 6, ny))))
 
 
 @jit
@@ -190,15 +191,20 @@ def run_continuous(x0, dt, n_steps, every, rb_every, max_speed, Pc, NF, Pp, SEG,
 
 
 @jit
-def run_sampled(x0, dt, n_steps, m, every, rb_every, max_speed, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, log, rb,
-                a, Rw, yc, yp, ylog, X):
+def run_sampled(x0, dt, n_steps, m, delay, every, rb_every, max_speed, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, log,
+                rb, a, Rw, yc, yp, ylog, X):
     """Sampled controller (period m dt, zero-order hold) on the RK4-integrated plant.
 
     At each controller tick t_k, in this order:
-      1. the plant reports q, dq and lam(t_k) under the u held since t_{k-1};
-      2. the controller reads them (lam plus sensor noise) and computes its outputs u_k;
+      1. the plant reports y_k = (q, dq, lam(t_k)) under the u held since t_{k-1};
+      2. the controller computes the u_k it applies: from y_k (``delay`` 0: what a Gauss-Seidel
+         co-simulation master that honours the controller's feedthrough gives) or from the
+         previous tick's y_{k-1} (``delay`` 1: one period of computational delay, what a Jacobi
+         master such as libcosim or Ecos gives with the FMUs, whose outputs are evaluated from their
+         current inputs, state and time when read); always with its reference at t_k and its z_k;
       3. the rows of t_k are logged (the rule base the controller used at t_k);
-      4. the controller takes one Euler step of its laws, z += T dz, and u_k is held for the period.
+      4. the controller takes one Euler step of its laws, z += T dz, with dz at (t_k, y_k, z_k),
+         and u_k is held for the period.
     Before the first tick the held u is the continuous-mode u at t = 0 (a consistent start, so
     lam(0) gets no kick).  Between ticks the logged tracking signals are the current ones (the
     error really made), the control and its parts those held.  Returns as :func:`run_continuous`.
@@ -210,6 +216,8 @@ def run_sampled(x0, dt, n_steps, m, every, rb_every, max_speed, Pc, NF, Pp, SEG,
     dz = X[2, :5 * NR]
     td = X[3, :6].reshape((3, 2))
     work = X[5:10, :4]
+    yd = X[10, :yc.shape[0]]
+    ym = X[11, :5]
     for i in range(4):
         xp[i] = x0[i]
     for i in range(5 * NR):
@@ -227,12 +235,23 @@ def run_sampled(x0, dt, n_steps, m, every, rb_every, max_speed, Pc, NF, Pp, SEG,
         if tick:
             td1, td2, noise = disturbance(t, DIST, NOISE, noise_dt, 0.0)
             plant_segment(t, SEG, a)
-            lam_prev = plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], u1, u2, td1, td2, 0.0, 0.0)[2]
-            lam_meas = lam_prev + noise
-            controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_meas, z, Pc, NF, Rw, yc)
-            controller_derivative(z, Pc, NF, Rw, yc, dz)
+            lam_now = plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], u1, u2, td1, td2, 0.0, 0.0)[2] + noise
+            if delay == 0 or n == 0:  # ym: the measurement behind u_k (at t = 0 there is only the first)
+                for i in range(4):
+                    ym[i] = xp[i]
+                ym[4] = lam_now
+            controller_outputs(t, ym[0], ym[1], ym[2], ym[3], ym[4], z, Pc, NF, Rw, yc)
+            lam_meas = ym[4]
             u1 = yc[CO.u1]
             u2 = yc[CO.u2]
+            if delay == 0:
+                controller_derivative(z, Pc, NF, Rw, yc, dz)
+            else:
+                controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_now, z, Pc, NF, Rw, yd)
+                controller_derivative(z, Pc, NF, Rw, yd, dz)
+                for i in range(4):
+                    ym[i] = xp[i]
+                ym[4] = lam_now
         if n % every == 0:
             td1, td2, _ = disturbance(t, DIST, NOISE, noise_dt, 0.0)
             plant_segment(t, SEG, a)
