@@ -14,7 +14,8 @@ from typing import Annotated, Any, Literal, Optional, Union
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from ..layout import (COMPENSATORS, CONSTRAINTS, ELBOWS, FORCE_PROFILES, PATH_MOTIONS, PATH_PROFILES,
+from ..layout import (COMPENSATORS, CONSTRAINTS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ELBOWS, FORCE_PROFILES,
+                      PATH_MOTIONS, PATH_PROFILES, PLANT_INPUTS, PLANT_OUTPUTS,
                       SIGNALS, TARGETS)
 from .errors import PathError
 
@@ -539,6 +540,41 @@ class Output(Strict):
     rulebase_every: int = F(10, "", ge=1, description="write the weights, centres and widths every n-th step to rulebase.parquet")
 
 
+class CosimModel(Strict):
+    """One side of a co-simulation (``nfexp cosim``): which FMU, and how its names map to ours."""
+
+    fmu: Optional[str] = F(None, description="path of the FMU; null: ours, built from this file (the command line's "
+                           "--controller / --plant override it)")
+    variables: dict[str, str] = F(default_factory=dict, description="our signal name -> the FMU's variable, e.g. "
+                                  "u1: drive.torque[1]; empty: the FMU uses our names")
+    parameters: dict[str, str] = F(default_factory=dict, description="our parameter name -> the FMU's parameter, "
+                                   "set to this file's value (e.g. l1: arm.length1)")
+    values: dict[str, float] = F(default_factory=dict, description="the FMU's parameter -> a value to set")
+
+
+class Cosim(Strict):
+    """Co-simulation (``nfexp cosim``): the FMUs of each side and their name maps."""
+
+    controller: CosimModel = F(default_factory=CosimModel, description="the controller side")
+    plant: CosimModel = F(default_factory=CosimModel, description="the plant side (a third party's plant FMU plugs in here)")
+    fmi: Literal[2, 3] = F(2, "", description="FMI version of the FMUs nfexp builds for a co-simulation")
+
+    @model_validator(mode="after")
+    def _names(self):
+        known = {"controller": set(CONTROLLER_INPUTS.names) | set(CONTROLLER_OUTPUTS.names),
+                 "plant": set(PLANT_INPUTS.names) | set(PLANT_OUTPUTS.names)}
+        for side in ("controller", "plant"):
+            m = getattr(self, side)
+            for ours, theirs in m.variables.items():
+                if ours not in known[side] and not (side == "controller" and ours.startswith("ghat_")):
+                    raise PathError((side, "variables", ours), theirs,
+                                    f"not a {side} signal (one of {', '.join(sorted(known[side]))})")
+            dup = {t for t in m.variables.values() if list(m.variables.values()).count(t) > 1}
+            if dup:
+                raise PathError((side, "variables"), sorted(dup)[0], "two of our signals map to the same variable")
+        return self
+
+
 class Metrics(Strict):
     last_window: float = F(2.0, "s", gt=0, description="window at the end for e_rms_last, e_max_last")
     force_from: float = F(2.0, "s", ge=0, description="force error metrics use t >= force_from (after the transient)")
@@ -559,6 +595,7 @@ class Experiment(Strict):
     simulation: Simulation = F(default_factory=Simulation, description="integration")
     output: Output = F(default_factory=Output, description="where and how often to write")
     metrics: Metrics = F(default_factory=Metrics, description="metric windows")
+    cosim: Cosim = F(default_factory=Cosim, description="co-simulation with FMUs (nfexp cosim only)")
 
     @model_validator(mode="after")
     def _cross(self):

@@ -1,0 +1,634 @@
+"""``nfexp cosim``: a fixed-step co-simulation master on fmpy for the controller and the plant.
+
+Each side is an FMU (ours, built from the experiment, or any FMU whose variables the ``cosim:``
+section maps to our names) or the Python model of :mod:`nfexp.models` (not a copy).  Both sides
+obey the same exchange semantics (README "Co-simulation"): outputs are evaluated from the current
+inputs, state and time when read; ``doStep(t, h)`` advances over [t, t + h] with the inputs held.
+
+At every communication point t_k = k h (computed from k, never summed), with ``delay``:
+
+* 0 - Gauss-Seidel, honouring the controller's feedthrough: read the plant (q, dq, lam under the
+  held u), set the controller's inputs, read its u_k, set the plant's u, step both;
+* 1 - Jacobi (what libcosim and Ecos do): read both sides' outputs, set both sides' inputs, step
+  both; u_k is then computed from the measurement of t_(k-1).
+
+These equal ``nfexp run`` in sampled mode with the same ``simulation.delay`` (to round-off).  The
+disturbance torques of the experiment feed the plant's tau_d inputs (held over a step) and the
+force-sensor noise is added to the measured lam.  The buffers are preallocated ctypes arrays and
+the FMI calls go straight to the binary's functions; the signal table is assembled after the loop
+by one compiled kernel, with the same columns as ``nfexp run``.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+import shutil
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..build.pack import Packed, pack
+from ..jit import jit
+from ..layout import (CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, NF as NFC, PLANT_INPUTS, PLANT_OUTPUTS, PO,
+                      SG_N, rulebase_names, signal_names)
+from ..models.controller import controller_derivative, controller_outputs, tracking_signals
+from ..models.disturbances import disturbance
+from ..models.plant import plant_outputs, plant_rk4_step, plant_segment, plant_solve
+from ..sim.loops import log_row, workspace
+from ..sim.result import SimResult
+from .spec import ModelSpec, controller_spec, initial_exchange, plant_spec
+
+#: what the master reads from the plant, in this order (the first five are the controller's inputs)
+PLANT_READ = ("q1", "q2", "dq1", "dq2", "lam") + tuple(n for n in PLANT_OUTPUTS.names
+                                                      if n not in ("q1", "q2", "dq1", "dq2", "lam"))
+REQUIRED_PLANT = ("q1", "q2", "dq1", "dq2", "lam", "u1", "u2")
+
+
+def controller_read(n_sub: int) -> list[str]:
+    """What the master reads from the controller, in this order: u1, u2, its other outputs, each ghat_k."""
+    return ["u1", "u2"] + [v for v in CONTROLLER_OUTPUTS.names if v not in ("u1", "u2")] + \
+        [f"ghat_{k + 1}" for k in range(n_sub)]
+
+
+def controller_positions(names: list[str]) -> list[int]:
+    """Positions of controller outputs (by name) in the controller's output vector (CO, then ghat_k)."""
+    return [CONTROLLER_OUTPUTS.position(x) if x in CONTROLLER_OUTPUTS else CO_N + int(x.split("_")[1]) - 1
+            for x in names]
+
+
+class CosimError(Exception):
+    """A side failed (error status, non-finite value, missing variable); ``k`` is the step reached."""
+
+    def __init__(self, message: str, k: int | None = None):
+        super().__init__(message)
+        self.k = k
+
+
+# ----------------------------------------------------------------------------- sides
+
+
+class _Side:
+    """One model in the loop: numpy views ``inp`` / ``out`` and get(), put(), step(t, h, t_next)."""
+
+    kind = "python"
+    path: Path | None = None
+    sha256: str | None = None
+
+    def close(self) -> None:
+        pass
+
+
+class PyController(_Side):
+    """The Python controller (:mod:`nfexp.models.controller`) with the FMU's exchange semantics."""
+
+    def __init__(self, pk: Packed):
+        ctl = pk.controller
+        self.P, self.NF, self.z = ctl.P.copy(), ctl.NF, ctl.z0.copy()
+        self.dz = np.zeros_like(self.z)
+        _, self.Rw, self.y, _, _, _ = workspace(ctl.n_rules, ctl.n_sub, 4 + self.z.shape[0])
+        self.u = np.zeros(len(CONTROLLER_INPUTS))
+        self.t = 0.0
+        self.stale = True
+        self.order = np.array(controller_positions(controller_read(ctl.n_sub)))
+        self.out = np.zeros(len(self.order))
+
+    def bind(self, inp: np.ndarray) -> None:
+        self.inp = inp
+
+    def put(self) -> None:
+        self.u[:] = self.inp
+        self.stale = True
+
+    def get(self) -> None:
+        if self.stale:
+            u = self.u
+            controller_outputs(self.t, u[0], u[1], u[2], u[3], u[4], self.z, self.P, self.NF, self.Rw, self.y)
+            self.stale = False
+        self.out[:] = self.y[self.order]
+
+    def step(self, t: float, h: float, t_next: float) -> None:
+        if t != self.t or self.stale:
+            self.t = t
+            self.stale = True
+            self.get()
+        controller_derivative(self.z, self.P, self.NF, self.Rw, self.y, self.dz)
+        self.z += h * self.dz
+        if not np.all(np.isfinite(self.z)):
+            raise CosimError(f"the Python controller's rule base diverged in the step to t = {t_next:g} s")
+        self.t = t_next
+        self.stale = True
+
+    def state(self) -> np.ndarray:
+        return self.z
+
+
+class PyPlant(_Side):
+    """The Python plant (:mod:`nfexp.models.plant`): RK4 sub-steps under the held inputs."""
+
+    def __init__(self, pk: Packed, max_speed: float):
+        pl = pk.plant
+        self.P, self.SEG, self.xp = pl.P, pl.SEG, pl.xp0.copy()
+        self.a = np.zeros(7)
+        self.td = np.zeros((3, 2))
+        self.work = np.zeros((5, 4))
+        self.yp = np.zeros(len(PLANT_OUTPUTS))
+        self.order = np.array([PLANT_OUTPUTS.position(n) for n in PLANT_READ])
+        self.inp = np.zeros(len(PLANT_INPUTS))
+        self.u = np.zeros(len(PLANT_INPUTS))
+        self.out = np.zeros(len(PLANT_READ))
+        self.m = pk.ctrl_every
+        self.t = 0.0
+        self.max_speed = max_speed
+
+    def put(self) -> None:
+        self.u[:] = self.inp
+
+    def get(self) -> None:
+        u, xp = self.u, self.xp
+        plant_segment(self.t, self.SEG, self.a)
+        ddq1, ddq2, lam, h = plant_solve(self.a, self.P, xp[0], xp[1], xp[2], xp[3], u[0], u[1], u[2], u[3], 0.0, 0.0)
+        plant_outputs(xp, self.P, ddq1, ddq2, lam, h, self.yp)
+        self.out[:] = self.yp[self.order]
+
+    def step(self, t: float, h: float, t_next: float) -> None:
+        u = self.u
+        self.td[:, 0] = u[2]
+        self.td[:, 1] = u[3]
+        dt = h / self.m
+        for i in range(self.m):
+            plant_rk4_step(t + i * dt, dt, self.xp, u[0], u[1], self.td, self.P, self.SEG, self.a, self.work)
+        if not np.all(np.isfinite(self.xp)) or max(abs(self.xp[2]), abs(self.xp[3])) > self.max_speed:
+            raise CosimError(f"the Python plant diverged in the step to t = {t_next:g} s "
+                             f"(non-finite state or |dq| > {self.max_speed:g} rad/s)")
+        self.t = t_next
+
+
+class FmuSide(_Side):
+    """An FMU (FMI 2 or 3 co-simulation) driven through fmpy, with direct calls on ctypes buffers.
+
+    ``names`` maps our signal names to the FMU's variable names; ``read`` / ``write`` are the
+    (our) names read every step and written every step.
+    """
+
+    kind = "fmu"
+
+    def __init__(self, path, instance: str, names: dict[str, str], read: list[str], write: list[str]):
+        from fmpy import extract, read_model_description
+
+        from .build import sha256
+
+        self.path = Path(path)
+        self.sha256 = sha256(self.path)
+        self.instance = instance
+        self.messages: list[str] = []
+        try:
+            self.md = read_model_description(str(self.path), validate=False)
+        except Exception as ex:  # noqa: BLE001 - any unreadable FMU is the user's input
+            raise CosimError(f"{self.path}: not a readable FMU ({ex})") from None
+        if self.md.coSimulation is None:
+            raise CosimError(f"{self.path}: the FMU has no co-simulation interface")
+        self.fmi = int(self.md.fmiVersion.split(".")[0])
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.names = names
+        missing = [f"{ours} -> {names.get(ours, ours)}" for ours in read + write if names.get(ours, ours) not in self.vars]
+        if missing:
+            raise CosimError(f"{self.path}: no variable for {', '.join(missing)} (map it in the cosim: section)")
+        self.unzip = extract(str(self.path))
+        cls = None
+        if self.fmi == 2:
+            from fmpy.fmi2 import FMU2Slave as cls
+        elif self.fmi == 3:
+            from fmpy.fmi3 import FMU3Slave as cls
+        else:
+            raise CosimError(f"{self.path}: FMI {self.md.fmiVersion} is not supported (2.0 or 3.0)")
+        self.slave = cls(guid=self.md.guid, unzipDirectory=self.unzip,
+                         modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance)
+        self._instantiate()
+        self.read, self.write = list(read), list(write)
+        self.out_vr, self.out_buf, self.out = self._buffer(read)
+        self.in_vr, self.in_buf, self.inp = self._buffer(write)
+        self._bind()
+
+    # -- set-up
+    def _log(self, text: str) -> None:
+        self.messages.append(text)
+
+    def _instantiate(self) -> None:
+        s = self.slave
+        if self.fmi == 2:
+            from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2CallbackAllocateMemoryTYPE, \
+                fmi2CallbackFreeMemoryTYPE
+            from fmpy import calloc, free
+
+            def logger(env, name, status, category, message):
+                self._log(message.decode("utf-8", "replace") if message else "")
+
+            cb = fmi2CallbackFunctions()
+            cb.logger = fmi2CallbackLoggerTYPE(logger)
+            cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+            try:
+                from fmpy.logging import addLoggerProxy
+
+                addLoggerProxy(ctypes.byref(cb))
+            except Exception:  # noqa: BLE001 - without the proxy, messages arrive unformatted
+                pass
+            self._callbacks = cb
+            self._guard(lambda: s.instantiate(callbacks=cb), "instantiate")
+        else:
+            def log3(env, status, category, message):
+                self._log(message.decode("utf-8", "replace") if message else "")
+
+            self._guard(lambda: s.instantiate(logMessage=log3), "instantiate")
+
+    def _guard(self, fn, what: str):
+        try:
+            return fn()
+        except Exception as ex:  # noqa: BLE001 - fmpy raises on any status worse than Warning
+            raise CosimError(f"{self.instance} ({self.path.name}): {what} failed{self._why(ex)}") from None
+
+    def _why(self, ex=None) -> str:
+        msgs = "; ".join(m for m in self.messages[-3:] if m)
+        return f": {msgs}" if msgs else (f" ({ex})" if ex else "")
+
+    def _buffer(self, ours: list[str]):
+        n = len(ours)
+        vr = (ctypes.c_uint32 * max(n, 1))(*[self.vars[self.names.get(o, o)].valueReference for o in ours])
+        buf = (ctypes.c_double * max(n, 1))()
+        return vr, buf, np.ctypeslib.as_array(buf)[:n]
+
+    def _bind(self) -> None:
+        fns = self.slave._functions
+        comp = self.slave.component
+        nin, nout = len(self.write), len(self.read)
+        if self.fmi == 2:
+            getr, setr, dostep = fns["fmi2GetReal"], fns["fmi2SetReal"], fns["fmi2DoStep"]
+            ov, ob, iv, ib = self.out_vr, self.out_buf, self.in_vr, self.in_buf
+
+            def get():
+                if getr(comp, ov, nout, ob) > 1:
+                    raise CosimError(f"{self.instance}: fmi2GetReal failed{self._why()}")
+
+            def put():
+                if setr(comp, iv, nin, ib) > 1:
+                    raise CosimError(f"{self.instance}: fmi2SetReal failed{self._why()}")
+
+            def step(t, h, t_next):
+                if dostep(comp, t, h, 1) > 1:
+                    raise CosimError(f"{self.instance}: fmi2DoStep failed at t = {t:g} s{self._why()}")
+        else:
+            getr, setr, dostep = fns["fmi3GetFloat64"], fns["fmi3SetFloat64"], fns["fmi3DoStep"]
+            ov, ob, iv, ib = self.out_vr, self.out_buf, self.in_vr, self.in_buf
+            flags = [ctypes.c_bool() for _ in range(3)]
+            last = ctypes.c_double()
+            refs = [ctypes.byref(f) for f in flags] + [ctypes.byref(last)]
+
+            def get():
+                if getr(comp, ov, nout, ob, nout) > 1:
+                    raise CosimError(f"{self.instance}: fmi3GetFloat64 failed{self._why()}")
+
+            def put():
+                if setr(comp, iv, nin, ib, nin) > 1:
+                    raise CosimError(f"{self.instance}: fmi3SetFloat64 failed{self._why()}")
+
+            def step(t, h, t_next):
+                if dostep(comp, t, h, True, *refs) > 1:
+                    raise CosimError(f"{self.instance}: fmi3DoStep failed at t = {t:g} s{self._why()}")
+        self.get, self.put, self.step = get, put, step
+
+    def initialize(self, start: dict[str, float], t_end: float) -> None:
+        """Initialisation mode: set parameters and inputs (FMU names -> values), then leave it."""
+        s = self.slave
+        if self.fmi == 2:
+            self._guard(lambda: s.setupExperiment(startTime=0.0), "setupExperiment")
+            self._guard(s.enterInitializationMode, "enterInitializationMode")
+        else:
+            self._guard(lambda: s.enterInitializationMode(startTime=0.0), "enterInitializationMode")
+        reals, ints = {}, {}
+        for name, val in start.items():
+            v = self.vars.get(name)
+            if v is None:
+                raise CosimError(f"{self.path}: no variable {name!r} to set")
+            (ints if v.type in ("Integer", "Int32", "Int64", "UInt32", "UInt64", "Int16", "UInt16", "Int8", "UInt8")
+             else reals)[v.valueReference] = val
+        if reals:
+            vrs = list(reals)
+            self._guard(lambda: (s.setReal if self.fmi == 2 else s.setFloat64)(vrs, [float(reals[r]) for r in vrs]),
+                        "setting parameters and inputs")
+        if ints:
+            vrs = list(ints)
+            self._guard(lambda: (s.setInteger if self.fmi == 2 else s.setInt32)(vrs, [int(ints[r]) for r in vrs]),
+                        "setting integer parameters")
+        self._guard(s.exitInitializationMode, "exitInitializationMode")
+
+    def read_reals(self, names: list[str]) -> np.ndarray:
+        vr = (ctypes.c_uint32 * len(names))(*[self.vars[n].valueReference for n in names])
+        buf = (ctypes.c_double * len(names))()
+        fns = self.slave._functions
+        st = (fns["fmi2GetReal"](self.slave.component, vr, len(names), buf) if self.fmi == 2 else
+              fns["fmi3GetFloat64"](self.slave.component, vr, len(names), buf, len(names)))
+        if st > 1:
+            raise CosimError(f"{self.instance}: reading {len(names)} variables failed{self._why()}")
+        return np.ctypeslib.as_array(buf).copy()
+
+    def close(self) -> None:
+        try:
+            self.slave.terminate()
+        except Exception:  # noqa: BLE001 - an FMU in error state may refuse; free it anyway
+            pass
+        try:
+            self.slave.freeInstance()
+        except Exception:  # noqa: BLE001
+            pass
+        shutil.rmtree(self.unzip, ignore_errors=True)
+
+
+# ----------------------------------------------------------------------------- the loop
+
+
+@dataclass
+class CosimSetup:
+    """What a co-simulation runs: the two sides, the exchange scheme, the step."""
+
+    controller: _Side
+    plant: _Side
+    delay: int
+    h: float
+    n: int
+    rb_every: int
+    rb_names: list[str] = field(default_factory=list)   # controller FMU: the rule-base local variables
+
+
+@jit
+def disturbance_table(n, h, DIST, NOISE, noise_dt, out):
+    """tau_d1, tau_d2 and the force-sensor noise at t_k = k h, k = 0..n (rows of out)."""
+    for k in range(n + 1):
+        td1, td2, nz = disturbance(k * h, DIST, NOISE, noise_dt, 0.0)
+        out[k, 0] = td1
+        out[k, 1] = td2
+        out[k, 2] = nz
+
+
+@jit
+def assemble(rows, h, Yc, Yp, AUX, Pc, NF, Pp, SEG, a, ylog, log):
+    """The signal table from what the master recorded: one row per communication point.
+
+    Yc: the controller's outputs as applied (layout CO, then ghat_k); Yp: the plant's outputs
+    (layout PO); AUX: lam_meas behind u, tau_d1, tau_d2.  The tracking signals are the current
+    ones (the error really made), as in :func:`nfexp.sim.loops.run_sampled`.
+    """
+    for k in range(rows):
+        t = k * h
+        for i in range(ylog.shape[0]):
+            ylog[i] = Yc[k, i]
+        tracking_signals(t, Yp[k, PO.q1], Yp[k, PO.dq1], Pc, ylog)
+        plant_segment(t, SEG, a)
+        log_row(log[k], t, Yp[k], ylog, AUX[k, 0], AUX[k, 1], AUX[k, 2], NF, Pp, a)
+
+
+def run_loop(setup: CosimSetup, pk: Packed):
+    """The fixed-step master loop.  Returns (Yc, Yp, AUX, RB, rows, error message or None, wall s)."""
+    c, p = setup.controller, setup.plant
+    n, h, delay = setup.n, setup.h, setup.delay
+    di = pk.disturbances
+    TDN = np.zeros((n + 1, 3))
+    disturbance_table(n, h, di.DIST, di.NOISE, di.noise_dt, TDN)
+    has_td = bool(np.any(TDN[:, :2]))
+    has_noise = bool(np.any(TDN[:, 2]))
+    Yc = np.full((n + 1, c.out.shape[0]), np.nan)
+    Yp = np.full((n + 1, p.out.shape[0]), np.nan)
+    AUX = np.full((n + 1, 3), np.nan)
+    n_rb = n // setup.rb_every + 1
+    RB = None
+    cin, cout, pin, pout = c.inp, c.out, p.inp, p.out
+    c_get, c_put, c_step = c.get, c.put, c.step
+    p_get, p_put, p_step = p.get, p.put, p.step
+    rb_rows = 0
+    k = 0
+    err = None
+    lm_prev = float(cin[4])
+    t0 = time.perf_counter()
+    try:
+        for k in range(n + 1):
+            t = k * h
+            if has_td:
+                pin[2] = TDN[k, 0]
+                pin[3] = TDN[k, 1]
+                p_put()
+            if delay:
+                c_get()                  # u_k from the inputs of t_(k-1) (Jacobi)
+            p_get()                      # q, dq, lam under the held u
+            if has_noise:
+                pout[4] += TDN[k, 2]
+            lm = float(pout[4])
+            c_put()                      # the controller's inputs alias pout[:5]
+            if not delay:
+                c_get()                  # u_k from the inputs of t_k (Gauss-Seidel)
+            pin[0] = cout[0]
+            pin[1] = cout[1]
+            p_put()
+            p_get()                      # the plant under the applied u (logged)
+            Yc[k] = cout
+            Yp[k] = pout
+            AUX[k, 0] = lm_prev if delay else lm
+            AUX[k, 1] = TDN[k, 0]
+            AUX[k, 2] = TDN[k, 1]
+            lm_prev = lm
+            if k % setup.rb_every == 0:
+                z = c.state()
+                if RB is None:
+                    RB = np.full((n_rb, 1 + z.shape[0]), np.nan)
+                RB[rb_rows, 0] = t
+                RB[rb_rows, 1:] = z
+                rb_rows += 1
+            if k == n:
+                break
+            t_next = (k + 1) * h
+            c_step(t, h, t_next)
+            p_step(t, h, t_next)
+        rows = n + 1
+    except CosimError as ex:
+        err = str(ex)
+        rows = k
+    wall = time.perf_counter() - t0
+    return Yc, Yp, AUX, (RB[:rb_rows] if RB is not None else np.zeros((0, 1))), rows, err, wall
+
+
+# ----------------------------------------------------------------------------- set-up and result
+
+
+def _start_values(spec: ModelSpec, m, ours: bool, names: dict) -> dict:
+    """The FMU's parameter start values: ours by name (our FMU), or through the cosim: maps."""
+    init = {}
+    if ours or not (m.parameters or m.values or names):
+        init = {v.name: v.start for v in spec.vars if v.causality == "parameter"}
+    for our, theirs in m.parameters.items():
+        try:
+            init[theirs] = spec.by_name(our).start
+        except KeyError:
+            raise CosimError(f"cosim.{spec.model}.parameters: {our!r} is not a parameter of our {spec.model} (one of "
+                             f"{', '.join(v.name for v in spec.vars if v.causality == 'parameter')})") from None
+    init.update(m.values)
+    return init
+
+
+def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None = None, fmi_version: int | None = None,
+               build_dir: Path | None = None) -> tuple[CosimSetup, dict]:
+    """The two sides: ``controller`` / ``plant`` = "fmu" (ours, built now into ``folder``/fmu), "python",
+    or an FMU path; None takes ``cosim.<side>.fmu`` of the experiment (null: "fmu").
+
+    Returns the setup and the run record of the sides (kind, path, sha256).
+    """
+    from .export import export_fmu
+
+    cos = res.cosim
+    fmi_version = int(fmi_version or cos.fmi)
+    delay = int(res.simulation.delay)
+    h = pk.dt * pk.ctrl_every
+    t_end = res.simulation.t_end
+    n = int(round(t_end / h))
+    start = initial_exchange(pk)
+    where = Path(folder) if folder is not None else Path(tempfile.mkdtemp(prefix="nfexp-cosim-"))
+    record = {}
+
+    def fmu_path(which, choice):
+        if choice is None:
+            choice = getattr(cos, which).fmu or "fmu"
+        if choice == "python":
+            return None, False
+        if choice == "fmu":
+            out = where / "fmu" / (("NFController" if which == "controller" else "NFPlant") + ".fmu")
+            export_fmu(res, which, out, fmi_version, build_dir=None if build_dir is None else Path(build_dir) / which)
+            return out, True
+        if not Path(choice).is_file():
+            raise CosimError(f"--{which} {choice}: no such FMU file")
+        return Path(choice), False
+
+    # --- plant
+    path, ours = fmu_path("plant", plant)
+    if path is None:
+        p_side = PyPlant(pk, res.simulation.max_speed)
+        record["plant"] = {"kind": "python", "model": "nfexp.models.plant"}
+    else:
+        m = cos.plant
+        names = {} if ours else dict(m.variables)
+        if names:
+            read = [o for o in PLANT_READ if o in names]
+            write = [i for i in PLANT_INPUTS.names if i in names]
+        else:
+            read, write = list(PLANT_READ), list(PLANT_INPUTS.names)
+        for req in REQUIRED_PLANT:
+            if req not in read + write:
+                raise CosimError(f"cosim.plant.variables: the plant FMU needs a variable for {req!r}")
+        if read[:5] != list(PLANT_READ[:5]):
+            raise CosimError("cosim.plant.variables: q1, q2, dq1, dq2 and lam must all be mapped")
+        p_side = FmuSide(path, "plant", names, read, write)
+        p_side.layout_read = read
+        init = _start_values(plant_spec(res, pk), m, ours, names)
+        for i in write:
+            init[names.get(i, i)] = start[i]
+        p_side.initialize(init, t_end)
+        record["plant"] = {"kind": "fmu", "path": str(path), "sha256": p_side.sha256,
+                           "fmi_version": p_side.fmi, "built_from_config": ours,
+                           "variables": names or "ours"}
+
+    # --- controller
+    path, ours = fmu_path("controller", controller)
+    n_sub = pk.controller.n_sub
+    if path is None:
+        c_side = PyController(pk)
+        record["controller"] = {"kind": "python", "model": "nfexp.models.controller"}
+    else:
+        m = cos.controller
+        names = {} if ours else dict(m.variables)
+        read = controller_read(n_sub)
+        if names:
+            read = [x for x in read if x in names]
+            missing = [x for x in ("u1", "u2", "q1", "q2", "dq1", "dq2", "lam") if x not in names]
+            if missing:
+                raise CosimError(f"cosim.controller.variables: the controller FMU needs a variable for {missing[0]!r}")
+        write = list(CONTROLLER_INPUTS.names)
+        c_side = FmuSide(path, "controller", names, read, write)
+        init = _start_values(controller_spec(res, pk), m, ours, names)
+        for i in write:
+            init[names.get(i, i)] = start[i]
+        c_side.initialize(init, t_end)
+        sizes = [int(r[NFC.n1] * r[NFC.n2]) for r in pk.controller.NF]
+        rb = [names.get(x, x) for x in rulebase_names(sizes)[1:]]
+        nz = pk.controller.z0.shape[0]
+        if all(x in c_side.vars for x in rb):
+            c_side.state = lambda: c_side.read_reals(rb)
+        else:
+            c_side.state = lambda: np.full(nz, np.nan)
+        c_side.co_order = controller_positions(read)
+        record["controller"] = {"kind": "fmu", "path": str(path), "sha256": c_side.sha256,
+                                "fmi_version": c_side.fmi, "built_from_config": ours,
+                                "variables": names or "ours"}
+    # the controller reads the plant's first five outputs directly (no copy)
+    cin_view = p_side.out[:5]
+    if isinstance(c_side, FmuSide):
+        c_side.in_buf = (ctypes.c_double * 5).from_address(p_side.out.ctypes.data)
+        c_side.inp = cin_view
+        c_side._bind()
+    else:
+        c_side.bind(cin_view)
+        c_side.u[:] = [start[x] for x in CONTROLLER_INPUTS.names]
+    if isinstance(p_side, PyPlant):
+        p_side.u[:] = [start[x] for x in PLANT_INPUTS.names]
+    p_side.inp[:] = [start[x] for x in PLANT_INPUTS.names]
+    cin_view[:] = [start[x] for x in CONTROLLER_INPUTS.names]
+    setup = CosimSetup(c_side, p_side, delay, h, n, max(1, res.output.rulebase_every // pk.ctrl_every))
+    record["master"] = {"engine": "nfexp (fmpy)", "scheme": "Jacobi" if delay else "Gauss-Seidel",
+                        "delay": delay, "step": h, "fmi_version": fmi_version}
+    return setup, record
+
+
+def cosimulate(res, controller=None, plant=None, fmi_version: int | None = None, folder=None,
+               record: dict | None = None, build_dir=None) -> SimResult:
+    """Co-simulate a *resolved* experiment; returns a :class:`nfexp.sim.result.SimResult`.
+
+    ``controller`` / ``plant``: "fmu" (ours, built from the experiment into ``folder``/fmu), "python"
+    (the models of :mod:`nfexp.models`) or the path of an FMU.  The sides' description (FMU paths and
+    sha256) goes into ``record["cosim"]``.
+    """
+    import pandas as pd
+
+    pk = pack(res)
+    setup, rec = make_setup(res, pk, controller, plant, folder, fmi_version, build_dir)
+    if record is not None:
+        record["cosim"] = rec
+    try:
+        Yc, Yp, AUX, RB, rows, err, wall = run_loop(setup, pk)
+    finally:
+        setup.controller.close()
+        setup.plant.close()
+    n_sub = pk.controller.n_sub
+    ctl, pl = pk.controller, pk.plant
+    # back to the layouts: controller outputs CO + ghat, plant outputs PO (a mapped FMU may lack some)
+    Ycl = np.full((Yc.shape[0], CO_N + max(n_sub, 1)), np.nan)
+    order = getattr(setup.controller, "co_order", None)
+    Ycl[:, order if order is not None else controller_positions(controller_read(n_sub))] = Yc
+    Ypl = np.full((Yp.shape[0], len(PLANT_OUTPUTS)), np.nan)
+    read = getattr(setup.plant, "layout_read", list(PLANT_READ))
+    Ypl[:, [PLANT_OUTPUTS.position(x) for x in read]] = Yp[:, [PLANT_READ.index(x) for x in read]]
+    log = np.full((max(rows, 0), SG_N + 2 * n_sub), np.nan)
+    a, _, _, _, ylog, _ = workspace(ctl.n_rules, n_sub, 4 + ctl.z0.shape[0])
+    if rows:
+        assemble(rows, setup.h, Ycl, Ypl, AUX, ctl.P, ctl.NF, pl.P, pl.SEG, a, ylog, log)
+    sig = pd.DataFrame(log, columns=signal_names(n_sub))
+    sizes = [int(r[NFC.n1] * r[NFC.n2]) for r in ctl.NF]
+    rbt = pd.DataFrame(RB if RB.shape[1] > 1 else np.zeros((0, 1 + ctl.z0.shape[0])), columns=rulebase_names(sizes))
+    last = max(rows - 1, 0)
+    t_stop = last * setup.h
+    if err is None:
+        status, msg = "ok", f"co-simulated {res.simulation.t_end:g} s ({rec['master']['scheme']}, delay {setup.delay})"
+    else:
+        status, msg = "diverged", f"stopped at t = {t_stop:.6g} s: {err}; the samples up to there are kept"
+    return SimResult(sig, rbt, status, msg, t_stop, wall, int(last), pk)
+
+
+def step_pairs_per_second(res: SimResult) -> float:
+    return res.n_steps / res.wall_s if res.wall_s > 0 else math.nan
