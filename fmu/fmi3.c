@@ -353,11 +353,17 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 t, fmi3Float64 h, fmi3B
         inst->state = ST_ERROR;
         return fmi3Error;
     }
-    if (h != inst->h || t != inst->t_base + (double)inst->n * h) {
+    /* a master that sums its steps (or converts integer time) passes t_base + n h and h with
+       round-off: keep the index and the step and use the exact t_base + n h; a jump or another
+       step size starts a new base */
+    if (inst->h > 0.0 && fabs(h - inst->h) <= 1e-9 * inst->h)
+        h = inst->h;
+    if (h != inst->h || fabs(t - (inst->t_base + (double)inst->n * h)) > 1e-9 * h) {
         inst->t_base = t;
         inst->h = h;
         inst->n = 0;
     }
+    t = inst->t_base + (double)inst->n * h;
     t_next = inst->t_base + (double)(inst->n + 1) * h;
     if (model_do_step(inst->model, t, h)) {
         inst->state = ST_ERROR;

@@ -79,7 +79,11 @@ def _md2(spec: ModelSpec) -> str:
     root.append(_units(spec))
     root.append(_experiment(spec))
     mv = ET.SubElement(root, "ModelVariables")
-    for v in spec.vars:
+    # FMI 2 makes the independent variable optional; FMI Library (libcosim) rejects one without
+    # a start value, so time (value reference 0) is not listed
+    listed = [v for v in spec.vars if v.causality != "independent"]
+    position = {v.vr: i + 1 for i, v in enumerate(listed)}
+    for v in listed:
         attrs = {"name": v.name, "valueReference": str(v.vr)}
         if v.description:
             attrs["description"] = v.description
@@ -95,12 +99,12 @@ def _md2(spec: ModelSpec) -> str:
             ta["start"] = _num(v.start) if v.type == "Real" else str(int(v.start))
         ET.SubElement(sv, v.type, ta)
     ms = ET.SubElement(root, "ModelStructure")
-    index_of = lambda var: var.vr + 1  # noqa: E731 - 1-based position in ModelVariables
+    index_of = lambda var: position[var.vr]  # noqa: E731 - 1-based position in ModelVariables
     outs = ET.SubElement(ms, "Outputs")
     for v in spec.of("output"):
         ET.SubElement(outs, "Unknown", {"index": str(index_of(v)), **_deps(spec, v, index_of)})
     ini = ET.SubElement(ms, "InitialUnknowns")
-    for v in spec.vars:
+    for v in listed:
         if v.causality in ("output", "calculatedParameter"):
             ET.SubElement(ini, "Unknown", index=str(index_of(v)))
     return _tostring(root)

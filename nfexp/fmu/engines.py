@@ -1,0 +1,122 @@
+"""The FMU pair in other FMI engines: Ecos (ecospy) and OSP libcosim (libcosimpy).
+
+Both are wired by name only (every controller input from the plant output of the same name and
+the other way round) and given nothing but the step size: the parameter values are the FMUs'
+start values (the experiment's).  Both engines are Jacobi-style (they step every FMU and then
+transfer the outputs to the connected inputs), so they realise ``simulation.delay: 1``.
+
+``run_ecos`` / ``run_libcosim`` return the time series of the plant's q1, q2, dq1, dq2 and the
+controller's u1, u2 at t_k = k h, k = 0..n, as read after each step.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+#: what is recorded from each engine (instance, variable)
+RECORD = (("plant", "q1"), ("plant", "q2"), ("plant", "dq1"), ("plant", "dq2"), ("plant", "lam"),
+          ("controller", "u1"), ("controller", "u2"))
+
+#: what to install for each engine
+NEEDS = {"ecospy": "pip install ecospy (and Debian's libtbb12: apt-get install -y libtbb12)",
+         "libcosimpy": "pip install libcosimpy"}
+
+
+class EngineMissing(RuntimeError):
+    """An engine cannot be imported here; the message says what to install."""
+
+
+def _connections(controller_fmu, plant_fmu) -> list[tuple[str, str, str, str]]:
+    """(source instance, variable, sink instance, variable): every input fed by the same-named output."""
+    from fmpy import read_model_description
+
+    mds = {"controller": read_model_description(str(controller_fmu), validate=False),
+           "plant": read_model_description(str(plant_fmu), validate=False)}
+    outs = {k: {v.name for v in md.modelVariables if v.causality == "output"} for k, md in mds.items()}
+    conns = []
+    for sink, src in (("controller", "plant"), ("plant", "controller")):
+        for v in mds[sink].modelVariables:
+            if v.causality == "input" and v.name in outs[src]:
+                conns.append((src, v.name, sink, v.name))
+    return conns
+
+
+def import_ecospy():
+    try:
+        import ecospy  # noqa: F401
+        from ecospy import EcosSimulation, EcosSimulationStructure
+    except (ImportError, OSError) as ex:
+        raise EngineMissing(f"ecospy is not usable here ({ex}): {NEEDS['ecospy']}") from None
+    return EcosSimulation, EcosSimulationStructure
+
+
+def import_libcosimpy():
+    try:
+        from libcosimpy.CosimExecution import CosimExecution
+        from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+        from libcosimpy.CosimObserver import CosimObserver
+        from libcosimpy.CosimSlave import CosimLocalSlave
+    except (ImportError, OSError) as ex:
+        raise EngineMissing(f"libcosimpy is not usable here ({ex}): {NEEDS['libcosimpy']}") from None
+    return CosimExecution, CosimLogLevel, log_output_level, CosimObserver, CosimLocalSlave
+
+
+def run_ecos(controller_fmu, plant_fmu, h: float, n: int) -> np.ndarray:
+    """The pair in Ecos for n steps of h: rows t_k (k = 0..n), columns :data:`RECORD`."""
+    EcosSimulation, EcosSimulationStructure = import_ecospy()
+    ss = EcosSimulationStructure()
+    ss.add_model("controller", str(Path(controller_fmu).resolve()))
+    ss.add_model("plant", str(Path(plant_fmu).resolve()))
+    for src, a, sink, b in _connections(controller_fmu, plant_fmu):
+        ss.make_real_connection(f"{src}::{a}", f"{sink}::{b}")
+    out = np.full((n + 1, len(RECORD)), np.nan)
+    names = [f"{i}::{v}" for i, v in RECORD]
+    with EcosSimulation(structure=ss, step_size=h) as sim:
+        sim.init()
+        out[0] = [sim.get_real(x) for x in names]
+        for k in range(1, n + 1):
+            sim.step(1)
+            out[k] = [sim.get_real(x) for x in names]
+        sim.terminate()
+    return out
+
+
+def run_libcosim(controller_fmu, plant_fmu, h: float, n: int) -> np.ndarray:
+    """The pair in libcosim (FMI 2 only) for n steps of h: rows t_k (k = 1..n; row 0 is NaN: libcosim
+    initialises inside its first step), columns :data:`RECORD`."""
+    CosimExecution, CosimLogLevel, log_output_level, CosimObserver, CosimLocalSlave = import_libcosimpy()
+    log_output_level(CosimLogLevel.WARNING)
+    ns = int(round(h * 1e9))
+    ex = CosimExecution.from_step_size(step_size=ns)
+    idx = {name: ex.add_local_slave(CosimLocalSlave(fmu_path=str(Path(p).resolve()), instance_name=name))
+           for name, p in (("controller", controller_fmu), ("plant", plant_fmu))}
+    vrs = {name: {(v.name.decode() if isinstance(v.name, bytes) else v.name): v.reference
+                  for v in ex.slave_variables(i)} for name, i in idx.items()}
+    for src, a, sink, b in _connections(controller_fmu, plant_fmu):
+        ex.connect_real_variables(idx[src], vrs[src][a], idx[sink], vrs[sink][b])
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    out = np.full((n + 1, len(RECORD)), np.nan)
+
+    def row():
+        return [obs.last_real_values(idx[i], [vrs[i][v]])[0] for i, v in RECORD]
+
+    for k in range(1, n + 1):
+        if not ex.step(1):
+            raise RuntimeError(f"libcosim failed in step {k}")
+        out[k] = row()
+    return out
+
+
+def available(engine: str) -> bool:
+    try:
+        (import_ecospy if engine == "ecospy" else import_libcosimpy)()
+        return True
+    except EngineMissing:
+        return False
+
+
+def in_ci() -> bool:
+    return os.environ.get("CI", "").lower() in ("1", "true", "yes")
