@@ -49,6 +49,10 @@ def run(file: str = typer.Argument(..., metavar="FILE", help="experiment YAML fi
         exp = resolve(exp)  # every problem is reported before anything is written
     except ConfigError as err:
         raise _bad_input(err)
+    from .fmu.scheme import force_loop_warnings
+
+    for w in force_loop_warnings(exp):
+        typer.echo(f"warning: {w}", err=True)
     base = Path(out if out is not None else exp.output.dir)
     try:
         base.mkdir(parents=True, exist_ok=True)
@@ -117,6 +121,14 @@ def schema(markdown: bool = typer.Option(False, "--markdown", help="the config r
     else:
         typer.echo(json.dumps(Experiment.model_json_schema(), indent=2))
 
+
+def _register_subapps() -> None:
+    from .fmu.cli import register
+
+    register(app, summary=_summary, command=lambda: _COMMAND)
+
+
+_register_subapps()
 
 _COMMAND: list[str] | None = None
 """The command line the user typed, when run as the ``nfexp`` program (recorded in run.json)."""

@@ -475,6 +475,48 @@ def _start_values(spec: ModelSpec, m, ours: bool, names: dict) -> dict:
     return init
 
 
+def check_sides(res, controller=None, plant=None) -> bool:
+    """Check the two choices before anything is written: FMU files exist and are readable, mapped
+    names exist.  Returns whether an FMU of ours must be built (a C compiler is needed)."""
+    from fmpy import read_model_description
+
+    build = False
+    for which, choice in (("controller", controller), ("plant", plant)):
+        m = getattr(res.cosim, which)
+        choice = choice if choice is not None else (m.fmu or "fmu")
+        if choice == "fmu":
+            build = True
+            continue
+        if choice == "python":
+            continue
+        src = f"--{which} {choice}" if (controller if which == "controller" else plant) is not None else \
+            f"cosim.{which}.fmu = {choice!r}"
+        p = Path(choice)
+        if not p.is_file():
+            raise CosimError(f"{src}: no such FMU file")
+        try:
+            md = read_model_description(str(p), validate=False)
+        except Exception as ex:  # noqa: BLE001 - any unreadable file is bad input
+            raise CosimError(f"{src}: not a readable FMU ({ex})") from None
+        if md.coSimulation is None:
+            raise CosimError(f"{src}: the FMU has no co-simulation interface")
+        names = {v.name for v in md.modelVariables}
+        mapping = dict(m.variables)
+        need = (["q1", "q2", "dq1", "dq2", "lam", "u1", "u2"] if mapping else
+                (list(PLANT_READ) + list(PLANT_INPUTS.names) if which == "plant" else
+                 list(CONTROLLER_INPUTS.names) + ["u1", "u2"]))
+        for ours in need:
+            theirs = mapping.get(ours, ours) if not mapping else mapping.get(ours)
+            if theirs is None:
+                raise CosimError(f"cosim.{which}.variables: {ours!r} is not mapped to a variable of {p.name}")
+            if theirs not in names:
+                raise CosimError(f"cosim.{which}.variables.{ours} = {theirs!r}: {p.name} has no such variable")
+        for theirs in list(m.parameters.values()) + list(m.values):
+            if theirs not in names:
+                raise CosimError(f"cosim.{which}: {p.name} has no parameter {theirs!r}")
+    return build
+
+
 def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None = None, fmi_version: int | None = None,
                build_dir: Path | None = None) -> tuple[CosimSetup, dict]:
     """The two sides: ``controller`` / ``plant`` = "fmu" (ours, built now into ``folder``/fmu), "python",

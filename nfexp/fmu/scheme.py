@@ -1,0 +1,33 @@
+"""The sampled force loop's limit (README "Co-simulation: the force loop").
+
+With the controller sampled at T and a rigid constraint, the force obeys
+lam_k ~ lam_free - K_F lam_(k-1) with no delay (a pole at z = -K_F) and
+lam_k ~ lam_free - K_F lam_(k-2) with one period of delay (z^2 = -K_F, |z| = sqrt(K_F)):
+both are marginal at K_F = 1, where lam rings at half (delay 0) or a quarter (delay 1) of the
+sampling rate and never decays.
+"""
+from __future__ import annotations
+
+#: K_F from which a sampled or co-simulated loop is reported as sitting on the limit
+MARGINAL_K_F = 0.95
+
+
+def force_loop_poles(K_F: float, delay: int) -> float:
+    """|z| of the sampled force loop's poles: K_F (delay 0) or sqrt(K_F) (delay 1)."""
+    return K_F if delay == 0 else K_F ** 0.5
+
+
+def force_loop_warnings(exp, cosim: bool = False) -> list[str]:
+    """Warnings for a sampled (or co-simulated) experiment whose force loop is on the limit."""
+    sim = exp.simulation
+    if sim.controller != "sampled" and not cosim:
+        return []
+    kf = exp.controller.gains.K_F
+    if kf < MARGINAL_K_F:
+        return []
+    z = force_loop_poles(kf, sim.delay)
+    ring = "half" if sim.delay == 0 else "a quarter"
+    return [f"controller.gains.K_F = {kf:g}: the sampled force loop has |z| = {z:.3g} "
+            f"({'on' if abs(z - 1) < 1e-12 else ('beyond' if z > 1 else 'next to')} the unit circle) with "
+            f"delay {sim.delay}; lam rings at {ring} of the sampling rate instead of settling; use K_F < 1 "
+            f"(README: the force-loop limit table)"]

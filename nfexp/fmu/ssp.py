@@ -1,0 +1,95 @@
+"""``nfexp fmu export system``: the loop as an SSP 1.0 archive.
+
+``loop.ssp`` holds SystemStructure.ssd and resources/NFController.fmu, resources/NFPlant.fmu:
+both components with their connectors (inputs, outputs, parameters, with units), every
+connection (each controller input from the plant output of the same name, u1 and u2 back) and
+the experiment's parameter values as parameter bindings, so a tool that reads SSP gets the whole
+closed loop in one file.
+"""
+from __future__ import annotations
+
+import tempfile
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+from .export import export_fmu
+from .spec import ModelSpec
+
+NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+      "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+      "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues"}
+for _p, _u in NS.items():
+    ET.register_namespace(_p, _u)
+
+
+def _q(prefix: str, tag: str) -> str:
+    return f"{{{NS[prefix]}}}{tag}"
+
+
+def connections(cspec: ModelSpec, pspec: ModelSpec) -> list[tuple[str, str, str, str]]:
+    """(start element, connector, end element, connector): inputs fed by same-named outputs."""
+    out = []
+    for sink, sspec, src, rspec in (("controller", cspec, "plant", pspec), ("plant", pspec, "controller", cspec)):
+        outs = {v.name for v in rspec.of("output")}
+        out += [(src, v.name, sink, v.name) for v in sspec.of("input") if v.name in outs]
+    return out
+
+
+def _component(system, name: str, spec: ModelSpec, source: str, set_name: str):
+    comp = ET.SubElement(system, _q("ssd", "Component"), name=name, type="application/x-fmu-sharedlibrary",
+                         source=source)
+    cons = ET.SubElement(comp, _q("ssd", "Connectors"))
+    for v in spec.vars:
+        if v.causality not in ("input", "output", "parameter"):
+            continue
+        c = ET.SubElement(cons, _q("ssd", "Connector"), name=v.name, kind=v.causality)
+        attrs = {"unit": v.unit} if (v.unit and v.type == "Real") else {}
+        ET.SubElement(c, _q("ssc", "Real" if v.type == "Real" else "Integer"), attrs)
+    pb = ET.SubElement(ET.SubElement(comp, _q("ssd", "ParameterBindings")), _q("ssd", "ParameterBinding"))
+    pv = ET.SubElement(pb, _q("ssd", "ParameterValues"))
+    ps = ET.SubElement(pv, _q("ssv", "ParameterSet"), version="1.0", name=set_name)
+    params = ET.SubElement(ps, _q("ssv", "Parameters"))
+    for v in spec.vars:
+        if v.causality == "parameter":
+            p = ET.SubElement(params, _q("ssv", "Parameter"), name=v.name)
+            if v.type == "Real":
+                ET.SubElement(p, _q("ssv", "Real"), value=repr(float(v.start)))
+            else:
+                ET.SubElement(p, _q("ssv", "Integer"), value=str(int(v.start)))
+    return comp
+
+
+def system_structure(name: str, cspec: ModelSpec, pspec: ModelSpec) -> str:
+    """SystemStructure.ssd of the loop."""
+    root = ET.Element(_q("ssd", "SystemStructureDescription"), version="1.0", name=name)
+    system = ET.SubElement(root, _q("ssd", "System"), name=name,
+                           description="nfexp closed loop: controller and constrained arm")
+    elements = ET.SubElement(system, _q("ssd", "Elements"))
+    _component(elements, "controller", cspec, f"resources/{cspec.identifier}.fmu", name)
+    _component(elements, "plant", pspec, f"resources/{pspec.identifier}.fmu", name)
+    conns = ET.SubElement(system, _q("ssd", "Connections"))
+    for a, ac, b, bc in connections(cspec, pspec):
+        ET.SubElement(conns, _q("ssd", "Connection"), startElement=a, startConnector=ac, endElement=b,
+                      endConnector=bc)
+    e = cspec.experiment
+    ET.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=repr(e["startTime"]), stopTime=repr(e["stopTime"]))
+    ET.indent(root, "  ")
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def export_system(exp, out, fmi_version: int = 2) -> Path:
+    """Build both FMUs and write the SSP archive ``out``."""
+    out = Path(out)
+    with tempfile.TemporaryDirectory(prefix="nfexp-ssp-") as tmp:
+        c = export_fmu(exp, "controller", Path(tmp) / "NFController.fmu", fmi_version)
+        p = export_fmu(exp, "plant", Path(tmp) / "NFPlant.fmu", fmi_version)
+        ssd = system_structure(exp.name, c.spec, p.spec)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        part = out.with_name(out.name + ".part")
+        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
+            zf.writestr("SystemStructure.ssd", ssd)
+            zf.write(c.path, f"resources/{c.spec.identifier}.fmu")
+            zf.write(p.path, f"resources/{p.spec.identifier}.fmu")
+        part.replace(out)
+    return out
