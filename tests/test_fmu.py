@@ -1,0 +1,421 @@
+"""The FMUs: XML validity, the C functions against the Python models, FMI behaviour, rebuilds, SSP.
+
+The C controller and plant (fmu/) are an independent transcription of nfexp.models; they are
+compared with the Python functions on the golden vectors of tests/golden and on random plant
+states, and the FMUs are checked by two validators (fmpy, fmu-manipulation-toolbox).
+"""
+from __future__ import annotations
+
+import ctypes
+import json
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import EXPERIMENTS, experiment
+
+GOLDEN = json.loads((Path(__file__).parent / "golden" / "controller_vectors.json").read_text())
+CASES = [(key, i) for key, g in GOLDEN.items() for i in range(len(g["cases"]))]
+ROUND_OFF = 1e-13
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory):
+    """Our FMUs of the headline experiment (sampled): (model, fmi) -> (fmu path, unzipped build dir)."""
+    from nfexp.fmu.export import export_fmu
+
+    d = tmp_path_factory.mktemp("fmus")
+    exp = experiment("headline", ["simulation.controller=sampled"])
+    out = {}
+    for model in ("controller", "plant"):
+        for v in (2, 3):
+            e = export_fmu(exp, model, d / f"{model}{v}.fmu", v, build_dir=d / f"{model}{v}")
+            out[(model, v)] = (e.path, d / f"{model}{v}")
+    return out
+
+
+def _lib(build: Path, fmi: int, ident: str) -> ctypes.CDLL:
+    plat = "linux64" if fmi == 2 else "x86_64-linux"
+    return ctypes.CDLL(str(build / "binaries" / plat / f"{ident}.so"))
+
+
+# ----------------------------------------------------------------------------- validators
+
+
+@pytest.mark.parametrize("model", ["controller", "plant"])
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_fmpy_validate_finds_no_problem(fmus, model, fmi):
+    from fmpy.validation import validate_fmu
+
+    problems = validate_fmu(str(fmus[(model, fmi)][0]))
+    assert problems == [], problems
+
+
+@pytest.mark.parametrize("model", ["controller", "plant"])
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_fmutool_check_passes(fmus, model, fmi):
+    exe = shutil.which("fmutool")
+    assert exe is not None, "fmutool missing: pip install fmu-manipulation-toolbox (the test extra)"
+    res = subprocess.run([exe, "-input", str(fmus[(model, fmi)][0]), "-check"], capture_output=True, text=True,
+                         timeout=120)
+    text = res.stdout + res.stderr
+    assert res.returncode == 0, text
+    assert f"compliant with FMI-{fmi}.0" in text and "No semantic error" in text, text
+    assert "ERROR" not in text, text
+
+
+def test_fmu_contents_and_generated_header(fmus):
+    """Sources travel inside (FMI 3 with buildDescription.xml); the header is generated from the layout."""
+    from nfexp.layout import CONTROLLER_PARAMS, CO_N
+
+    with zipfile.ZipFile(fmus[("controller", 3)][0]) as zf:
+        names = set(zf.namelist())
+        header = zf.read("sources/nfexp_layout.h").decode()
+        config = zf.read("sources/config.h").decode()
+    assert {"modelDescription.xml", "sources/buildDescription.xml", "sources/controller.c", "sources/fmi3.c",
+            "sources/config.h", "sources/nfexp_layout.h", "binaries/x86_64-linux/NFController.so"} <= names
+    for i, v in enumerate(CONTROLLER_PARAMS):
+        assert f"PC_{v.name} = {i}," in header
+    assert f"CO_N = {CO_N}" in header and "#define N_RULES 54" in config and "#define N_SUB 6" in config
+    tracked = subprocess.run(["git", "ls-files", "fmu"], cwd=EXPERIMENTS.parent, capture_output=True, text=True).stdout
+    assert "config.h" not in tracked and "nfexp_layout.h" not in tracked
+
+
+def test_model_structure_declares_the_real_dependencies():
+    """Each declared dependency set is what perturbing one input at a time changes in the Python models."""
+    from nfexp.fmu.spec import CONTROLLER_DEPENDS, GHAT_DEPENDS, PLANT_DEPENDS
+    from nfexp.layout import CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS, PO
+    from nfexp.models.controller import controller_outputs
+    from nfexp.models.plant import plant_outputs, plant_segment, plant_solve
+    from nfexp.sim.loops import workspace
+
+    pk = experiment("headline", ["controller.compensator.initial_weights=fit"])
+    from nfexp.build import pack
+
+    pk = pack(pk)
+    ctl, pl = pk.controller, pk.plant
+    rng = np.random.default_rng(3)
+    _, Rw, y0, _, _, _ = workspace(ctl.n_rules, ctl.n_sub, 4 + ctl.z0.size)
+    y1 = y0.copy()
+    for _ in range(3):
+        x = np.array([1.2, -0.3, 0.4, 0.1, 9.0]) + 0.1 * rng.standard_normal(5)
+        t = float(rng.uniform(1.0, 7.0))
+        controller_outputs(t, *x, ctl.z0, ctl.P, ctl.NF, Rw, y0)
+        seen = {n: set() for n in list(CONTROLLER_OUTPUTS.names) + [f"ghat_{k + 1}" for k in range(ctl.n_sub)]}
+        for i, inp in enumerate(CONTROLLER_INPUTS.names):
+            xp = x.copy()
+            xp[i] += 1e-3
+            controller_outputs(t, *xp, ctl.z0, ctl.P, ctl.NF, Rw, y1)
+            for j, n in enumerate(seen):
+                if y1[j] != y0[j]:
+                    seen[n].add(inp)
+        for n, s in seen.items():
+            want = GHAT_DEPENDS if n.startswith("ghat_") else CONTROLLER_DEPENDS[n]
+            assert s == set(want), (n, s, want)
+    a = np.zeros(7)
+    plant_segment(0.0, pl.SEG, a)
+    yp0, yp1 = np.zeros(len(PLANT_OUTPUTS)), np.zeros(len(PLANT_OUTPUTS))
+    xs = pl.xp0 + np.array([0.0, 0.0, 0.3, 0.3])
+    u = np.array([0.5, 0.2, 0.1, -0.1])
+    plant_outputs(xs, pl.P, *plant_solve(a, pl.P, *xs, *u, 0.0, 0.0), yp0)
+    seen = {n: set() for n in PLANT_OUTPUTS.names}
+    for i, inp in enumerate(PLANT_INPUTS.names):
+        up = u.copy()
+        up[i] += 1e-3
+        plant_outputs(xs, pl.P, *plant_solve(a, pl.P, *xs, *up, 0.0, 0.0), yp1)
+        for j, n in enumerate(seen):
+            if yp1[j] != yp0[j]:
+                seen[n].add(inp)
+    assert seen == {n: set(v) for n, v in PLANT_DEPENDS.items()}
+    assert PO.lam >= 0
+
+
+# ----------------------------------------------------------------------------- C against Python
+
+
+def _c_arrays(lib):
+    dp = ctypes.POINTER(ctypes.c_double)
+    lp = ctypes.POINTER(ctypes.c_int64)
+    lib.nfexp_controller_outputs.argtypes = [ctypes.c_double] * 6 + [dp, dp, lp, ctypes.c_int, dp, ctypes.c_int, dp]
+    lib.nfexp_controller_derivative.argtypes = [dp, dp, lp, ctypes.c_int, dp, ctypes.c_int, dp, dp]
+    return dp, lp
+
+
+def _p(a, t=ctypes.c_double):
+    return a.ctypes.data_as(ctypes.POINTER(t))
+
+
+@pytest.mark.parametrize("key,i", CASES, ids=[f"{k}-{i}" for k, i in CASES])
+def test_c_controller_equals_python_on_golden_vectors(fmus, key, i):
+    from nfexp.build import pack
+    from nfexp.config import load_experiment
+    from nfexp.layout import CO_N
+    from nfexp.models.controller import controller_derivative, controller_outputs
+    from nfexp.sim.loops import workspace
+
+    lib = _lib(fmus[("controller", 2)][1], 2, "NFController")
+    _c_arrays(lib)
+    g = GOLDEN[key]
+    c = g["cases"][i]
+    ctl = pack(load_experiment(text=yaml.safe_dump(g["config"]))).controller
+    W, C, R = np.array(c["W"]), np.array(c["C"]), np.array(c["R"])
+    z = np.concatenate([W, C[:, 0], C[:, 1], R[:, 0], R[:, 1]])
+    NR, n_sub = len(W), ctl.n_sub
+    _, Rw, y, _, _, _ = workspace(NR, n_sub, 4 + z.size)
+    Rw_c, y_c = Rw.copy(), y.copy()
+    args = (c["t"], *c["q"], *c["dq"], c["lam_meas"])
+    controller_outputs(*args, z, ctl.P, ctl.NF, Rw, y)
+    dz = np.zeros_like(z)
+    controller_derivative(z, ctl.P, ctl.NF, Rw, y, dz)
+    NF = np.ascontiguousarray(ctl.NF, dtype=np.int64)
+    lib.nfexp_controller_outputs(*args, _p(z), _p(ctl.P), _p(NF, ctypes.c_int64), n_sub, _p(Rw_c), Rw.shape[1], _p(y_c))
+    dz_c = np.zeros_like(z)
+    lib.nfexp_controller_derivative(_p(z), _p(ctl.P), _p(NF, ctypes.c_int64), n_sub, _p(Rw_c), Rw.shape[1], _p(y_c),
+                                    _p(dz_c))
+    n = CO_N + n_sub
+    for a, b in ((y_c[:n], y[:n]), (dz_c, dz), (Rw_c, Rw)):
+        scale = max(np.abs(b).max(), 1e-300)
+        assert np.max(np.abs(a - b)) <= ROUND_OFF * scale, np.max(np.abs(a - b)) / scale
+    assert np.abs(y[:n]).max() > 0
+
+
+def test_c_plant_equals_python_on_random_states(fmus):
+    from nfexp.build import pack
+    from nfexp.layout import PLANT_OUTPUTS
+    from nfexp.models.plant import plant_outputs, plant_rk4_step, plant_segment, plant_solve
+
+    lib = _lib(fmus[("plant", 3)][1], 3, "NFPlant")
+    dp = ctypes.POINTER(ctypes.c_double)
+    lib.nfexp_plant_solve.argtypes = [dp, dp] + [ctypes.c_double] * 10 + [dp]
+    lib.nfexp_plant_outputs.argtypes = [dp, dp] + [ctypes.c_double] * 4 + [dp]
+    lib.nfexp_plant_rk4_step.argtypes = [ctypes.c_double, ctypes.c_double, dp, ctypes.c_double, ctypes.c_double, dp,
+                                         dp, dp, ctypes.c_int, dp]
+    lib.nfexp_plant_segment.argtypes = [ctypes.c_double, dp, ctypes.c_int, dp]
+    pl = pack(experiment("headline-disturbed")).plant
+    SEG = np.ascontiguousarray(pl.SEG)
+    rng = np.random.default_rng(7)
+    for _ in range(20):
+        t = float(rng.uniform(0, 10))
+        xp = pl.xp0 + rng.normal(0, 0.3, 4)
+        u = rng.normal(0, 2.0, 2)
+        td = rng.normal(0, 0.5, (3, 2))
+        a, a_c = np.zeros(7), np.zeros(7)
+        plant_segment(t, SEG, a)
+        lib.nfexp_plant_segment(t, _p(SEG), SEG.shape[0], _p(a_c))
+        assert np.array_equal(a, a_c)
+        s = plant_solve(a, pl.P, *xp, *u, *td[0], 0.0, 0.0)
+        s_c = np.zeros(4)
+        lib.nfexp_plant_solve(_p(a), _p(pl.P), *xp, *u, *td[0], 0.0, 0.0, _p(s_c))
+        np.testing.assert_allclose(s_c, s, rtol=ROUND_OFF, atol=ROUND_OFF * np.abs(s).max())
+        yp, yp_c = np.zeros(len(PLANT_OUTPUTS)), np.zeros(len(PLANT_OUTPUTS))
+        plant_outputs(xp, pl.P, *s, yp)
+        lib.nfexp_plant_outputs(_p(xp), _p(pl.P), *s, _p(yp_c))
+        np.testing.assert_allclose(yp_c, yp, rtol=ROUND_OFF, atol=ROUND_OFF * np.abs(yp).max())
+        x1, x1_c = xp.copy(), xp.copy()
+        plant_rk4_step(t, 1e-3, x1, *u, td, pl.P, SEG, a, np.zeros((5, 4)))
+        td_c = np.ascontiguousarray(td)
+        lib.nfexp_plant_rk4_step(t, 1e-3, _p(x1_c), *u, _p(td_c), _p(pl.P), _p(SEG), SEG.shape[0], _p(a_c))
+        np.testing.assert_allclose(x1_c, x1, rtol=ROUND_OFF, atol=ROUND_OFF)
+        assert np.max(np.abs(x1 - xp)) > 0
+
+
+# ----------------------------------------------------------------------------- FMI behaviour
+
+
+def _drive_controller(fmu_path, inputs, h, params=None, slave=None, name="c"):
+    """Step a controller FMU open-loop on recorded inputs; returns u1 after each exchange (and the slave)."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(fmu_path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    if slave is None:
+        slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu_path)),
+                          modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
+        slave.instantiate()
+    slave.setupExperiment(startTime=0.0)
+    slave.enterInitializationMode()
+    if params:
+        slave.setReal([vr[k] for k in params], list(params.values()))
+    slave.exitInitializationMode()
+    ins = [vr[n] for n in ("q1", "q2", "dq1", "dq2", "lam")]
+    out = []
+    return slave, ins, vr["u1"], out
+
+
+def _run_open_loop(slaves, inputs, h):
+    """Interleave the slaves step by step on the same inputs: u1 of each at each step."""
+    res = [[] for _ in slaves]
+    for k, x in enumerate(inputs):
+        for j, (s, ins, vu, _) in enumerate(slaves):
+            s.setReal(ins, list(x))
+            res[j].append(s.getReal([vu])[0])
+            s.doStep(k * h, h)
+    return [np.array(r) for r in res]
+
+
+@pytest.fixture(scope="module")
+def recorded_inputs():
+    """Measured inputs q, dq, lam_meas of a short sampled headline run (1 s)."""
+    from conftest import run
+
+    r = run("headline", ["simulation.controller=sampled", "simulation.t_end=1.0"])
+    return r.signals[["q1", "q2", "dq1", "dq2", "lam_meas"]].to_numpy()
+
+
+def test_two_instances_are_independent_and_reset_reproduces(fmus, recorded_inputs):
+    fmu = fmus[("controller", 2)][0]
+    h = 1e-3
+    a = _drive_controller(fmu, recorded_inputs, h, {"K_F": 0.5}, name="a")
+    b = _drive_controller(fmu, recorded_inputs, h, {"K_F": 0.9, "K_D1": 10.0}, name="b")
+    ua, ub = _run_open_loop([a, b], recorded_inputs, h)
+    a_alone = _drive_controller(fmu, recorded_inputs, h, {"K_F": 0.5}, name="a2")
+    (ua2,) = _run_open_loop([a_alone], recorded_inputs, h)
+    b_alone = _drive_controller(fmu, recorded_inputs, h, {"K_F": 0.9, "K_D1": 10.0}, name="b2")
+    (ub2,) = _run_open_loop([b_alone], recorded_inputs, h)
+    assert np.array_equal(ua, ua2) and np.array_equal(ub, ub2)
+    assert np.max(np.abs(ua - ub)) > 1e-3
+    # reset, initialise again with the same parameters: the same run
+    s = a_alone[0]
+    s.reset()
+    again = _drive_controller(fmu, recorded_inputs, h, {"K_F": 0.5}, slave=s)
+    (ua3,) = _run_open_loop([again], recorded_inputs, h)
+    assert np.array_equal(ua3, ua2)
+    # and the Python controller with those gains gives the same u (open loop, same semantics)
+    from nfexp.build import pack
+    from nfexp.fmu.master import PyController
+
+    pc = PyController(pack(experiment("headline", ["simulation.controller=sampled", "controller.gains.K_F=0.5"])))
+    u_py = []
+    for k, x in enumerate(recorded_inputs):
+        pc.bind(x)
+        pc.put()
+        pc.get()
+        u_py.append(pc.out[0])
+        pc.step(k * h, h, (k + 1) * h)
+    np.testing.assert_array_equal(np.array(u_py), ua)
+    for sl in (a, b, a_alone, b_alone):
+        sl[0].terminate()
+        sl[0].freeInstance()
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_nan_input_gives_an_error_status_and_a_message(fmus, fmi):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
+
+    path = fmus[("controller", fmi)][0]
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    msgs = []
+    if fmi == 2:
+        from fmpy.fmi2 import fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, st, cat, msg: msgs.append((st, msg.decode())))
+        s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier="NFController", instanceName="n")
+        s.instantiate(callbacks=cb)
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        st = s._functions["fmi2SetReal"](s.component, (ctypes.c_uint32 * 1)(vr["lam"]), 1, (ctypes.c_double * 1)(np.nan))
+    else:
+        s = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier="NFController", instanceName="n")
+        s.instantiate(logMessage=lambda env, st, cat, msg: msgs.append((st, msg.decode())))
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        st = s._functions["fmi3SetFloat64"](s.component, (ctypes.c_uint32 * 1)(vr["lam"]), 1,
+                                             (ctypes.c_double * 1)(np.nan), 1)
+    assert st == 3  # Error
+    assert any("lam" in m and "not finite" in m for _, m in msgs), msgs
+    with pytest.raises(Exception):
+        s.doStep(0.0, 1e-3)
+    s.freeInstance()
+
+
+def test_a_diverging_plant_returns_an_error_with_its_reason(fmus):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+    path = fmus[("plant", 2)][0]
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    msgs = []
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, st, cat, msg: msgs.append(msg.decode()))
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier="NFPlant", instanceName="p")
+    s.instantiate(callbacks=cb)
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.setReal([vr["max_speed"]], [5.0])
+    s.exitInitializationMode()
+    s.setReal([vr["u1"], vr["u2"]], [400.0, -300.0])
+    failed_at = None
+    for k in range(2000):
+        st = s._functions["fmi2DoStep"](s.component, k * 1e-3, 1e-3, 1)
+        if st != 0:
+            failed_at = k
+            break
+    assert failed_at is not None and st == 3
+    assert any("max_speed" in m for m in msgs), msgs
+    # an FMU in error state stays there
+    assert s._functions["fmi2DoStep"](s.component, failed_at * 1e-3, 1e-3, 1) == 3
+    s.freeInstance()
+
+
+# ----------------------------------------------------------------------------- rebuild from sources/
+
+
+@pytest.mark.parametrize("model,fmi", [("controller", 3), ("plant", 2)])
+def test_fmpy_compile_rebuilds_from_sources_with_identical_results(fmus, model, fmi, tmp_path):
+    """The FMU without its binary, rebuilt by ``fmpy compile`` (CMake, from sources/), co-simulates the same."""
+    from nfexp.fmu.master import cosimulate
+
+    path = fmus[(model, fmi)][0]
+    rebuilt = tmp_path / f"rebuilt-{model}.fmu"
+    with zipfile.ZipFile(path) as src, zipfile.ZipFile(rebuilt, "w") as dst:
+        for item in src.infolist():
+            if not item.filename.startswith("binaries/"):
+                dst.writestr(item, src.read(item))
+    exe = shutil.which("fmpy")
+    assert exe is not None
+    out = subprocess.run([exe, "compile", str(rebuilt)], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0, out.stdout + out.stderr
+    with zipfile.ZipFile(rebuilt) as zf:
+        assert any(n.startswith("binaries/") and n.endswith(".so") for n in zf.namelist())
+    res = experiment("headline", ["simulation.controller=sampled", "simulation.t_end=2.0"])
+    kw = {"controller": "python", "plant": "python", model: str(rebuilt)}
+    a = cosimulate(res, folder=tmp_path / "a", fmi_version=fmi, **kw).signals
+    kw[model] = str(path)
+    b = cosimulate(res, folder=tmp_path / "b", fmi_version=fmi, **kw).signals
+    assert len(a) == 2001
+    assert np.array_equal(a.to_numpy(), b.to_numpy(), equal_nan=True)
+
+
+# ----------------------------------------------------------------------------- SSP
+
+
+def test_ssp_loads_in_fmpy_with_both_components_and_every_connection(tmp_path):
+    from fmpy.ssp.ssd import read_ssd
+
+    from nfexp.fmu.ssp import export_system
+
+    exp = experiment("headline", ["controller.gains.K_F=0.7"])
+    path = export_system(exp, tmp_path / "loop.ssp", 2)
+    ssd = read_ssd(str(path))  # validates against the SSP 1.0 schema
+    comps = {e.name: e for e in ssd.system.elements}
+    assert set(comps) == {"controller", "plant"}
+    conns = {(c.startElement, c.startConnector, c.endElement, c.endConnector) for c in ssd.system.connections}
+    want = {("plant", n, "controller", n) for n in ("q1", "q2", "dq1", "dq2", "lam")} | \
+        {("controller", n, "plant", n) for n in ("u1", "u2")}
+    assert conns == want
+    params = {p.name: p.value for p in comps["controller"].parameterBindings[0].parameterValues[0].parameters}
+    assert float(params["K_F"]) == 0.7 and float(params["K_D1"]) == 20.0
+    with zipfile.ZipFile(path) as zf:
+        assert {"resources/NFController.fmu", "resources/NFPlant.fmu"} <= set(zf.namelist())
