@@ -31,6 +31,14 @@ def test_headline_targets():
     assert m["h_max"] <= 1e-9
 
 
+def test_headline_cosim_targets():
+    """The headline recipe with one period of delay (what a Jacobi master gives) at 1 kHz."""
+    m = metrics("headline-cosim")
+    assert m["force_err_rms_pct"] <= 0.5
+    assert m["e_rms_last"] <= 2e-3
+    assert m["h_max"] <= 1e-9
+
+
 def test_headline_disturbed_targets():
     m = metrics("headline-disturbed")
     assert m["force_err_rms_pct"] <= 1.0

@@ -143,6 +143,7 @@ F = {
     "simulation.integrator": (H, [], "simulation.integrator=solve_ivp"),
     "simulation.controller": (H, [], "simulation.controller=sampled"),
     "simulation.controller_dt": (H, ["simulation.controller=sampled"], "simulation.controller_dt=0.004"),
+    "simulation.delay": (H, ["simulation.controller=sampled"], "simulation.delay=1"),
     "simulation.rtol": (H, ["simulation.integrator=solve_ivp"], "simulation.rtol=1e-4"),
     "simulation.atol": (H, ["simulation.integrator=solve_ivp", "simulation.rtol=1e-3"], "simulation.atol=1e-3"),
     "simulation.baumgarte.alpha": (H, ["simulation.initial.constraint_offset=0.05"], "simulation.baumgarte.alpha=5"),
@@ -178,6 +179,16 @@ EVENTS = {
 EXEMPT = {
     "description": "free text: copied into config.resolved.yaml (tests/test_config.py round trip)",
     "constraint.type": "a single choice ('circle'): nothing to change it to yet",
+    # read by nfexp cosim only; tests/test_cosim.py observes each in a co-simulation
+    "cosim.fmi": "nfexp cosim: the FMI version of the FMUs it builds (test_cli_cosim_writes_a_run_folder_like_nfexp_run)",
+    "cosim.plant.fmu": "nfexp cosim: the plant FMU (test_a_plant_with_other_names_plugs_in_through_the_cosim_section)",
+    "cosim.plant.variables": "nfexp cosim: name map (test_a_plant_with_other_names_plugs_in_through_the_cosim_section)",
+    "cosim.plant.parameters": "nfexp cosim: parameter map (the same test: without it the run differs)",
+    "cosim.plant.values": "nfexp cosim: FMU parameter values (the same test sets max_speed)",
+    "cosim.controller.fmu": "nfexp cosim: the controller FMU (tests/test_cosim.py)",
+    "cosim.controller.variables": "nfexp cosim: name map (test_a_controller_with_other_names_plugs_in_too)",
+    "cosim.controller.parameters": "nfexp cosim: parameter map (the same test: K_F reaches gain.force)",
+    "cosim.controller.values": "nfexp cosim: FMU parameter values (tests/test_cosim.py)",
 }
 
 
