@@ -261,12 +261,17 @@ class FmuSide(_Side):
         return vr, buf, np.ctypeslib.as_array(buf)[:n]
 
     def _bind(self) -> None:
-        fns = self.slave._functions
-        comp = self.slave.component
-        nin, nout = len(self.write), len(self.read)
+        """get/put/step as closures over the binary's functions, called without ctypes argument
+        conversion (own function objects with no argtypes; every argument a prebuilt ctypes object):
+        measured 0.5 us a call against 1.0 us through fmpy's typed bindings."""
+        lib = ctypes.CDLL(self.slave.dll._name)   # the same loaded library (dlopen counts references)
+        comp = ctypes.c_void_p(self.slave.component)
+        nin, nout = ctypes.c_size_t(len(self.write)), ctypes.c_size_t(len(self.read))
+        ov, ob, iv, ib = self.out_vr, self.out_buf, self.in_vr, self.in_buf
+        tc, hc = ctypes.c_double(), ctypes.c_double()
         if self.fmi == 2:
-            getr, setr, dostep = fns["fmi2GetReal"], fns["fmi2SetReal"], fns["fmi2DoStep"]
-            ov, ob, iv, ib = self.out_vr, self.out_buf, self.in_vr, self.in_buf
+            getr, setr, dostep = lib.fmi2GetReal, lib.fmi2SetReal, lib.fmi2DoStep
+            true = ctypes.c_int(1)
 
             def get():
                 if getr(comp, ov, nout, ob) > 1:
@@ -277,14 +282,16 @@ class FmuSide(_Side):
                     raise CosimError(f"{self.instance}: fmi2SetReal failed{self._why()}")
 
             def step(t, h, t_next):
-                if dostep(comp, t, h, 1) > 1:
+                tc.value = t
+                hc.value = h
+                if dostep(comp, tc, hc, true) > 1:
                     raise CosimError(f"{self.instance}: fmi2DoStep failed at t = {t:g} s{self._why()}")
         else:
-            getr, setr, dostep = fns["fmi3GetFloat64"], fns["fmi3SetFloat64"], fns["fmi3DoStep"]
-            ov, ob, iv, ib = self.out_vr, self.out_buf, self.in_vr, self.in_buf
+            getr, setr, dostep = lib.fmi3GetFloat64, lib.fmi3SetFloat64, lib.fmi3DoStep
             flags = [ctypes.c_bool() for _ in range(3)]
             last = ctypes.c_double()
             refs = [ctypes.byref(f) for f in flags] + [ctypes.byref(last)]
+            true = ctypes.c_bool(True)
 
             def get():
                 if getr(comp, ov, nout, ob, nout) > 1:
@@ -295,8 +302,11 @@ class FmuSide(_Side):
                     raise CosimError(f"{self.instance}: fmi3SetFloat64 failed{self._why()}")
 
             def step(t, h, t_next):
-                if dostep(comp, t, h, True, *refs) > 1:
+                tc.value = t
+                hc.value = h
+                if dostep(comp, tc, hc, true, *refs) > 1:
                     raise CosimError(f"{self.instance}: fmi3DoStep failed at t = {t:g} s{self._why()}")
+        self._lib = lib
         self.get, self.put, self.step = get, put, step
 
     def initialize(self, start: dict[str, float], t_end: float) -> None:
