@@ -1,6 +1,6 @@
 """Benchmark: the co-simulation master's step pairs per second, beside `nfexp run` in sampled mode.
 
-Run:  python benchmarks/bench_cosim.py [--repeat 5] [--fmi 2]
+Run:  python benchmarks/bench_cosim.py [--repeat 5] [--fmi 2] [--update]   (--update rewrites the README's table)
 
 For headline-cosim.yaml (10 s at 1 kHz: 10 000 controller + plant step pairs) prints, best of
 --repeat, the wall time of the master's loop and its step pairs per second for each pairing
@@ -11,6 +11,7 @@ Not a test: the figures go in the README.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import tempfile
 from pathlib import Path
@@ -23,6 +24,7 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--fmi", type=int, default=2)
+    ap.add_argument("--update", action="store_true")
     args = ap.parse_args()
     from nfexp import load_experiment, resolve, simulate
     from nfexp.fmu.export import export_fmu
@@ -42,10 +44,14 @@ def main() -> int:
             best = min(simulate(e).wall_s for _ in range(args.repeat))
             rows.append((f"nfexp run, sampled kernel (delay {d})", best))
     n = 10_000
-    print("| case | loop wall time for 10 s | step pairs per second |")
-    print("|---|---|---|")
-    for label, w in rows:
-        print(f"| {label} | {w * 1e3:.0f} ms | {n / w / 1e3:.0f} k |")
+    lines = ["| case | loop wall time for 10 s | step pairs per second |", "|---|---|---|"]
+    lines += [f"| {label} | {w * 1e3:.0f} ms | {n / w / 1e3:.0f} k |" for label, w in rows]
+    table = "\n".join(lines) + "\n"
+    print(table, end="")
+    if args.update:
+        readme = ROOT / "README.md"
+        pat = re.compile(r"(<!-- cosim-speed:start -->\n).*?(<!-- cosim-speed:end -->)", re.S)
+        readme.write_text(pat.sub(lambda m: m.group(1) + table + m.group(2), readme.read_text()))
     return 0
 
 

@@ -14,7 +14,8 @@ sys.path.insert(0, str(ROOT))
 from nfexp import load_experiment, resolve, simulate  # noqa: E402
 from nfexp.runs.metrics import compute_metrics  # noqa: E402
 
-NAMES = ["paper", "paper-pretrained", "baseline-pd", "computed-torque", "headline", "headline-disturbed", "mismatch"]
+NAMES = ["paper", "paper-pretrained", "baseline-pd", "computed-torque", "headline", "headline-disturbed", "mismatch",
+         "headline-cosim"]
 
 
 def table() -> str:

@@ -302,3 +302,25 @@ def test_delay_and_cosim_names_are_validated(tmp_path):
     assert r.exit_code == 2 and "simulation.delay" in r.stderr
     r = _invoke("validate", EXPERIMENTS / "headline-cosim.yaml", "--set", "cosim.plant.variables={torque: x}")
     assert r.exit_code == 2 and "cosim.plant.variables.torque" in r.stderr
+
+
+def test_the_readme_ecospy_example_runs(tmp_path):
+    """The README's "The pair in ecospy" block, as written, ends where the delay-1 run ends."""
+    import os
+    import re
+    import subprocess
+    import sys
+
+    _engine("ecospy")
+    root = EXPERIMENTS.parent
+    text = (root / "README.md").read_text()
+    sec = text[text.index("### The pair in ecospy"):]
+    code = re.search(r"```python\n(.*?)```", sec, re.S).group(1)
+    (tmp_path / "experiments").symlink_to(EXPERIMENTS)
+    env = dict(os.environ, PYTHONPATH=str(root))
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, env=env,
+                         timeout=300)
+    assert out.returncode == 0, out.stderr
+    q1, e = map(float, out.stdout.split()[-2:])
+    ref = _reference("headline-cosim", 1).signals
+    assert abs(q1 - ref["q1"].iloc[-1]) <= 1e-6 and abs(e) < 2e-3
