@@ -223,8 +223,11 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     for (i = 0; i < nvr; i++) {
         const VarInfo *v;
         double *p;
-        if (vr[i] >= NV || VARS[vr[i]].type != T_REAL)
-            return fail(inst, "fmi2GetReal: value reference %s is not a Real", "given");
+        if (vr[i] >= NV || VARS[vr[i]].type != T_REAL) {
+            logf_(inst, fmi2Error, "fmi2GetReal: value reference %u is not a Real variable", vr[i]);
+            inst->state = ST_ERROR;
+            return fmi2Error;
+        }
         v = &VARS[vr[i]];
         if (!refreshed && (v->causality == C_OUTPUT || v->causality == C_CALCULATED || v->causality == C_LOCAL)) {
             if (refresh(inst) != fmi2OK) {
@@ -246,8 +249,11 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     if (!inst) return fmi2Error;
     for (i = 0; i < nvr; i++) {
         int *p;
-        if (vr[i] >= NV || VARS[vr[i]].type != T_INTEGER)
-            return fail(inst, "fmi2GetInteger: value reference %s is not an Integer", "given");
+        if (vr[i] >= NV || VARS[vr[i]].type != T_INTEGER) {
+            logf_(inst, fmi2Error, "fmi2GetInteger: value reference %u is not an Integer variable", vr[i]);
+            inst->state = ST_ERROR;
+            return fmi2Error;
+        }
         p = model_int(inst->model, VARS[vr[i]].kind, VARS[vr[i]].index);
         value[i] = p ? *p : 0;
     }
@@ -291,8 +297,11 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     for (i = 0; i < nvr; i++) {
         const VarInfo *v;
         double *p;
-        if (vr[i] >= NV || VARS[vr[i]].type != T_REAL)
-            return fail(inst, "fmi2SetReal: value reference %s is not a Real", "given");
+        if (vr[i] >= NV || VARS[vr[i]].type != T_REAL) {
+            logf_(inst, fmi2Error, "fmi2SetReal: value reference %u is not a Real variable", vr[i]);
+            inst->state = ST_ERROR;
+            return fmi2Error;
+        }
         v = &VARS[vr[i]];
         if (!settable(inst, v))
             return fail(inst, "fmi2SetReal: %s cannot be set now", v->name);
@@ -320,8 +329,11 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     for (i = 0; i < nvr; i++) {
         const VarInfo *v;
         int *p;
-        if (vr[i] >= NV || VARS[vr[i]].type != T_INTEGER)
-            return fail(inst, "fmi2SetInteger: value reference %s is not an Integer", "given");
+        if (vr[i] >= NV || VARS[vr[i]].type != T_INTEGER) {
+            logf_(inst, fmi2Error, "fmi2SetInteger: value reference %u is not an Integer variable", vr[i]);
+            inst->state = ST_ERROR;
+            return fmi2Error;
+        }
         v = &VARS[vr[i]];
         if (!settable(inst, v))
             return fail(inst, "fmi2SetInteger: %s cannot be set now", v->name);

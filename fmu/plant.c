@@ -123,6 +123,8 @@ NFEXP_API void nfexp_plant_calculated_parameters(double *P)
 
 /* ------------------------------------------------------------------ the model behind the FMU */
 
+#define MAX_SUBSTEPS 1000000   /* a bound, so that no parameter value makes a step hang */
+
 struct Model {
     double time;
     double P[PP_N];              /* parameters, layout PP */
@@ -209,8 +211,8 @@ static int check_state(Model *m, double t)
 int model_initialize(Model *m, double t0)
 {
     int i;
-    if (m->substeps < 1) {
-        report(m, "substeps must be >= 1");
+    if (m->substeps < 1 || m->substeps > MAX_SUBSTEPS) {
+        report(m, "substeps must be between 1 and 1000000");
         return 1;
     }
     for (i = 0; i < XP_N; i++)
@@ -254,8 +256,8 @@ int model_do_step(Model *m, double t, double h)
 {
     double td[6], dt;
     int i, n = m->substeps;
-    if (n < 1) {
-        report(m, "substeps must be >= 1");
+    if (n < 1 || n > MAX_SUBSTEPS) {
+        report(m, "substeps must be between 1 and 1000000");
         return 1;
     }
     for (i = 0; i < PI_N; i++) {

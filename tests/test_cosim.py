@@ -324,3 +324,22 @@ def test_the_readme_ecospy_example_runs(tmp_path):
     q1, e = map(float, out.stdout.split()[-2:])
     ref = _reference("headline-cosim", 1).signals
     assert abs(q1 - ref["q1"].iloc[-1]) <= 1e-6 and abs(e) < 2e-3
+
+
+def test_a_diverging_cosim_keeps_its_samples_and_says_so(tmp_path):
+    """The plant FMU stops with an error status (|dq| > max_speed): exit 1, the rows up to there kept."""
+    out = tmp_path / "res"
+    r = _invoke("cosim", EXPERIMENTS / "headline-cosim.yaml", "--out", out, "-q", "--set", "simulation.max_speed=0.2",
+                "--set", "simulation.t_end=6.0")
+    assert r.exit_code == 1, r.output
+    folder = next(out.glob("headline-cosim/*"))
+    rec = json.loads((folder / "run.json").read_text())
+    assert rec["status"] == "diverged" and "max_speed" in rec["message"]
+    ts = pd.read_parquet(folder / "timeseries.parquet")
+    assert 100 < len(ts) < 6001 and (ts["dq1"].abs() <= 0.2).all()
+    # nfexp run stops at the same place (it logs the first offending sample too)
+    from nfexp.sim import simulate
+
+    ref = simulate(experiment("headline-cosim", ["simulation.max_speed=0.2", "simulation.t_end=6.0"]))
+    assert ref.status == "diverged" and len(ref.signals) == len(ts) + 1
+    assert np.array_equal(ref.signals["q1"].to_numpy()[:-1], ts["q1"].to_numpy())

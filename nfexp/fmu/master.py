@@ -230,12 +230,9 @@ class FmuSide(_Side):
             cb.logger = fmi2CallbackLoggerTYPE(logger)
             cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
             cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            try:
-                from fmpy.logging import addLoggerProxy
-
-                addLoggerProxy(ctypes.byref(cb))
-            except Exception:  # noqa: BLE001 - without the proxy, messages arrive unformatted
-                pass
+            # (fmpy's addLoggerProxy would format variadic messages, but it keeps one global
+            # logger: with two FMUs the messages of one would reach the other; nfexp's FMUs pass
+            # their text preformatted, another FMU's arguments may stay unexpanded)
             self._callbacks = cb
             self._guard(lambda: s.instantiate(callbacks=cb), "instantiate")
         else:
@@ -417,7 +414,7 @@ def run_loop(setup: CosimSetup, pk: Packed):
     c_get, c_put, c_step = c.get, c.put, c.step
     p_get, p_put, p_step = p.get, p.put, p.step
     rb_rows = 0
-    k = 0
+    rows = 0
     err = None
     lm_prev = float(cin[4])
     t0 = time.perf_counter()
@@ -454,15 +451,14 @@ def run_loop(setup: CosimSetup, pk: Packed):
                 RB[rb_rows, 0] = t
                 RB[rb_rows, 1:] = z
                 rb_rows += 1
+            rows = k + 1                 # row k is complete
             if k == n:
                 break
             t_next = (k + 1) * h
             c_step(t, h, t_next)
             p_step(t, h, t_next)
-        rows = n + 1
     except CosimError as ex:
         err = str(ex)
-        rows = k
     wall = time.perf_counter() - t0
     return Yc, Yp, AUX, (RB[:rb_rows] if RB is not None else np.zeros((0, 1))), rows, err, wall
 
