@@ -347,7 +347,8 @@ struct Model {
     double dz[NZ];
     double Rw[RW_N * NR_ALLOC];
     double in[CI_N];         /* inputs q1, q2, dq1, dq2, lam (measured) */
-    double y[CO_N + NSUB_ALLOC];
+    double y[CO_N + NSUB_ALLOC];   /* the outputs at (time, inputs, state) */
+    double yh[CO_N + NSUB_ALLOC];  /* CONTROLLER_DELAY 1: the outputs computed in the last step, held */
     int stale;
     model_log_fn log;
     void *env;
@@ -360,6 +361,8 @@ static void report(Model *m, const char *fmt, const char *name, double v)
     if (m->log)
         m->log(m->env, 1, buf);
 }
+
+static int evaluate(Model *m);
 
 Model *model_new(model_log_fn log, void *env)
 {
@@ -382,7 +385,7 @@ double *model_real(Model *m, int kind, int index)
     case KIND_START: return index < 5 * N_RULES ? &m->z0[index] : NULL;
     case KIND_STATE: return index < 5 * N_RULES ? &m->z[index] : NULL;
     case KIND_INPUT: return index < CI_N ? &m->in[index] : NULL;
-    case KIND_OUTPUT: return index < CO_N + N_SUB ? &m->y[index] : NULL;
+    case KIND_OUTPUT: return index < CO_N + N_SUB ? (CONTROLLER_DELAY ? &m->yh[index] : &m->y[index]) : NULL;
     default: return NULL;
     }
 }
@@ -409,10 +412,22 @@ int model_initialize(Model *m, double t0)
     }
     m->time = t0;
     model_parameters_changed(m);
-    return model_update(m);
+    if (evaluate(m))
+        return 1;
+    memcpy(m->yh, m->y, sizeof m->y);
+    return 0;
 }
 
+/* Outputs when read.  CONTROLLER_DELAY 0: from the current inputs, state and time (direct
+ * feedthrough: a Gauss-Seidel master gets no delay).  CONTROLLER_DELAY 1: those computed in the
+ * last doStep from the inputs at its start, held (one period of computational delay in any
+ * master; no output depends directly on an input). */
 int model_update(Model *m)
+{
+    return CONTROLLER_DELAY ? 0 : evaluate(m);
+}
+
+static int evaluate(Model *m)
 {
     static const char *names[CI_N] = CI_NAMES;
     int i;
@@ -444,8 +459,10 @@ int model_do_step(Model *m, double t, double h)
         m->time = t;
         m->stale = 1;
     }
-    if (model_update(m))
+    if (evaluate(m))
         return 1;
+    if (CONTROLLER_DELAY)
+        memcpy(m->yh, m->y, sizeof m->y);
     nfexp_controller_derivative(m->z, m->P, NF_TABLE, N_SUB, m->Rw, NR_ALLOC, m->y, m->dz);
     for (i = 0; i < 5 * N_RULES; i++)
         m->z[i] += h * m->dz[i];

@@ -23,12 +23,17 @@ SAMPLED = ["simulation.controller=sampled"]
 
 @pytest.fixture(scope="module")
 def pair(tmp_path_factory):
-    """Our controller and plant FMUs (FMI 2 and 3) built from headline-cosim.yaml."""
+    """Our FMUs (FMI 2 and 3) built from headline-cosim.yaml: the controller as exported with its
+    delay 1 (outputs held over a step), "feedthrough" the controller exported with delay 0."""
     from nfexp.fmu.export import export_fmu
 
     d = tmp_path_factory.mktemp("pair")
     exp = experiment("headline-cosim")
-    return {(m, v): export_fmu(exp, m, d / f"{m}{v}.fmu", v).path for m in ("controller", "plant") for v in (2, 3)}
+    out = {(m, v): export_fmu(exp, m, d / f"{m}{v}.fmu", v).path for m in ("controller", "plant") for v in (2, 3)}
+    ft = experiment("headline-cosim", ["simulation.delay=0"])
+    for v in (2, 3):
+        out[("feedthrough", v)] = export_fmu(ft, "controller", d / f"ft{v}.fmu", v).path
+    return out
 
 
 def _reference(name, delay, extra=()):
@@ -48,16 +53,19 @@ def test_cosim_equals_sampled_run_for_every_pairing(pair, tmp_path, name, delay)
     """Both FMUs, FMU controller + Python plant, Python controller + plant FMU: 10 s at 1 kHz.
 
     The FMUs were built from headline-cosim.yaml; the master sets every parameter from the
-    experiment at hand, so the same binaries co-simulate the headline experiment too.
+    experiment at hand, so the same binaries co-simulate the headline experiment too.  Delay 0
+    needs the feedthrough controller (Gauss-Seidel); delay 1 runs with the held one (Jacobi) and
+    with the feedthrough one (Gauss-Seidel, the master applying u one step later).
     """
     from nfexp.fmu.master import cosimulate
 
     ref = _reference(name, delay)
     res = experiment(name, SAMPLED + [f"simulation.delay={delay}"])
-    c, p = str(pair[("controller", 2)]), str(pair[("plant", 2)])
-    for ctl, plant in ((c, p), (c, "python"), ("python", p)):
+    p = str(pair[("plant", 2)])
+    ctls = [str(pair[("feedthrough", 2)])] + ([str(pair[("controller", 3)])] if delay else [])
+    for ctl, plant in [(c, p) for c in ctls] + [(ctls[-1], "python"), ("python", p)]:
         t0 = time.perf_counter()
-        got = cosimulate(res, ctl, plant, folder=tmp_path / "f")
+        got = cosimulate(res, ctl, plant, folder=tmp_path / "f", fmi_version=3 if "controller3" in ctl else 2)
         wall = time.perf_counter() - t0
         assert got.status == "ok", got.message
         a, b = got.signals, ref.signals
@@ -75,10 +83,16 @@ def test_the_two_delays_differ_and_the_delayed_loop_needs_its_own_gains():
 
     d0, d1 = _reference("headline", 0), _reference("headline", 1)
     assert np.max(np.abs(d0.signals["q1"] - d1.signals["q1"])) > 1e-5
-    m_on_limit = compute_metrics(d1.signals)
+    on_limit = compute_metrics(d1.signals)          # K_F = 1 with one period of delay: |z| = 1
     m = compute_metrics(_reference("headline-cosim", 1).signals)
     assert m["force_err_rms_pct"] <= 0.5 and m["e_rms_last"] <= 2e-3
-    assert m_on_limit["force_err_rms_pct"] > 10 * m["force_err_rms_pct"]
+    assert on_limit["force_err_rms_pct"] > 4 * m["force_err_rms_pct"]
+    assert on_limit["force_err_max_pct"] > 5 * m["force_err_max_pct"]
+    # the ringing is near a quarter of the sampling rate (z^2 = -K_F: period 4 samples; the
+    # Baumgarte terms and the arm move it a little), far from both DC and Nyquist
+    lam = d1.signals.loc[d1.signals.t >= 8.0, "lam"].to_numpy()
+    spec = np.abs(np.fft.rfft(lam - lam.mean()))
+    assert abs(np.argmax(spec) / len(lam) - 0.25) < 0.03
 
 
 def test_disturbances_feed_tau_d_and_payload_switches_inside_the_plant_fmu(tmp_path):
@@ -148,6 +162,32 @@ def test_engine_gives_the_delay_1_result(pair, engine, fmi):
         assert np.max(np.abs(col["lam"][1:-1] - ref["lam_meas"].to_numpy()[2:])) <= 1e-6
     force, e_last = _engine_metrics(ref, col["q1"], lam)
     assert force <= 0.5 and e_last <= 2e-3, (force, e_last)
+
+
+@pytest.mark.parametrize("engine", ["ecospy", "libcosimpy"])
+def test_engine_is_jacobi(pair, engine, tmp_path):
+    """With the feedthrough controller (exported with delay 0) an engine gives what nfexp's master
+    gives in Jacobi order, not the Gauss-Seidel (delay 0) run: the engine reads every output, then
+    sets every input."""
+    from nfexp.fmu import engines
+    from nfexp.fmu.master import cosimulate
+
+    _engine(engine)
+    res = experiment("headline-cosim", ["simulation.delay=0", "simulation.t_end=2.0"])
+    c, p = pair[("feedthrough", 2)], pair[("plant", 2)]
+    jac = cosimulate(res, str(c), str(p), folder=tmp_path, order="jacobi").signals
+    gs = cosimulate(res, str(c), str(p), folder=tmp_path).signals
+    out = (engines.run_ecos if engine == "ecospy" else engines.run_libcosim)(c, p, 1e-3, 2000)
+    q = out[1:, 0]
+    assert np.max(np.abs(q - jac["q1"].to_numpy()[1:])) <= 1e-9
+    assert np.max(np.abs(q - gs["q1"].to_numpy()[1:])) > 1e-6
+
+
+def test_a_held_controller_cannot_give_delay_0(pair, tmp_path):
+    r = _invoke("cosim", EXPERIMENTS / "headline-cosim.yaml", "--set", "simulation.delay=0", "--controller",
+                pair[("controller", 2)], "--out", tmp_path / "res")
+    assert r.exit_code == 2 and "cannot give delay 0" in r.stderr
+    assert not (tmp_path / "res").exists() or not any((tmp_path / "res").rglob("*.parquet"))
 
 
 def test_ecospy_runs_the_ssp_archive(tmp_path):
@@ -246,6 +286,7 @@ def test_cli_cosim_writes_a_run_folder_like_nfexp_run(tmp_path):
     assert np.max(np.abs(a["q1"] - b["q1"])) <= 1e-9
     rec = json.loads((folder / "run.json").read_text())
     assert rec["status"] == "ok" and rec["cosim"]["master"]["scheme"] == "Jacobi"
+    assert rec["cosim"]["controller"]["feedthrough"] is False   # exported with delay 1: outputs held
     for side in ("controller", "plant"):
         s = rec["cosim"][side]
         assert s["kind"] == "fmu" and s["fmi_version"] == 3 and s["sha256"] == sha256(s["path"])

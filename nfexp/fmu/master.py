@@ -9,8 +9,11 @@ At every communication point t_k = k h (computed from k, never summed), with ``d
 
 * 0 - Gauss-Seidel, honouring the controller's feedthrough: read the plant (q, dq, lam under the
   held u), set the controller's inputs, read its u_k, set the plant's u, step both;
-* 1 - Jacobi (what libcosim and Ecos do): read both sides' outputs, set both sides' inputs, step
-  both; u_k is then computed from the measurement of t_(k-1).
+* 1 - with a controller that holds its outputs over a step (our FMU exported with delay 1, or the
+  Python controller): Jacobi (what libcosim and Ecos do): read both sides' outputs, set both
+  sides' inputs, step both; with a feedthrough controller (exported with delay 0): Gauss-Seidel,
+  and the master applies each u one step after reading it.  Either way u_k is computed from the
+  measurement of t_(k-1).
 
 These equal ``nfexp run`` in sampled mode with the same ``simulation.delay`` (to round-off).  The
 disturbance torques of the experiment feed the plant's tau_d inputs (held over a step) and the
@@ -82,10 +85,16 @@ class _Side:
 
 
 class PyController(_Side):
-    """The Python controller (:mod:`nfexp.models.controller`) with the FMU's exchange semantics."""
+    """The Python controller (:mod:`nfexp.models.controller`) with the FMU's exchange semantics.
 
-    def __init__(self, pk: Packed):
+    ``held`` False: outputs from the current inputs when read (the FMU exported with delay 0);
+    True: the outputs computed in the last step, held (exported with delay 1).
+    """
+
+    def __init__(self, pk: Packed, held: bool = False):
         ctl = pk.controller
+        self.held = held
+        self.feedthrough = not held
         self.P, self.NF, self.z = ctl.P.copy(), ctl.NF, ctl.z0.copy()
         self.dz = np.zeros_like(self.z)
         _, self.Rw, self.y, _, _, _ = workspace(ctl.n_rules, ctl.n_sub, 4 + self.z.shape[0])
@@ -102,18 +111,28 @@ class PyController(_Side):
         self.u[:] = self.inp
         self.stale = True
 
-    def get(self) -> None:
+    def _evaluate(self) -> None:
         if self.stale:
             u = self.u
             controller_outputs(self.t, u[0], u[1], u[2], u[3], u[4], self.z, self.P, self.NF, self.Rw, self.y)
             self.stale = False
+
+    def initialize(self) -> None:
+        self._evaluate()
         self.out[:] = self.y[self.order]
 
+    def get(self) -> None:
+        if not self.held:
+            self._evaluate()
+            self.out[:] = self.y[self.order]
+
     def step(self, t: float, h: float, t_next: float) -> None:
-        if t != self.t or self.stale:
+        if t != self.t:
             self.t = t
             self.stale = True
-            self.get()
+        self._evaluate()
+        if self.held:
+            self.out[:] = self.y[self.order]
         controller_derivative(self.z, self.P, self.NF, self.Rw, self.y, self.dz)
         self.z += h * self.dz
         if not np.all(np.isfinite(self.z)):
@@ -196,6 +215,7 @@ class FmuSide(_Side):
         missing = [f"{ours} -> {names.get(ours, ours)}" for ours in read + write if names.get(ours, ours) not in self.vars]
         if missing:
             raise CosimError(f"{self.path}: no variable for {', '.join(missing)} (map it in the cosim: section)")
+        self.feedthrough = self._feedthrough(names.get("u1", "u1"))
         self.unzip = extract(str(self.path))
         cls = None
         if self.fmi == 2:
@@ -213,6 +233,13 @@ class FmuSide(_Side):
         self._bind()
 
     # -- set-up
+    def _feedthrough(self, name: str) -> bool:
+        """Does this output depend directly on an input (ModelStructure; undeclared: yes)?"""
+        for u in getattr(self.md, "outputs", []) or []:
+            if u.variable.name == name:
+                return u.dependencies is None or len(u.dependencies) > 0
+        return True
+
     def _log(self, text: str) -> None:
         self.messages.append(text)
 
@@ -363,6 +390,8 @@ class CosimSetup:
     controller: _Side
     plant: _Side
     delay: int
+    jacobi: bool     # read every output, then set every input (else Gauss-Seidel: plant, controller, plant)
+    hold: bool       # apply the controller's outputs one step after reading them (the master's own delay)
     h: float
     n: int
     rb_every: int
@@ -400,6 +429,8 @@ def run_loop(setup: CosimSetup, pk: Packed):
     """The fixed-step master loop.  Returns (Yc, Yp, AUX, RB, rows, error message or None, wall s)."""
     c, p = setup.controller, setup.plant
     n, h, delay = setup.n, setup.h, setup.delay
+    jacobi, hold = setup.jacobi, setup.hold
+    held = np.array(c.out, dtype=float)
     di = pk.disturbances
     TDN = np.zeros((n + 1, 3))
     disturbance_table(n, h, di.DIST, di.NOISE, di.noise_dt, TDN)
@@ -425,20 +456,28 @@ def run_loop(setup: CosimSetup, pk: Packed):
                 pin[2] = TDN[k, 0]
                 pin[3] = TDN[k, 1]
                 p_put()
-            if delay:
-                c_get()                  # u_k from the inputs of t_(k-1) (Jacobi)
+            if jacobi:
+                c_get()                  # the controller's outputs before its inputs change
             p_get()                      # q, dq, lam under the held u
             if has_noise:
                 pout[4] += TDN[k, 2]
             lm = float(pout[4])
             c_put()                      # the controller's inputs alias pout[:5]
-            if not delay:
-                c_get()                  # u_k from the inputs of t_k (Gauss-Seidel)
-            pin[0] = cout[0]
-            pin[1] = cout[1]
+            if not jacobi:
+                c_get()                  # Gauss-Seidel: the outputs at the new inputs
+            if hold:                     # delay 1 with a feedthrough controller: apply the last read u
+                if k == 0:
+                    held[:] = cout
+                pin[0] = held[0]
+                pin[1] = held[1]
+                Yc[k] = held
+                held[:] = cout
+            else:
+                pin[0] = cout[0]
+                pin[1] = cout[1]
+                Yc[k] = cout
             p_put()
             p_get()                      # the plant under the applied u (logged)
-            Yc[k] = cout
             Yp[k] = pout
             AUX[k, 0] = lm_prev if delay else lm
             AUX[k, 1] = TDN[k, 0]
@@ -508,6 +547,13 @@ def check_sides(res, controller=None, plant=None) -> bool:
             raise CosimError(f"{src}: the FMU has no co-simulation interface")
         names = {v.name for v in md.modelVariables}
         mapping = dict(m.variables)
+        if which == "controller" and int(res.simulation.delay) == 0:
+            u1 = mapping.get("u1", "u1")
+            outs = [u for u in (md.outputs or []) if u.variable.name == u1]
+            if outs and outs[0].dependencies is not None and len(outs[0].dependencies) == 0:
+                raise CosimError(f"{src}: this controller holds its outputs over a step (exported with "
+                                 "simulation.delay: 1) and cannot give delay 0; export it with delay 0 or set "
+                                 "simulation.delay: 1")
         need = (["q1", "q2", "dq1", "dq2", "lam", "u1", "u2"] if mapping else
                 (list(PLANT_READ) + list(PLANT_INPUTS.names) if which == "plant" else
                  list(CONTROLLER_INPUTS.names) + ["u1", "u2"]))
@@ -524,9 +570,11 @@ def check_sides(res, controller=None, plant=None) -> bool:
 
 
 def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None = None, fmi_version: int | None = None,
-               build_dir: Path | None = None) -> tuple[CosimSetup, dict]:
+               build_dir: Path | None = None, order: str | None = None) -> tuple[CosimSetup, dict]:
     """The two sides: ``controller`` / ``plant`` = "fmu" (ours, built now into ``folder``/fmu), "python",
-    or an FMU path; None takes ``cosim.<side>.fmu`` of the experiment (null: "fmu").
+    or an FMU path; None takes ``cosim.<side>.fmu`` of the experiment (null: "fmu").  ``order``
+    "jacobi" or "gauss-seidel" forces an exchange order (no master-side hold), to reproduce what
+    another engine does; None chooses the one that realises ``simulation.delay``.
 
     Returns the setup and the run record of the sides (kind, path, sha256).
     """
@@ -587,7 +635,7 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
     path, ours = fmu_path("controller", controller)
     n_sub = pk.controller.n_sub
     if path is None:
-        c_side = PyController(pk)
+        c_side = PyController(pk, held=bool(delay))
         record["controller"] = {"kind": "python", "model": "nfexp.models.controller"}
     else:
         m = cos.controller
@@ -624,18 +672,33 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
     else:
         c_side.bind(cin_view)
         c_side.u[:] = [start[x] for x in CONTROLLER_INPUTS.names]
+        c_side.initialize()
     if isinstance(p_side, PyPlant):
         p_side.u[:] = [start[x] for x in PLANT_INPUTS.names]
     p_side.inp[:] = [start[x] for x in PLANT_INPUTS.names]
     cin_view[:] = [start[x] for x in CONTROLLER_INPUTS.names]
-    setup = CosimSetup(c_side, p_side, delay, h, n, max(1, res.output.rulebase_every // pk.ctrl_every))
-    record["master"] = {"engine": "nfexp (fmpy)", "scheme": "Jacobi" if delay else "Gauss-Seidel",
-                        "delay": delay, "step": h, "fmi_version": fmi_version}
+    ft = c_side.feedthrough
+    if delay == 0 and not ft and order is None:
+        c_side.close()
+        p_side.close()
+        raise CosimError(f"the controller FMU {c_side.path} holds its outputs over a step (exported with "
+                         "simulation.delay: 1): it cannot give delay 0; export it with delay 0 or run with delay 1")
+    jacobi, hold = (False, False) if delay == 0 else ((False, True) if ft else (True, False))
+    if order is not None:
+        if order not in ("jacobi", "gauss-seidel"):
+            raise ValueError(f"order {order!r}: jacobi or gauss-seidel")
+        jacobi, hold = order == "jacobi", False
+    setup = CosimSetup(c_side, p_side, delay, jacobi, hold, h, n, max(1, res.output.rulebase_every // pk.ctrl_every))
+    scheme = ("Jacobi" if jacobi else "Gauss-Seidel, u applied one step later by the master" if hold
+              else "Gauss-Seidel")
+    record["master"] = {"engine": "nfexp (fmpy)", "scheme": scheme, "delay": delay, "step": h,
+                        "fmi_version": fmi_version, "controller_feedthrough": bool(ft)}
+    record["controller"]["feedthrough"] = bool(ft)
     return setup, record
 
 
 def cosimulate(res, controller=None, plant=None, fmi_version: int | None = None, folder=None,
-               record: dict | None = None, build_dir=None) -> SimResult:
+               record: dict | None = None, build_dir=None, order: str | None = None) -> SimResult:
     """Co-simulate a *resolved* experiment; returns a :class:`nfexp.sim.result.SimResult`.
 
     ``controller`` / ``plant``: "fmu" (ours, built from the experiment into ``folder``/fmu), "python"
@@ -645,7 +708,7 @@ def cosimulate(res, controller=None, plant=None, fmi_version: int | None = None,
     import pandas as pd
 
     pk = pack(res)
-    setup, rec = make_setup(res, pk, controller, plant, folder, fmi_version, build_dir)
+    setup, rec = make_setup(res, pk, controller, plant, folder, fmi_version, build_dir, order)
     if record is not None:
         record["cosim"] = rec
     try:

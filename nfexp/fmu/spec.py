@@ -6,9 +6,12 @@ initial state and, for the controller, the rule base now (local variables, so it
 out).  Every name, unit and description comes from the layout; the C header (:mod:`.cgen`) and
 the modelDescription.xml (:mod:`.describe`) are both made from this one list.
 
-Exchange semantics (README "Co-simulation"): an FMU's outputs are evaluated from its current
-inputs, state and time when they are read; ``doStep(t, h)`` advances the state over [t, t + h]
-with the inputs held.  :data:`CONTROLLER_DEPENDS` and :data:`PLANT_DEPENDS` declare which inputs
+Exchange semantics (README "The exchange scheme"): ``doStep(t, h)`` advances the state over
+[t, t + h] with the inputs held; the plant's outputs are evaluated from its current inputs, state
+and time when read; so are the controller's when it is exported with ``simulation.delay: 0``
+(u depends directly on the measured lam), while with ``delay: 1`` it computes its outputs in
+doStep from the inputs at the step's start and holds them (one period of computational delay,
+no direct feedthrough).  :data:`CONTROLLER_DEPENDS` and :data:`PLANT_DEPENDS` declare which inputs
 each output depends on directly (the ModelStructure); a test checks them against the Python
 models by perturbing each input.
 """
@@ -166,16 +169,18 @@ def controller_spec(exp, pk: Packed, rename: dict | None = None) -> ModelSpec:
     """The controller FMU's interface for a resolved experiment and its packed blocks."""
     ctl = pk.controller
     start = initial_exchange(pk)
+    delay = int(exp.simulation.delay)
+    deps = (lambda name: []) if delay else (  # noqa: E731 - delay 1: outputs held, no feedthrough
+        lambda name: sorted(GHAT_DEPENDS if name.startswith("ghat_") else CONTROLLER_DEPENDS[name]))
     b = _Builder(rename)
     b.add("time", "Real", "independent", "continuous", "TIME", 0, unit="s", description="time")
     for i, v in enumerate(CONTROLLER_INPUTS):
         b.add(v.name, "Real", "input", "continuous", "INPUT", i, start[v.name], v.unit, v.description)
     for i, v in enumerate(CONTROLLER_OUTPUTS):
-        b.add(v.name, "Real", "output", "continuous", "OUTPUT", i, None, v.unit, v.description,
-              sorted(CONTROLLER_DEPENDS[v.name]))
+        b.add(v.name, "Real", "output", "continuous", "OUTPUT", i, None, v.unit, v.description, deps(v.name))
     for k in range(ctl.n_sub):
         b.add(f"ghat_{k + 1}", "Real", "output", "continuous", "OUTPUT", CO_N + k, None, GHAT_DOC[0],
-              GHAT_DOC[1].replace("k (", f"{k + 1} ("), sorted(GHAT_DEPENDS))
+              GHAT_DOC[1].replace("k (", f"{k + 1} ("), deps(f"ghat_{k + 1}"))
     for i, v in enumerate(CONTROLLER_PARAMS):
         calc = v.causality == "calculatedParameter"
         var = "tunable" if (v.name in CONTROLLER_TUNABLE or calc) else "fixed"
@@ -191,10 +196,13 @@ def controller_spec(exp, pk: Packed, rename: dict | None = None) -> ModelSpec:
     for i, n in enumerate(names):
         blk = RULE_STATE.vars[i // NR]
         b.add(n, "Real", "local", "continuous", "STATE", i, None, units[i], f"now: {blk.description}")
-    sizes = {"N_SUB": ctl.n_sub, "N_RULES": NR}
+    sizes = {"N_SUB": ctl.n_sub, "N_RULES": NR, "CONTROLLER_DELAY": delay}
+    timing = ("outputs computed in doStep from the inputs at its start and held until the next step "
+              "(one period of computational delay, no direct feedthrough)" if delay else
+              "outputs evaluated from the current inputs, state and time when read (u depends directly on lam)")
     spec = ModelSpec("controller", CONTROLLER_ID,
                      f"nfexp neuro-fuzzy hybrid position/force controller of experiment {exp.name!r} "
-                     "(eqs. 3.1, 3.5, 4.2-4.10); references generated inside", b.vars, sizes, ctl.NF.copy(),
+                     f"(eqs. 3.1, 3.5, 4.2-4.10); references generated inside; {timing}", b.vars, sizes, ctl.NF.copy(),
                      experiment=_experiment(exp, pk))
     spec.token = _token(spec.identifier, spec.vars, sizes, spec.nf)
     return spec

@@ -129,7 +129,7 @@ def workspace(NR: int, n_sub: int, nx: int):
 
     a (7: the plant's a1..a7 now), Rw (the controller's per-rule workspace, layout RW), yc (controller outputs),
     yp (plant outputs), ylog (a copy of yc), X (12 rows: RK4 stage vectors, or the sampled loop's
-    xp, z, dz, tau_d, plant RK4 rows, the learning outputs and the held measurement).
+    xp, z, dz, tau_d, plant RK4 rows, the delayed outputs and the force behind them).
     """
     n = max(NR, 1)
     ny = N_CO + max(n_sub, 1)
@@ -197,11 +197,12 @@ def run_sampled(x0, dt, n_steps, m, delay, every, rb_every, max_speed, Pc, NF, P
 
     At each controller tick t_k, in this order:
       1. the plant reports y_k = (q, dq, lam(t_k)) under the u held since t_{k-1};
-      2. the controller computes the u_k it applies: from y_k (``delay`` 0: what a Gauss-Seidel
-         co-simulation master that honours the controller's feedthrough gives) or from the
-         previous tick's y_{k-1} (``delay`` 1: one period of computational delay, what a Jacobi
-         master such as libcosim or Ecos gives with the FMUs, whose outputs are evaluated from their
-         current inputs, state and time when read); always with its reference at t_k and its z_k;
+      2. the controller computes its outputs from y_k, its reference at t_k and its z_k; they are
+         applied at once (``delay`` 0: what a Gauss-Seidel co-simulation master that honours the
+         controller's feedthrough gives) or one period later (``delay`` 1: one period of
+         computational delay, u_k = outputs(t_{k-1}, y_{k-1}, z_{k-1}); what any master gives with
+         a controller FMU exported with delay 1, which computes its outputs in doStep; at t_0 the
+         first outputs are applied at once);
       3. the rows of t_k are logged (the rule base the controller used at t_k);
       4. the controller takes one Euler step of its laws, z += T dz, with dz at (t_k, y_k, z_k),
          and u_k is held for the period.
@@ -216,8 +217,8 @@ def run_sampled(x0, dt, n_steps, m, delay, every, rb_every, max_speed, Pc, NF, P
     dz = X[2, :5 * NR]
     td = X[3, :6].reshape((3, 2))
     work = X[5:10, :4]
-    yd = X[10, :yc.shape[0]]
-    ym = X[11, :5]
+    yd = X[10, :yc.shape[0]]   # delay 1: the outputs computed at this tick, applied at the next
+    ym = X[11, :1]             # delay 1: the force measured at the previous tick (logged as lam_meas)
     for i in range(4):
         xp[i] = x0[i]
     for i in range(5 * NR):
@@ -236,22 +237,22 @@ def run_sampled(x0, dt, n_steps, m, delay, every, rb_every, max_speed, Pc, NF, P
             td1, td2, noise = disturbance(t, DIST, NOISE, noise_dt, 0.0)
             plant_segment(t, SEG, a)
             lam_now = plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], u1, u2, td1, td2, 0.0, 0.0)[2] + noise
-            if delay == 0 or n == 0:  # ym: the measurement behind u_k (at t = 0 there is only the first)
-                for i in range(4):
-                    ym[i] = xp[i]
-                ym[4] = lam_now
-            controller_outputs(t, ym[0], ym[1], ym[2], ym[3], ym[4], z, Pc, NF, Rw, yc)
-            lam_meas = ym[4]
-            u1 = yc[CO.u1]
-            u2 = yc[CO.u2]
             if delay == 0:
+                controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_now, z, Pc, NF, Rw, yc)
                 controller_derivative(z, Pc, NF, Rw, yc, dz)
-            else:
+                lam_meas = lam_now
+            else:  # apply what was computed at the previous tick (at t_0: the first outputs)
+                if n == 0:
+                    controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_now, z, Pc, NF, Rw, yd)
+                    ym[0] = lam_now
+                for i in range(yc.shape[0]):
+                    yc[i] = yd[i]
+                lam_meas = ym[0]
                 controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_now, z, Pc, NF, Rw, yd)
                 controller_derivative(z, Pc, NF, Rw, yd, dz)
-                for i in range(4):
-                    ym[i] = xp[i]
-                ym[4] = lam_now
+                ym[0] = lam_now
+            u1 = yc[CO.u1]
+            u2 = yc[CO.u2]
         if n % every == 0:
             td1, td2, _ = disturbance(t, DIST, NOISE, noise_dt, 0.0)
             plant_segment(t, SEG, a)
