@@ -525,8 +525,9 @@ class Simulation(Strict):
         "continuous", description="continuous: the lambda-loop solved exactly; sampled: zero-order hold at controller_dt from the last measured force (the co-simulation twin)")
     controller_dt: Optional[float] = F(None, "s", gt=0, description="sampled only: controller period, a multiple of dt (null = dt)")
     delay: Literal[0, 1] = F(0, "", description="sampled only: controller periods between measurement and actuation; "
-                             "0: u_k from the force and state measured at t_k (a Gauss-Seidel co-simulation); "
-                             "1: u_k from those of t_(k-1) (a Jacobi master such as libcosim or Ecos with the FMUs)")
+                             "0: u_k from what is measured at t_k (a Gauss-Seidel co-simulation with the feedthrough "
+                             "controller); 1: u_k computed at t_(k-1) and held a period (the controller FMU exported "
+                             "with delay 1, in any master: libcosim, Ecos, nfexp cosim)")
     rtol: float = F(1e-10, "", gt=0, description="solve_ivp only: relative tolerance")
     atol: float = F(1e-12, "", gt=0, description="solve_ivp only: absolute tolerance")
     baumgarte: Baumgarte = F(default_factory=Baumgarte, description="constraint stabilisation in the KKT solve")

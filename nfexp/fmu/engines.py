@@ -2,11 +2,15 @@
 
 Both are wired by name only (every controller input from the plant output of the same name and
 the other way round) and given nothing but the step size: the parameter values are the FMUs'
-start values (the experiment's).  Both engines are Jacobi-style (they step every FMU and then
-transfer the outputs to the connected inputs), so they realise ``simulation.delay: 1``.
+start values (the experiment's).  Both engines are Jacobi-style (they read every output, set
+every input, then step every FMU): with the controller exported with ``simulation.delay: 1``
+(outputs held over a step) they give the ``delay: 1`` run; with the feedthrough controller
+(delay 0) they give what nfexp's master gives in Jacobi order (``cosimulate(order="jacobi")``).
 
 ``run_ecos`` / ``run_libcosim`` return the time series of the plant's q1, q2, dq1, dq2 and the
-controller's u1, u2 at t_k = k h, k = 0..n, as read after each step.
+controller's u1, u2 at t_k = k h, k = 0..n, as read after each step (Ecos reads the FMUs then, after
+its transfer: lam is the plant's under the new u; libcosim's observer keeps the values it read
+before the transfer: lam is the force the controller measures).
 """
 from __future__ import annotations
 
