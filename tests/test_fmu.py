@@ -419,3 +419,39 @@ def test_ssp_loads_in_fmpy_with_both_components_and_every_connection(tmp_path):
     assert float(params["K_F"]) == 0.7 and float(params["K_D1"]) == 20.0
     with zipfile.ZipFile(path) as zf:
         assert {"resources/NFController.fmu", "resources/NFPlant.fmu"} <= set(zf.namelist())
+
+
+def test_the_controller_declares_its_timing(tmp_path):
+    """Exported with delay 0, u depends directly on q1, q2, dq1 and lam; with delay 1 no output
+    depends directly on an input (outputs held over a step), and reading after new inputs shows it."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    from nfexp.fmu.export import export_fmu
+
+    deps = {}
+    for d in (0, 1):
+        path = export_fmu(experiment("headline", ["simulation.controller=sampled", f"simulation.delay={d}"]),
+                          "controller", tmp_path / f"c{d}.fmu", 2).path
+        md = read_model_description(str(path))
+        deps[d] = {u.variable.name: sorted(v.name for v in u.dependencies) for u in md.outputs}
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier="NFController",
+                      instanceName=f"c{d}")
+        s.instantiate()
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.exitInitializationMode()
+        u_before = s.getReal([vr["u1"]])[0]
+        s.setReal([vr["lam"]], [25.0])
+        u_after = s.getReal([vr["u1"]])[0]
+        s.doStep(0.0, 1e-3)
+        u_next = s.getReal([vr["u1"]])[0]
+        s.terminate()
+        s.freeInstance()
+        if d == 0:
+            assert u_after != u_before      # feedthrough
+        else:
+            assert u_after == u_before and u_next != u_before   # held, then the step's result
+    assert deps[0]["u1"] == ["dq1", "lam", "q1", "q2"] and deps[0]["theta_d"] == []
+    assert all(v == [] for v in deps[1].values())
