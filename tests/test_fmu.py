@@ -10,7 +10,6 @@ import ctypes
 import json
 import shutil
 import subprocess
-import sys
 import zipfile
 from pathlib import Path
 
@@ -90,7 +89,7 @@ def test_fmu_contents_and_generated_header(fmus):
 def test_model_structure_declares_the_real_dependencies():
     """Each declared dependency set is what perturbing one input at a time changes in the Python models."""
     from nfexp.fmu.spec import CONTROLLER_DEPENDS, GHAT_DEPENDS, PLANT_DEPENDS
-    from nfexp.layout import CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS, PO
+    from nfexp.layout import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS, PO
     from nfexp.models.controller import controller_outputs
     from nfexp.models.plant import plant_outputs, plant_segment, plant_solve
     from nfexp.sim.loops import workspace
@@ -228,15 +227,22 @@ def test_c_plant_equals_python_on_random_states(fmus):
 # ----------------------------------------------------------------------------- FMI behaviour
 
 
-def _drive_controller(fmu_path, inputs, h, params=None, slave=None, name="c"):
-    """Step a controller FMU open-loop on recorded inputs; returns u1 after each exchange (and the slave)."""
+_UNZIPPED: dict = {}
+
+
+def _drive_controller(fmu_path, params=None, slave=None, name="c"):
+    """A controller FMU initialised with ``params``: (slave, input value references, u1's, []).
+
+    Every instance of one FMU file comes from one unzipped copy, so they share one loaded binary
+    (global state in it would show)."""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
     md = read_model_description(str(fmu_path))
     vr = {v.name: v.valueReference for v in md.modelVariables}
     if slave is None:
-        slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu_path)),
+        unzip = _UNZIPPED.setdefault(str(fmu_path), extract(str(fmu_path)))
+        slave = FMU2Slave(guid=md.guid, unzipDirectory=unzip,
                           modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         slave.instantiate()
     slave.setupExperiment(startTime=0.0)
@@ -245,8 +251,7 @@ def _drive_controller(fmu_path, inputs, h, params=None, slave=None, name="c"):
         slave.setReal([vr[k] for k in params], list(params.values()))
     slave.exitInitializationMode()
     ins = [vr[n] for n in ("q1", "q2", "dq1", "dq2", "lam")]
-    out = []
-    return slave, ins, vr["u1"], out
+    return slave, ins, vr["u1"], []
 
 
 def _run_open_loop(slaves, inputs, h):
@@ -272,19 +277,19 @@ def recorded_inputs():
 def test_two_instances_are_independent_and_reset_reproduces(fmus, recorded_inputs):
     fmu = fmus[("controller", 2)][0]
     h = 1e-3
-    a = _drive_controller(fmu, recorded_inputs, h, {"K_F": 0.5}, name="a")
-    b = _drive_controller(fmu, recorded_inputs, h, {"K_F": 0.9, "K_D1": 10.0}, name="b")
+    a = _drive_controller(fmu, {"K_F": 0.5}, name="a")
+    b = _drive_controller(fmu, {"K_F": 0.9, "K_D1": 10.0}, name="b")
     ua, ub = _run_open_loop([a, b], recorded_inputs, h)
-    a_alone = _drive_controller(fmu, recorded_inputs, h, {"K_F": 0.5}, name="a2")
+    a_alone = _drive_controller(fmu, {"K_F": 0.5}, name="a2")
     (ua2,) = _run_open_loop([a_alone], recorded_inputs, h)
-    b_alone = _drive_controller(fmu, recorded_inputs, h, {"K_F": 0.9, "K_D1": 10.0}, name="b2")
+    b_alone = _drive_controller(fmu, {"K_F": 0.9, "K_D1": 10.0}, name="b2")
     (ub2,) = _run_open_loop([b_alone], recorded_inputs, h)
     assert np.array_equal(ua, ua2) and np.array_equal(ub, ub2)
     assert np.max(np.abs(ua - ub)) > 1e-3
     # reset, initialise again with the same parameters: the same run
     s = a_alone[0]
     s.reset()
-    again = _drive_controller(fmu, recorded_inputs, h, {"K_F": 0.5}, slave=s)
+    again = _drive_controller(fmu, {"K_F": 0.5}, slave=s)
     (ua3,) = _run_open_loop([again], recorded_inputs, h)
     assert np.array_equal(ua3, ua2)
     # and the Python controller with those gains gives the same u (open loop, same semantics)

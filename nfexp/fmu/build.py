@@ -17,7 +17,7 @@ import zipfile
 from pathlib import Path
 
 from .cgen import config_header, layout_header
-from .describe import GENERATED, HEADERS, MODEL_SOURCES, build_description, glue, model_description
+from .describe import HEADERS, MODEL_SOURCES, build_description, glue, model_description
 from .spec import ModelSpec
 
 CFLAGS = ["-shared", "-fPIC", "-O2", "-ffp-contract=off", "-fno-fast-math", "-std=gnu99", "-Wall"]

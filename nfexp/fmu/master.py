@@ -24,7 +24,6 @@ by one compiled kernel, with the same columns as ``nfexp run``.
 from __future__ import annotations
 
 import ctypes
-import math
 import shutil
 import tempfile
 import time
@@ -35,7 +34,7 @@ import numpy as np
 
 from ..build.pack import Packed, pack
 from ..jit import jit
-from ..layout import (CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, NF as NFC, PLANT_INPUTS, PLANT_OUTPUTS, PO,
+from ..layout import (CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, NF as NFC, PLANT_INPUTS, PLANT_OUTPUTS, PO,
                       SG_N, rulebase_names, signal_names)
 from ..models.controller import controller_derivative, controller_outputs, tracking_signals
 from ..models.disturbances import disturbance
@@ -739,7 +738,3 @@ def cosimulate(res, controller=None, plant=None, fmi_version: int | None = None,
     else:
         status, msg = "diverged", f"stopped at t = {t_stop:.6g} s: {err}; the samples up to there are kept"
     return SimResult(sig, rbt, status, msg, t_stop, wall, int(last), pk)
-
-
-def step_pairs_per_second(res: SimResult) -> float:
-    return res.n_steps / res.wall_s if res.wall_s > 0 else math.nan
