@@ -26,7 +26,8 @@ ROUND_OFF = 1e-13
 
 @pytest.fixture(scope="module")
 def fmus(tmp_path_factory):
-    """Our FMUs of the headline experiment (sampled): (model, fmi) -> (fmu path, unzipped build dir)."""
+    """Our FMUs of the headline experiment (sampled): (model, fmi) -> (fmu path, unzipped build dir);
+    "held": the controller of headline-cosim (exported with delay 1)."""
     from nfexp.fmu.export import export_fmu
 
     d = tmp_path_factory.mktemp("fmus")
@@ -36,6 +37,9 @@ def fmus(tmp_path_factory):
         for v in (2, 3):
             e = export_fmu(exp, model, d / f"{model}{v}.fmu", v, build_dir=d / f"{model}{v}")
             out[(model, v)] = (e.path, d / f"{model}{v}")
+    held = experiment("headline-cosim")     # the controller exported with delay 1 (outputs held)
+    for v in (2, 3):
+        out[("held", v)] = (export_fmu(held, "controller", d / f"held{v}.fmu", v).path, None)
     return out
 
 
@@ -47,7 +51,7 @@ def _lib(build: Path, fmi: int, ident: str) -> ctypes.CDLL:
 # ----------------------------------------------------------------------------- validators
 
 
-@pytest.mark.parametrize("model", ["controller", "plant"])
+@pytest.mark.parametrize("model", ["controller", "held", "plant"])
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_fmpy_validate_finds_no_problem(fmus, model, fmi):
     from fmpy.validation import validate_fmu
@@ -56,7 +60,7 @@ def test_fmpy_validate_finds_no_problem(fmus, model, fmi):
     assert problems == [], problems
 
 
-@pytest.mark.parametrize("model", ["controller", "plant"])
+@pytest.mark.parametrize("model", ["controller", "held", "plant"])
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_fmutool_check_passes(fmus, model, fmi):
     exe = shutil.which("fmutool")
