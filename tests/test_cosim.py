@@ -384,3 +384,16 @@ def test_a_diverging_cosim_keeps_its_samples_and_says_so(tmp_path):
     ref = simulate(experiment("headline-cosim", ["simulation.max_speed=0.2", "simulation.t_end=6.0"]))
     assert ref.status == "diverged" and len(ref.signals) == len(ts) + 1
     assert np.array_equal(ref.signals["q1"].to_numpy()[:-1], ts["q1"].to_numpy())
+
+
+def test_a_mapped_plant_without_tau_d_refuses_disturbance_torques(tmp_path):
+    from nfexp.fmu.export import export_fmu
+
+    other = export_fmu(experiment("headline"), "plant", tmp_path / "their.fmu", 2, rename=RENAME).path
+    variables = {k: v for k, v in RENAME.items() if not k.startswith(("a", "tau"))}
+    f = tmp_path / "exp.yaml"
+    f.write_text((EXPERIMENTS / "headline-disturbed.yaml").read_text())
+    r = _invoke("cosim", f, "--controller", "python", "--plant", other, "--out", tmp_path / "res",
+                "--set", f"cosim.plant.variables={json.dumps(variables)}", "--set", "simulation.controller=sampled")
+    assert r.exit_code == 2 and "tau_d1 and tau_d2 are not both mapped" in r.stderr
+    assert not (tmp_path / "res").exists()

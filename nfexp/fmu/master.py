@@ -565,7 +565,15 @@ def check_sides(res, controller=None, plant=None) -> bool:
         for theirs in list(m.parameters.values()) + list(m.values):
             if theirs not in names:
                 raise CosimError(f"cosim.{which}: {p.name} has no parameter {theirs!r}")
+        if which == "plant" and mapping and _torques(res) and not {"tau_d1", "tau_d2"} <= set(mapping):
+            raise CosimError("cosim.plant.variables: the experiment has disturbance torques but tau_d1 and "
+                             f"tau_d2 are not both mapped to inputs of {p.name}")
     return build
+
+
+def _torques(res) -> bool:
+    """Does the experiment have disturbance torques (which the plant's tau_d inputs must take)?"""
+    return any(d.type in ("torque_step", "torque_sine", "torque_noise") for d in res.disturbances)
 
 
 def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None = None, fmi_version: int | None = None,
@@ -613,6 +621,9 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
         if names:
             read = [o for o in PLANT_READ if o in names]
             write = [i for i in PLANT_INPUTS.names if i in names]
+            if write != list(PLANT_INPUTS.names) and (write != ["u1", "u2"] or _torques(res)):
+                raise CosimError("cosim.plant.variables: map u1, u2 and either both tau_d1, tau_d2 or neither "
+                                 "(then the experiment must have no disturbance torques)")
         else:
             read, write = list(PLANT_READ), list(PLANT_INPUTS.names)
         for req in REQUIRED_PLANT:
