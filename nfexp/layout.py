@@ -312,6 +312,34 @@ DISTURBANCE_TABLE = Layout("DisturbanceColumn", [
 ])
 DT = DISTURBANCE_TABLE.index
 
+# ----------------------------------------------------------------------------- the loops
+
+#: what stopped a run early (0: nothing)
+DIVERGENCE = Codes("Divergence", ("none", "non_finite", "speed", "force", "control", "rule_base"), {
+    "non_finite": "a joint angle or velocity turned non-finite",
+    "speed": "a joint speed |dq| exceeded simulation.limits.speed",
+    "force": "the contact force |lam| exceeded simulation.limits.force (or turned non-finite)",
+    "control": "a control |u| exceeded simulation.limits.control (or turned non-finite)",
+    "rule_base": "the norm of the conclusions ||W|| exceeded simulation.limits.weights (or turned non-finite)",
+})
+
+#: the divergence limits a loop checks (from simulation.limits)
+LIMITS = Layout("Limit", [
+    Var("speed", "rad/s", "largest |dq1|, |dq2|", source="simulation.limits.speed"),
+    Var("force", "N/m", "largest |lam|", source="simulation.limits.force"),
+    Var("control", "N m", "largest |u1|, |u2|", source="simulation.limits.control"),
+    Var("weights", "N m", "largest ||W||", source="simulation.limits.weights"),
+])
+LM = LIMITS.index
+
+#: what a sampled loop carries from one chunk to the next besides the models' states
+SAMPLED_CARRY = Layout("SampledCarry", [
+    Var("u1", "N m", "control held since the last tick"),
+    Var("u2", "N m", "control held since the last tick"),
+    Var("lam_meas", "N/m", "force measured at the last tick"),
+])
+SC = SAMPLED_CARRY.index
+
 # ----------------------------------------------------------------------------- the signal table
 
 SIGNAL_TABLE = Layout("SignalColumn", [QUANTITIES[n] for n in (

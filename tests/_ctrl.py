@@ -154,7 +154,7 @@ def outputs(cfg: dict, t: float, q, dq, lam_meas: float, W, C, R) -> dict:
     ur = -rb["K_z"] * (Wn + rb["W_max"]) * Ls / (np.linalg.norm(Ls) + rb["eps"])   # sigma (eq. 4.10)
     u = fhat + upd - uf - ur                                          # eq. 3.5
     gam = ctl["adaptation"]["force_gain"]
-    E = Ls - gam * (1 + KF) * J * lam_tilde / KD.mean()
+    E = Ls - gam * (1 + KF) * J * lam_tilde / KD.mean() if KD.mean() > 0 else Ls
     return dict(u=u, uc=fhat, upd=upd, uf=uf, ur=ur, E=E, W_norm=Wn, ghat=ghat, lam_d=lam_d(cfg, t),
                 lam_tilde=lam_tilde, J=J, phi_d=phi_d, sig=sig, Phi=Phi, A=A, B=B, out_of=out_of)
 

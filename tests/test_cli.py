@@ -286,7 +286,7 @@ def test_diverged_run_keeps_what_it_computed(tmp_path):
 def test_diverged_by_speed_limit(tmp_path):
     out = tmp_path / "out"
     res = invoke("run", HEADLINE, "--out", out, "-q", *SHORT,
-                 "--set", "simulation.max_speed=1e-6", "--set", "simulation.initial.dtheta=0.5")
+                 "--set", "simulation.limits.speed=1e-6", "--set", "simulation.initial.dtheta=0.5")
     assert res.exit_code == 1, (res.output, res.exception)
     (folder,) = run_folders(out)
     assert json.loads((folder / "run.json").read_text())["status"] == "diverged"

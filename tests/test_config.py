@@ -69,7 +69,7 @@ BAD = [
     ("bool-as-number", "controller:\n  gains:\n    K_F: yes\n", "controller.gains.K_F", "true", "true/false", 3),
     ("infinite", "simulation:\n  t_end: .inf\n", "simulation.t_end", ".inf", "finite", 2),
     ("nan", "simulation:\n  dt: .nan\n", "simulation.dt", ".nan", "finite", 2),
-    ("steps-overflow", "simulation: {t_end: 1.0e+300, dt: 1.0e-300}\n", "simulation.dt", "1.0e-300", "5e7", 1),
+    ("steps-overflow", "simulation: {t_end: 1.0e+300, dt: 1.0e-300}\n", "simulation.dt", "1.0e-300", "1e10", 1),
     ("not-whole-steps", "simulation: {t_end: 0.0105, dt: 0.001}\n", "simulation.t_end", "0.0105", "whole number", 1),
     ("both-deg-and-rad", "reference:\n  path: {start_deg: 10, start_rad: 0.1}\n",
      "reference.path.start_rad", "0.1", "not both", 2),
@@ -126,7 +126,7 @@ def test_missing_and_unreadable_files(tmp_path):
     (msg,) = problems(path=tmp_path / "nope.yaml")
     assert str(tmp_path / "nope.yaml") in msg and "cannot read" in msg
     (msg,) = problems(path=tmp_path)  # a folder
-    assert "cannot read" in msg
+    assert "is a folder" in msg
     b = tmp_path / "bin.yaml"
     b.write_bytes(b"\xff\xfe\x00\x01")
     (msg,) = problems(path=b)
@@ -165,13 +165,13 @@ def test_problem_lines_never_contain_newlines():
 def test_set_scalar_list_and_nested():
     exp = load_experiment(HEADLINE, sets=[
         "controller.gains.K_F=0.5", "controller.gains.K_D=[5, 5]", "simulation.initial.dtheta=0.25",
-        "reference.path.profile=cycloidal", "seed=7", "simulation.max_speed=1e-3"])
+        "reference.path.profile=cycloidal", "seed=7", "simulation.limits.speed=1e-3"])
     assert exp.controller.gains.K_F == 0.5
     assert exp.controller.gains.K_D == (5.0, 5.0)
     assert exp.simulation.initial.dtheta == 0.25
     assert exp.reference.path.profile == "cycloidal"
     assert exp.seed == 7 and isinstance(exp.seed, int)
-    assert exp.simulation.max_speed == 1e-3
+    assert exp.simulation.limits.speed == 1e-3
     base = load_experiment(HEADLINE)
     assert base.controller.gains.K_F != 0.5 and base.simulation.initial.dtheta == 0.0
 
@@ -226,8 +226,10 @@ def test_set_list_element_blamed_on_the_set():
 
 
 def test_set_on_a_scalar_that_a_set_replaced():
-    (msg,) = problems(path=HEADLINE, sets=["controller=3", "controller.gains.K_F=1"])
-    assert "controller is not a section" in msg
+    lines = problems(path=HEADLINE, sets=["controller=3", "controller.gains.K_F=1"])
+    assert len(lines) == 2, lines
+    assert any(ln.startswith("--set: controller.gains.K_F = 1: controller is not a section") for ln in lines)
+    assert any(ln.startswith("--set controller: controller = 3: ") for ln in lines)
 
 
 def test_several_bad_sets_give_several_lines():

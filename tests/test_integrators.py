@@ -109,7 +109,8 @@ def _rhs_at(exp, x, t):
     ws = workspace(c.n_rules, c.n_sub, x.size)
     dx = np.zeros_like(x)
     log = np.zeros((1, SG_N + 2 * c.n_sub))
-    rhs_continuous(t, x, c.P, c.NF, p.P, p.SEG, d.DIST, d.NOISE, d.noise_dt, *ws[:4], dx, log, 0)
+    assert not d.streams                      # (no noise in these cases)
+    rhs_continuous(t, x, c.P, c.NF, p.P, p.SEG, d.DIST, np.zeros((0, 1)), d.noise_dt, 0.0, *ws[:4], dx, log, 0)
     return dx, dict(zip(SIGNAL_TABLE.names, log[0]))
 
 

@@ -50,10 +50,10 @@ class PlantBlocks:
 
 @dataclass
 class DisturbanceBlocks:
-    """The disturbance source: event table DIST and the unit-RMS noise on its grid."""
+    """The disturbance source: event table DIST and the noise streams (one per noise event, on a
+    grid of spacing noise_dt; the loop takes their samples chunk by chunk)."""
 
     DIST: np.ndarray
-    NOISE: np.ndarray
     noise_dt: float
     streams: list
 
@@ -174,8 +174,8 @@ def noise_seed(exp: Experiment, d) -> list[int]:
     return [exp.seed, kind, target] + ([] if d.seed is None else [1, d.seed])
 
 
-def pack_disturbances(exp: Experiment, n_steps: int | None = None) -> DisturbanceBlocks:
-    """The event table and the noise on the RK4 stage grid (dt / 2) from t = 0 over the run."""
+def pack_disturbances(exp: Experiment) -> DisturbanceBlocks:
+    """The event table and the noise streams on the RK4 stage grid (dt / 2) from t = 0."""
     sim = exp.simulation
     noise_dt = sim.dt / 2.0
     rows, streams = [], []
@@ -204,10 +204,7 @@ def pack_disturbances(exp: Experiment, n_steps: int | None = None) -> Disturbanc
             row[DT.amplitude] = rms
         rows.append(row)
     DIST = np.array(rows, dtype=float).reshape(-1, len(DISTURBANCE_TABLE))
-    steps = n_steps if n_steps is not None else steps_of(exp)
-    n_noise = 2 * steps + 3
-    NOISE = (np.array([s.take(n_noise) for s in streams]) if streams else np.zeros((0, 1)))
-    return DisturbanceBlocks(DIST, NOISE, noise_dt, streams)
+    return DisturbanceBlocks(DIST, noise_dt, streams)
 
 
 def steps_of(exp: Experiment) -> int:
@@ -221,4 +218,4 @@ def pack(exp: Experiment) -> Packed:
     n_steps = steps_of(exp)
     cdt = sim.controller_dt if sim.controller_dt is not None else sim.dt
     ctrl_every = max(1, int(round(cdt / sim.dt)))
-    return Packed(ctl, pack_plant(exp, ctl.P), pack_disturbances(exp, n_steps), sim.dt, n_steps, ctrl_every)
+    return Packed(ctl, pack_plant(exp, ctl.P), pack_disturbances(exp), sim.dt, n_steps, ctrl_every)

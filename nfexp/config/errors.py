@@ -11,11 +11,25 @@ MISSING = object()
 
 
 class PathError(ValueError):
-    """A cross-field problem raised from a root validator, located at a deeper path."""
+    """A cross-field problem raised from a root validator, located at a deeper path.
 
-    def __init__(self, loc: tuple, value: Any, msg: str):
+    ``depends`` lists the config sections (path prefixes) the check reads; when the loader has set
+    aside a broken field in one of them to look for further problems, the check is not reported
+    (it would judge a default the user never chose).
+    """
+
+    def __init__(self, loc: tuple, value: Any, msg: str, depends: tuple = ()):
         super().__init__(msg)
         self.loc, self.value, self.msg = loc, value, msg
+        self.depends = tuple(depends) or (tuple(loc[:1]),)
+
+
+class PathErrors(ValueError):
+    """Several cross-field problems found in one pass (raised once from a root validator)."""
+
+    def __init__(self, errors: list[PathError]):
+        super().__init__("; ".join(e.msg for e in errors))
+        self.errors = errors
 
 
 @dataclass
@@ -30,7 +44,7 @@ class ConfigProblem:
         where = f"{self.source}:{self.line}: " if self.line and self.source else (f"{self.source}: " if self.source else "")
         val = "" if self.value is MISSING else f" = {short(self.value)}"
         path = self.path or "(top level)"
-        return f"{where}{path}{val}: {self.reason}".replace("\n", " ")
+        return escape(f"{where}{path}{val}: {self.reason}".replace("\n", " "))
 
 
 class ConfigError(Exception):
@@ -49,6 +63,11 @@ def short(v: Any) -> str:
     if s.endswith("..."):
         s = s[:-3].strip()
     return s if len(s) <= 80 else s[:77] + "..."
+
+
+def escape(text: str) -> str:
+    """Control characters as visible escapes (\\x1b ...): a file cannot write to the terminal."""
+    return "".join(ch if (ch >= " " and not "\x7f" <= ch <= "\x9f") else f"\\x{ord(ch):02x}" for ch in text)
 
 
 def fmt_loc(loc: tuple) -> str:

@@ -16,7 +16,10 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from ..layout import (COMPENSATORS, CONSTRAINTS, ELBOWS, FORCE_PROFILES, PATH_MOTIONS, PATH_PROFILES,
                       SIGNALS, TARGETS)
-from .errors import PathError
+from .errors import PathError, PathErrors
+
+#: the most steps a run may have (a run streams to disk, so this bounds time, not memory)
+MAX_STEPS = 10_000_000_000
 
 
 class Strict(BaseModel):
@@ -515,6 +518,16 @@ class Initial(Strict):
                                  "this at t = 0, so h(0) != 0; the Baumgarte terms pull the tip back")
 
 
+class Limits(Strict):
+    """Divergence limits: the constraint holds the arm, so the force, the control and the rule base
+    can blow up while the joints look calm; each is bounded."""
+
+    speed: float = F(100.0, "rad/s", gt=0, description="largest joint speed |dq1|, |dq2|")
+    force: float = F(1e6, "N/m", gt=0, description="largest contact force |lam|")
+    control: float = F(1e6, "N m", gt=0, description="largest control |u1|, |u2|")
+    weights: float = F(1e6, "N m", gt=0, description="largest norm of the conclusions ||W||")
+
+
 class Simulation(Strict):
     t_end: float = F(10.0, "s", gt=0, description="simulated time")
     dt: float = F(0.001, "s", gt=0, description="integration step (and the output step)")
@@ -527,7 +540,8 @@ class Simulation(Strict):
     atol: float = F(1e-12, "", gt=0, description="solve_ivp only: absolute tolerance")
     baumgarte: Baumgarte = F(default_factory=Baumgarte, description="constraint stabilisation in the KKT solve")
     initial: Initial = F(default_factory=Initial, description="initial state")
-    max_speed: float = F(100.0, "rad/s", gt=0, description="a run whose |dq| exceeds this (or turns non-finite) is stopped as diverged")
+    limits: Limits = F(default_factory=lambda: Limits(), description="a run that crosses one of these (or turns "
+                       "non-finite) is stopped as diverged, keeping its rows")
 
 
 class Output(Strict):
@@ -559,59 +573,74 @@ class Experiment(Strict):
 
     @model_validator(mode="after")
     def _cross(self):
+        """Checks across sections; every problem found is raised at once (PathErrors)."""
+        errs: list[PathError] = []
         p, c, s = self.plant, self.constraint, self.simulation
+        geo = (("plant",), ("constraint",))
         lo, hi = abs(p.l1 - p.l2), p.l1 + p.l2
         if not (lo < c.radius < hi):
-            raise PathError(("constraint", "radius"), c.radius,
-                             f"unreachable: need |l1 - l2| < R < l1 + l2, i.e. {lo:g} < R < {hi:g} m")
+            errs.append(PathError(("constraint", "radius"), c.radius,
+                                  f"unreachable: need |l1 - l2| < R < l1 + l2, i.e. {lo:g} < R < {hi:g} m", geo))
         nm = self.controller.model
-        nm.fill_from(p)
-        lo, hi = abs(nm.l1 - nm.l2), nm.l1 + nm.l2
-        if not (lo < c.radius < hi):
-            which = "l1" if nm.l1 != p.l1 else "l2"
-            raise PathError(("controller", "model", which), getattr(nm, which),
-                             f"the controller's model cannot reach the circle: need |l1 - l2| < R < l1 + l2, "
-                             f"i.e. {lo:g} < R = {c.radius:g} < {hi:g} m")
+        try:
+            nm.fill_from(p)
+        except PathError as ex:
+            ex.depends = (("controller", "model"), ("plant",))
+            errs.append(ex)
+        else:
+            lo, hi = abs(nm.l1 - nm.l2), nm.l1 + nm.l2
+            if (nm.l1, nm.l2) != (p.l1, p.l2) and not (lo < c.radius < hi):
+                which = "l1" if nm.l1 != p.l1 else "l2"
+                errs.append(PathError(("controller", "model", which), getattr(nm, which),
+                                      f"the controller's model cannot reach the circle: need |l1 - l2| < R < l1 + l2, "
+                                      f"i.e. {lo:g} < R = {c.radius:g} < {hi:g} m", geo + (("controller", "model"),)))
         seen: dict[tuple, int] = {}
         for i, d in enumerate(self.disturbances):
             if d.type in ("torque_noise", "force_noise"):
                 key = noise_identity(d)
                 if key in seen:
-                    raise PathError(("disturbances", i, "seed"), d.seed,
-                                     f"the same noise as disturbances[{seen[key]}] (same type, target and seed): "
-                                     f"give one of them its own seed")
+                    errs.append(PathError(("disturbances", i, "seed"), d.seed,
+                                          f"the same noise as disturbances[{seen[key]}] (same type, target and seed): "
+                                          f"give one of them its own seed"))
                 seen[key] = i
         n = s.t_end / s.dt
-        if not n <= 50_000_000.5:  # (also catches an overflow to inf)
-            raise PathError(("simulation", "dt"), s.dt, "more than 5e7 steps")
-        if abs(n - round(n)) > 1e-6 * max(1.0, n):
-            raise PathError(("simulation", "t_end"), s.t_end, f"must be a whole number of steps dt = {s.dt:g} s")
+        if not n <= MAX_STEPS + 0.5:  # (also catches an overflow to inf)
+            errs.append(PathError(("simulation", "dt"), s.dt, f"more than 1e10 steps (t_end / dt = {n:.3g})"))
+        elif abs(n - round(n)) > 1e-6 * max(1.0, n):
+            errs.append(PathError(("simulation", "t_end"), s.t_end, f"must be a whole number of steps dt = {s.dt:g} s"))
         if s.controller_dt is not None:
             if s.controller != "sampled":
-                raise PathError(("simulation", "controller_dt"), s.controller_dt, "only used with controller: sampled")
-            m = s.controller_dt / s.dt
-            if m < 1 - 1e-9 or abs(m - round(m)) > 1e-6:
-                raise PathError(("simulation", "controller_dt"), s.controller_dt,
-                                 f"must be a whole multiple of dt = {s.dt:g} s")
+                errs.append(PathError(("simulation", "controller_dt"), s.controller_dt, "only used with controller: sampled"))
+            else:
+                m = s.controller_dt / s.dt
+                if m < 1 - 1e-9 or abs(m - round(m)) > 1e-6:
+                    errs.append(PathError(("simulation", "controller_dt"), s.controller_dt,
+                                          f"must be a whole multiple of dt = {s.dt:g} s"))
         if s.integrator == "solve_ivp" and s.controller == "sampled":
-            raise PathError(("simulation", "integrator"), s.integrator, "solve_ivp is for controller: continuous only")
+            errs.append(PathError(("simulation", "integrator"), s.integrator, "solve_ivp is for controller: continuous only"))
         comp = self.controller.compensator
+        cc = (("controller", "compensator"),)
         if comp.subsystems is not None:
             for i, sub in enumerate(comp.subsystems):
                 nr = sub.inputs[0].n * sub.inputs[1].n
+                at = ("controller", "compensator", "subsystems", i, "weights")
                 if comp.initial_weights == "explicit":
                     if sub.weights is None:
-                        raise PathError(("controller", "compensator", "subsystems", i, "weights"), None,
-                                         "initial_weights: explicit needs weights on every subsystem")
-                    if len(sub.weights) != nr:
-                        raise PathError(("controller", "compensator", "subsystems", i, "weights"),
-                                         sub.weights, f"needs n1*n2 = {nr} values")
+                        errs.append(PathError(at, None, "initial_weights: explicit needs weights on every subsystem", cc))
+                    elif len(sub.weights) != nr:
+                        errs.append(PathError(at, sub.weights, f"needs n1*n2 = {nr} values", cc))
                 elif sub.weights is not None:
-                    raise PathError(("controller", "compensator", "subsystems", i, "weights"), sub.weights,
-                                     "weights are only read with initial_weights: explicit")
+                    errs.append(PathError(at, sub.weights, "weights are only read with initial_weights: explicit", cc))
         elif comp.initial_weights == "explicit":
-            raise PathError(("controller", "compensator", "initial_weights"), "explicit",
-                             "needs subsystems with weights")
+            errs.append(PathError(("controller", "compensator", "initial_weights"), "explicit",
+                                  "needs subsystems with weights", cc))
+        g = self.controller.gains
+        if comp.type == "neuro_fuzzy" and self.controller.adaptation.force_gain > 0 and not sum(g.K_D) > 0:
+            errs.append(PathError(("controller", "gains", "K_D"), list(g.K_D),
+                                  "the force-augmented law (adaptation.force_gain > 0) divides by the mean K_D: "
+                                  "give K_D > 0", (("controller",),)))
+        if errs:
+            raise PathErrors(errs)
         return self
 
 

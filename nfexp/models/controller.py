@@ -136,7 +136,8 @@ def controller_force(lam_meas, P, y):
     sigma = -K_z (||W|| + W_max) L s / (||L s|| + eps) (eq. 4.10, our choice of D and Y);
     E = L s - gamma (1 + K_F) J^T lam_tilde / k_D (gamma = 0: the paper's law, E = L s;
     k_D the mean K_D entry): in quasi-steady state E ~ (P_L f_err + gamma P_J f_err) / k_D, so
-    the normal part of the model error is learnt too.
+    the normal part of the model error is learnt too.  (With K_D = 0 the force term is left out;
+    the config refuses that for a learning rule base.)
     """
     s = y[CO.s]
     lam_d = y[CO.lam_d]
@@ -164,7 +165,7 @@ def controller_force(lam_meas, P, y):
     E1 = s
     E2 = s
     gam = P[PC.gamma]
-    if gam != 0.0:
+    if gam != 0.0 and P[PC.K_D_mean] > 0.0:
         k = gam * (1.0 + P[PC.K_F]) * lam_t / P[PC.K_D_mean]
         E1 -= k * J1
         E2 -= k * J2

@@ -6,30 +6,39 @@ Files of a run:
   reproduces the run: a run is a pure function of this file);
 * ``timeseries.parquet``  - the signal table, one row per output sample (README: results files);
 * ``rulebase.parquet``    - t, then every weight, centre and width, every ``output.rulebase_every`` steps;
-* ``metrics.json``        - :func:`nfexp.runs.metrics.compute_metrics` plus timing;
-* ``run.json``            - status, message, versions, git commit, seed, start time, wall time.
+* ``metrics.json``        - :func:`nfexp.runs.metrics.compute_metrics`, plus timing;
+* ``run.json``            - the record: status, message, versions, provenance, pid and host, limits.
 
-A run folder is created exclusively (never reused); a failed or diverged run still writes what
-it computed and says so in ``run.json``.
+The simulation advances in chunks and each chunk is streamed to the Parquet files, so memory is
+bounded whatever ``t_end``.  Every file is written under a temporary name and renamed when complete
+(:mod:`nfexp.runs.files`).  ``run.json`` says ``running`` (with the pid and host, so a run killed
+with SIGKILL can be told stale) until the run ends as ``ok``, ``diverged``, ``interrupted`` (a
+stop was asked for: the rows so far are kept) or ``failed`` (with the error: a full disk, a bug).
+A run folder is created exclusively, never reused.
 """
 from __future__ import annotations
 
-import json
 import os
 import platform
 import secrets
 import shlex
+import shutil
 import time
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import Callable, Optional
 
 from ..build.resolve import resolve
 from ..config.loader import dump_yaml
-from ..sim import simulate
+from ..layout import LIMITS
+from ..sim.engine import Simulation
 from ..version import __version__
-from .metrics import compute_metrics
+from .files import ParquetStream, write_json, write_text
+from .metrics import MetricsAccumulator
 from .provenance import git_commit, package_versions
+
+STATUSES = ("running", "ok", "diverged", "failed", "interrupted")
 
 
 @dataclass
@@ -56,58 +65,147 @@ def new_run_folder(base: Path, name: str) -> Path:
     raise RuntimeError(f"could not create a new run folder under {parent}")
 
 
-def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None = None) -> Run:
-    """Resolve, simulate and write a run; returns :class:`Run`.
+def _named_a(a) -> dict:
+    return {f"a{i + 1}": float(v) for i, v in enumerate(a)}
+
+
+def estimate(exp) -> dict:
+    """What a resolved experiment's run will cost: steps, rows, columns, disk, time (rough)."""
+    from ..layout import SG_N
+
+    sim, out = exp.simulation, exp.output
+    n_steps = int(round(sim.t_end / sim.dt))
+    subs = exp.controller.compensator.subsystems or []
+    n_sub = len(subs)
+    NR = sum(s.inputs[0].n * s.inputs[1].n for s in subs)
+    cols = SG_N + 2 * n_sub
+    rows = n_steps // out.every + 1
+    rb_rows = n_steps // out.rulebase_every + 1
+    rb_cols = 1 + 5 * NR
+    # measured on the 2-core reference machine (README: Speed); the rule base scales with NR
+    nf = exp.controller.compensator.type == "neuro_fuzzy"
+    per_step = {"continuous": 1.2e-6 + (3.1e-6 * NR / 54 if nf else 0.0),
+                "sampled": 0.9e-6 + (0.7e-6 * NR / 54 if nf else 0.0)}.get(sim.controller, 1.2e-6)
+    if sim.integrator == "solve_ivp":
+        per_step = 1.5e-3
+    per_step += 0.15e-6 * cols / max(out.every, 1)          # logging and writing a row
+    return {"steps": n_steps, "rows": rows, "columns": cols, "rulebase_rows": rb_rows, "rulebase_columns": rb_cols,
+            "disk_bytes": 8 * (rows * cols + rb_rows * rb_cols), "seconds": n_steps * per_step + 1.0}
+
+
+def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None = None,
+                  stop: Optional[Callable[[], Optional[str]]] = None,
+                  progress: Optional[Callable[[Simulation], None]] = None,
+                  chunk_seconds: float = 0.1) -> Run:
+    """Resolve, simulate and write a run, streaming; returns :class:`Run`.
 
     ``exp`` must be validated (:func:`nfexp.config.load_experiment`); it is resolved here.
     ``command`` is the command line the user typed (the CLI passes it); from Python it is absent.
+    ``stop`` is asked between chunks (about every ``chunk_seconds`` of wall time): a string (the
+    reason, e.g. "SIGINT") ends the run as ``interrupted``.  ``progress`` is called after each chunk.
     """
     started = datetime.now(timezone.utc)
     t_wall = time.perf_counter()
     res = resolve(exp)
     folder = new_run_folder(Path(base if base is not None else res.output.dir), res.name)
-    (folder / "config.resolved.yaml").write_text(dump_yaml(res))
+    write_text(folder / "config.resolved.yaml", dump_yaml(res))
     record = {
         "status": "running",
+        "message": "",
+        "name": res.name,
         "nfexp_version": __version__,
         "git_commit": git_commit(),
         "seed": res.seed,
-        "name": res.name,
         "started_utc": started.isoformat(timespec="seconds"),
         "command": shlex.join(command) if command is not None else None,
         "host": platform.node(),
+        "pid": os.getpid(),
         "packages": package_versions(),
         "jit": os.environ.get("NFEXP_JIT", "1") != "0",
+        "limits": {v.name: float(getattr(res.simulation.limits, v.name)) for v in LIMITS},
     }
-    _write_json(folder / "run.json", record)
+    write_json(folder / "run.json", record)
+    sim = ts = rb = None
+    metrics: dict = {}
     try:
-        sim = simulate(res)
-        sim.signals.to_parquet(folder / "timeseries.parquet", index=False)
-        sim.rulebase.to_parquet(folder / "rulebase.parquet", index=False)
-        m = compute_metrics(sim.signals, res.metrics.last_window, res.metrics.force_from)
-        m["wall_s"] = sim.wall_s
-        m["realtime_factor"] = (m.get("sim_s") or 0.0) / sim.wall_s if sim.wall_s > 0 else None
-        m["steps"] = sim.n_steps
-        _write_json(folder / "metrics.json", m)
-    except Exception as ex:  # a failed run keeps its record (and whatever it wrote) and says why
-        record.update(status="failed", message=f"{type(ex).__name__}: {ex}",
-                      wall_s=time.perf_counter() - t_wall)
-        _write_json(folder / "run.json", record)
+        sim = Simulation(res)
+        ts = ParquetStream(folder / "timeseries.parquet", sim.columns)
+        rb = ParquetStream(folder / "rulebase.parquet", sim.rb_columns)
+        acc = MetricsAccumulator(res.metrics.last_window, res.metrics.force_from)
+        status, message = None, ""
+        while not sim.done:
+            why = stop() if stop is not None else None
+            if why:
+                status = "interrupted"
+                message = (f"interrupted ({why}) at t = {sim.t_stop:.6g} s of {res.simulation.t_end:g} s; "
+                           f"the rows up to there are kept")
+                break
+            chunk = sim.advance(sim.steps_for(chunk_seconds))
+            ts.write(chunk.signals)
+            rb.write(chunk.rulebase)
+            acc.update(chunk.signals)
+            if progress is not None:
+                progress(sim)
+        if status is None:
+            status, message = sim.status, sim.reason
+        ts.close()
+        rb.close()
+        metrics = acc.result()
+        metrics.update(wall_s=sim.wall_s, steps=max(sim.last_step, 0),
+                       realtime_factor=(metrics.get("sim_s") or 0.0) / sim.wall_s if sim.wall_s > 0 else None)
+        write_json(folder / "metrics.json", metrics)
+        record.update(status=status, message=message, t_stop=sim.t_stop, rows=ts.rows, rulebase_rows=rb.rows,
+                      kernel_wall_s=sim.wall_s, n_rules=int(sim.pk.controller.n_rules),
+                      n_states=int(sim.x.shape[0]), lumped=_named_a(res.plant.lumped()),
+                      nominal_lumped=_named_a(res.controller.model.lumped()))
+        if status == "diverged":
+            record["diverged_on"] = sim.diverged_on
+    except BaseException as ex:  # noqa: BLE001 - a failed run keeps its record (and its rows) and says why
+        kept = True
+        for stream in (ts, rb):
+            if stream is not None:
+                try:
+                    stream.close()          # what was computed, as a complete file
+                except BaseException:       # noqa: BLE001 - e.g. the disk is full: nothing half-written stays
+                    stream.abandon()
+                    kept = False
+        interrupted = isinstance(ex, KeyboardInterrupt)
+        rows = "the rows up to there are kept" if kept and ts is not None else "the tables could not be completed"
+        record.update(status="interrupted" if interrupted else "failed",
+                      message=(f"aborted at once (a second interrupt); {rows}"
+                               if interrupted else f"{type(ex).__name__}: {ex}; {rows}"),
+                      t_stop=sim.t_stop if sim is not None else 0.0)
+        record["wall_s"] = time.perf_counter() - t_wall
+        record["finished_utc"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
+        _write_record_even_if_full(folder, record)
+        if interrupted:
+            raise
         return Run(folder, "failed", record["message"], {}, record)
-    record.update(status=sim.status, message=sim.message, t_stop=sim.t_stop,
-                  wall_s=time.perf_counter() - t_wall, kernel_wall_s=sim.wall_s,
-                  n_rules=int(sim.packed.controller.n_rules),
-                  n_states=4 + int(sim.packed.controller.z0.shape[0]),
-                  lumped=_named_a(res.plant.lumped()), nominal_lumped=_named_a(res.controller.model.lumped()))
-    _write_json(folder / "run.json", record)
-    return Run(folder, sim.status, sim.message, m, record)
+    record["wall_s"] = time.perf_counter() - t_wall
+    record["finished_utc"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    write_json(folder / "run.json", record)
+    return Run(folder, record["status"], record["message"], metrics, record)
 
 
-def _named_a(a) -> dict:
-    return {f"a{i + 1}": float(v) for i, v in enumerate(a)}
+def _write_record_even_if_full(folder: Path, record: dict) -> None:
+    """Write the final run.json; on a full disk, free the run's partial files first and retry."""
+    try:
+        write_json(folder / "run.json", record)
+    except OSError:
+        for p in folder.glob("*.partial"):
+            try:
+                p.unlink()
+            except OSError:
+                pass
+        write_json(folder / "run.json", record)
 
 
-def _write_json(path: Path, obj) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(obj, indent=2, default=str) + "\n")
-    tmp.replace(path)
+def free_bytes(path: Path) -> int | None:
+    """Free space where a run would be written (the nearest existing parent), or None."""
+    p = Path(path).resolve()
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    try:
+        return shutil.disk_usage(p).free
+    except OSError:
+        return None

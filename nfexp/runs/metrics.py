@@ -1,59 +1,127 @@
-"""Metrics of a run, computed from its signal table alone (so they can be recomputed later)."""
+"""Metrics of a run, from its signal table alone (so they can be recomputed from the Parquet file).
+
+:class:`MetricsAccumulator` takes the table chunk by chunk (a run of any length keeps only the
+last window in memory); :func:`compute_metrics` is the same on a whole table.
+
+e_rms, e_max             motion error e = theta_d - theta over the whole run [rad] (theta_d is the
+                         controller's: its inverse kinematics, with its nominal geometry)
+e_rms_last, e_max_last   the same over the last ``last_window`` seconds [rad]
+tip_err_rms_last, tip_err_max_last
+                         the true tip error phi_d - phi (the tip's polar angle against the
+                         reference) over the last window [rad]; equals e when the controller's model
+                         is the plant's, and shows a calibration error when it is not
+force_err_rms_pct        100 rms(lam_d - lam) / rms(lam_d) for t >= force_from
+force_err_max_pct        100 max|lam_d - lam| / max|lam_d| for t >= force_from
+h_max                    max |h(q)|, the constraint drift [m^2]
+effort_rms               rms of ||u|| [N m]
+sim_s                    simulated time reached [s];  samples: rows
+A metric that cannot be computed is null, and ``nulls`` says why.
+"""
 from __future__ import annotations
 
 import math
 
 import numpy as np
 
+from ..layout import SG
 
-def _rms(x: np.ndarray) -> float:
-    return float(np.sqrt(np.mean(x * x))) if len(x) else float("nan")
+_NEEDED = ("t", "e", "lam_err", "lam_d", "u1", "u2", "h", "phi", "phi_d")
 
 
-def _max(x: np.ndarray) -> float:
-    return float(np.max(np.abs(x))) if len(x) else float("nan")
+class MetricsAccumulator:
+    def __init__(self, last_window: float = 2.0, force_from: float = 2.0, columns=None):
+        self.last_window, self.force_from = float(last_window), float(force_from)
+        idx = {c: (list(columns).index(c) if columns is not None else int(SG[c])) for c in _NEEDED}
+        self.idx = idx
+        self.n = 0
+        self.e_sq = 0.0
+        self.e_max = 0.0
+        self.f_n = 0
+        self.f_err_sq = 0.0
+        self.f_d_sq = 0.0
+        self.f_err_max = 0.0
+        self.f_d_max = 0.0
+        self.h_max = 0.0
+        self.u_sq = 0.0
+        self.t_last = math.nan
+        self.nonfinite = False
+        self._tail: list[np.ndarray] = []      # rows (t, e, tip) of the trailing window
+
+    def update(self, rows: np.ndarray) -> None:
+        if rows.shape[0] == 0:
+            return
+        c = self.idx
+        t, e = rows[:, c["t"]], rows[:, c["e"]]
+        self.n += len(t)
+        self.e_sq += float(np.sum(e * e))
+        self.e_max = max(self.e_max, float(np.max(np.abs(e))))
+        f = t >= self.force_from - 1e-12
+        if np.any(f):
+            le, ld = rows[f, c["lam_err"]], rows[f, c["lam_d"]]
+            self.f_n += int(f.sum())
+            self.f_err_sq += float(np.sum(le * le))
+            self.f_d_sq += float(np.sum(ld * ld))
+            self.f_err_max = max(self.f_err_max, float(np.max(np.abs(le))))
+            self.f_d_max = max(self.f_d_max, float(np.max(np.abs(ld))))
+        self.h_max = max(self.h_max, float(np.max(np.abs(rows[:, c["h"]]))))
+        self.u_sq += float(np.sum(rows[:, c["u1"]] ** 2 + rows[:, c["u2"]] ** 2))
+        self.nonfinite |= not np.all(np.isfinite(rows[:, [c[k] for k in _NEEDED]]))
+        self.t_last = float(t[-1])
+        tip = rows[:, c["phi_d"]] - rows[:, c["phi"]]
+        self._tail.append(np.stack([t, e, tip], axis=1))
+        keep_from = self.t_last - self.last_window - 1e-12
+        while self._tail and self._tail[0][-1, 0] < keep_from:
+            self._tail.pop(0)
+
+    def result(self) -> dict:
+        nulls: dict[str, str] = {}
+        if self.n == 0:
+            return {"samples": 0, "nulls": {"*": "no samples"}}
+        tail = np.concatenate(self._tail)
+        last = tail[tail[:, 0] >= self.t_last - self.last_window - 1e-12]
+
+        def rms(sq, n):
+            return math.sqrt(sq / n) if n else math.nan
+
+        m = {
+            "e_rms": rms(self.e_sq, self.n),
+            "e_max": self.e_max,
+            "e_rms_last": float(np.sqrt(np.mean(last[:, 1] ** 2))),
+            "e_max_last": float(np.max(np.abs(last[:, 1]))),
+            "tip_err_rms_last": float(np.sqrt(np.mean(last[:, 2] ** 2))),
+            "tip_err_max_last": float(np.max(np.abs(last[:, 2]))),
+            "force_err_rms_pct": math.nan,
+            "force_err_max_pct": math.nan,
+            "h_max": self.h_max,
+            "effort_rms": rms(self.u_sq, self.n),
+            "sim_s": self.t_last,
+            "samples": int(self.n),
+        }
+        if self.f_n == 0:
+            nulls["force_err_rms_pct"] = nulls["force_err_max_pct"] = f"no samples at t >= force_from = {self.force_from:g} s"
+        else:
+            d_rms = rms(self.f_d_sq, self.f_n)
+            if d_rms > 0:
+                m["force_err_rms_pct"] = 100.0 * rms(self.f_err_sq, self.f_n) / d_rms
+            else:
+                nulls["force_err_rms_pct"] = "lam_d is zero over the force window"
+            if self.f_d_max > 0:
+                m["force_err_max_pct"] = 100.0 * self.f_err_max / self.f_d_max
+            else:
+                nulls["force_err_max_pct"] = "lam_d is zero over the force window"
+        out = {}
+        for k, v in m.items():
+            if isinstance(v, float) and not math.isfinite(v):
+                nulls.setdefault(k, "non-finite (the run diverged)" if self.nonfinite else "not defined")
+                v = None
+            out[k] = v
+        if nulls:
+            out["nulls"] = nulls
+        return out
 
 
 def compute_metrics(sig, last_window: float = 2.0, force_from: float = 2.0) -> dict:
-    """The run's metrics (SI units; percentages where named ``_pct``).
-
-    e_rms, e_max             motion error e = theta_d - theta over the whole run [rad] (theta_d is
-                             the controller's: its inverse kinematics, with its nominal geometry)
-    e_rms_last, e_max_last   the same over the last ``last_window`` seconds [rad]
-    tip_err_rms_last, tip_err_max_last
-                             the true tip error phi_d - phi (the tip's polar angle against the
-                             reference) over the last window [rad]; equals e when the controller's
-                             model is the plant's, and shows a calibration error when it is not
-    force_err_rms_pct        100 rms(lam_d - lam) / rms(lam_d) for t >= force_from
-    force_err_max_pct        100 max|lam_d - lam| / max|lam_d| for t >= force_from
-    h_max                    max |h(q)|, the constraint drift [m^2]
-    effort_rms               rms of ||u|| [N m]
-    sim_s                    simulated time reached [s]
-    """
-    t = sig["t"].to_numpy()
-    e = sig["e"].to_numpy()
-    if len(t) == 0:
-        return {"samples": 0}
-    t_last = t[-1]
-    last = t >= t_last - last_window - 1e-12
-    f = t >= force_from - 1e-12
-    tip = (sig["phi_d"] - sig["phi"]).to_numpy()
-    lam_err = sig["lam_err"].to_numpy()[f]
-    lam_d = sig["lam_d"].to_numpy()[f]
-    u = np.hypot(sig["u1"].to_numpy(), sig["u2"].to_numpy())
-    rms_d, max_d = _rms(lam_d), _max(lam_d)
-    m = {
-        "e_rms": _rms(e),
-        "e_max": _max(e),
-        "e_rms_last": _rms(e[last]),
-        "e_max_last": _max(e[last]),
-        "tip_err_rms_last": _rms(tip[last]),
-        "tip_err_max_last": _max(tip[last]),
-        "force_err_rms_pct": 100.0 * _rms(lam_err) / rms_d if rms_d > 0 else float("nan"),
-        "force_err_max_pct": 100.0 * _max(lam_err) / max_d if max_d > 0 else float("nan"),
-        "h_max": _max(sig["h"].to_numpy()),
-        "effort_rms": _rms(u),
-        "sim_s": float(t_last),
-        "samples": int(len(t)),
-    }
-    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in m.items()}
+    """The run's metrics from a whole signal table (a pandas DataFrame); see the module docstring."""
+    acc = MetricsAccumulator(last_window, force_from, columns=list(sig.columns))
+    acc.update(sig.to_numpy(dtype=float))
+    return acc.result()

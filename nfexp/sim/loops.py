@@ -20,16 +20,17 @@ import math
 import numpy as np
 
 from ..jit import jit
-from ..layout import (CO, CO_N, COMPENSATORS, CONTROLLER_OUTPUTS, NF as NFC, PC, PLANT_OUTPUTS, PO, PP,
-                      RULE_WORK, SG, SG_N, SIG_FROM_CO, SIG_FROM_PO)
+from ..layout import (CO, CO_N, COMPENSATORS, CONTROLLER_OUTPUTS, DIVERGENCE, LM, NF as NFC, PC, PLANT_OUTPUTS,
+                      PO, PP, RULE_WORK, SC, SG, SG_N, SIG_FROM_CO, SIG_FROM_PO)
 from ..models.arm import g_functions
 from ..models.controller import (controller_derivative, controller_force, controller_motion,
                                  controller_outputs, force_feedthrough, tracking_signals)
 from ..models.disturbances import disturbance
 from ..models.plant import plant_outputs, plant_rk4_step, plant_segment, plant_solve
 
-STATUS_OK, STATUS_DIVERGED = 0, 1
 _NEURO_FUZZY = COMPENSATORS.code.neuro_fuzzy
+# DIVERGENCE codes as plain ints (a variable that holds several IntEnum members does not type in numba)
+_OK, _NON_FINITE, _SPEED, _FORCE, _CONTROL, _RULE_BASE = (DIVERGENCE[n] for n in DIVERGENCE.names)
 _CO_SRC = np.array([c for _, c in SIG_FROM_CO], dtype=np.int64)
 _CO_DST = np.array([s for s, _ in SIG_FROM_CO], dtype=np.int64)
 _PO_SRC = np.array([p for _, p in SIG_FROM_PO], dtype=np.int64)
@@ -39,7 +40,7 @@ N_PO = len(PLANT_OUTPUTS)
 
 
 @jit
-def closed_loop(t, xp, z, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, a, Rw, yc, dz):
+def closed_loop(t, xp, z, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_t0, a, Rw, yc, dz):
     """The continuous closed loop at (t, xp, z): outputs yc, dz/dt and (ddq1, ddq2, lam, h, td1, td2, noise).
 
     The one adapter that closes the algebraic loop through the measured force.  The controller's
@@ -50,7 +51,7 @@ def closed_loop(t, xp, z, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, a, Rw, yc, dz)
       3. the controller's force stage again at lam_meas = lam + noise: the outputs at the solution;
       4. the learning laws at that point.
     """
-    td1, td2, noise = disturbance(t, DIST, NOISE, noise_dt, 0.0)
+    td1, td2, noise = disturbance(t, DIST, NOISE, noise_dt, noise_t0)
     controller_motion(t, xp[0], xp[1], xp[2], xp[3], z, Pc, NF, Rw, yc)
     controller_force(noise, Pc, yc)
     D1, D2 = force_feedthrough(Pc, yc)
@@ -97,24 +98,35 @@ def log_rulebase(out, t, z):
 
 
 @jit
-def diverged(xp, max_speed):
-    """Non-finite joint state, or a joint speed above ``max_speed``.
+def divergence(xp, lam, yc, LIM):
+    """Why the run must stop now (a DIVERGENCE code; 0: it need not).
 
-    Only q, dq are checked: a non-finite weight, centre or width reaches q'' (through f_hat)
-    at the next evaluation, so it shows here one step later.
+    The constraint holds the arm, so the contact force, the control and the rule base can grow
+    without bound while the joints look calm: all are checked against simulation.limits.
     """
     for i in range(4):
         if not math.isfinite(xp[i]):
-            return True
-    return abs(xp[2]) > max_speed or abs(xp[3]) > max_speed
+            return _NON_FINITE
+    if abs(xp[2]) > LIM[LM.speed] or abs(xp[3]) > LIM[LM.speed]:
+        return _SPEED
+    if not abs(lam) <= LIM[LM.force]:                # (also catches NaN)
+        return _FORCE
+    if not (abs(yc[CO.u1]) <= LIM[LM.control] and abs(yc[CO.u2]) <= LIM[LM.control]):
+        return _CONTROL
+    if not yc[CO.W_norm] <= LIM[LM.weights]:
+        return _RULE_BASE
+    return _OK
 
 
 @jit
-def rhs_continuous(t, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, a, Rw, yc, yp, dx, log, row):
-    """dx/dt of the continuous closed loop in x = [q, dq, z]; logs into log[row] when row >= 0."""
+def rhs_continuous(t, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_t0, a, Rw, yc, yp, dx, log, row):
+    """dx/dt of the continuous closed loop in x = [q, dq, z]; logs into log[row] when row >= 0.
+
+    Returns the contact force lam solved at (t, x).
+    """
     xp = x[:4]
-    ddq1, ddq2, lam, h, td1, td2, noise = closed_loop(t, xp, x[4:], Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, a,
-                                                      Rw, yc, dx[4:])
+    ddq1, ddq2, lam, h, td1, td2, noise = closed_loop(t, xp, x[4:], Pc, NF, Pp, SEG, DIST, NOISE, noise_dt,
+                                                      noise_t0, a, Rw, yc, dx[4:])
     dx[0] = xp[2]
     dx[1] = xp[3]
     dx[2] = ddq1
@@ -122,14 +134,15 @@ def rhs_continuous(t, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, a, Rw, yc, yp, 
     if row >= 0:
         plant_outputs(xp, Pp, ddq1, ddq2, lam, h, yp)
         log_row(log[row], t, yp, yc, lam + noise, td1, td2, NF, Pp, a)
+    return lam
 
 
 def workspace(NR: int, n_sub: int, nx: int):
     """Scratch arrays of a loop, allocated here so that no kernel allocates (or reference-counts).
 
-    a (7: the plant's a1..a7 now), Rw (the controller's per-rule workspace, layout RW), yc (controller outputs),
-    yp (plant outputs), ylog (a copy of yc), X (10, nx: RK4 stage vectors, or the sampled loop's
-    xp, z, dz, tau_d and plant RK4 rows).
+    a (7: the plant's a1..a7 now), Rw (the controller's per-rule workspace, layout RW), yc (controller
+    outputs), yp (plant outputs), ylog (a copy of yc), X (10, nx: RK4 stage vectors, or the sampled
+    loop's xp, z, dz, tau_d and plant RK4 rows).
     """
     n = max(NR, 1)
     return (np.zeros(7), np.zeros((len(RULE_WORK), n)), np.zeros(N_CO + max(n_sub, 1)),
@@ -137,64 +150,69 @@ def workspace(NR: int, n_sub: int, nx: int):
 
 
 @jit
-def run_continuous(x0, dt, n_steps, every, rb_every, max_speed, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, log, rb,
-                   a, Rw, yc, yp, ylog, X):
-    """Fixed-step RK4 of the continuous closed loop.  Returns (rows, rb_rows, status, last step).
+def run_continuous(x, n0, n1, n_steps, dt, every, rb_every, LIM, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt,
+                   log, rb, a, Rw, yc, yp, ylog, X):
+    """Fixed-step RK4 of the continuous closed loop, steps n0 <= n < n1 of n_steps, state x in place.
 
-    status STATUS_OK: finished; STATUS_DIVERGED: non-finite, or |dq| > max_speed, at step ``last``.
-    The derivative at the start of each step (RK4's k1) is also the logged sample.  The scratch
-    arrays from a (on) are :func:`workspace`'s.
+    At each step n (time n dt) the derivative (RK4's k1) is also the logged sample (when n is a
+    multiple of ``every``); then the divergence check; then, unless n = n_steps, the step to n + 1.
+    Returns (rows, rb_rows, code, n): the rows written to log and rb from row 0, a DIVERGENCE code
+    (0: none), and the next step to process (n1, or n_steps + 1 when finished, or the step where
+    the run diverged).  The noise table starts at time n0 dt.  The scratch arrays from a (on) are
+    :func:`workspace`'s; X must not change between the chunks of a run.
     """
-    nx = x0.shape[0]
-    x = X[0, :nx]
+    nx = x.shape[0]
     xt = X[1, :nx]
     k1 = X[2, :nx]
     k2 = X[3, :nx]
     k3 = X[4, :nx]
     k4 = X[5, :nx]
-    for i in range(nx):
-        x[i] = x0[i]
     # only the rule base evolves besides q, dq; with another compensator integrate q, dq alone
     # (the constant tail of the stage state is then copied once, here)
     ni = nx if int(Pc[PC.compensator]) == _NEURO_FUZZY else 4
     for i in range(ni, nx):
         xt[i] = x[i]
+    noise_t0 = n0 * dt
     row = 0
     rrow = 0
-    for n in range(n_steps + 1):
+    n_end = min(n1, n_steps + 1)
+    for n in range(n0, n_end):
         t = n * dt
         lr = row if n % every == 0 else -1
-        rhs_continuous(t, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, a, Rw, yc, yp, k1, log, lr)
+        lam = rhs_continuous(t, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_t0, a, Rw, yc, yp, k1, log, lr)
         if lr >= 0:
             row += 1
         if n % rb_every == 0:
             log_rulebase(rb[rrow], t, x[4:])
             rrow += 1
-        if diverged(x, max_speed):
-            return row, rrow, STATUS_DIVERGED, n
+        code = divergence(x, lam, yc, LIM)
+        if code != _OK:
+            return row, rrow, code, n
         if n == n_steps:
-            break
+            return row, rrow, code, n_steps + 1
         h2 = 0.5 * dt
         for i in range(ni):
             xt[i] = x[i] + h2 * k1[i]
-        rhs_continuous(t + h2, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, a, Rw, yc, yp, k2, log, -1)
+        rhs_continuous(t + h2, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_t0, a, Rw, yc, yp, k2, log, -1)
         for i in range(ni):
             xt[i] = x[i] + h2 * k2[i]
-        rhs_continuous(t + h2, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, a, Rw, yc, yp, k3, log, -1)
+        rhs_continuous(t + h2, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_t0, a, Rw, yc, yp, k3, log, -1)
         for i in range(ni):
             xt[i] = x[i] + dt * k3[i]
-        rhs_continuous(t + dt, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, a, Rw, yc, yp, k4, log, -1)
+        rhs_continuous(t + dt, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_t0, a, Rw, yc, yp, k4, log, -1)
         for i in range(ni):
             x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-    return row, rrow, STATUS_OK, n_steps
+    return row, rrow, _OK, n_end
 
 
 @jit
-def run_sampled(x0, dt, n_steps, m, every, rb_every, max_speed, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, log, rb,
-                a, Rw, yc, yp, ylog, X):
-    """Sampled controller (period m dt, zero-order hold) on the RK4-integrated plant.
+def run_sampled(x, carry, n0, n1, n_steps, m, dt, every, rb_every, LIM, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt,
+                log, rb, a, Rw, yc, yp, ylog, X):
+    """Sampled controller (period m dt, zero-order hold) on the RK4-integrated plant, steps n0 <= n < n1.
 
-    At each controller tick t_k, in this order:
+    ``x`` = [q, dq, z] holds both models' states and ``carry`` (layout SC) the held control and the
+    last measured force; both persist between chunks, like X.  At each controller tick t_k, in
+    this order:
       1. the plant reports q, dq and lam(t_k) under the u held since t_{k-1};
       2. the controller reads them (lam plus sensor noise) and computes its outputs u_k;
       3. the rows of t_k are logged (the rule base the controller used at t_k);
@@ -203,29 +221,32 @@ def run_sampled(x0, dt, n_steps, m, every, rb_every, max_speed, Pc, NF, Pp, SEG,
     lam(0) gets no kick).  Between ticks the logged tracking signals are the current ones (the
     error really made), the control and its parts those held.  Returns as :func:`run_continuous`.
     """
-    nx = x0.shape[0]
+    nx = x.shape[0]
     NR = (nx - 4) // 5
-    xp = X[0, :4]
-    z = X[1, :5 * NR]
+    xp = x[:4]
+    z = x[4:]
     dz = X[2, :5 * NR]
     td = X[3, :6].reshape((3, 2))
     work = X[5:10, :4]
-    for i in range(4):
-        xp[i] = x0[i]
-    for i in range(5 * NR):
-        z[i] = x0[4 + i]
-    closed_loop(0.0, xp, z, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, a, Rw, yc, dz)
-    u1 = yc[CO.u1]
-    u2 = yc[CO.u2]
+    noise_t0 = n0 * dt
+    if n0 == 0:
+        closed_loop(0.0, xp, z, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_t0, a, Rw, yc, dz)
+        carry[SC.u1] = yc[CO.u1]
+        carry[SC.u2] = yc[CO.u2]
+        carry[SC.lam_meas] = 0.0
+    u1 = carry[SC.u1]
+    u2 = carry[SC.u2]
+    lam_meas = carry[SC.lam_meas]
     T = m * dt
-    lam_meas = 0.0
     row = 0
     rrow = 0
-    for n in range(n_steps + 1):
+    code = _OK
+    n_end = min(n1, n_steps + 1)
+    for n in range(n0, n_end):
         t = n * dt
         tick = n % m == 0
         if tick:
-            td1, td2, noise = disturbance(t, DIST, NOISE, noise_dt, 0.0)
+            td1, td2, noise = disturbance(t, DIST, NOISE, noise_dt, noise_t0)
             plant_segment(t, SEG, a)
             lam_prev = plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], u1, u2, td1, td2, 0.0, 0.0)[2]
             lam_meas = lam_prev + noise
@@ -233,8 +254,9 @@ def run_sampled(x0, dt, n_steps, m, every, rb_every, max_speed, Pc, NF, Pp, SEG,
             controller_derivative(z, Pc, NF, Rw, yc, dz)
             u1 = yc[CO.u1]
             u2 = yc[CO.u2]
+            code = divergence(xp, lam_prev, yc, LIM)
         if n % every == 0:
-            td1, td2, _ = disturbance(t, DIST, NOISE, noise_dt, 0.0)
+            td1, td2, _ = disturbance(t, DIST, NOISE, noise_dt, noise_t0)
             plant_segment(t, SEG, a)
             ddq1, ddq2, lam, h = plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], u1, u2, td1, td2, 0.0, 0.0)
             plant_outputs(xp, Pp, ddq1, ddq2, lam, h, yp)
@@ -249,11 +271,17 @@ def run_sampled(x0, dt, n_steps, m, every, rb_every, max_speed, Pc, NF, Pp, SEG,
         if tick:
             for i in range(5 * NR):
                 z[i] += T * dz[i]
-        if diverged(xp, max_speed):
-            return row, rrow, STATUS_DIVERGED, n
+        if code == _OK:
+            code = divergence(xp, 0.0, yc, LIM)
+        if code != _OK:
+            return row, rrow, code, n
         if n == n_steps:
-            break
+            carry[SC.u1], carry[SC.u2], carry[SC.lam_meas] = u1, u2, lam_meas
+            return row, rrow, code, n_steps + 1
         for k in range(3):
-            td[k, 0], td[k, 1], _ = disturbance(t + 0.5 * k * dt, DIST, NOISE, noise_dt, 0.0)
+            td[k, 0], td[k, 1], _ = disturbance(t + 0.5 * k * dt, DIST, NOISE, noise_dt, noise_t0)
         plant_rk4_step(t, dt, xp, u1, u2, td, Pp, SEG, a, work)
-    return row, rrow, STATUS_OK, n_steps
+    carry[SC.u1] = u1
+    carry[SC.u2] = u2
+    carry[SC.lam_meas] = lam_meas
+    return row, rrow, code, n_end

@@ -1,0 +1,156 @@
+"""Files that are either complete or absent under their final names.
+
+Every file of a run folder is written under a temporary name (``<name>.partial``), flushed,
+fsynced and renamed; a reader (or a crash, a SIGKILL, a full disk) never leaves a half-written file
+under a final name.  JSON is written strictly (no NaN or Infinity: non-finite numbers become null).
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+PARTIAL = ".partial"
+
+
+def fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+def finish(tmp: Path, final: Path) -> None:
+    """fsync ``tmp``, rename it to ``final`` and fsync the folder."""
+    with open(tmp, "rb") as f:
+        os.fsync(f.fileno())
+    os.replace(tmp, final)
+    fsync_dir(final.parent)
+
+
+def write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (temporary name, fsync, rename)."""
+    path = Path(path)
+    tmp = path.with_name(path.name + PARTIAL)
+    try:
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        _unlink(tmp)
+        raise
+    fsync_dir(path.parent)
+
+
+def write_text(path: Path, text: str) -> None:
+    write_bytes(path, text.encode())
+
+
+def jsonable(obj, nulls: dict | None = None, where: str = ""):
+    """``obj`` with every non-finite float replaced by None (noted in ``nulls`` by its path)."""
+    if isinstance(obj, dict):
+        return {k: jsonable(v, nulls, f"{where}.{k}" if where else str(k)) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [jsonable(v, nulls, f"{where}[{i}]") for i, v in enumerate(obj)]
+    if isinstance(obj, (float, np.floating)):
+        v = float(obj)
+        if not math.isfinite(v):
+            if nulls is not None:
+                nulls.setdefault(where, f"non-finite ({v!r})")
+            return None
+        return v
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj
+
+
+def write_json(path: Path, obj: dict) -> None:
+    """Strict JSON, atomically; non-finite numbers are null and listed under ``"nulls"`` with why."""
+    nulls: dict = dict(obj.get("nulls") or {})
+    clean = jsonable({k: v for k, v in obj.items() if k != "nulls"}, nulls)
+    if nulls:
+        clean["nulls"] = nulls
+    write_text(path, json.dumps(clean, indent=2, allow_nan=False, default=str) + "\n")
+
+
+def _unlink(p: Path) -> None:
+    try:
+        os.unlink(p)
+    except OSError:
+        pass
+
+
+class ParquetStream:
+    """Rows of float64 columns streamed to ``<path>.partial`` in row groups; :meth:`close` renames.
+
+    Memory is bounded by ``group_rows``.  If writing fails (a full disk), :meth:`abandon` deletes the
+    partial file; a file under the final name is always a complete, readable Parquet file.
+    """
+
+    def __init__(self, path: Path, columns: list[str], group_rows: int = 65536):
+        import pyarrow as pa
+
+        self.path = Path(path)
+        self.tmp = self.path.with_name(self.path.name + PARTIAL)
+        self.columns = list(columns)
+        self.schema = pa.schema([(c, pa.float64()) for c in self.columns])
+        self.group_rows = int(group_rows)
+        self._buf: list[np.ndarray] = []
+        self._n_buf = 0
+        self.rows = 0
+        self._writer = None
+
+    def _open(self):
+        import pyarrow.parquet as pq
+
+        if self._writer is None:
+            self._writer = pq.ParquetWriter(self.tmp, self.schema)
+        return self._writer
+
+    def write(self, rows: np.ndarray) -> None:
+        if rows.shape[0] == 0:
+            return
+        self._buf.append(np.ascontiguousarray(rows))
+        self._n_buf += rows.shape[0]
+        self.rows += rows.shape[0]
+        if self._n_buf >= self.group_rows:
+            self.flush()
+
+    def flush(self) -> None:
+        import pyarrow as pa
+
+        w = self._open()
+        if not self._buf:
+            return
+        block = np.concatenate(self._buf) if len(self._buf) > 1 else self._buf[0]
+        self._buf, self._n_buf = [], 0
+        w.write_table(pa.Table.from_arrays([pa.array(block[:, i]) for i in range(block.shape[1])], schema=self.schema))
+
+    def close(self) -> Path:
+        """Write what is left, close, fsync, rename to the final name; returns it."""
+        self.flush()
+        self._writer.close()
+        self._writer = None
+        finish(self.tmp, self.path)
+        return self.path
+
+    def abandon(self) -> None:
+        """Give up: close if possible and remove the partial file."""
+        try:
+            if self._writer is not None:
+                self._writer.close()
+        except Exception:  # noqa: BLE001 - the writer may be broken (a full disk)
+            pass
+        self._writer = None
+        _unlink(self.tmp)
