@@ -1,18 +1,23 @@
-"""The ``nfexp`` command line: a thin layer over :mod:`nfexp.config` and :mod:`nfexp.results`.
+"""The ``nfexp`` command line: a thin layer over :mod:`nfexp.build`, :mod:`nfexp.runs` and friends.
 
-Exit codes: 0 done, 1 the run failed or diverged, 2 bad input (one line per problem on stderr,
-naming the config path, the value and the reason; nothing is written).
+Exit codes: 0 done; 1 the run failed or diverged (what was computed is kept and run.json says so);
+2 bad input (one line per problem on stderr, naming the file and line or the --set, the config
+path, the value and the reason; nothing is written); 130 / 143 the run was interrupted by SIGINT /
+SIGTERM (the rows so far are kept, run.json says "interrupted").
 """
 from __future__ import annotations
 
 import json
+import os
+import signal
 import sys
 from pathlib import Path
 from typing import List, Optional
 
 import typer
 
-from .config import ConfigError, Experiment, load_experiment, schema_markdown
+from .config import ConfigError, Experiment, schema_markdown
+from .config.errors import escape
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                   help="Adaptive neuro-fuzzy force/position control of a constrained two-link arm: "
@@ -28,44 +33,154 @@ def _bad_input(err: ConfigError) -> typer.Exit:
     return typer.Exit(2)
 
 
-def _load(file: str, sets: list[str]) -> Experiment:
+def _prepare(file: str, sets: list[str]):
+    """The resolved experiment and its blocks, or exit 2 with every problem."""
+    from .build import prepare
+
     try:
-        return load_experiment(file, sets=sets)
+        return prepare(file, sets=sets)
     except ConfigError as err:
         raise _bad_input(err)
+
+
+def writable_base(base: str) -> str | None:
+    """Why runs cannot be written under ``base`` (None if they can); creates nothing."""
+    if base == "":
+        return "an empty path"
+    p = Path(base)
+    probe = p
+    while not probe.exists():
+        if probe.parent == probe:
+            return "no existing parent folder"
+        probe = probe.parent
+    if not probe.is_dir():
+        return f"{probe} is not a folder" if probe != p else "not a folder"
+    if not os.access(probe, os.W_OK | os.X_OK):
+        return f"{probe} is not writable"
+    return None
+
+
+class StopFlag:
+    """Asks a run to stop at its next chunk on SIGINT or SIGTERM; a second SIGINT aborts at once."""
+
+    def __init__(self):
+        self.signum: int | None = None
+        self._old = {}
+
+    def __call__(self) -> str | None:
+        return signal.Signals(self.signum).name if self.signum is not None else None
+
+    def _handler(self, signum, frame):
+        if self.signum is not None and signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        self.signum = signum
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                self._old[sig] = signal.signal(sig, self._handler)
+            except ValueError:          # not the main thread (e.g. called from a test harness)
+                pass
+        return self
+
+    def __exit__(self, *exc):
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        return False
+
+
+def _cost_table(est: dict, free: int | None) -> str:
+    mb = est["disk_bytes"] / 1e6
+    lines = [f"steps            {est['steps']:,}",
+             f"signal table     {est['rows']:,} rows x {est['columns']} columns",
+             f"rule-base table  {est['rulebase_rows']:,} rows x {est['rulebase_columns']} columns",
+             f"disk             about {mb:,.1f} MB (uncompressed float64; Parquet is usually smaller)",
+             f"time             about {est['seconds']:,.1f} s on the reference 2-core machine"]
+    if free is not None and est["disk_bytes"] > free:
+        lines.append(f"warning          only {free / 1e6:,.1f} MB free where it would be written")
+    return "\n".join(lines)
 
 
 @app.command()
 def run(file: str = typer.Argument(..., metavar="FILE", help="experiment YAML file"),
         set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
         out: Optional[str] = typer.Option(None, "--out", metavar="DIR", help="base results folder (default: output.dir of the file)"),
-        quiet: bool = typer.Option(False, "--quiet", "-q", help="print only the run folder")):
-    """Simulate an experiment; write results/<name>/<run-id>/ and print a summary."""
-    from .build import resolve
-    from .runs import run_to_folder
+        quiet: bool = typer.Option(False, "--quiet", "-q", help="print only the run folder (no progress bar)"),
+        dry_run: bool = typer.Option(False, "--dry-run", help="check the file and print what the run would cost; run nothing")):
+    """Simulate an experiment; write results/<name>/<run-id>/ and print a summary.
 
-    exp = _load(file, set_ or [])
-    try:
-        exp = resolve(exp)  # every problem is reported before anything is written
-    except ConfigError as err:
-        raise _bad_input(err)
-    base = Path(out if out is not None else exp.output.dir)
-    try:
-        base.mkdir(parents=True, exist_ok=True)
-    except OSError as ex:
-        where = f"--out {out}" if out is not None else f"{file}: output.dir = {exp.output.dir!r}"
-        typer.echo(f"error: {where}: cannot create the results folder ({ex.strerror})", err=True)
+    Ctrl-C or SIGTERM stops the run at its next chunk (within about 0.2 s), keeps every row so far
+    and marks it interrupted (exit 130 / 143); a second Ctrl-C aborts at once.
+    """
+    from .runs.folder import estimate, free_bytes, run_to_folder
+
+    exp, _ = _prepare(file, set_ or [])      # every problem is reported before anything is written
+    where = out if out is not None else exp.output.dir
+    why = writable_base(where)
+    if why:
+        blame = f"--out {out!r}" if out is not None else f"{file}: output.dir = {exp.output.dir!r}"
+        typer.echo(escape(f"error: {blame}: cannot write runs there ({why})"), err=True)
         raise typer.Exit(2)
+    est = estimate(exp)
+    if dry_run:
+        typer.echo(_cost_table(est, free_bytes(Path(where))))
+        raise typer.Exit(0)
     try:
-        r = run_to_folder(exp, base, command=_COMMAND)
+        Path(where).mkdir(parents=True, exist_ok=True)
     except OSError as ex:
-        typer.echo(f"error: cannot write the run under {base} ({ex})", err=True)
-        raise typer.Exit(1)
+        blame = f"--out {out!r}" if out is not None else f"{file}: output.dir = {exp.output.dir!r}"
+        typer.echo(escape(f"error: {blame}: cannot write runs there ({ex.strerror})"), err=True)
+        raise typer.Exit(2)
+    free = free_bytes(Path(where))
+    if free is not None and est["disk_bytes"] > free and not quiet:
+        typer.echo(f"warning: the run may need about {est['disk_bytes'] / 1e6:,.0f} MB; "
+                   f"{free / 1e6:,.0f} MB are free under {where}", err=True)
+    show = not quiet and sys.stderr.isatty() and est["seconds"] > 2.0
+    with StopFlag() as stop, _progress(show, exp.simulation.t_end) as progress:
+        try:
+            r = run_to_folder(exp, Path(where), command=_COMMAND, stop=stop, progress=progress)
+        except KeyboardInterrupt:
+            typer.echo("interrupted: aborted at once (a second Ctrl-C)", err=True)
+            raise typer.Exit(130)
+        except OSError as ex:
+            typer.echo(escape(f"error: cannot write the run under {where} ({ex})"), err=True)
+            raise typer.Exit(1)
+    if r.status == "interrupted":
+        typer.echo(escape(f"interrupted: {r.message}; run folder: {r.folder}"), err=True)
+        raise typer.Exit(128 + (stop.signum or signal.SIGINT))
     if quiet:
         typer.echo(str(r.folder))
     else:
         _summary(exp.name, r)
     raise typer.Exit(0 if r.status == "ok" else 1)
+
+
+class _progress:
+    """A rich progress bar on stderr (simulated time against t_end), or nothing."""
+
+    def __init__(self, show: bool, t_end: float):
+        self.show, self.t_end = show, t_end
+        self.bar = None
+
+    def __enter__(self):
+        if not self.show:
+            return None
+        from rich.console import Console
+        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+        self.bar = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[t]}"),
+                            TimeRemainingColumn(), console=Console(stderr=True), transient=True)
+        self.bar.__enter__()
+        self.task = self.bar.add_task("simulating", total=self.t_end, t="")
+
+        def update(sim):
+            self.bar.update(self.task, completed=sim.t_stop, t=f"{sim.t_stop:.4g} / {self.t_end:g} s")
+        return update
+
+    def __exit__(self, *exc):
+        if self.bar is not None:
+            self.bar.__exit__(*exc)
+        return False
 
 
 def _summary(name: str, r) -> None:
@@ -95,18 +210,16 @@ def _summary(name: str, r) -> None:
 def validate(file: str = typer.Argument(..., metavar="FILE", help="experiment YAML file"),
              set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
              resolved: bool = typer.Option(False, "--resolved", help="print the resolved experiment as YAML")):
-    """Check an experiment file (and overrides) without running it."""
-    from .build import resolve
+    """Check an experiment file (and overrides) as `run` would, and print what the run would cost."""
     from .config import dump_yaml
+    from .runs.folder import estimate
 
-    exp = _load(file, set_ or [])
+    exp, _ = _prepare(file, set_ or [])
     if resolved:
-        try:
-            typer.echo(dump_yaml(resolve(exp)), nl=False)
-        except ConfigError as err:
-            raise _bad_input(err)
+        typer.echo(dump_yaml(exp), nl=False)
     else:
-        typer.echo(f"ok: {file} ({exp.name})")
+        typer.echo(escape(f"ok: {file} ({exp.name})"))
+        typer.echo(_cost_table(estimate(exp), None))
 
 
 @app.command()
@@ -126,7 +239,11 @@ def main() -> None:
     """The ``nfexp`` program: records the command line, then runs the app."""
     global _COMMAND
     _COMMAND = ["nfexp", *sys.argv[1:]]
-    app()
+    try:
+        app()
+    except KeyboardInterrupt:      # Ctrl-C before a run started (or while importing): nothing written
+        typer.echo("interrupted", err=True)
+        sys.exit(130)
 
 
 if __name__ == "__main__":

@@ -10,9 +10,9 @@ Compiled kernels are cached on disk by numba (``cache=True``).  Two choices here
 * ``_nrt=False``: no kernel allocates; every array comes from Python (see
   :func:`nfexp.sim.loops.workspace`).  Without numba's reference counting the calls between kernels
   carry no atomic increments (measured: the PD loop 36 -> 12 ms for 10 s).
-* The cache is stamped with a hash of the whole package source, not each file's time stamp:
-  numba's own stamp misses a change in a callee in another file (numba issue 6845), which would
-  leave a cached loop running an old model.
+* The cache is stamped with a hash of every module that holds kernels, not each file's time
+  stamp: numba's own stamp misses a change in a callee in another file (numba issue 6845), which
+  would leave a cached loop running an old model.
 """
 from __future__ import annotations
 
@@ -27,13 +27,16 @@ PACKAGE = Path(__file__).resolve().parent
 
 @functools.lru_cache(maxsize=1)
 def source_hash() -> str:
-    """sha256 of every .py file of the package (with numba's version): the kernels' cache stamp."""
+    """sha256 of every module that holds kernels (or the constants they compile in), with numba's
+    version: the kernels' cache stamp.  Editing the CLI or the docs does not recompile anything."""
     import numba
 
     h = hashlib.sha256(numba.__version__.encode())
     for p in sorted(PACKAGE.rglob("*.py")):
-        h.update(str(p.relative_to(PACKAGE)).encode())
-        h.update(p.read_bytes())
+        src = p.read_bytes()
+        if p.name in ("jit.py", "layout.py") or b"@jit" in src:
+            h.update(str(p.relative_to(PACKAGE)).encode())
+            h.update(src)
     return h.hexdigest()
 
 

@@ -11,12 +11,15 @@ from __future__ import annotations
 import numpy as np
 from pydantic import ValidationError
 
-from ..config.errors import ConfigError
+from ..config.errors import ConfigError, ConfigProblem, fmt_loc
 from ..config.loader import problems_from_validation
 from ..config.schema import Experiment, paper_subsystems
 from ..layout import PC
 from ..models.reference import path_ref
 from .pack import controller_params
+
+#: the fastest reference a resolved rule base accepts: rad/s (and rad/s^2)
+MAX_RATE = 1e6
 
 
 def reference_table(P: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -27,7 +30,7 @@ def reference_table(P: np.ndarray, t: np.ndarray) -> np.ndarray:
     return out
 
 
-def signal_ranges(exp: Experiment) -> dict[str, tuple[float, float]]:
+def signal_ranges(exp: Experiment, locator=None) -> dict[str, tuple[float, float]]:
     """Default spread of the membership-function centres for each input signal.
 
     Spans are taken over the whole move (one period for periodic motion), independent of
@@ -37,8 +40,10 @@ def signal_ranges(exp: Experiment) -> dict[str, tuple[float, float]]:
     """
     P = controller_params(exp)
     pa = exp.reference.path
-    t_span = pa.t_start + (pa.duration if pa.motion == "point_to_point" else 2.0 * (pa.duration + pa.dwell))
-    t = np.linspace(0.0, t_span, max(201, int(t_span * 200) + 1))
+    # one move (one period if periodic) from its start, 200 samples a second (at most 20001):
+    # before t_start the reference holds the start, which the move's first sample is
+    span = pa.duration if pa.motion == "point_to_point" else 2.0 * (pa.duration + pa.dwell)
+    t = pa.t_start + np.linspace(0.0, span, min(20001, max(201, int(span * 200) + 1)))
     tab = reference_table(P, t)
     theta = tab[:, 0] + P[PC.theta_offset]
     th_lo, th_hi = float(theta.min()), float(theta.max())
@@ -47,6 +52,10 @@ def signal_ranges(exp: Experiment) -> dict[str, tuple[float, float]]:
         th_lo, th_hi = mid - 0.1, mid + 0.1
     vmax = max(float(np.abs(tab[:, 1]).max()), 0.05)
     amax = max(float(np.abs(tab[:, 2]).max()), 0.05)
+    if not (np.all(np.isfinite(tab)) and vmax <= MAX_RATE and amax <= MAX_RATE):
+        raise ConfigError([locate(locator, ("reference", "path", "duration"), pa.duration,
+                                  f"the reference moves at up to {vmax:.3g} rad/s and {amax:.3g} rad/s^2 "
+                                  f"(span / duration): too fast to follow (at most {MAX_RATE:g})")])
     r = lambda x: round(x, 6)  # noqa: E731 - keep the resolved file readable
     th = (r(th_lo), r(th_hi))
     vel = (r(-vmax), r(vmax))
@@ -55,11 +64,17 @@ def signal_ranges(exp: Experiment) -> dict[str, tuple[float, float]]:
             "dv": acc, "ddtheta_d": acc, "e": (-0.05, 0.05), "de": (-0.2, 0.2), "s": (-0.2, 0.2)}
 
 
-def resolve(exp: Experiment) -> Experiment:
+def locate(locator, loc: tuple, value, reason: str) -> ConfigProblem:
+    """A problem at a config location, placed in the user's file by the loader's locator if given."""
+    return locator.problem(loc, value, reason) if locator is not None else ConfigProblem(fmt_loc(loc), value, reason)
+
+
+def resolve(exp: Experiment, locator=None) -> Experiment:
     """A new :class:`Experiment` with the rule base and its centre spans filled in.
 
     Loading its dump gives the same object, and resolving a resolved experiment changes nothing
-    (and evaluates no reference).
+    (and evaluates no reference).  ``locator`` (from :func:`nfexp.config.loader.read_experiment`)
+    places a problem in the user's file.
     """
     exp = exp.model_copy(deep=True)
     comp = exp.controller.compensator
@@ -68,11 +83,14 @@ def resolve(exp: Experiment) -> Experiment:
     open_inputs = [inp for sub in comp.subsystems for inp in sub.inputs
                    if inp.range is None and inp.centres is None]
     if open_inputs:
-        ranges = signal_ranges(exp)
+        ranges = signal_ranges(exp, locator)
         for inp in open_inputs:
             inp.range = ranges[inp.signal]
     data = exp.model_dump()
     try:
         return Experiment.model_validate(data)
     except ValidationError as err:
-        raise ConfigError(problems_from_validation(err, data, {}, "(resolved)", {})) from None
+        if locator is None:
+            raise ConfigError(problems_from_validation(err, data, {}, "(resolved)", {})) from None
+        raise ConfigError(problems_from_validation(err, data, locator.lines, locator.source,
+                                                   locator.set_paths)) from None

@@ -20,6 +20,10 @@ from .errors import PathError, PathErrors
 
 #: the most steps a run may have (a run streams to disk, so this bounds time, not memory)
 MAX_STEPS = 10_000_000_000
+#: the lowest noise bandwidth, relative to the noise grid's sample rate 2 / dt
+NOISE_MIN_BANDWIDTH = 1e-5
+#: the most rules a rule base may have (the controller's state is 5 values a rule)
+MAX_RULES = 20_000
 
 
 class Strict(BaseModel):
@@ -94,6 +98,12 @@ class Plant(Strict):
 
     @model_validator(mode="after")
     def _fill(self):
+        try:
+            return self._fill_defaults()
+        except (OverflowError, ZeroDivisionError):
+            raise ValueError("the data overflow (far too large or too small to compute with)") from None
+
+    def _fill_defaults(self):
         a_given = [getattr(self, f"a{i}") is not None for i in range(1, 8)]
         phys = ["m1", "m2", "lc1", "lc2", "I1", "I2", "b1", "b2"]
         if any(a_given):
@@ -103,7 +113,7 @@ class Plant(Strict):
             given = [p for p in phys if getattr(self, p) is not None]
             if given:
                 raise ValueError(f"give either a1..a7 or the physical data, not both (also given: {', '.join(given)})")
-            a1, a2, a3 = self.a1, self.a2, self.a3
+            a1, a2, a3 = finite_lumped(self)[:3]
             if not (a1 > 0 and a3 > 0 and a1 * a3 - a2 * a2 > 0):
                 raise ValueError(
                     f"the mass matrix is not positive definite for every q: need a1 > 0, a3 > 0 and "
@@ -129,7 +139,7 @@ class Plant(Strict):
             self.b1 = 0.2
         if self.b2 is None:
             self.b2 = 0.2
-        a1, a2, a3 = self.lumped()[:3]
+        a1, a2, a3 = finite_lumped(self)[:3]
         if not (a1 * a3 - a2 * a2 > 0):
             raise ValueError(f"the mass matrix is singular (a1*a3 - a2^2 = {a1 * a3 - a2 * a2:g})")
         return self
@@ -140,6 +150,18 @@ class Plant(Strict):
 
 
 _A_NAMES = tuple(f"a{i}" for i in range(1, 8))
+
+
+def finite_lumped(m) -> tuple[float, ...]:
+    """m.lumped(), refused (ValueError) when a value overflows or is not finite."""
+    try:
+        a = m.lumped()
+        ok = all(math.isfinite(v) for v in a) and all(math.isfinite(v * v) for v in a[:3])
+    except (OverflowError, ZeroDivisionError):
+        ok = False
+    if not ok:
+        raise ValueError("the lumped parameters a1..a7 (eq. 2.5) overflow: the data are far too large")
+    return a
 _PHYS = ("m1", "m2", "lc1", "lc2", "I1", "I2", "b1", "b2")
 
 
@@ -411,7 +433,10 @@ class NominalModel(Strict):
         for n in ("l1", "l2", "g", "payload"):
             if getattr(self, n) is None:
                 setattr(self, n, getattr(plant, n))
-        a1, a2, a3, a4, a5 = self.lumped()[:5]
+        try:
+            a1, a2, a3, a4, a5 = finite_lumped(self)[:5]
+        except ValueError as ex:
+            raise PathError(("controller", "model"), None, str(ex)) from None
         if not (a1 > 0 and a3 > 0 and a1 * a3 - a2 * a2 > 0):
             raise PathError(("controller", "model"), None,
                             f"the believed mass matrix is not positive definite: need a1 > 0, a3 > 0 and "
@@ -546,8 +571,8 @@ class Simulation(Strict):
 
 class Output(Strict):
     dir: str = F("results", description="base folder; the run goes to <dir>/<name>/<run-id>/")
-    every: int = F(1, "", ge=1, description="write every n-th step to timeseries.parquet")
-    rulebase_every: int = F(10, "", ge=1, description="write the weights, centres and widths every n-th step to rulebase.parquet")
+    every: int = F(1, "", ge=1, le=10**12, description="write every n-th step to timeseries.parquet")
+    rulebase_every: int = F(10, "", ge=1, le=10**12, description="write the weights, centres and widths every n-th step to rulebase.parquet")
 
 
 class Metrics(Strict):
@@ -559,7 +584,8 @@ class Metrics(Strict):
 
 
 class Experiment(Strict):
-    name: str = F("experiment", description="names the results folder", pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+    name: str = F("experiment", description="names the results folder", pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$",
+                  max_length=100)
     description: str = F("", description="free text")
     seed: int = F(0, "", ge=0, description="seed of every random element (noise)")
     plant: Plant = F(default_factory=Plant, description="plant data (eq. 2.5)")
@@ -584,6 +610,9 @@ class Experiment(Strict):
         nm = self.controller.model
         try:
             nm.fill_from(p)
+        except (OverflowError, ZeroDivisionError):
+            errs.append(PathError(("controller", "model"), None, "the believed data overflow",
+                                  (("controller", "model"), ("plant",))))
         except PathError as ex:
             ex.depends = (("controller", "model"), ("plant",))
             errs.append(ex)
@@ -603,6 +632,13 @@ class Experiment(Strict):
                                           f"the same noise as disturbances[{seen[key]}] (same type, target and seed): "
                                           f"give one of them its own seed"))
                 seen[key] = i
+                fs = 2.0 / s.dt               # the noise grid (the RK4 stage times)
+                if d.bandwidth < NOISE_MIN_BANDWIDTH * fs:
+                    errs.append(PathError(("disturbances", i, "bandwidth"), d.bandwidth,
+                                          f"below {NOISE_MIN_BANDWIDTH:g} x the noise grid's rate ({fs:g} Hz at dt = "
+                                          f"{s.dt:g} s), i.e. {NOISE_MIN_BANDWIDTH * fs:g} Hz: a drift, not noise "
+                                          f"(its filter would need a longer start than it is worth)",
+                                          (("disturbances",), ("simulation",))))
         n = s.t_end / s.dt
         if not n <= MAX_STEPS + 0.5:  # (also catches an overflow to inf)
             errs.append(PathError(("simulation", "dt"), s.dt, f"more than 1e10 steps (t_end / dt = {n:.3g})"))
@@ -620,7 +656,10 @@ class Experiment(Strict):
             errs.append(PathError(("simulation", "integrator"), s.integrator, "solve_ivp is for controller: continuous only"))
         comp = self.controller.compensator
         cc = (("controller", "compensator"),)
-        if comp.subsystems is not None:
+        if comp.subsystems is not None and sum(b.inputs[0].n * b.inputs[1].n for b in comp.subsystems) > MAX_RULES:
+            errs.append(PathError(("controller", "compensator", "subsystems"), None,
+                                  f"more than {MAX_RULES} rules in all", cc))
+        elif comp.subsystems is not None:
             for i, sub in enumerate(comp.subsystems):
                 nr = sub.inputs[0].n * sub.inputs[1].n
                 at = ("controller", "compensator", "subsystems", i, "weights")

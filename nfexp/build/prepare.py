@@ -1,0 +1,61 @@
+"""From a file to a run that cannot fail for a reason validation could have found.
+
+:func:`prepare` is what ``nfexp validate`` and ``nfexp run`` both do before anything is written:
+read and validate (every problem of the file and the overrides), resolve (the rule base), pack
+(every number the models will run on), and check that every derived number is finite, blaming a
+bad one on the config field it comes from, with its file and line.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..config.errors import ConfigError, ConfigProblem, MISSING
+from ..config.loader import read_experiment
+from ..layout import CONTROLLER_PARAMS, PLANT_PARAMS
+from .pack import pack
+from .resolve import locate, resolve
+
+#: where to blame a packed value that has no config source of its own
+_BLAME = {"a": ("controller", "model"), "phi_start": ("reference", "path", "start_deg"),
+          "phi_end": ("reference", "path", "end_deg"), "lam_d_value": ("reference", "force", "value"),
+          "force_amplitude": ("reference", "force", "amplitude")}
+
+
+def _source_loc(var) -> tuple:
+    if var.source:
+        return tuple(int(p) if p.isdigit() else p for p in var.source.replace("]", "").replace("[", ".").split("."))
+    return _BLAME.get(var.name, _BLAME["a"] if var.name[:1] == "a" and var.name[1:].isdigit() else ("plant",))
+
+
+def prepare(path=None, sets: list[str] | None = None, text: str | None = None):
+    """The resolved experiment of a file (with overrides), or :class:`ConfigError` with every problem.
+
+    Returns ``(resolved experiment, packed blocks)``.
+    """
+    r = read_experiment(path, sets, text)
+    if r.problems:
+        raise ConfigError(r.problems)
+    loc8 = r.locator
+    res = resolve(r.experiment, loc8)
+    try:
+        pk = pack(res)
+    except np.linalg.LinAlgError as ex:
+        raise ConfigError([locate(loc8, ("controller", "compensator", "fit", "ridge"), res.controller.compensator.fit.ridge,
+                                  f"the offline fit's least-squares problem is singular ({ex}): give a ridge > 0")]) from None
+    problems: list[ConfigProblem] = []
+    for layout, block, owner in ((CONTROLLER_PARAMS, pk.controller.P, "controller"), (PLANT_PARAMS, pk.plant.P, "plant")):
+        for var, v in zip(layout, block):
+            if not math.isfinite(v):
+                problems.append(locate(loc8, _source_loc(var), MISSING,
+                                       f"makes the {owner}'s {var.name} ({var.description}) non-finite"))
+    if not np.all(np.isfinite(pk.plant.SEG[:, 1:])):
+        problems.append(locate(loc8, ("disturbances",), MISSING, "a payload or parameter change makes a1..a7 non-finite"))
+    if not np.all(np.isfinite(pk.plant.xp0)):
+        problems.append(locate(loc8, ("simulation", "initial"), MISSING, "the initial state is not finite"))
+    if not np.all(np.isfinite(pk.controller.z0)):
+        problems.append(locate(loc8, ("controller", "compensator"), MISSING, "the initial rule base is not finite"))
+    if problems:
+        raise ConfigError(list({str(p): p for p in problems}.values()))
+    return res, pk
