@@ -22,7 +22,7 @@ _LAZY = {
     "ConfigError": ("nfexp.config", "ConfigError"),
     "resolve": ("nfexp.build", "resolve"),
     "simulate": ("nfexp.sim", "simulate"),
-    "run_to_folder": ("nfexp.runs", "run_to_folder"),
+    "run_to_folder": ("nfexp.review", "run_to_folder"),  # nfexp.runs' own, with the run.rrd hook registered
 }
 
 __all__ = ["__version__", *_LAZY]

@@ -39,12 +39,13 @@ def _load(file: str, sets: list[str]) -> Experiment:
 def run(file: str = typer.Argument(..., metavar="FILE", help="experiment YAML file"),
         set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
         out: Optional[str] = typer.Option(None, "--out", metavar="DIR", help="base results folder (default: output.dir of the file)"),
-        quiet: bool = typer.Option(False, "--quiet", "-q", help="print only the run folder")):
+        quiet: bool = typer.Option(False, "--quiet", "-q", help="print only the run folder"),
+        rerun: bool = typer.Option(False, "--rerun", help="also write run.rrd, the Rerun recording (output.rerun)")):
     """Simulate an experiment; write results/<name>/<run-id>/ and print a summary."""
     from .build import resolve
     from .runs import run_to_folder
 
-    exp = _load(file, set_ or [])
+    exp = _load(file, (set_ or []) + (["output.rerun=true"] if rerun else []))
     try:
         exp = resolve(exp)  # every problem is reported before anything is written
     except ConfigError as err:
@@ -117,6 +118,10 @@ def schema(markdown: bool = typer.Option(False, "--markdown", help="the config r
     else:
         typer.echo(json.dumps(Experiment.model_json_schema(), indent=2))
 
+
+from .review.cli import register as _register_review  # noqa: E402  (rerun, view, screenshot, plot, report)
+
+_register_review(app)
 
 _COMMAND: list[str] | None = None
 """The command line the user typed, when run as the ``nfexp`` program (recorded in run.json)."""

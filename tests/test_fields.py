@@ -154,6 +154,7 @@ F = {
     "output.dir": (H, [], "output.dir=elsewhere"),
     "output.every": (H, [], "output.every=3"),
     "output.rulebase_every": (H, [], "output.rulebase_every=7"),
+    "output.rerun": (H, [], "output.rerun=true"),
     "metrics.last_window": (H, [], "metrics.last_window=0.2"),
     "metrics.force_from": (H, [], "metrics.force_from=0.2"),
 }
@@ -184,7 +185,7 @@ EXEMPT = {
 def _fingerprint(base, sets, tmp_path):
     """What a short run produces, besides its resolved config: folder place, tables, metrics, status."""
     from nfexp.config import load_experiment
-    from nfexp.runs import run_to_folder
+    from nfexp import run_to_folder   # with the hooks of the packages above runs (output.rerun)
 
     sets = SHORT + list(sets)
     exp = (load_experiment(EXPERIMENTS / f"{base}.yaml", sets=sets) if base == H
@@ -197,7 +198,7 @@ def _fingerprint(base, sets, tmp_path):
     rb = pd.read_parquet(run.folder / "rulebase.parquet") if (run.folder / "rulebase.parquet").exists() else None
     m = json.loads((run.folder / "metrics.json").read_text())
     m = {k: v for k, v in m.items() if k not in ("wall_s", "realtime_factor")}
-    return rel, ts, rb, m, run.status
+    return rel, ts, rb, m, run.status, sorted(p.name for p in run.folder.iterdir())
 
 
 def _differs(a, b) -> list[str]:
@@ -213,6 +214,8 @@ def _differs(a, b) -> list[str]:
         out.append("metrics")
     if a[4] != b[4]:
         out.append("status")
+    if a[5] != b[5]:
+        out.append("files")
     return out
 
 

@@ -534,6 +534,7 @@ class Output(Strict):
     dir: str = F("results", description="base folder; the run goes to <dir>/<name>/<run-id>/")
     every: int = F(1, "", ge=1, description="write every n-th step to timeseries.parquet")
     rulebase_every: int = F(10, "", ge=1, description="write the weights, centres and widths every n-th step to rulebase.parquet")
+    rerun: bool = F(False, description="also write run.rrd, the Rerun recording of the run folder (nfexp view RUN_DIR opens it)")
 
 
 class Metrics(Strict):

@@ -32,6 +32,12 @@ from .metrics import compute_metrics
 from .provenance import git_commit, package_versions
 
 
+#: hooks run once a run's files are written: ``key -> hook(folder, resolved experiment)``, whose
+#: result (a dict, or None) goes into run.json under ``key``.  Packages above runs register here
+#: (nfexp.review: "recording", the run.rrd of output.rerun), so runs imports nothing above itself.
+AFTER_WRITE: dict = {}
+
+
 @dataclass
 class Run:
     folder: Path
@@ -99,6 +105,12 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
                   n_rules=int(sim.packed.controller.n_rules),
                   n_states=4 + int(sim.packed.controller.z0.shape[0]),
                   lumped=_named_a(res.plant.lumped()), nominal_lumped=_named_a(res.controller.model.lumped()))
+    for key, hook in AFTER_WRITE.items():  # e.g. the Rerun recording (nfexp.review)
+        out = hook(folder, res)
+        if out is not None:
+            record[key] = out
+    if res.output.rerun and "recording" not in AFTER_WRITE:
+        record["recording"] = {"status": "skipped", "message": "output.rerun: nfexp.review is not loaded"}
     _write_json(folder / "run.json", record)
     return Run(folder, sim.status, sim.message, m, record)
 

@@ -1,0 +1,58 @@
+"""The default viewer layout embedded in every recording, laid out like the paper's Figs. 4-6.
+
+Left: the arm on the constraint (links, joints, circle, desired and actual tip, contact force) and,
+in tabs, each subsystem's membership functions as they move.  Right, three rows:
+
+* Fig. 4 and 6e-f: desired velocity, desired force, desired and realised force, force error;
+* Fig. 5: total, compensatory, PD and force control;
+* Fig. 6a-d: motion errors, weights, widths, centres.
+"""
+from __future__ import annotations
+
+import rerun.blueprint as rrb
+
+from .entities import ARM, SUMMARY, TIMELINE, rule_entity, signal_entity
+
+
+def _ts(name: str, columns, extra=()) -> rrb.TimeSeriesView:
+    return rrb.TimeSeriesView(origin="/", contents=[signal_entity(c) for c in columns] + list(extra), name=name,
+                              plot_legend=rrb.PlotLegend(visible=True))
+
+
+def default_blueprint(n_sub: int, n_rule_sub: int, arm_bounds: float) -> rrb.Blueprint:
+    """The layout for a run with ``n_sub`` subsystem outputs and ``n_rule_sub`` learning subsystems;
+    ``arm_bounds`` [m] is the half-width of the arm view (the reach l1 + l2, with a margin)."""
+    subs = range(1, n_rule_sub + 1)
+    fig4 = rrb.Horizontal(
+        _ts("4a desired velocity", ["dtheta_d"]),
+        _ts("4c desired force", ["lam_d"]),
+        _ts("6e desired and realised force", ["lam_d", "lam"]),
+        _ts("6f force error", ["lam_err"]), name="Fig. 4 and 6e-f")
+    fig5 = rrb.Horizontal(
+        _ts("5a total control", ["u1", "u2"]),
+        _ts("5b compensatory control", ["uc1", "uc2"]),
+        _ts("5c PD control", ["upd1", "upd2"]),
+        _ts("5d force control", ["uf1", "uf2"]), name="Fig. 5")
+    fig6 = rrb.Horizontal(
+        _ts("6a motion errors", ["e", "de"]),
+        _ts("6b weights", [], [rule_entity(k, "W") for k in subs] or [signal_entity("W_norm")]),
+        _ts("6c widths", [], [rule_entity(k, b) for k in subs for b in ("r1", "r2")]),
+        _ts("6d centres", [], [rule_entity(k, b) for k in subs for b in ("c1", "c2")]), name="Fig. 6a-d")
+    b = float(arm_bounds)
+    arm = rrb.Spatial2DView(origin=ARM, name="arm on the constraint",
+                            visual_bounds=rrb.VisualBounds2D(x_range=[-b, b], y_range=[-b, b]))
+    left = [arm]
+    if n_rule_sub:
+        left.append(rrb.Tabs(*[rrb.Spatial2DView(origin=f"/nf/g{k}/mf", name=f"membership functions, subsystem {k}",
+                                                 visual_bounds=rrb.VisualBounds2D(x_range=[-0.1, 2.4],
+                                                                                  y_range=[-1.15, 0.15]))
+                               for k in subs]))
+    left.append(rrb.TextDocumentView(origin=SUMMARY, name="run"))
+    shares = [3, 2, 1.3] if n_rule_sub else [3, 1.3]
+    return rrb.Blueprint(
+        rrb.Horizontal(rrb.Vertical(*left, row_shares=shares), rrb.Vertical(fig4, fig5, fig6), column_shares=[1, 2.6]),
+        rrb.BlueprintPanel(state="collapsed"),
+        rrb.SelectionPanel(state="collapsed"),
+        rrb.TimePanel(state="collapsed", timeline=TIMELINE, play_state="following"),
+        collapse_panels=False,
+    )
