@@ -14,9 +14,9 @@ import rerun.blueprint as rrb
 from .entities import ARM, SUMMARY, TIMELINE, rule_entity, signal_entity
 
 
-def _ts(name: str, columns, extra=()) -> rrb.TimeSeriesView:
+def _ts(name: str, columns, extra=(), legend: bool = True) -> rrb.TimeSeriesView:
     return rrb.TimeSeriesView(origin="/", contents=[signal_entity(c) for c in columns] + list(extra), name=name,
-                              plot_legend=rrb.PlotLegend(visible=True))
+                              plot_legend=rrb.PlotLegend(visible=legend))
 
 
 def default_blueprint(n_sub: int, n_rule_sub: int, arm_bounds: float) -> rrb.Blueprint:
@@ -35,11 +35,12 @@ def default_blueprint(n_sub: int, n_rule_sub: int, arm_bounds: float) -> rrb.Blu
         _ts("5d force control", ["uf1", "uf2"]), name="Fig. 5")
     fig6 = rrb.Horizontal(
         _ts("6a motion errors", ["e", "de"]),
-        _ts("6b weights", [], [rule_entity(k, "W") for k in subs] or [signal_entity("W_norm")]),
-        _ts("6c widths", [], [rule_entity(k, b) for k in subs for b in ("r1", "r2")]),
-        _ts("6d centres", [], [rule_entity(k, b) for k in subs for b in ("c1", "c2")]), name="Fig. 6a-d")
+        _ts("6b weights", [], [rule_entity(k, "W") for k in subs] or [signal_entity("W_norm")], legend=False),
+        _ts("6c widths", [], [rule_entity(k, b) for k in subs for b in ("r1", "r2")], legend=False),
+        _ts("6d centres", [], [rule_entity(k, b) for k in subs for b in ("c1", "c2")], legend=False),
+        name="Fig. 6a-d")
     b = float(arm_bounds)
-    arm = rrb.Spatial2DView(origin=ARM, name="arm on the constraint",
+    arm = rrb.Spatial2DView(origin=ARM, name="arm on the constraint: tip (blue), desired (green), force (red)",
                             visual_bounds=rrb.VisualBounds2D(x_range=[-b, b], y_range=[-b, b]))
     left = [arm]
     if n_rule_sub:

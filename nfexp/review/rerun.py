@@ -126,7 +126,7 @@ def _signals(rec, sig, idx) -> None:
         rec.send_columns(ent, indexes=idx, columns=rr.Scalars.columns(scalars=sig[col].to_numpy(np.float64)))
 
 
-def _arm(rec, sig, idx, l1: float, R: float) -> None:
+def _arm(rec, sig, idx, l1: float, R: float) -> float:
     import rerun as rr
 
     n = len(sig)
@@ -144,26 +144,23 @@ def _arm(rec, sig, idx, l1: float, R: float) -> None:
     rec.log(PLANE, rr.Transform3D(scale=[1.0, -1.0, 1.0]), static=True)    # the viewer's 2-D y points down
     ang = np.linspace(0.0, 2.0 * np.pi, 361)
     rec.log(ARM_ENTITIES["constraint"], rr.LineStrips2D([np.stack([R * np.cos(ang), R * np.sin(ang)], 1)],
-                                                        colors=[[120, 120, 120]], radii=[0.002],
-                                                        labels=[f"constraint, R = {R:g} m"]), static=True)
+                                                        colors=[[120, 120, 120]], radii=[-1.0]), static=True)
     good = np.all(np.isfinite(tip), axis=1)
-    rec.log(ARM_ENTITIES["path"], rr.LineStrips2D([tip[good]], colors=[[90, 160, 255]], radii=[0.0015]), static=True)
-    rec.log(ARM_ENTITIES["links"], rr.LineStrips2D.from_fields(colors=[[230, 230, 230]], radii=[0.008]), static=True)
+    rec.log(ARM_ENTITIES["path"], rr.LineStrips2D([tip[good]], colors=[[90, 160, 255]], radii=[-1.0]), static=True)
+    rec.log(ARM_ENTITIES["links"], rr.LineStrips2D.from_fields(colors=[[230, 230, 230]], radii=[-2.5]), static=True)
     rec.send_columns(ARM_ENTITIES["links"], indexes=idx, columns=rr.LineStrips2D.columns(strips=chain))
-    rec.log(ARM_ENTITIES["joints"], rr.Points2D.from_fields(colors=[[255, 200, 60]], radii=[0.014]), static=True)
+    rec.log(ARM_ENTITIES["joints"], rr.Points2D.from_fields(colors=[[255, 200, 60]], radii=[-5.0]), static=True)
     rec.send_columns(ARM_ENTITIES["joints"], indexes=idx,
                      columns=rr.Points2D.columns(positions=chain.reshape(-1, 2)).partition([3] * n))
-    rec.log(ARM_ENTITIES["tip"], rr.Points2D.from_fields(colors=[[90, 160, 255]], radii=[0.012],
-                                                         labels=["tip"]), static=True)
+    rec.log(ARM_ENTITIES["tip"], rr.Points2D.from_fields(colors=[[90, 160, 255]], radii=[-4.5]), static=True)
     rec.send_columns(ARM_ENTITIES["tip"], indexes=idx, columns=rr.Points2D.columns(positions=tip))
-    rec.log(ARM_ENTITIES["tip_desired"], rr.Points2D.from_fields(colors=[[80, 220, 120]], radii=[0.018],
-                                                                 labels=["desired tip"]), static=True)
+    rec.log(ARM_ENTITIES["tip_desired"], rr.Points2D.from_fields(colors=[[80, 220, 120]], radii=[-7.0]), static=True)
     rec.send_columns(ARM_ENTITIES["tip_desired"], indexes=idx, columns=rr.Points2D.columns(positions=tip_d))
-    rec.log(ARM_ENTITIES["force"], rr.Arrows2D.from_fields(colors=[[255, 90, 90]], radii=[0.004],
-                                                           labels=[f"contact force, 1 cm = {0.01 / scale:.3g} N"]),
+    rec.log(ARM_ENTITIES["force"], rr.Arrows2D.from_fields(colors=[[255, 90, 90]], radii=[-2.0]),
             static=True)
     rec.send_columns(ARM_ENTITIES["force"], indexes=idx,
                      columns=rr.Arrows2D.columns(origins=tip, vectors=force * scale))
+    return scale
 
 
 def _rulebase(rec, rb, sizes: list[int], subs: list[dict]) -> None:
