@@ -159,8 +159,8 @@ def _rule_lines(ax, runs, blocks, colors, ylabel):
     drew = False
     for i, run in enumerate(runs):
         rb = run.rulebase
-        if rb is None:
-            continue
+        if rb is None or run.compensator() not in ("neuro_fuzzy", ""):
+            continue             # no rule base, or one the controller does not use (compensator none/exact)
         t = rb["t"].to_numpy()
         first = True
         for k, n in enumerate(run.rule_sizes, start=1):
@@ -174,7 +174,7 @@ def _rule_lines(ax, runs, blocks, colors, ylabel):
         drew = True
     if not drew:
         comp = ", ".join(sorted({r.compensator() or "?" for r in runs}))
-        ax.text(0.5, 0.5, f"no rule base (compensator: {comp})", ha="center", va="center", transform=ax.transAxes)
+        ax.text(0.5, 0.5, f"no rule base in use (compensator: {comp})", ha="center", va="center", transform=ax.transAxes)
     ax.set_ylabel(ylabel)
     ax.set_xlabel("t [s]")
 
@@ -376,7 +376,8 @@ def study_figures(study: TableFolder) -> dict:
                 allv += list(h)
                 bars = ax.bar(np.arange(len(scen)) + (j - (len(ctrl) - 1) / 2) * width, np.nan_to_num(h, nan=0.0),
                               width * 0.95, color=colors[j], label=c)
-                bars.set_gid(f"{m}|{c}")
+                for b_ in bars:
+                    b_.set_gid(f"{m}|{c}")
                 for b_, v in zip(bars, h):
                     if not np.isfinite(v):
                         ax.text(b_.get_x() + b_.get_width() / 2, 0, "n/a", ha="center", va="bottom", fontsize=6,
