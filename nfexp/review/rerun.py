@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .entities import (APP_ID, ARM, ARM_ENTITIES, PLANE, SUMMARY, TIMELINE, mf_entity, rule_columns,
+from .entities import (APP_ID, ARM_ENTITIES, PLANE, SUMMARY, TIMELINE, mf_entity, rule_columns,
                        rule_entity, signal_entity, signal_label, signal_unit)
 from .folders import RunFolder, ReviewError
 
