@@ -106,15 +106,18 @@ def run(file: str = typer.Argument(..., metavar="FILE", help="experiment YAML fi
         set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
         out: Optional[str] = typer.Option(None, "--out", metavar="DIR", help="base results folder (default: output.dir of the file)"),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="print only the run folder (no progress bar)"),
-        dry_run: bool = typer.Option(False, "--dry-run", help="check the file and print what the run would cost; run nothing")):
+        dry_run: bool = typer.Option(False, "--dry-run", help="check the file and print what the run would cost; run nothing"),
+        rerun: bool = typer.Option(False, "--rerun", help="also write run.rrd, the Rerun recording (output.rerun)")):
     """Simulate an experiment; write results/<name>/<run-id>/ and print a summary.
 
     Ctrl-C or SIGTERM stops the run at its next chunk (within about 0.2 s), keeps every row so far
     and marks it interrupted (exit 130 / 143); a second Ctrl-C aborts at once.
     """
-    from .runs.folder import estimate, free_bytes, run_to_folder
+    from .review import run_to_folder          # runs' own, with the run.rrd hook registered
+    from .runs.folder import estimate, free_bytes
 
-    exp, _ = _prepare(file, set_ or [])      # every problem is reported before anything is written
+    # every problem is reported before anything is written
+    exp, _ = _prepare(file, (set_ or []) + (["output.rerun=true"] if rerun else []))
     where = out if out is not None else exp.output.dir
     why = writable_base(where)
     if why:
@@ -230,6 +233,10 @@ def schema(markdown: bool = typer.Option(False, "--markdown", help="the config r
     else:
         typer.echo(json.dumps(Experiment.model_json_schema(), indent=2))
 
+
+from .review.cli import register as _register_review  # noqa: E402  (rerun, view, screenshot, plot, report)
+
+_register_review(app)
 
 _COMMAND: list[str] | None = None
 """The command line the user typed, when run as the ``nfexp`` program (recorded in run.json)."""

@@ -41,6 +41,12 @@ from .provenance import git_commit, package_versions
 STATUSES = ("running", "ok", "diverged", "failed", "interrupted")
 
 
+#: hooks run once a run's files are written: ``key -> hook(folder, resolved experiment)``, whose
+#: result (a dict, or None) goes into run.json under ``key``.  Packages above runs register here
+#: (nfexp.review: "recording", the run.rrd of output.rerun), so runs imports nothing above itself.
+AFTER_WRITE: dict = {}
+
+
 @dataclass
 class Run:
     folder: Path
@@ -181,6 +187,12 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
         if interrupted:
             raise
         return Run(folder, "failed", record["message"], {}, record)
+    for key, hook in AFTER_WRITE.items():  # e.g. the Rerun recording (nfexp.review)
+        out = hook(folder, res)
+        if out is not None:
+            record[key] = out
+    if res.output.rerun and "recording" not in AFTER_WRITE:
+        record["recording"] = {"status": "skipped", "message": "output.rerun: nfexp.review is not loaded"}
     record["wall_s"] = time.perf_counter() - t_wall
     record["finished_utc"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
     write_json(folder / "run.json", record)
