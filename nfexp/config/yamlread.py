@@ -212,8 +212,11 @@ def parse(text: str) -> Parsed:
             return out
         except yaml.MarkedYAMLError as ex:
             mark = ex.problem_mark
-            what = ex.problem or str(ex).splitlines()[0]
-            out.problems.append(((), None, f"YAML syntax error: {what}", mark.line + 1 if mark else None))
+            if "single document" in (ex.context or ""):
+                what = "more than one YAML document (a '---' line): an experiment is a single document"
+            else:
+                what = f"YAML syntax error: {ex.problem or str(ex).splitlines()[0]}"
+            out.problems.append(((), None, what, mark.line + 1 if mark else None))
             return out
         except yaml.YAMLError as ex:
             out.problems.append(((), None, f"YAML error: {str(ex).splitlines()[0]}", None))

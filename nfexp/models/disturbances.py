@@ -27,11 +27,13 @@ _T = DISTURBANCE_TARGETS.code
 
 
 @jit
-def disturbance(t, DIST, NOISE, noise_dt, noise_t0):
+def disturbance(t, DIST, NOISE, noise_dt, noise_k0):
     """(tau_d1, tau_d2, force-measurement noise) at time t; torques in N m, noise in N/m.
 
-    NOISE[row, k] is the unit-RMS noise of row ``row`` at time noise_t0 + k noise_dt (linear
-    interpolation between grid points; the RK4 stage times are grid points).
+    NOISE[row, k] is the unit-RMS noise of row ``row`` at time (noise_k0 + k) noise_dt (linear
+    interpolation between grid points; the RK4 stage times are grid points).  The table's start is
+    an integer grid index, so t / noise_dt - noise_k0 is exact and a run cut into chunks gives the
+    same numbers as one in a single chunk.
     """
     td1 = 0.0
     td2 = 0.0
@@ -48,7 +50,7 @@ def disturbance(t, DIST, NOISE, noise_dt, noise_t0):
                                  + DIST[i, DT.phase])
         else:
             row = int(DIST[i, DT.noise_row])
-            zz = (t - noise_t0) / noise_dt
+            zz = t / noise_dt - noise_k0
             k = int(math.floor(zz))
             last = NOISE.shape[1] - 1
             if k >= last:

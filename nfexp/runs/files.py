@@ -94,22 +94,25 @@ def _unlink(p: Path) -> None:
 class ParquetStream:
     """Rows of float64 columns streamed to ``<path>.partial`` in row groups; :meth:`close` renames.
 
-    Memory is bounded by ``group_rows``.  If writing fails (a full disk), :meth:`abandon` deletes the
-    partial file; a file under the final name is always a complete, readable Parquet file.
+    Memory is bounded by ``group_bytes`` (a row group is written when that much is buffered: 16 MB
+    is 38 000 rows of the 54-column signal table, 7 700 of the 271-column rule base).  If writing
+    fails (a full disk), :meth:`abandon` deletes the partial file; a file under the final name is
+    always a complete, readable Parquet file.
     """
 
-    def __init__(self, path: Path, columns: list[str], group_rows: int = 65536):
+    def __init__(self, path: Path, columns: list[str], group_bytes: int = 16 * 2 ** 20):
         import pyarrow as pa
 
         self.path = Path(path)
         self.tmp = self.path.with_name(self.path.name + PARTIAL)
         self.columns = list(columns)
         self.schema = pa.schema([(c, pa.float64()) for c in self.columns])
-        self.group_rows = int(group_rows)
+        self.group_rows = max(256, int(group_bytes) // (8 * max(1, len(self.columns))))
         self._buf: list[np.ndarray] = []
         self._n_buf = 0
         self.rows = 0
         self._writer = None
+        self.broken = False            # a write failed: the partial file is never finished
 
     def _open(self):
         import pyarrow.parquet as pq
@@ -130,18 +133,33 @@ class ParquetStream:
     def flush(self) -> None:
         import pyarrow as pa
 
-        w = self._open()
-        if not self._buf:
-            return
-        block = np.concatenate(self._buf) if len(self._buf) > 1 else self._buf[0]
-        self._buf, self._n_buf = [], 0
-        w.write_table(pa.Table.from_arrays([pa.array(block[:, i]) for i in range(block.shape[1])], schema=self.schema))
+        if self.broken:
+            raise OSError(f"{self.tmp.name}: an earlier write failed")
+        try:
+            w = self._open()
+            if not self._buf:
+                return
+            block = np.concatenate(self._buf) if len(self._buf) > 1 else self._buf[0]
+            self._buf, self._n_buf = [], 0
+            w.write_table(pa.Table.from_arrays([pa.array(block[:, i]) for i in range(block.shape[1])],
+                                               schema=self.schema))
+        except BaseException:
+            self.broken = True
+            raise
 
     def close(self) -> Path:
-        """Write what is left, close, fsync, rename to the final name; returns it."""
+        """Write what is left, close, check the footer, fsync, rename to the final name; returns it."""
+        import pyarrow.parquet as pq
+
         self.flush()
-        self._writer.close()
-        self._writer = None
+        try:
+            self._writer.close()
+            self._writer = None
+            if pq.read_metadata(self.tmp).num_rows != self.rows:
+                raise OSError(f"{self.tmp.name}: the file does not hold the rows written")
+        except BaseException:
+            self.broken = True
+            raise
         finish(self.tmp, self.path)
         return self.path
 

@@ -18,6 +18,7 @@ A run folder is created exclusively, never reused.
 """
 from __future__ import annotations
 
+import json
 import os
 import platform
 import secrets
@@ -34,7 +35,7 @@ from ..config.loader import dump_yaml
 from ..layout import LIMITS
 from ..sim.engine import Simulation
 from ..version import __version__
-from .files import ParquetStream, write_json, write_text
+from .files import ParquetStream, jsonable, write_json, write_text
 from .metrics import MetricsAccumulator
 from .provenance import git_commit, package_versions
 
@@ -200,16 +201,27 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
 
 
 def _write_record_even_if_full(folder: Path, record: dict) -> None:
-    """Write the final run.json; on a full disk, free the run's partial files first and retry."""
+    """Write the final run.json; on a full disk, free the run's partial files and retry, and as a
+    last resort rewrite it in place (its blocks are already allocated)."""
     try:
         write_json(folder / "run.json", record)
+        return
     except OSError:
         for p in folder.glob("*.partial"):
             try:
                 p.unlink()
             except OSError:
                 pass
+    try:
         write_json(folder / "run.json", record)
+    except OSError:
+        text = json.dumps(jsonable(record), allow_nan=False, default=str).encode()
+        with open(folder / "run.json", "r+b") as f:
+            f.seek(0)
+            f.write(text)
+            f.truncate()
+            f.flush()
+            os.fsync(f.fileno())
 
 
 def free_bytes(path: Path) -> int | None:

@@ -35,8 +35,8 @@ def run_solve_ivp(x, n0, n1, n_steps, dt, every, rb_every, rtol, atol, LIM, Pc, 
     a, Rw, yc, yp, _, _ = ws
     dx = np.empty(x.shape[0])
     dummy = np.empty((1, log.shape[1]))
-    noise_t0 = n0 * dt
-    args = (Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_t0, a, Rw, yc, yp)
+    noise_k0 = 2.0 * n0
+    args = (Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp)
     n_end = min(n1, n_steps + 1)
     n_last = min(n_end, n_steps)               # the chunk integrates to this step's time
     budget = MAX_EVALS_PER_STEP * max(1, n_last - n0) + 1000

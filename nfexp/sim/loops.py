@@ -40,7 +40,7 @@ N_PO = len(PLANT_OUTPUTS)
 
 
 @jit
-def closed_loop(t, xp, z, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_t0, a, Rw, yc, dz):
+def closed_loop(t, xp, z, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, dz):
     """The continuous closed loop at (t, xp, z): outputs yc, dz/dt and (ddq1, ddq2, lam, h, td1, td2, noise).
 
     The one adapter that closes the algebraic loop through the measured force.  The controller's
@@ -51,7 +51,7 @@ def closed_loop(t, xp, z, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_t0, a, R
       3. the controller's force stage again at lam_meas = lam + noise: the outputs at the solution;
       4. the learning laws at that point.
     """
-    td1, td2, noise = disturbance(t, DIST, NOISE, noise_dt, noise_t0)
+    td1, td2, noise = disturbance(t, DIST, NOISE, noise_dt, noise_k0)
     controller_motion(t, xp[0], xp[1], xp[2], xp[3], z, Pc, NF, Rw, yc)
     controller_force(noise, Pc, yc)
     D1, D2 = force_feedthrough(Pc, yc)
@@ -119,14 +119,14 @@ def divergence(xp, lam, yc, LIM):
 
 
 @jit
-def rhs_continuous(t, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_t0, a, Rw, yc, yp, dx, log, row):
+def rhs_continuous(t, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, dx, log, row):
     """dx/dt of the continuous closed loop in x = [q, dq, z]; logs into log[row] when row >= 0.
 
     Returns the contact force lam solved at (t, x).
     """
     xp = x[:4]
     ddq1, ddq2, lam, h, td1, td2, noise = closed_loop(t, xp, x[4:], Pc, NF, Pp, SEG, DIST, NOISE, noise_dt,
-                                                      noise_t0, a, Rw, yc, dx[4:])
+                                                      noise_k0, a, Rw, yc, dx[4:])
     dx[0] = xp[2]
     dx[1] = xp[3]
     dx[2] = ddq1
@@ -172,14 +172,14 @@ def run_continuous(x, n0, n1, n_steps, dt, every, rb_every, LIM, Pc, NF, Pp, SEG
     ni = nx if int(Pc[PC.compensator]) == _NEURO_FUZZY else 4
     for i in range(ni, nx):
         xt[i] = x[i]
-    noise_t0 = n0 * dt
+    noise_k0 = 2.0 * n0
     row = 0
     rrow = 0
     n_end = min(n1, n_steps + 1)
     for n in range(n0, n_end):
         t = n * dt
         lr = row if n % every == 0 else -1
-        lam = rhs_continuous(t, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_t0, a, Rw, yc, yp, k1, log, lr)
+        lam = rhs_continuous(t, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k1, log, lr)
         if lr >= 0:
             row += 1
         if n % rb_every == 0:
@@ -193,13 +193,13 @@ def run_continuous(x, n0, n1, n_steps, dt, every, rb_every, LIM, Pc, NF, Pp, SEG
         h2 = 0.5 * dt
         for i in range(ni):
             xt[i] = x[i] + h2 * k1[i]
-        rhs_continuous(t + h2, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_t0, a, Rw, yc, yp, k2, log, -1)
+        rhs_continuous(t + h2, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k2, log, -1)
         for i in range(ni):
             xt[i] = x[i] + h2 * k2[i]
-        rhs_continuous(t + h2, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_t0, a, Rw, yc, yp, k3, log, -1)
+        rhs_continuous(t + h2, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k3, log, -1)
         for i in range(ni):
             xt[i] = x[i] + dt * k3[i]
-        rhs_continuous(t + dt, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_t0, a, Rw, yc, yp, k4, log, -1)
+        rhs_continuous(t + dt, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k4, log, -1)
         for i in range(ni):
             x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return row, rrow, _OK, n_end
@@ -228,9 +228,9 @@ def run_sampled(x, carry, n0, n1, n_steps, m, dt, every, rb_every, LIM, Pc, NF, 
     dz = X[2, :5 * NR]
     td = X[3, :6].reshape((3, 2))
     work = X[5:10, :4]
-    noise_t0 = n0 * dt
+    noise_k0 = 2.0 * n0
     if n0 == 0:
-        closed_loop(0.0, xp, z, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_t0, a, Rw, yc, dz)
+        closed_loop(0.0, xp, z, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, dz)
         carry[SC.u1] = yc[CO.u1]
         carry[SC.u2] = yc[CO.u2]
         carry[SC.lam_meas] = 0.0
@@ -246,7 +246,7 @@ def run_sampled(x, carry, n0, n1, n_steps, m, dt, every, rb_every, LIM, Pc, NF, 
         t = n * dt
         tick = n % m == 0
         if tick:
-            td1, td2, noise = disturbance(t, DIST, NOISE, noise_dt, noise_t0)
+            td1, td2, noise = disturbance(t, DIST, NOISE, noise_dt, noise_k0)
             plant_segment(t, SEG, a)
             lam_prev = plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], u1, u2, td1, td2, 0.0, 0.0)[2]
             lam_meas = lam_prev + noise
@@ -256,7 +256,7 @@ def run_sampled(x, carry, n0, n1, n_steps, m, dt, every, rb_every, LIM, Pc, NF, 
             u2 = yc[CO.u2]
             code = divergence(xp, lam_prev, yc, LIM)
         if n % every == 0:
-            td1, td2, _ = disturbance(t, DIST, NOISE, noise_dt, noise_t0)
+            td1, td2, _ = disturbance(t, DIST, NOISE, noise_dt, noise_k0)
             plant_segment(t, SEG, a)
             ddq1, ddq2, lam, h = plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], u1, u2, td1, td2, 0.0, 0.0)
             plant_outputs(xp, Pp, ddq1, ddq2, lam, h, yp)
@@ -279,7 +279,7 @@ def run_sampled(x, carry, n0, n1, n_steps, m, dt, every, rb_every, LIM, Pc, NF, 
             carry[SC.u1], carry[SC.u2], carry[SC.lam_meas] = u1, u2, lam_meas
             return row, rrow, code, n_steps + 1
         for k in range(3):
-            td[k, 0], td[k, 1], _ = disturbance(t + 0.5 * k * dt, DIST, NOISE, noise_dt, noise_t0)
+            td[k, 0], td[k, 1], _ = disturbance(t + 0.5 * k * dt, DIST, NOISE, noise_dt, noise_k0)
         plant_rk4_step(t, dt, xp, u1, u2, td, Pp, SEG, a, work)
     carry[SC.u1] = u1
     carry[SC.u2] = u2
