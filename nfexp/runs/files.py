@@ -95,9 +95,11 @@ class ParquetStream:
     """Rows of float64 columns streamed to ``<path>.partial`` in row groups; :meth:`close` renames.
 
     Memory is bounded by ``group_bytes`` (a row group is written when that much is buffered: 16 MB
-    is 38 000 rows of the 54-column signal table, 7 700 of the 271-column rule base).  If writing
-    fails (a full disk), :meth:`abandon` deletes the partial file; a file under the final name is
-    always a complete, readable Parquet file.
+    is 38 000 rows of the 54-column signal table, 7 700 of the 271-column rule base).  A row group
+    is encoded and written by one background thread while the caller goes on (the compiled loops
+    release the GIL, so the two overlap); at most one group is in flight, and an error in it is
+    raised at the next write or at close.  If writing fails (a full disk), :meth:`abandon` deletes
+    the partial file; a file under the final name is always a complete, readable Parquet file.
     """
 
     def __init__(self, path: Path, columns: list[str], group_bytes: int = 16 * 2 ** 20):
@@ -113,6 +115,8 @@ class ParquetStream:
         self.rows = 0
         self._writer = None
         self.broken = False            # a write failed: the partial file is never finished
+        self._pool = None
+        self._pending = None
 
     def _open(self):
         import pyarrow.parquet as pq
@@ -130,28 +134,55 @@ class ParquetStream:
         if self._n_buf >= self.group_rows:
             self.flush()
 
-    def flush(self) -> None:
+    def _wait(self) -> None:
+        """Wait for the row group in flight; raise its error."""
+        if self._pending is not None:
+            pending, self._pending = self._pending, None
+            try:
+                pending.result()
+            except BaseException:
+                self.broken = True
+                raise
+
+    def _write_group(self, columns: np.ndarray) -> None:
         import pyarrow as pa
 
+        self._writer.write_table(pa.Table.from_arrays([pa.array(c) for c in columns], schema=self.schema))
+
+    def flush(self) -> None:
         if self.broken:
             raise OSError(f"{self.tmp.name}: an earlier write failed")
+        self._wait()
         try:
-            w = self._open()
+            self._open()
             if not self._buf:
                 return
             block = np.concatenate(self._buf) if len(self._buf) > 1 else self._buf[0]
             self._buf, self._n_buf = [], 0
-            w.write_table(pa.Table.from_arrays([pa.array(block[:, i]) for i in range(block.shape[1])],
-                                               schema=self.schema))
+            columns = np.ascontiguousarray(block.T)          # one contiguous array a column: no copy in arrow
+            if self._pool is None:
+                from concurrent.futures import ThreadPoolExecutor
+
+                self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="parquet")
+            self._pending = self._pool.submit(self._write_group, columns)
         except BaseException:
             self.broken = True
             raise
+
+    def _shutdown(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+            self._pool = None
 
     def close(self) -> Path:
         """Write what is left, close, check the footer, fsync, rename to the final name; returns it."""
         import pyarrow.parquet as pq
 
-        self.flush()
+        try:
+            self.flush()
+            self._wait()
+        finally:
+            self._shutdown()
         try:
             self._writer.close()
             self._writer = None
@@ -165,6 +196,11 @@ class ParquetStream:
 
     def abandon(self) -> None:
         """Give up: close if possible and remove the partial file."""
+        try:
+            self._wait()
+        except BaseException:  # noqa: BLE001 - it failed: that is why we give up
+            pass
+        self._shutdown()
         try:
             if self._writer is not None:
                 self._writer.close()
