@@ -17,12 +17,21 @@ from __future__ import annotations
 import numpy as np
 
 
+KEYS = ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "b1", "b2", "g")
+
+
 def phys_from_yaml(cfg: dict) -> dict:
     """The physical data from a resolved config (dict loaded from config.resolved.yaml)."""
     pl = cfg["plant"]
-    keys = ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "b1", "b2", "g")
-    out = {k: float(pl[k]) for k in keys}
+    out = {k: float(pl[k]) for k in KEYS}
     out["R"] = float(cfg["constraint"]["radius"])
+    return out
+
+
+def phys_of(exp) -> dict:
+    """The same from a validated experiment object (its plant's physical data and the radius)."""
+    out = {k: float(getattr(exp.plant, k)) for k in KEYS}
+    out["R"] = float(exp.constraint.radius)
     return out
 
 

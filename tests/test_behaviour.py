@@ -14,13 +14,6 @@ from conftest import experiment, run
 DT = 1e-3
 
 
-def _phys(exp):
-    pl = exp.plant
-    p = {k: float(getattr(pl, k)) for k in ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "b1", "b2", "g")}
-    p["R"] = exp.constraint.radius
-    return p
-
-
 # ----------------------------------------------------------------------------- torque disturbances
 
 
@@ -97,7 +90,7 @@ def test_force_noise_enters_the_sensor_not_the_plant(mode):
         assert np.all(noise[t < 0.2] == 0.0)
     assert np.sqrt(np.mean(noise[late] ** 2)) == pytest.approx(rms, rel=0.12)
     assert np.all(df[["tau_d1", "tau_d2"]].to_numpy() == 0.0)
-    p = _phys(exp)
+    p = _arm.phys_of(exp)
     _, J = _arm.constraint(p, df["q1"].to_numpy(), df["q2"].to_numpy())
     KF = exp.controller.gains.K_F
     lam_d, lam_meas = df["lam_d"].to_numpy(), df["lam_meas"].to_numpy()
@@ -118,7 +111,7 @@ def test_parameter_change_acts_on_the_plant():
     q1, q2, dq1, dq2 = (df[c].to_numpy() for c in ("q1", "q2", "dq1", "dq2"))
     ddq = df[["ddq1", "ddq2"]].to_numpy()
     u, lam = df[["u1", "u2"]].to_numpy(), df["lam"].to_numpy()
-    _, J = _arm.constraint(_phys(exp), q1, q2)
+    _, J = _arm.constraint(_arm.phys_of(exp), q1, q2)
 
     def residual(a):
         # eq. 2.5 in the lumped parameters, written out here

@@ -19,13 +19,6 @@ def _rms(x):
     return float(np.sqrt(np.mean(x * x)))
 
 
-def _phys(exp):
-    pl = exp.plant
-    p = {k: float(getattr(pl, k)) for k in ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "b1", "b2", "g")}
-    p["R"] = exp.constraint.radius
-    return p
-
-
 # ----------------------------------------------------------------------------- closed loop
 
 
@@ -127,7 +120,7 @@ def _own_closed_loop(exp, x, t):
     from nfexp.config import dump_yaml
 
     cfg = yaml.safe_load(dump_yaml(exp))
-    p = _phys(exp)
+    p = _arm.phys_of(exp)
     q, dq = x[:2], x[2:4]
     NR = (x.size - 4) // 5
     W, C, R = x[4:4 + NR], np.stack([x[4 + NR:4 + 2 * NR], x[4 + 2 * NR:4 + 3 * NR]], 1), \
@@ -213,7 +206,7 @@ def test_force_gain_changes_rates_by_the_E_term_only():
     assert row0["u1"] == row1["u1"] and row0["lam"] == row1["lam"]
     s, lam_err = row0["s"], row0["lam_d"] - row0["lam"]
     assert abs(lam_err) > 1e-3                                # the force term is really exercised
-    _, J = _arm.constraint(_phys(ex0), np.array([x[0]]), np.array([x[1]]))
+    _, J = _arm.constraint(_arm.phys_of(ex0), np.array([x[0]]), np.array([x[1]]))
     dE = -30.0 * (1 + ex0.controller.gains.K_F) * J[0] * lam_err / np.mean(ex0.controller.gains.K_D)
     np.testing.assert_allclose([row1["E1"] - s, row1["E2"] - s], dE, rtol=1e-9)
     # the rates are linear in E apart from the leakage, which uses ||L s|| in both

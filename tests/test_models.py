@@ -138,8 +138,7 @@ def test_plant_solve_is_the_constrained_dynamics(radius, elbow):
     sets = [f"constraint.radius={radius}", f"constraint.elbow={elbow}"]
     exp = experiment("headline", sets)
     pl = packed("headline", sets).plant
-    p = {k: float(getattr(exp.plant, k)) for k in ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "b1", "b2", "g")}
-    p["R"] = radius
+    p = _arm.phys_of(exp)
     rng = np.random.default_rng(5)
     a = np.empty(7)
     al, be = exp.simulation.baumgarte.alpha, exp.simulation.baumgarte.beta

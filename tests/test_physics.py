@@ -199,9 +199,7 @@ def _energy_drift(dt, extra=()):
     r = simulate(exp)
     assert r.status == "ok", r.message
     df = r.signals
-    pl = exp.plant
-    p = {k: float(getattr(pl, k)) for k in ("m1", "m2", "l1", "l2", "lc1", "lc2", "I1", "I2", "b1", "b2", "g")}
-    p["R"] = exp.constraint.radius
+    p = _arm.phys_of(exp)
     q = [df[c].to_numpy() for c in ("q1", "q2", "dq1", "dq2")]
     E = _arm.energy(p, *q)
     T = _arm.energy({**p, "g": 0.0}, *q)           # kinetic part alone
