@@ -349,6 +349,7 @@ struct Model {
     double in[CI_N];         /* inputs q1, q2, dq1, dq2, lam (measured) */
     double y[CO_N + NSUB_ALLOC];   /* the outputs at (time, inputs, state) */
     double yh[CO_N + NSUB_ALLOC];  /* CONTROLLER_DELAY 1: the outputs computed in the last step, held */
+    double extra[2];               /* max_control, max_weights (simulation.limits) */
     int stale;
     model_log_fn log;
     void *env;
@@ -386,6 +387,7 @@ double *model_real(Model *m, int kind, int index)
     case KIND_STATE: return index < 5 * N_RULES ? &m->z[index] : NULL;
     case KIND_INPUT: return index < CI_N ? &m->in[index] : NULL;
     case KIND_OUTPUT: return index < CO_N + N_SUB ? (CONTROLLER_DELAY ? &m->yh[index] : &m->y[index]) : NULL;
+    case KIND_EXTRA: return index < 2 ? &m->extra[index] : NULL;
     default: return NULL;
     }
 }
@@ -447,6 +449,15 @@ static int evaluate(Model *m)
                    i < CO_N ? "u or one of its parts" : "ghat", m->y[i]);
             return 1;
         }
+    }
+    if (fmax(fabs(m->y[CO_u1]), fabs(m->y[CO_u2])) > m->extra[0]) {
+        report(m, "the controller diverged: |%s| = %g N m exceeds max_control", "u",
+               fmax(fabs(m->y[CO_u1]), fabs(m->y[CO_u2])));
+        return 1;
+    }
+    if (m->y[CO_W_norm] > m->extra[1]) {
+        report(m, "the rule base diverged: %s = %g N m exceeds max_weights", "||W||", m->y[CO_W_norm]);
+        return 1;
     }
     m->stale = 0;
     return 0;

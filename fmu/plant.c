@@ -133,7 +133,7 @@ struct Model {
     double xp[XP_N];             /* state q1, q2, dq1, dq2 */
     double in[PI_N];             /* inputs u1, u2, tau_d1, tau_d2 */
     double yp[PO_N];
-    double extra[1];             /* max_speed */
+    double extra[2];             /* max_speed, max_force (simulation.limits) */
     int substeps;
     double a[7];
     int stale;
@@ -169,7 +169,7 @@ double *model_real(Model *m, int kind, int index)
     case KIND_START: return index < XP_N ? &m->xp0[index] : NULL;
     case KIND_INPUT: return index < PI_N ? &m->in[index] : NULL;
     case KIND_OUTPUT: return index < PO_N ? &m->yp[index] : NULL;
-    case KIND_EXTRA: return index < 1 ? &m->extra[index] : NULL;
+    case KIND_EXTRA: return index < 2 ? &m->extra[index] : NULL;
     default: return NULL;
     }
 }
@@ -245,6 +245,12 @@ int model_update(Model *m)
     nfexp_plant_outputs(m->xp, m->P, s[0], s[1], s[2], s[3], m->yp);
     if (!isfinite(m->yp[PO_lam])) {
         snprintf(buf, sizeof buf, "the contact force is not finite at t = %g s (singular constraint Jacobian)", m->time);
+        report(m, buf);
+        return 1;
+    }
+    if (fabs(m->yp[PO_lam]) > m->extra[1]) {
+        snprintf(buf, sizeof buf, "the plant diverged at t = %g s: |lam| = %g N/m > max_force = %g N/m",
+                 m->time, fabs(m->yp[PO_lam]), m->extra[1]);
         report(m, buf);
         return 1;
     }

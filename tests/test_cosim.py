@@ -370,7 +370,7 @@ def test_the_readme_ecospy_example_runs(tmp_path):
 def test_a_diverging_cosim_keeps_its_samples_and_says_so(tmp_path):
     """The plant FMU stops with an error status (|dq| > max_speed): exit 1, the rows up to there kept."""
     out = tmp_path / "res"
-    r = _invoke("cosim", EXPERIMENTS / "headline-cosim.yaml", "--out", out, "-q", "--set", "simulation.max_speed=0.2",
+    r = _invoke("cosim", EXPERIMENTS / "headline-cosim.yaml", "--out", out, "-q", "--set", "simulation.limits.speed=0.2",
                 "--set", "simulation.t_end=6.0")
     assert r.exit_code == 1, r.output
     folder = next(out.glob("headline-cosim/*"))
@@ -381,7 +381,7 @@ def test_a_diverging_cosim_keeps_its_samples_and_says_so(tmp_path):
     # nfexp run stops at the same place (it logs the first offending sample too)
     from nfexp.sim import simulate
 
-    ref = simulate(experiment("headline-cosim", ["simulation.max_speed=0.2", "simulation.t_end=6.0"]))
+    ref = simulate(experiment("headline-cosim", ["simulation.limits.speed=0.2", "simulation.t_end=6.0"]))
     assert ref.status == "diverged" and len(ref.signals) == len(ts) + 1
     assert np.array_equal(ref.signals["q1"].to_numpy()[:-1], ts["q1"].to_numpy())
 

@@ -17,7 +17,14 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from ..layout import (COMPENSATORS, CONSTRAINTS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ELBOWS, FORCE_PROFILES,
                       PATH_MOTIONS, PATH_PROFILES, PLANT_INPUTS, PLANT_OUTPUTS,
                       SIGNALS, TARGETS)
-from .errors import PathError
+from .errors import PathError, PathErrors
+
+#: the most steps a run may have (a run streams to disk, so this bounds time, not memory)
+MAX_STEPS = 10_000_000_000
+#: the lowest noise bandwidth, relative to the noise grid's sample rate 2 / dt
+NOISE_MIN_BANDWIDTH = 1e-5
+#: the most rules a rule base may have (the controller's state is 5 values a rule)
+MAX_RULES = 20_000
 
 
 class Strict(BaseModel):
@@ -92,6 +99,12 @@ class Plant(Strict):
 
     @model_validator(mode="after")
     def _fill(self):
+        try:
+            return self._fill_defaults()
+        except (OverflowError, ZeroDivisionError):
+            raise ValueError("the data overflow (far too large or too small to compute with)") from None
+
+    def _fill_defaults(self):
         a_given = [getattr(self, f"a{i}") is not None for i in range(1, 8)]
         phys = ["m1", "m2", "lc1", "lc2", "I1", "I2", "b1", "b2"]
         if any(a_given):
@@ -101,7 +114,7 @@ class Plant(Strict):
             given = [p for p in phys if getattr(self, p) is not None]
             if given:
                 raise ValueError(f"give either a1..a7 or the physical data, not both (also given: {', '.join(given)})")
-            a1, a2, a3 = self.a1, self.a2, self.a3
+            a1, a2, a3 = finite_lumped(self)[:3]
             if not (a1 > 0 and a3 > 0 and a1 * a3 - a2 * a2 > 0):
                 raise ValueError(
                     f"the mass matrix is not positive definite for every q: need a1 > 0, a3 > 0 and "
@@ -127,7 +140,7 @@ class Plant(Strict):
             self.b1 = 0.2
         if self.b2 is None:
             self.b2 = 0.2
-        a1, a2, a3 = self.lumped()[:3]
+        a1, a2, a3 = finite_lumped(self)[:3]
         if not (a1 * a3 - a2 * a2 > 0):
             raise ValueError(f"the mass matrix is singular (a1*a3 - a2^2 = {a1 * a3 - a2 * a2:g})")
         return self
@@ -138,6 +151,18 @@ class Plant(Strict):
 
 
 _A_NAMES = tuple(f"a{i}" for i in range(1, 8))
+
+
+def finite_lumped(m) -> tuple[float, ...]:
+    """m.lumped(), refused (ValueError) when a value overflows or is not finite."""
+    try:
+        a = m.lumped()
+        ok = all(math.isfinite(v) for v in a) and all(math.isfinite(v * v) for v in a[:3])
+    except (OverflowError, ZeroDivisionError):
+        ok = False
+    if not ok:
+        raise ValueError("the lumped parameters a1..a7 (eq. 2.5) overflow: the data are far too large")
+    return a
 _PHYS = ("m1", "m2", "lc1", "lc2", "I1", "I2", "b1", "b2")
 
 
@@ -409,7 +434,10 @@ class NominalModel(Strict):
         for n in ("l1", "l2", "g", "payload"):
             if getattr(self, n) is None:
                 setattr(self, n, getattr(plant, n))
-        a1, a2, a3, a4, a5 = self.lumped()[:5]
+        try:
+            a1, a2, a3, a4, a5 = finite_lumped(self)[:5]
+        except ValueError as ex:
+            raise PathError(("controller", "model"), None, str(ex)) from None
         if not (a1 > 0 and a3 > 0 and a1 * a3 - a2 * a2 > 0):
             raise PathError(("controller", "model"), None,
                             f"the believed mass matrix is not positive definite: need a1 > 0, a3 > 0 and "
@@ -516,6 +544,16 @@ class Initial(Strict):
                                  "this at t = 0, so h(0) != 0; the Baumgarte terms pull the tip back")
 
 
+class Limits(Strict):
+    """Divergence limits: the constraint holds the arm, so the force, the control and the rule base
+    can blow up while the joints look calm; each is bounded."""
+
+    speed: float = F(100.0, "rad/s", gt=0, description="largest joint speed |dq1|, |dq2|")
+    force: float = F(1e6, "N/m", gt=0, description="largest contact force |lam|")
+    control: float = F(1e6, "N m", gt=0, description="largest control |u1|, |u2|")
+    weights: float = F(1e6, "N m", gt=0, description="largest norm of the conclusions ||W||")
+
+
 class Simulation(Strict):
     t_end: float = F(10.0, "s", gt=0, description="simulated time")
     dt: float = F(0.001, "s", gt=0, description="integration step (and the output step)")
@@ -532,13 +570,15 @@ class Simulation(Strict):
     atol: float = F(1e-12, "", gt=0, description="solve_ivp only: absolute tolerance")
     baumgarte: Baumgarte = F(default_factory=Baumgarte, description="constraint stabilisation in the KKT solve")
     initial: Initial = F(default_factory=Initial, description="initial state")
-    max_speed: float = F(100.0, "rad/s", gt=0, description="a run whose |dq| exceeds this (or turns non-finite) is stopped as diverged")
+    limits: Limits = F(default_factory=lambda: Limits(), description="a run that crosses one of these (or turns "
+                       "non-finite) is stopped as diverged, keeping its rows")
 
 
 class Output(Strict):
     dir: str = F("results", description="base folder; the run goes to <dir>/<name>/<run-id>/")
-    every: int = F(1, "", ge=1, description="write every n-th step to timeseries.parquet")
-    rulebase_every: int = F(10, "", ge=1, description="write the weights, centres and widths every n-th step to rulebase.parquet")
+    every: int = F(1, "", ge=1, le=10**12, description="write every n-th step to timeseries.parquet")
+    rulebase_every: int = F(10, "", ge=1, le=10**12, description="write the weights, centres and widths every n-th step to rulebase.parquet")
+    rerun: bool = F(False, description="also write run.rrd, the Rerun recording of the run folder (nfexp view RUN_DIR opens it)")
 
 
 class CosimModel(Strict):
@@ -585,7 +625,8 @@ class Metrics(Strict):
 
 
 class Experiment(Strict):
-    name: str = F("experiment", description="names the results folder", pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+    name: str = F("experiment", description="names the results folder", pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$",
+                  max_length=100)
     description: str = F("", description="free text")
     seed: int = F(0, "", ge=0, description="seed of every random element (noise)")
     plant: Plant = F(default_factory=Plant, description="plant data (eq. 2.5)")
@@ -600,61 +641,89 @@ class Experiment(Strict):
 
     @model_validator(mode="after")
     def _cross(self):
+        """Checks across sections; every problem found is raised at once (PathErrors)."""
+        errs: list[PathError] = []
         p, c, s = self.plant, self.constraint, self.simulation
+        geo = (("plant",), ("constraint",))
         lo, hi = abs(p.l1 - p.l2), p.l1 + p.l2
         if not (lo < c.radius < hi):
-            raise PathError(("constraint", "radius"), c.radius,
-                             f"unreachable: need |l1 - l2| < R < l1 + l2, i.e. {lo:g} < R < {hi:g} m")
+            errs.append(PathError(("constraint", "radius"), c.radius,
+                                  f"unreachable: need |l1 - l2| < R < l1 + l2, i.e. {lo:g} < R < {hi:g} m", geo))
         nm = self.controller.model
-        nm.fill_from(p)
-        lo, hi = abs(nm.l1 - nm.l2), nm.l1 + nm.l2
-        if not (lo < c.radius < hi):
-            which = "l1" if nm.l1 != p.l1 else "l2"
-            raise PathError(("controller", "model", which), getattr(nm, which),
-                             f"the controller's model cannot reach the circle: need |l1 - l2| < R < l1 + l2, "
-                             f"i.e. {lo:g} < R = {c.radius:g} < {hi:g} m")
+        try:
+            nm.fill_from(p)
+        except (OverflowError, ZeroDivisionError):
+            errs.append(PathError(("controller", "model"), None, "the believed data overflow",
+                                  (("controller", "model"), ("plant",))))
+        except PathError as ex:
+            ex.depends = (("controller", "model"), ("plant",))
+            errs.append(ex)
+        else:
+            lo, hi = abs(nm.l1 - nm.l2), nm.l1 + nm.l2
+            if (nm.l1, nm.l2) != (p.l1, p.l2) and not (lo < c.radius < hi):
+                which = "l1" if nm.l1 != p.l1 else "l2"
+                errs.append(PathError(("controller", "model", which), getattr(nm, which),
+                                      f"the controller's model cannot reach the circle: need |l1 - l2| < R < l1 + l2, "
+                                      f"i.e. {lo:g} < R = {c.radius:g} < {hi:g} m", geo + (("controller", "model"),)))
         seen: dict[tuple, int] = {}
         for i, d in enumerate(self.disturbances):
             if d.type in ("torque_noise", "force_noise"):
                 key = noise_identity(d)
                 if key in seen:
-                    raise PathError(("disturbances", i, "seed"), d.seed,
-                                     f"the same noise as disturbances[{seen[key]}] (same type, target and seed): "
-                                     f"give one of them its own seed")
+                    errs.append(PathError(("disturbances", i, "seed"), d.seed,
+                                          f"the same noise as disturbances[{seen[key]}] (same type, target and seed): "
+                                          f"give one of them its own seed"))
                 seen[key] = i
+                fs = 2.0 / s.dt               # the noise grid (the RK4 stage times)
+                if d.bandwidth < NOISE_MIN_BANDWIDTH * fs:
+                    errs.append(PathError(("disturbances", i, "bandwidth"), d.bandwidth,
+                                          f"below {NOISE_MIN_BANDWIDTH:g} x the noise grid's rate ({fs:g} Hz at dt = "
+                                          f"{s.dt:g} s), i.e. {NOISE_MIN_BANDWIDTH * fs:g} Hz: a drift, not noise "
+                                          f"(its filter would need a longer start than it is worth)",
+                                          (("disturbances",), ("simulation",))))
         n = s.t_end / s.dt
-        if not n <= 50_000_000.5:  # (also catches an overflow to inf)
-            raise PathError(("simulation", "dt"), s.dt, "more than 5e7 steps")
-        if abs(n - round(n)) > 1e-6 * max(1.0, n):
-            raise PathError(("simulation", "t_end"), s.t_end, f"must be a whole number of steps dt = {s.dt:g} s")
+        if not n <= MAX_STEPS + 0.5:  # (also catches an overflow to inf)
+            errs.append(PathError(("simulation", "dt"), s.dt, f"more than 1e10 steps (t_end / dt = {n:.3g})"))
+        elif abs(n - round(n)) > 1e-6 * max(1.0, n):
+            errs.append(PathError(("simulation", "t_end"), s.t_end, f"must be a whole number of steps dt = {s.dt:g} s"))
         if s.controller_dt is not None:
             if s.controller != "sampled":
-                raise PathError(("simulation", "controller_dt"), s.controller_dt, "only used with controller: sampled")
-            m = s.controller_dt / s.dt
-            if m < 1 - 1e-9 or abs(m - round(m)) > 1e-6:
-                raise PathError(("simulation", "controller_dt"), s.controller_dt,
-                                 f"must be a whole multiple of dt = {s.dt:g} s")
+                errs.append(PathError(("simulation", "controller_dt"), s.controller_dt, "only used with controller: sampled"))
+            else:
+                m = s.controller_dt / s.dt
+                if m < 1 - 1e-9 or abs(m - round(m)) > 1e-6:
+                    errs.append(PathError(("simulation", "controller_dt"), s.controller_dt,
+                                          f"must be a whole multiple of dt = {s.dt:g} s"))
         if s.delay != 0 and s.controller != "sampled":
-            raise PathError(("simulation", "delay"), s.delay, "only used with controller: sampled")
+            errs.append(PathError(("simulation", "delay"), s.delay, "only used with controller: sampled"))
         if s.integrator == "solve_ivp" and s.controller == "sampled":
-            raise PathError(("simulation", "integrator"), s.integrator, "solve_ivp is for controller: continuous only")
+            errs.append(PathError(("simulation", "integrator"), s.integrator, "solve_ivp is for controller: continuous only"))
         comp = self.controller.compensator
-        if comp.subsystems is not None:
+        cc = (("controller", "compensator"),)
+        if comp.subsystems is not None and sum(b.inputs[0].n * b.inputs[1].n for b in comp.subsystems) > MAX_RULES:
+            errs.append(PathError(("controller", "compensator", "subsystems"), None,
+                                  f"more than {MAX_RULES} rules in all", cc))
+        elif comp.subsystems is not None:
             for i, sub in enumerate(comp.subsystems):
                 nr = sub.inputs[0].n * sub.inputs[1].n
+                at = ("controller", "compensator", "subsystems", i, "weights")
                 if comp.initial_weights == "explicit":
                     if sub.weights is None:
-                        raise PathError(("controller", "compensator", "subsystems", i, "weights"), None,
-                                         "initial_weights: explicit needs weights on every subsystem")
-                    if len(sub.weights) != nr:
-                        raise PathError(("controller", "compensator", "subsystems", i, "weights"),
-                                         sub.weights, f"needs n1*n2 = {nr} values")
+                        errs.append(PathError(at, None, "initial_weights: explicit needs weights on every subsystem", cc))
+                    elif len(sub.weights) != nr:
+                        errs.append(PathError(at, sub.weights, f"needs n1*n2 = {nr} values", cc))
                 elif sub.weights is not None:
-                    raise PathError(("controller", "compensator", "subsystems", i, "weights"), sub.weights,
-                                     "weights are only read with initial_weights: explicit")
+                    errs.append(PathError(at, sub.weights, "weights are only read with initial_weights: explicit", cc))
         elif comp.initial_weights == "explicit":
-            raise PathError(("controller", "compensator", "initial_weights"), "explicit",
-                             "needs subsystems with weights")
+            errs.append(PathError(("controller", "compensator", "initial_weights"), "explicit",
+                                  "needs subsystems with weights", cc))
+        g = self.controller.gains
+        if comp.type == "neuro_fuzzy" and self.controller.adaptation.force_gain > 0 and not sum(g.K_D) > 0:
+            errs.append(PathError(("controller", "gains", "K_D"), list(g.K_D),
+                                  "the force-augmented law (adaptation.force_gain > 0) divides by the mean K_D: "
+                                  "give K_D > 0", (("controller",),)))
+        if errs:
+            raise PathErrors(errs)
         return self
 
 

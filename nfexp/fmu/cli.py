@@ -85,9 +85,9 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
           quiet: bool = typer.Option(False, "--quiet", "-q", help="print only the run folder")):
     """Co-simulate the controller and the plant (FMUs or Python) with a fixed-step master; write a run folder."""
     from .build import FmuBuildError, compiler
-    from .master import CosimError, check_sides, cosimulate
+    from .master import CosimError, CosimSimulation, check_sides
     from .scheme import force_loop_warnings
-    from ..runs import run_to_folder
+    from ..review import run_to_folder     # runs.run_to_folder with the output.rerun hook registered
 
     if fmi is not None:
         _fmi(fmi)
@@ -107,10 +107,10 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
         raise _err(f"cannot create the results folder {base} ({ex.strerror})")
     extra: dict = {}
 
-    def simulator(res, folder):
-        return cosimulate(res, controller, plant, fmi, folder=folder, record=extra)
+    def simulation(res, folder):
+        return CosimSimulation(res, controller, plant, fmi, folder=folder, record=extra)
 
-    r = run_to_folder(exp, base, command=_HOOKS["command"](), simulator=simulator, extra=extra)
+    r = run_to_folder(exp, base, command=_HOOKS["command"](), simulation=simulation, extra=extra)
     if quiet:
         typer.echo(str(r.folder))
     else:

@@ -34,14 +34,15 @@ import numpy as np
 
 from ..build.pack import Packed, pack
 from ..jit import jit
-from ..layout import (CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, NF as NFC, PLANT_INPUTS, PLANT_OUTPUTS, PO,
+from ..layout import (CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, NF as NFC, PLANT_INPUTS, PLANT_OUTPUTS, PO,
                       SG_N, rulebase_names, signal_names)
 from ..models.controller import controller_derivative, controller_outputs, tracking_signals
 from ..models.disturbances import disturbance
 from ..models.plant import plant_outputs, plant_rk4_step, plant_segment, plant_solve
 from ..sim.loops import log_row, workspace
+from ..sim.engine import Chunk
 from ..sim.result import SimResult
-from .spec import ModelSpec, controller_spec, initial_exchange, plant_spec
+from .spec import ModelSpec, controller_spec, initial_exchange, noise_table, plant_spec
 
 #: what the master reads from the plant, in this order (the first five are the controller's inputs)
 PLANT_READ = ("q1", "q2", "dq1", "dq2", "lam") + tuple(n for n in PLANT_OUTPUTS.names
@@ -90,8 +91,11 @@ class PyController(_Side):
     True: the outputs computed in the last step, held (exported with delay 1).
     """
 
-    def __init__(self, pk: Packed, held: bool = False):
+    def __init__(self, pk: Packed, held: bool = False, limits=None):
+        from ..config.schema import Limits
+
         ctl = pk.controller
+        self.limits = limits if limits is not None else Limits()
         self.held = held
         self.feedthrough = not held
         self.P, self.NF, self.z = ctl.P.copy(), ctl.NF, ctl.z0.copy()
@@ -115,6 +119,13 @@ class PyController(_Side):
             u = self.u
             controller_outputs(self.t, u[0], u[1], u[2], u[3], u[4], self.z, self.P, self.NF, self.Rw, self.y)
             self.stale = False
+            umax = max(abs(self.y[CO.u1]), abs(self.y[CO.u2]))
+            if not umax <= self.limits.control:
+                raise CosimError(f"the Python controller diverged at t = {self.t:g} s: |u| = {umax:g} N m "
+                                 f"exceeds simulation.limits.control")
+            if not self.y[CO.W_norm] <= self.limits.weights:
+                raise CosimError(f"the Python controller's rule base diverged at t = {self.t:g} s: ||W|| = "
+                                 f"{self.y[CO.W_norm]:g} N m exceeds simulation.limits.weights")
 
     def initialize(self) -> None:
         self._evaluate()
@@ -146,8 +157,9 @@ class PyController(_Side):
 class PyPlant(_Side):
     """The Python plant (:mod:`nfexp.models.plant`): RK4 sub-steps under the held inputs."""
 
-    def __init__(self, pk: Packed, max_speed: float):
+    def __init__(self, pk: Packed, limits):
         pl = pk.plant
+        self.limits = limits
         self.P, self.SEG, self.xp = pl.P, pl.SEG, pl.xp0.copy()
         self.a = np.zeros(7)
         self.td = np.zeros((3, 2))
@@ -159,7 +171,6 @@ class PyPlant(_Side):
         self.out = np.zeros(len(PLANT_READ))
         self.m = pk.ctrl_every
         self.t = 0.0
-        self.max_speed = max_speed
 
     def put(self) -> None:
         self.u[:] = self.inp
@@ -169,6 +180,9 @@ class PyPlant(_Side):
         plant_segment(self.t, self.SEG, self.a)
         ddq1, ddq2, lam, h = plant_solve(self.a, self.P, xp[0], xp[1], xp[2], xp[3], u[0], u[1], u[2], u[3], 0.0, 0.0)
         plant_outputs(xp, self.P, ddq1, ddq2, lam, h, self.yp)
+        if not abs(lam) <= self.limits.force:
+            raise CosimError(f"the Python plant diverged at t = {self.t:g} s: |lam| = {abs(lam):g} N/m exceeds "
+                             f"simulation.limits.force")
         self.out[:] = self.yp[self.order]
 
     def step(self, t: float, h: float, t_next: float) -> None:
@@ -178,9 +192,9 @@ class PyPlant(_Side):
         dt = h / self.m
         for i in range(self.m):
             plant_rk4_step(t + i * dt, dt, self.xp, u[0], u[1], self.td, self.P, self.SEG, self.a, self.work)
-        if not np.all(np.isfinite(self.xp)) or max(abs(self.xp[2]), abs(self.xp[3])) > self.max_speed:
+        if not np.all(np.isfinite(self.xp)) or max(abs(self.xp[2]), abs(self.xp[3])) > self.limits.speed:
             raise CosimError(f"the Python plant diverged in the step to t = {t_next:g} s "
-                             f"(non-finite state or |dq| > {self.max_speed:g} rad/s)")
+                             f"(non-finite state or |dq| > simulation.limits.speed = {self.limits.speed:g} rad/s)")
         self.t = t_next
 
 
@@ -394,7 +408,7 @@ class CosimSetup:
     h: float
     n: int
     rb_every: int
-    rb_names: list[str] = field(default_factory=list)   # controller FMU: the rule-base local variables
+    NOISE: np.ndarray = field(default_factory=lambda: np.zeros((0, 1)))   # noise_table(pk, n_steps)
 
 
 @jit
@@ -408,7 +422,7 @@ def disturbance_table(n, h, DIST, NOISE, noise_dt, out):
 
 
 @jit
-def assemble(rows, h, Yc, Yp, AUX, Pc, NF, Pp, SEG, a, ylog, log):
+def assemble(rows, k0, h, Yc, Yp, AUX, Pc, NF, Pp, SEG, a, ylog, log):
     """The signal table from what the master recorded: one row per communication point.
 
     Yc: the controller's outputs as applied (layout CO, then ghat_k); Yp: the plant's outputs
@@ -416,7 +430,7 @@ def assemble(rows, h, Yc, Yp, AUX, Pc, NF, Pp, SEG, a, ylog, log):
     ones (the error really made), as in :func:`nfexp.sim.loops.run_sampled`.
     """
     for k in range(rows):
-        t = k * h
+        t = (k0 + k) * h
         for i in range(ylog.shape[0]):
             ylog[i] = Yc[k, i]
         tracking_signals(t, Yp[k, PO.q1], Yp[k, PO.dq1], Pc, ylog)
@@ -424,84 +438,95 @@ def assemble(rows, h, Yc, Yp, AUX, Pc, NF, Pp, SEG, a, ylog, log):
         log_row(log[k], t, Yp[k], ylog, AUX[k, 0], AUX[k, 1], AUX[k, 2], NF, Pp, a)
 
 
-def run_loop(setup: CosimSetup, pk: Packed):
-    """The fixed-step master loop.  Returns (Yc, Yp, AUX, RB, rows, error message or None, wall s)."""
-    c, p = setup.controller, setup.plant
-    n, h, delay = setup.n, setup.h, setup.delay
-    jacobi, hold = setup.jacobi, setup.hold
-    held = np.array(c.out, dtype=float)
-    di = pk.disturbances
-    TDN = np.zeros((n + 1, 3))
-    disturbance_table(n, h, di.DIST, di.NOISE, di.noise_dt, TDN)
-    has_td = bool(np.any(TDN[:, :2]))
-    has_noise = bool(np.any(TDN[:, 2]))
-    Yc = np.full((n + 1, c.out.shape[0]), np.nan)
-    Yp = np.full((n + 1, p.out.shape[0]), np.nan)
-    AUX = np.full((n + 1, 3), np.nan)
-    n_rb = n // setup.rb_every + 1
-    RB = None
-    cin, cout, pin, pout = c.inp, c.out, p.inp, p.out
-    c_get, c_put, c_step = c.get, c.put, c.step
-    p_get, p_put, p_step = p.get, p.put, p.step
-    rb_rows = 0
-    rows = 0
-    err = None
-    lm_prev = float(cin[4])
-    t0 = time.perf_counter()
-    try:
-        for k in range(n + 1):
-            t = k * h
-            if has_td:
-                pin[2] = TDN[k, 0]
-                pin[3] = TDN[k, 1]
-                p_put()
-            if jacobi:
-                c_get()                  # the controller's outputs before its inputs change
-            p_get()                      # q, dq, lam under the held u
-            if has_noise:
-                pout[4] += TDN[k, 2]
-            lm = float(pout[4])
-            c_put()                      # the controller's inputs alias pout[:5]
-            if not jacobi:
-                c_get()                  # Gauss-Seidel: the outputs at the new inputs
-            if hold:                     # delay 1 with a feedthrough controller: apply the last read u
-                if k == 0:
+class Master:
+    """The fixed-step master loop, resumable: :meth:`run` does the communication points k0 <= k < k1.
+
+    Each point records the controller's outputs as applied (Yc), the plant's outputs under them
+    (Yp), the force measurement behind u and the disturbance torques (AUX) and, every
+    ``rb_every`` points, the rule base; the buffers persist between calls.
+    """
+
+    def __init__(self, setup: CosimSetup, pk: Packed):
+        self.s, self.pk = setup, pk
+        n, h = setup.n, setup.h
+        di = pk.disturbances
+        self.TDN = np.zeros((n + 1, 3))
+        disturbance_table(n, h, di.DIST, setup.NOISE, di.noise_dt, self.TDN)
+        self.has_td = bool(np.any(self.TDN[:, :2]))
+        self.has_noise = bool(np.any(self.TDN[:, 2]))
+        self.held = np.array(setup.controller.out, dtype=float)
+        self.lm_prev = float(setup.controller.inp[4]) if hasattr(setup.controller, "inp") else 0.0
+        self.k = 0                       # the next communication point
+        self.wall = 0.0
+
+    def run(self, k1: int):
+        """Points self.k <= k < min(k1, n + 1).  Returns (Yc, Yp, AUX, RB rows, error or None)."""
+        s = self.s
+        c, p = s.controller, s.plant
+        n, h, jacobi, hold, rb_every = s.n, s.h, s.jacobi, s.hold, s.rb_every
+        k0 = self.k
+        k_end = min(k1, n + 1)
+        m = max(k_end - k0, 0)
+        Yc = np.full((m, c.out.shape[0]), np.nan)
+        Yp = np.full((m, p.out.shape[0]), np.nan)
+        AUX = np.full((m, 3), np.nan)
+        RB = []
+        TDN, has_td, has_noise, held = self.TDN, self.has_td, self.has_noise, self.held
+        cout, pin, pout = c.out, p.inp, p.out
+        c_get, c_put, c_step = c.get, c.put, c.step
+        p_get, p_put, p_step = p.get, p.put, p.step
+        lm_prev = self.lm_prev
+        rows = 0
+        err = None
+        t0 = time.perf_counter()
+        try:
+            for k in range(k0, k_end):
+                i = k - k0
+                t = k * h
+                if has_td:
+                    pin[2] = TDN[k, 0]
+                    pin[3] = TDN[k, 1]
+                    p_put()
+                if jacobi:
+                    c_get()                  # the controller's outputs before its inputs change
+                p_get()                      # q, dq, lam under the held u
+                if has_noise:
+                    pout[4] += TDN[k, 2]
+                lm = float(pout[4])
+                c_put()                      # the controller's inputs alias pout[:5]
+                if not jacobi:
+                    c_get()                  # Gauss-Seidel: the outputs at the new inputs
+                if hold:                     # delay 1 with a feedthrough controller: apply the last read u
+                    if k == 0:
+                        held[:] = cout
+                    pin[0] = held[0]
+                    pin[1] = held[1]
+                    Yc[i] = held
                     held[:] = cout
-                pin[0] = held[0]
-                pin[1] = held[1]
-                Yc[k] = held
-                held[:] = cout
-            else:
-                pin[0] = cout[0]
-                pin[1] = cout[1]
-                Yc[k] = cout
-            p_put()
-            p_get()                      # the plant under the applied u (logged)
-            Yp[k] = pout
-            AUX[k, 0] = lm_prev if delay else lm
-            AUX[k, 1] = TDN[k, 0]
-            AUX[k, 2] = TDN[k, 1]
-            lm_prev = lm
-            if k % setup.rb_every == 0:
-                z = c.state()
-                if RB is None:
-                    RB = np.full((n_rb, 1 + z.shape[0]), np.nan)
-                RB[rb_rows, 0] = t
-                RB[rb_rows, 1:] = z
-                rb_rows += 1
-            rows = k + 1                 # row k is complete
-            if k == n:
-                break
-            t_next = (k + 1) * h
-            c_step(t, h, t_next)
-            p_step(t, h, t_next)
-    except CosimError as ex:
-        err = str(ex)
-    wall = time.perf_counter() - t0
-    return Yc, Yp, AUX, (RB[:rb_rows] if RB is not None else np.zeros((0, 1))), rows, err, wall
-
-
-# ----------------------------------------------------------------------------- set-up and result
+                else:
+                    pin[0] = cout[0]
+                    pin[1] = cout[1]
+                    Yc[i] = cout
+                p_put()
+                p_get()                      # the plant under the applied u (logged)
+                Yp[i] = pout
+                AUX[i, 0] = lm_prev if s.delay else lm
+                AUX[i, 1] = TDN[k, 0]
+                AUX[i, 2] = TDN[k, 1]
+                lm_prev = lm
+                if k % rb_every == 0:
+                    RB.append(np.concatenate([[t], c.state()]))
+                rows = i + 1                 # point k is complete
+                self.k = k + 1
+                if k == n:
+                    break
+                c_step(t, h, (k + 1) * h)
+                p_step(t, h, (k + 1) * h)
+        except CosimError as ex:
+            err = str(ex)
+        self.wall += time.perf_counter() - t0
+        self.lm_prev = lm_prev
+        return Yc[:rows], Yp[:rows], AUX[:rows], RB, err
 
 
 def _start_values(spec: ModelSpec, m, ours: bool, names: dict) -> dict:
@@ -593,7 +618,8 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
     h = pk.dt * pk.ctrl_every
     t_end = res.simulation.t_end
     n = int(round(t_end / h))
-    start = initial_exchange(pk)
+    NOISE = noise_table(pk, pk.n_steps)
+    start = initial_exchange(pk, NOISE)
     where = Path(folder) if folder is not None else Path(tempfile.mkdtemp(prefix="nfexp-cosim-"))
     record = {}
 
@@ -613,7 +639,7 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
     # --- plant
     path, ours = fmu_path("plant", plant)
     if path is None:
-        p_side = PyPlant(pk, res.simulation.max_speed)
+        p_side = PyPlant(pk, res.simulation.limits)
         record["plant"] = {"kind": "python", "model": "nfexp.models.plant"}
     else:
         m = cos.plant
@@ -633,7 +659,7 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
             raise CosimError("cosim.plant.variables: q1, q2, dq1, dq2 and lam must all be mapped")
         p_side = FmuSide(path, "plant", names, read, write)
         p_side.layout_read = read
-        init = _start_values(plant_spec(res, pk), m, ours, names)
+        init = _start_values(plant_spec(res, pk, noise=NOISE), m, ours, names)
         for i in write:
             init[names.get(i, i)] = start[i]
         p_side.initialize(init, t_end)
@@ -645,7 +671,7 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
     path, ours = fmu_path("controller", controller)
     n_sub = pk.controller.n_sub
     if path is None:
-        c_side = PyController(pk, held=bool(delay))
+        c_side = PyController(pk, held=bool(delay), limits=res.simulation.limits)
         record["controller"] = {"kind": "python", "model": "nfexp.models.controller"}
     else:
         m = cos.controller
@@ -658,7 +684,7 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
                 raise CosimError(f"cosim.controller.variables: the controller FMU needs a variable for {missing[0]!r}")
         write = list(CONTROLLER_INPUTS.names)
         c_side = FmuSide(path, "controller", names, read, write)
-        init = _start_values(controller_spec(res, pk), m, ours, names)
+        init = _start_values(controller_spec(res, pk, noise=NOISE), m, ours, names)
         for i in write:
             init[names.get(i, i)] = start[i]
         c_side.initialize(init, t_end)
@@ -698,7 +724,8 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
         if order not in ("jacobi", "gauss-seidel"):
             raise ValueError(f"order {order!r}: jacobi or gauss-seidel")
         jacobi, hold = order == "jacobi", False
-    setup = CosimSetup(c_side, p_side, delay, jacobi, hold, h, n, max(1, res.output.rulebase_every // pk.ctrl_every))
+    setup = CosimSetup(c_side, p_side, delay, jacobi, hold, h, n, max(1, res.output.rulebase_every // pk.ctrl_every),
+                       NOISE)
     scheme = ("Jacobi" if jacobi else "Gauss-Seidel, u applied one step later by the master" if hold
               else "Gauss-Seidel")
     record["master"] = {"engine": "nfexp (fmpy)", "scheme": scheme, "delay": delay, "step": h,
@@ -707,45 +734,117 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
     return setup, record
 
 
+class CosimSimulation:
+    """A co-simulation with the interface of :class:`nfexp.sim.Simulation` (chunks of communication
+    points, status, reason, wall time), so :func:`nfexp.runs.run_to_folder` streams it into the same
+    run folder as ``nfexp run``.  ``record`` receives ``cosim``: the scheme and each side."""
+
+    def __init__(self, res, controller=None, plant=None, fmi_version: int | None = None, folder=None,
+                 record: dict | None = None, build_dir=None, order: str | None = None):
+        self.exp = res
+        self.pk = pk = pack(res)
+        self.setup, self.rec = make_setup(res, pk, controller, plant, folder, fmi_version, build_dir, order)
+        if record is not None:
+            record["cosim"] = self.rec
+        self.master = Master(self.setup, pk)
+        ctl = pk.controller
+        self.n_sub = ctl.n_sub
+        self.columns = signal_names(ctl.n_sub)
+        self.rb_columns = rulebase_names([int(r[NFC.n1] * r[NFC.n2]) for r in ctl.NF])
+        self.x = np.concatenate([pk.plant.xp0, ctl.z0])
+        order_ = getattr(self.setup.controller, "co_order", None)
+        self._co = order_ if order_ is not None else controller_positions(controller_read(ctl.n_sub))
+        read = getattr(self.setup.plant, "layout_read", list(PLANT_READ))
+        self._po_dst = [PLANT_OUTPUTS.position(x) for x in read]
+        self._po_src = [PLANT_READ.index(x) for x in read]
+        self._a, _, _, _, self._ylog, _ = workspace(ctl.n_rules, ctl.n_sub, 4 + ctl.z0.shape[0])
+        self.status, self.reason, self.diverged_on = "running", "", ""
+        self.t_reached = 0.0
+        self.last_step = -1
+        self._closed = False
+
+    @property
+    def wall_s(self) -> float:
+        return self.master.wall
+
+    @property
+    def n_steps(self) -> int:
+        return self.setup.n
+
+    @property
+    def t_stop(self) -> float:
+        return max(self.last_step, 0) * self.setup.h
+
+    @property
+    def done(self) -> bool:
+        return self.status != "running"
+
+    def steps_for(self, seconds: float) -> int:
+        k = self.master.k
+        if k == 0 or self.wall_s <= 0:
+            return 2000
+        return int(min(200_000, max(200, seconds * k / self.wall_s)))
+
+    def close(self) -> None:
+        if not self._closed:
+            self._closed = True
+            self.setup.controller.close()
+            self.setup.plant.close()
+
+    def advance(self, max_steps: int) -> Chunk:
+        """The next ``max_steps`` communication points as signal-table and rule-base rows."""
+        if self.done:
+            return Chunk(np.zeros((0, len(self.columns))), np.zeros((0, len(self.rb_columns))), self.t_reached)
+        k0 = self.master.k
+        try:
+            Yc, Yp, AUX, RB, err = self.master.run(k0 + max(1, int(max_steps)))
+        except BaseException:
+            self.close()
+            raise
+        rows = Yc.shape[0]
+        ctl, pl = self.pk.controller, self.pk.plant
+        Ycl = np.full((rows, CO_N + max(self.n_sub, 1)), np.nan)
+        Ycl[:, self._co] = Yc
+        Ypl = np.full((rows, len(PLANT_OUTPUTS)), np.nan)
+        Ypl[:, self._po_dst] = Yp[:, self._po_src]
+        log = np.full((rows, SG_N + 2 * self.n_sub), np.nan)
+        if rows:
+            assemble(rows, k0, self.setup.h, Ycl, Ypl, AUX, ctl.P, ctl.NF, pl.P, pl.SEG, self._a, self._ylog, log)
+            self.t_reached = float(log[-1, 0])
+            self.last_step = k0 + rows - 1
+        rb = np.array(RB).reshape(len(RB), -1) if RB else np.zeros((0, len(self.rb_columns)))
+        if err is not None:
+            self.status, self.diverged_on = "diverged", "fmu" if "fmi" in err else "python"
+            self.reason = f"stopped at t = {self.t_stop:.6g} s: {err}; the samples up to there are kept"
+            self.close()
+        elif self.master.k > self.setup.n:
+            self.status = "ok"
+            self.reason = (f"co-simulated {self.exp.simulation.t_end:g} s ({self.rec['master']['scheme']}, "
+                           f"delay {self.setup.delay})")
+            self.close()
+        return Chunk(log, rb, self.t_reached)
+
+
 def cosimulate(res, controller=None, plant=None, fmi_version: int | None = None, folder=None,
                record: dict | None = None, build_dir=None, order: str | None = None) -> SimResult:
-    """Co-simulate a *resolved* experiment; returns a :class:`nfexp.sim.result.SimResult`.
+    """Co-simulate a *resolved* experiment in memory; returns a :class:`nfexp.sim.result.SimResult`.
 
     ``controller`` / ``plant``: "fmu" (ours, built from the experiment into ``folder``/fmu), "python"
-    (the models of :mod:`nfexp.models`) or the path of an FMU.  The sides' description (FMU paths and
-    sha256) goes into ``record["cosim"]``.
+    (the models of :mod:`nfexp.models`) or the path of an FMU; None: ``cosim.<side>.fmu`` or "fmu".
+    The sides' description (FMU paths and sha256) goes into ``record["cosim"]``.
     """
     import pandas as pd
 
-    pk = pack(res)
-    setup, rec = make_setup(res, pk, controller, plant, folder, fmi_version, build_dir, order)
-    if record is not None:
-        record["cosim"] = rec
+    cs = CosimSimulation(res, controller, plant, fmi_version, folder, record, build_dir, order)
+    sigs, rbs = [], []
     try:
-        Yc, Yp, AUX, RB, rows, err, wall = run_loop(setup, pk)
+        while not cs.done:
+            c = cs.advance(cs.steps_for(0.1))
+            sigs.append(c.signals)
+            rbs.append(c.rulebase)
     finally:
-        setup.controller.close()
-        setup.plant.close()
-    n_sub = pk.controller.n_sub
-    ctl, pl = pk.controller, pk.plant
-    # back to the layouts: controller outputs CO + ghat, plant outputs PO (a mapped FMU may lack some)
-    Ycl = np.full((Yc.shape[0], CO_N + max(n_sub, 1)), np.nan)
-    order = getattr(setup.controller, "co_order", None)
-    Ycl[:, order if order is not None else controller_positions(controller_read(n_sub))] = Yc
-    Ypl = np.full((Yp.shape[0], len(PLANT_OUTPUTS)), np.nan)
-    read = getattr(setup.plant, "layout_read", list(PLANT_READ))
-    Ypl[:, [PLANT_OUTPUTS.position(x) for x in read]] = Yp[:, [PLANT_READ.index(x) for x in read]]
-    log = np.full((max(rows, 0), SG_N + 2 * n_sub), np.nan)
-    a, _, _, _, ylog, _ = workspace(ctl.n_rules, n_sub, 4 + ctl.z0.shape[0])
-    if rows:
-        assemble(rows, setup.h, Ycl, Ypl, AUX, ctl.P, ctl.NF, pl.P, pl.SEG, a, ylog, log)
-    sig = pd.DataFrame(log, columns=signal_names(n_sub))
-    sizes = [int(r[NFC.n1] * r[NFC.n2]) for r in ctl.NF]
-    rbt = pd.DataFrame(RB if RB.shape[1] > 1 else np.zeros((0, 1 + ctl.z0.shape[0])), columns=rulebase_names(sizes))
-    last = max(rows - 1, 0)
-    t_stop = last * setup.h
-    if err is None:
-        status, msg = "ok", f"co-simulated {res.simulation.t_end:g} s ({rec['master']['scheme']}, delay {setup.delay})"
-    else:
-        status, msg = "diverged", f"stopped at t = {t_stop:.6g} s: {err}; the samples up to there are kept"
-    return SimResult(sig, rbt, status, msg, t_stop, wall, int(last), pk)
+        cs.close()
+    sig = np.concatenate(sigs) if sigs else np.zeros((0, len(cs.columns)))
+    rb = np.concatenate(rbs) if rbs else np.zeros((0, len(cs.rb_columns)))
+    return SimResult(pd.DataFrame(sig, columns=cs.columns), pd.DataFrame(rb, columns=cs.rb_columns), cs.status,
+                     cs.reason, cs.t_stop, cs.wall_s, max(cs.last_step, 0), cs.pk)

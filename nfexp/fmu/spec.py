@@ -129,7 +129,19 @@ class _Builder:
                                 None if start is None else float(start), unit, description, dep, name))
 
 
-def initial_exchange(pk: Packed) -> dict:
+def noise_table(pk: Packed, n_steps: int) -> np.ndarray:
+    """The unit-RMS noise of every stream on the grid dt / 2 from t = 0 over n_steps steps.
+
+    The same samples, in the same order, as the chunked loops take (:class:`nfexp.sim.Simulation`);
+    it consumes the streams, so it is called once on a fresh pack.
+    """
+    streams = pk.disturbances.streams
+    if not streams:
+        return np.zeros((0, 1))
+    return np.array([s.take(2 * n_steps + 1) for s in streams])
+
+
+def initial_exchange(pk: Packed, NOISE: np.ndarray | None = None) -> dict:
     """The consistent start of the loop at t = 0, from the Python models.
 
     u0: the controller's output with the algebraic loop through the measured force solved
@@ -142,8 +154,10 @@ def initial_exchange(pk: Packed) -> dict:
     a, Rw, yc, _, _, _ = workspace(ctl.n_rules, ctl.n_sub, 4 + ctl.z0.shape[0])
     dz = np.zeros(ctl.z0.shape[0])
     xp = pl.xp0.copy()
-    _, _, _, _, td1, td2, noise = closed_loop(0.0, xp, ctl.z0.copy(), ctl.P, ctl.NF, pl.P, pl.SEG, di.DIST, di.NOISE,
-                                              di.noise_dt, a, Rw, yc, dz)
+    if NOISE is None:   # the first samples of the noise streams (this consumes them: a fresh pack)
+        NOISE = noise_table(pk, 1)
+    _, _, _, _, td1, td2, noise = closed_loop(0.0, xp, ctl.z0.copy(), ctl.P, ctl.NF, pl.P, pl.SEG, di.DIST, NOISE,
+                                              di.noise_dt, 0.0, a, Rw, yc, dz)
     u1, u2 = float(yc[CO.u1]), float(yc[CO.u2])
     plant_segment(0.0, pl.SEG, a)
     lam = plant_solve(a, pl.P, xp[0], xp[1], xp[2], xp[3], u1, u2, td1, td2, 0.0, 0.0)[2]
@@ -165,10 +179,11 @@ def _experiment(exp, pk: Packed) -> dict:
     return {"startTime": 0.0, "stopTime": float(exp.simulation.t_end), "stepSize": h}
 
 
-def controller_spec(exp, pk: Packed, rename: dict | None = None) -> ModelSpec:
-    """The controller FMU's interface for a resolved experiment and its packed blocks."""
+def controller_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarray | None = None) -> ModelSpec:
+    """The controller FMU's interface for a resolved experiment and its packed blocks (``noise``:
+    its :func:`noise_table`, when the pack's streams must not be consumed)."""
     ctl = pk.controller
-    start = initial_exchange(pk)
+    start = initial_exchange(pk, noise)
     delay = int(exp.simulation.delay)
     deps = (lambda name: []) if delay else (  # noqa: E731 - delay 1: outputs held, no feedthrough
         lambda name: sorted(GHAT_DEPENDS if name.startswith("ghat_") else CONTROLLER_DEPENDS[name]))
@@ -185,6 +200,11 @@ def controller_spec(exp, pk: Packed, rename: dict | None = None) -> ModelSpec:
         calc = v.causality == "calculatedParameter"
         var = "tunable" if (v.name in CONTROLLER_TUNABLE or calc) else "fixed"
         b.add(v.name, "Real", v.causality, var, "PARAM", i, None if calc else ctl.P[i], v.unit, v.description)
+    lim = exp.simulation.limits
+    b.add("max_control", "Real", "parameter", "fixed", "EXTRA", 0, lim.control, "N m",
+          "an output evaluation fails (error status) when |u1| or |u2| exceeds this")
+    b.add("max_weights", "Real", "parameter", "fixed", "EXTRA", 1, lim.weights, "N m",
+          "an output evaluation fails (error status) when ||W|| exceeds this")
     NR = ctl.n_rules
     sizes_r = [int(r[NFC.n1] * r[NFC.n2]) for r in ctl.NF]
     names = rulebase_names(sizes_r)[1:]
@@ -224,10 +244,10 @@ def _rule_units(NF) -> list[str]:
     return out
 
 
-def plant_spec(exp, pk: Packed, rename: dict | None = None) -> ModelSpec:
+def plant_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarray | None = None) -> ModelSpec:
     """The plant FMU's interface: inputs u, tau_d; outputs q, dq, lam, tip, h, F_tip; its parameters."""
     pl = pk.plant
-    start = initial_exchange(pk)
+    start = initial_exchange(pk, noise)
     b = _Builder(rename)
     b.add("time", "Real", "independent", "continuous", "TIME", 0, unit="s", description="time")
     for i, v in enumerate(PLANT_INPUTS):
@@ -252,8 +272,11 @@ def plant_spec(exp, pk: Packed, rename: dict | None = None) -> ModelSpec:
             b.add(name, "Real", "parameter", "fixed", "SEG", r * ncol + c, pl.SEG[r, c], col.unit, desc)
     for i, v in enumerate(PLANT_STATES):
         b.add(f"{v.name}_0", "Real", "parameter", "fixed", "START", i, pl.xp0[i], v.unit, f"initial {v.description}")
-    b.add("max_speed", "Real", "parameter", "fixed", "EXTRA", 0, exp.simulation.max_speed, "rad/s",
+    lim = exp.simulation.limits
+    b.add("max_speed", "Real", "parameter", "fixed", "EXTRA", 0, lim.speed, "rad/s",
           "the step fails (error status) when |dq| exceeds this or the state turns non-finite")
+    b.add("max_force", "Real", "parameter", "fixed", "EXTRA", 1, lim.force, "N/m",
+          "an output evaluation fails (error status) when |lam| exceeds this")
     b.add("substeps", "Integer", "parameter", "fixed", "INT", 0, pk.ctrl_every, "",
           "RK4 steps per communication step")
     sizes = {"N_SEG": nseg}
