@@ -243,7 +243,7 @@ from .review.cli import register as _register_review  # noqa: E402  (rerun, view
 _register_review(app)
 from .fmu.cli import register as _register_fmu  # noqa: E402  (fmu export, cosim)
 
-_register_fmu(app, summary=lambda name, r: _summary(name, r), command=lambda: _COMMAND)
+_register_fmu(app, summary=lambda name, r: _summary(name, r), command=lambda: _COMMAND, stop=StopFlag)
 
 _COMMAND: list[str] | None = None
 """The command line the user typed, when run as the ``nfexp`` program (recorded in run.json)."""

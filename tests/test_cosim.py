@@ -397,3 +397,29 @@ def test_a_mapped_plant_without_tau_d_refuses_disturbance_torques(tmp_path):
                 "--set", f"cosim.plant.variables={json.dumps(variables)}", "--set", "simulation.controller=sampled")
     assert r.exit_code == 2 and "tau_d1 and tau_d2 are not both mapped" in r.stderr
     assert not (tmp_path / "res").exists()
+
+
+def test_sigint_stops_a_cosim_at_its_next_chunk(tmp_path):
+    """Ctrl-C: the co-simulation stops between chunks, keeps its rows, says interrupted, exit 130."""
+    import signal
+    import subprocess
+    import sys
+
+    root = EXPERIMENTS.parent
+    out = tmp_path / "res"
+    p = subprocess.Popen([sys.executable, "-m", "nfexp.cli", "cosim", str(EXPERIMENTS / "headline-cosim.yaml"),
+                          "--controller", "python", "--plant", "python", "--out", str(out), "-q",
+                          "--set", "simulation.t_end=600"], cwd=root, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not list(out.glob("headline-cosim/*/timeseries.parquet*")) and time.time() < deadline:
+        time.sleep(0.2)
+    time.sleep(1.0)
+    p.send_signal(signal.SIGINT)
+    _, err = p.communicate(timeout=60)
+    assert p.returncode == 130, err
+    folder = next(out.glob("headline-cosim/*"))
+    rec = json.loads((folder / "run.json").read_text())
+    assert rec["status"] == "interrupted" and rec["cosim"]["master"]["delay"] == 1
+    ts = pd.read_parquet(folder / "timeseries.parquet")
+    assert 100 < len(ts) < 600_001 and ts["t"].is_monotonic_increasing

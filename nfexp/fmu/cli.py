@@ -1,7 +1,8 @@
 """The ``nfexp fmu`` and ``nfexp cosim`` commands: a thin layer over :mod:`nfexp.fmu`.
 
 Exit codes as ``nfexp run``: 0 done, 1 the co-simulation failed or diverged (what was computed is
-kept), 2 bad input or no C compiler (one ``error:`` line each, nothing written).
+kept), 2 bad input or no C compiler (one ``error:`` line each, nothing written), 130 / 143
+interrupted by SIGINT / SIGTERM between chunks (the rows so far are kept).
 """
 from __future__ import annotations
 
@@ -110,7 +111,16 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
     def simulation(res, folder):
         return CosimSimulation(res, controller, plant, fmi, folder=folder, record=extra)
 
-    r = run_to_folder(exp, base, command=_HOOKS["command"](), simulation=simulation, extra=extra)
+    with _HOOKS["stop"]() as stop:
+        try:
+            r = run_to_folder(exp, base, command=_HOOKS["command"](), simulation=simulation, extra=extra,
+                              stop=stop)
+        except KeyboardInterrupt:
+            typer.echo("interrupted: aborted at once (a second Ctrl-C)", err=True)
+            raise typer.Exit(130)
+    if r.status == "interrupted":
+        typer.echo(f"interrupted: {r.message}; run folder: {r.folder}", err=True)
+        raise typer.Exit(128 + (getattr(stop, "signum", None) or 2))
     if quiet:
         typer.echo(str(r.folder))
     else:
@@ -118,14 +128,27 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
     raise typer.Exit(0 if r.status == "ok" else 1)
 
 
-_HOOKS = {"command": lambda: None, "summary": lambda name, r: typer.echo(f"{name}: {r.status}: {r.folder}")}
+class _NoStop:
+    def __enter__(self):
+        return None
+
+    def __exit__(self, *exc):
+        return False
 
 
-def register(app: typer.Typer, summary=None, command=None) -> None:
-    """Add ``fmu`` and ``cosim`` to the nfexp command (``summary`` prints a run; ``command()`` the command line)."""
+_HOOKS = {"command": lambda: None, "summary": lambda name, r: typer.echo(f"{name}: {r.status}: {r.folder}"),
+          "stop": _NoStop}
+
+
+def register(app: typer.Typer, summary=None, command=None, stop=None) -> None:
+    """Add ``fmu`` and ``cosim`` to the nfexp command: ``summary(name, run)`` prints a run, ``command()``
+    gives the command line, ``stop()`` a context manager whose value run_to_folder asks between chunks
+    (nfexp.cli's SIGINT/SIGTERM flag)."""
     if summary is not None:
         _HOOKS["summary"] = summary
     if command is not None:
         _HOOKS["command"] = command
+    if stop is not None:
+        _HOOKS["stop"] = stop
     app.add_typer(fmu_app, name="fmu")
     app.command("cosim")(cosim)
