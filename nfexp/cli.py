@@ -118,6 +118,10 @@ def run(file: str = typer.Argument(..., metavar="FILE", help="experiment YAML fi
 
     # every problem is reported before anything is written
     exp, _ = _prepare(file, (set_ or []) + (["output.rerun=true"] if rerun else []))
+    from .fmu.scheme import force_loop_warnings
+
+    for w in force_loop_warnings(exp):
+        typer.echo(f"warning: {w}", err=True)
     where = out if out is not None else exp.output.dir
     why = writable_base(where)
     if why:
@@ -237,6 +241,9 @@ def schema(markdown: bool = typer.Option(False, "--markdown", help="the config r
 from .review.cli import register as _register_review  # noqa: E402  (rerun, view, screenshot, plot, report)
 
 _register_review(app)
+from .fmu.cli import register as _register_fmu  # noqa: E402  (fmu export, cosim)
+
+_register_fmu(app, summary=lambda name, r: _summary(name, r), command=lambda: _COMMAND, stop=StopFlag)
 
 _COMMAND: list[str] | None = None
 """The command line the user typed, when run as the ``nfexp`` program (recorded in run.json)."""

@@ -14,7 +14,8 @@ from typing import Annotated, Any, Literal, Optional, Union
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from ..layout import (COMPENSATORS, CONSTRAINTS, ELBOWS, FORCE_PROFILES, PATH_MOTIONS, PATH_PROFILES,
+from ..layout import (COMPENSATORS, CONSTRAINTS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ELBOWS, FORCE_PROFILES,
+                      PATH_MOTIONS, PATH_PROFILES, PLANT_INPUTS, PLANT_OUTPUTS,
                       SIGNALS, TARGETS)
 from .errors import PathError, PathErrors
 
@@ -561,6 +562,10 @@ class Simulation(Strict):
     controller: Literal["continuous", "sampled"] = F(
         "continuous", description="continuous: the lambda-loop solved exactly; sampled: zero-order hold at controller_dt from the last measured force (the co-simulation twin)")
     controller_dt: Optional[float] = F(None, "s", gt=0, description="sampled only: controller period, a multiple of dt (null = dt)")
+    delay: Literal[0, 1] = F(0, "", description="sampled only: controller periods between measurement and actuation; "
+                             "0: u_k from what is measured at t_k (a Gauss-Seidel co-simulation with the feedthrough "
+                             "controller); 1: u_k computed at t_(k-1) and held a period (the controller FMU exported "
+                             "with delay 1, in any master: libcosim, Ecos, nfexp cosim)")
     rtol: float = F(1e-10, "", gt=0, description="solve_ivp only: relative tolerance")
     atol: float = F(1e-12, "", gt=0, description="solve_ivp only: absolute tolerance")
     baumgarte: Baumgarte = F(default_factory=Baumgarte, description="constraint stabilisation in the KKT solve")
@@ -574,6 +579,41 @@ class Output(Strict):
     every: int = F(1, "", ge=1, le=10**12, description="write every n-th step to timeseries.parquet")
     rulebase_every: int = F(10, "", ge=1, le=10**12, description="write the weights, centres and widths every n-th step to rulebase.parquet")
     rerun: bool = F(False, description="also write run.rrd, the Rerun recording of the run folder (nfexp view RUN_DIR opens it)")
+
+
+class CosimModel(Strict):
+    """One side of a co-simulation (``nfexp cosim``): which FMU, and how its names map to ours."""
+
+    fmu: Optional[str] = F(None, description="path of the FMU; null: ours, built from this file (the command line's "
+                           "--controller / --plant override it)")
+    variables: dict[str, str] = F(default_factory=dict, description="our signal name -> the FMU's variable, e.g. "
+                                  "u1: drive.torque[1]; empty: the FMU uses our names")
+    parameters: dict[str, str] = F(default_factory=dict, description="our parameter name -> the FMU's parameter, "
+                                   "set to this file's value (e.g. l1: arm.length1)")
+    values: dict[str, float] = F(default_factory=dict, description="the FMU's parameter -> a value to set")
+
+
+class Cosim(Strict):
+    """Co-simulation (``nfexp cosim``): the FMUs of each side and their name maps."""
+
+    controller: CosimModel = F(default_factory=CosimModel, description="the controller side")
+    plant: CosimModel = F(default_factory=CosimModel, description="the plant side (a third party's plant FMU plugs in here)")
+    fmi: Literal[2, 3] = F(2, "", description="FMI version of the FMUs nfexp builds for a co-simulation")
+
+    @model_validator(mode="after")
+    def _names(self):
+        known = {"controller": set(CONTROLLER_INPUTS.names) | set(CONTROLLER_OUTPUTS.names),
+                 "plant": set(PLANT_INPUTS.names) | set(PLANT_OUTPUTS.names)}
+        for side in ("controller", "plant"):
+            m = getattr(self, side)
+            for ours, theirs in m.variables.items():
+                if ours not in known[side] and not (side == "controller" and ours.startswith("ghat_")):
+                    raise PathError((side, "variables", ours), theirs,
+                                    f"not a {side} signal (one of {', '.join(sorted(known[side]))})")
+            dup = {t for t in m.variables.values() if list(m.variables.values()).count(t) > 1}
+            if dup:
+                raise PathError((side, "variables"), sorted(dup)[0], "two of our signals map to the same variable")
+        return self
 
 
 class Metrics(Strict):
@@ -597,6 +637,7 @@ class Experiment(Strict):
     simulation: Simulation = F(default_factory=Simulation, description="integration")
     output: Output = F(default_factory=Output, description="where and how often to write")
     metrics: Metrics = F(default_factory=Metrics, description="metric windows")
+    cosim: Cosim = F(default_factory=Cosim, description="co-simulation with FMUs (nfexp cosim only)")
 
     @model_validator(mode="after")
     def _cross(self):
@@ -653,6 +694,8 @@ class Experiment(Strict):
                 if m < 1 - 1e-9 or abs(m - round(m)) > 1e-6:
                     errs.append(PathError(("simulation", "controller_dt"), s.controller_dt,
                                           f"must be a whole multiple of dt = {s.dt:g} s"))
+        if s.delay != 0 and s.controller != "sampled":
+            errs.append(PathError(("simulation", "delay"), s.delay, "only used with controller: sampled"))
         if s.integrator == "solve_ivp" and s.controller == "sampled":
             errs.append(PathError(("simulation", "integrator"), s.integrator, "solve_ivp is for controller: continuous only"))
         comp = self.controller.compensator

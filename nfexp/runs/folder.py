@@ -103,13 +103,16 @@ def estimate(exp) -> dict:
 def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None = None,
                   stop: Optional[Callable[[], Optional[str]]] = None,
                   progress: Optional[Callable[[Simulation], None]] = None,
-                  chunk_seconds: float = 0.1) -> Run:
+                  chunk_seconds: float = 0.1, simulation=None, extra: dict | None = None) -> Run:
     """Resolve, simulate and write a run, streaming; returns :class:`Run`.
 
     ``exp`` must be validated (:func:`nfexp.config.load_experiment`); it is resolved here.
     ``command`` is the command line the user typed (the CLI passes it); from Python it is absent.
     ``stop`` is asked between chunks (about every ``chunk_seconds`` of wall time): a string (the
     reason, e.g. "SIGINT") ends the run as ``interrupted``.  ``progress`` is called after each chunk.
+    ``simulation(resolved, folder)`` replaces :class:`nfexp.sim.Simulation` with an object of the
+    same interface (the co-simulation master, :mod:`nfexp.fmu.master`); what is in ``extra`` when
+    the run ends goes into ``run.json``.
     """
     started = datetime.now(timezone.utc)
     t_wall = time.perf_counter()
@@ -135,7 +138,7 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
     sim = ts = rb = None
     metrics: dict = {}
     try:
-        sim = Simulation(res)
+        sim = Simulation(res) if simulation is None else simulation(res, folder)
         ts = ParquetStream(folder / "timeseries.parquet", sim.columns)
         rb = ParquetStream(folder / "rulebase.parquet", sim.rb_columns)
         acc = MetricsAccumulator(res.metrics.last_window, res.metrics.force_from)
@@ -182,6 +185,7 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
                       message=(f"aborted at once (a second interrupt); {rows}"
                                if interrupted else f"{type(ex).__name__}: {ex}; {rows}"),
                       t_stop=sim.t_stop if sim is not None else 0.0)
+        record.update(extra or {})
         record["wall_s"] = time.perf_counter() - t_wall
         record["finished_utc"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
         _write_record_even_if_full(folder, record)
@@ -194,6 +198,7 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
             record[key] = out
     if res.output.rerun and "recording" not in AFTER_WRITE:
         record["recording"] = {"status": "skipped", "message": "output.rerun: nfexp.review is not loaded"}
+    record.update(extra or {})
     record["wall_s"] = time.perf_counter() - t_wall
     record["finished_utc"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
     write_json(folder / "run.json", record)

@@ -105,8 +105,8 @@ class Simulation:
     def _call(self, x, carry, n0, n1, NOISE, log, rb, ws):
         pk, sim = self.pk, self.exp.simulation
         if self.mode == "sampled":
-            return run_sampled(x, carry, n0, n1, pk.n_steps, pk.ctrl_every, pk.dt, self.every, self.rb_every,
-                               self.LIM, *self._blocks(NOISE), log, rb, *ws)
+            return run_sampled(x, carry, n0, n1, pk.n_steps, pk.ctrl_every, sim.delay, pk.dt, self.every,
+                               self.rb_every, self.LIM, *self._blocks(NOISE), log, rb, *ws)
         if self.mode == "ivp":
             return run_solve_ivp(x, n0, n1, pk.n_steps, pk.dt, self.every, self.rb_every, sim.rtol, sim.atol,
                                  self.LIM, *self._blocks(NOISE), log, rb, ws)

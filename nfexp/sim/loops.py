@@ -141,12 +141,13 @@ def workspace(NR: int, n_sub: int, nx: int):
     """Scratch arrays of a loop, allocated here so that no kernel allocates (or reference-counts).
 
     a (7: the plant's a1..a7 now), Rw (the controller's per-rule workspace, layout RW), yc (controller
-    outputs), yp (plant outputs), ylog (a copy of yc), X (10, nx: RK4 stage vectors, or the sampled
-    loop's xp, z, dz, tau_d and plant RK4 rows).
+    outputs), yp (plant outputs), ylog (a copy of yc), X (12 rows: RK4 stage vectors, or the sampled
+    loop's xp, z, dz, tau_d, plant RK4 rows, the delayed outputs and the force behind them).
     """
     n = max(NR, 1)
-    return (np.zeros(7), np.zeros((len(RULE_WORK), n)), np.zeros(N_CO + max(n_sub, 1)),
-            np.zeros(N_PO), np.zeros(N_CO + max(n_sub, 1)), np.zeros((10, max(nx, 6))))
+    ny = N_CO + max(n_sub, 1)
+    return (np.zeros(7), np.zeros((len(RULE_WORK), n)), np.zeros(ny),
+            np.zeros(N_PO), np.zeros(ny), np.zeros((12, max(nx, 6, ny))))
 
 
 @jit
@@ -206,17 +207,23 @@ def run_continuous(x, n0, n1, n_steps, dt, every, rb_every, LIM, Pc, NF, Pp, SEG
 
 
 @jit
-def run_sampled(x, carry, n0, n1, n_steps, m, dt, every, rb_every, LIM, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt,
-                log, rb, a, Rw, yc, yp, ylog, X):
+def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, Pc, NF, Pp, SEG, DIST, NOISE,
+                noise_dt, log, rb, a, Rw, yc, yp, ylog, X):
     """Sampled controller (period m dt, zero-order hold) on the RK4-integrated plant, steps n0 <= n < n1.
 
     ``x`` = [q, dq, z] holds both models' states and ``carry`` (layout SC) the held control and the
     last measured force; both persist between chunks, like X.  At each controller tick t_k, in
     this order:
-      1. the plant reports q, dq and lam(t_k) under the u held since t_{k-1};
-      2. the controller reads them (lam plus sensor noise) and computes its outputs u_k;
+      1. the plant reports y_k = (q, dq, lam(t_k)) under the u held since t_{k-1};
+      2. the controller computes its outputs from y_k (lam plus sensor noise), its reference at t_k
+         and its z_k; they are applied at once (``delay`` 0: what a Gauss-Seidel co-simulation
+         master that honours the controller's feedthrough gives) or one period later (``delay`` 1:
+         one period of computational delay, u_k = outputs(t_{k-1}, y_{k-1}, z_{k-1}); what any
+         master gives with a controller FMU exported with delay 1, which computes its outputs in
+         doStep; at t_0 the first outputs are applied at once);
       3. the rows of t_k are logged (the rule base the controller used at t_k);
-      4. the controller takes one Euler step of its laws, z += T dz, and u_k is held for the period.
+      4. the controller takes one Euler step of its laws, z += T dz, with dz at (t_k, y_k, z_k),
+         and u_k is held for the period.
     Before the first tick the held u is the continuous-mode u at t = 0 (a consistent start, so
     lam(0) gets no kick).  Between ticks the logged tracking signals are the current ones (the
     error really made), the control and its parts those held.  Returns as :func:`run_continuous`.
@@ -228,6 +235,8 @@ def run_sampled(x, carry, n0, n1, n_steps, m, dt, every, rb_every, LIM, Pc, NF, 
     dz = X[2, :5 * NR]
     td = X[3, :6].reshape((3, 2))
     work = X[5:10, :4]
+    yd = X[10, :yc.shape[0]]   # delay 1: the outputs computed at this tick, applied at the next
+    ym = X[11, :1]             # delay 1: the force measured at the previous tick (logged as lam_meas)
     noise_k0 = 2.0 * n0
     if n0 == 0:
         closed_loop(0.0, xp, z, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, dz)
@@ -249,9 +258,21 @@ def run_sampled(x, carry, n0, n1, n_steps, m, dt, every, rb_every, LIM, Pc, NF, 
             td1, td2, noise = disturbance(t, DIST, NOISE, noise_dt, noise_k0)
             plant_segment(t, SEG, a)
             lam_prev = plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], u1, u2, td1, td2, 0.0, 0.0)[2]
-            lam_meas = lam_prev + noise
-            controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_meas, z, Pc, NF, Rw, yc)
-            controller_derivative(z, Pc, NF, Rw, yc, dz)
+            lam_now = lam_prev + noise
+            if delay == 0:
+                lam_meas = lam_now
+                controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_meas, z, Pc, NF, Rw, yc)
+                controller_derivative(z, Pc, NF, Rw, yc, dz)
+            else:  # apply what was computed at the previous tick (at t_0: the first outputs)
+                if n == 0:
+                    controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_now, z, Pc, NF, Rw, yd)
+                    ym[0] = lam_now
+                for i in range(yc.shape[0]):
+                    yc[i] = yd[i]
+                lam_meas = ym[0]
+                controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_now, z, Pc, NF, Rw, yd)
+                controller_derivative(z, Pc, NF, Rw, yd, dz)
+                ym[0] = lam_now
             u1 = yc[CO.u1]
             u2 = yc[CO.u2]
             code = divergence(xp, lam_prev, yc, LIM)
