@@ -6,6 +6,8 @@ headless screenshot (needs Debian's mesa-vulkan-drivers: the test fails, not ski
 """
 from __future__ import annotations
 
+import os
+
 import json
 import subprocess
 import sys
@@ -275,3 +277,33 @@ def test_headless_screenshot_shows_the_layout(recorded, tmp_path):
     links = np.all(np.abs(img - [230, 230, 230]) <= 6, axis=2).sum()
     assert joints > 20 and links > 100, (joints, links)
     assert len(np.unique(img.reshape(-1, 3) // 16, axis=0)) > 60
+
+
+def test_view_web_serves_the_web_viewer(runs, tmp_path):
+    """`nfexp view RUN --web` serves the viewer the wheel bundles over HTTP (no display needed)."""
+    import socket
+    import subprocess
+    import sys
+    import time
+    import urllib.request
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    env = {**os.environ, "XDG_CONFIG_HOME": str(tmp_path), "XDG_DATA_HOME": str(tmp_path),
+           "XDG_CACHE_HOME": str(tmp_path)}
+    p = subprocess.Popen([sys.executable, "-m", "nfexp.cli", "view", str(runs[0]), "--web", "--port", str(port)],
+                         cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        page = None
+        deadline = time.time() + 60
+        while time.time() < deadline and page is None:
+            try:
+                page = urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2).read().decode()
+            except OSError:
+                time.sleep(0.3)
+        assert page is not None, "the web viewer did not answer"
+        assert "Rerun" in page and "<html" in page.lower()
+    finally:
+        os.killpg(p.pid, 15)
+        p.wait(timeout=30)

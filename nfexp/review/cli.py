@@ -66,6 +66,8 @@ def rerun_cmd(paths: List[str] = typer.Argument(..., metavar="RUN_DIR|SWEEP_DIR|
 def view_cmd(paths: List[str] = typer.Argument(..., metavar="RUN_DIR|RRD|SWEEP_DIR...",
                                                help="runs, recordings, sweeps or studies (all in one viewer)"),
              web: bool = typer.Option(False, "--web", help="serve the web viewer and open it in the browser"),
+             port: Optional[int] = typer.Option(None, "--port", min=0, max=65535, metavar="N",
+                                                help="with --web: the HTTP port of the web viewer (default 9090)"),
              print_only: bool = typer.Option(False, "--print", help="print the viewer command instead of running it")):
     """Open recordings in the Rerun viewer (making missing run.rrd files first)."""
     import shlex
@@ -75,7 +77,7 @@ def view_cmd(paths: List[str] = typer.Argument(..., metavar="RUN_DIR|RRD|SWEEP_D
 
     try:
         files = recordings(_check_paths(paths))
-        cmd = viewer_command(files, web=web)
+        cmd = viewer_command(files, web=web, port=port)
     except ReviewError as err:
         raise _fail(err)
     if print_only:

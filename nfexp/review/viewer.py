@@ -76,11 +76,14 @@ def recordings(paths, make: bool = True) -> list[Path]:
     return out
 
 
-def viewer_command(files, web: bool = False) -> list[str]:
-    """The command line that opens the files in one viewer (``--web-viewer``: in the browser)."""
+def viewer_command(files, web: bool = False, port: int | None = None) -> list[str]:
+    """The command line that opens the files in one viewer (``--web-viewer``: served over HTTP on
+    ``port``, 9090 by default, for a browser)."""
     cmd = [str(rerun_binary())]
     if web:
         cmd.append("--web-viewer")
+        if port is not None:
+            cmd += ["--web-viewer-port", str(port), "--port", "auto"]
     return cmd + [str(f) for f in files]
 
 
