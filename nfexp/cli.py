@@ -230,9 +230,16 @@ def validate(file: str = typer.Argument(..., metavar="FILE", help="experiment YA
 
 
 @app.command()
-def schema(markdown: bool = typer.Option(False, "--markdown", help="the config reference table instead of JSON Schema")):
+def schema(markdown: bool = typer.Option(False, "--markdown", help="the config reference table instead of JSON Schema"),
+           sweep: bool = typer.Option(False, "--sweep", help="the JSON Schema of sweep files (nfexp sweep)"),
+           tune: bool = typer.Option(False, "--tune", help="the JSON Schema of tuning files (nfexp tune)"),
+           battery: bool = typer.Option(False, "--battery", help="the JSON Schema of scenario/controller files (nfexp disturb)")):
     """Print the experiment JSON Schema (for editors) or the Markdown reference."""
-    if markdown:
+    if sweep or tune or battery:
+        from .studies.spec import schema_of
+
+        typer.echo(json.dumps(schema_of("sweep" if sweep else "tune" if tune else "battery"), indent=2))
+    elif markdown:
         typer.echo(schema_markdown(), nl=False)
     else:
         typer.echo(json.dumps(Experiment.model_json_schema(), indent=2))
@@ -244,6 +251,10 @@ _register_review(app)
 from .fmu.cli import register as _register_fmu  # noqa: E402  (fmu export, cosim)
 
 _register_fmu(app, summary=lambda name, r: _summary(name, r), command=lambda: _COMMAND, stop=StopFlag)
+
+from .studies.cli import register as _register_studies  # noqa: E402  (sweep, tune, disturb)
+
+_register_studies(app)
 
 _COMMAND: list[str] | None = None
 """The command line the user typed, when run as the ``nfexp`` program (recorded in run.json)."""

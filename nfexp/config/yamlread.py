@@ -10,6 +10,8 @@
 """
 from __future__ import annotations
 
+import copy
+import functools
 import os
 import re
 import stat
@@ -201,7 +203,16 @@ def _walk(root, out: Parsed) -> bool:
 
 
 def parse(text: str) -> Parsed:
-    """Parse an experiment's YAML text; every problem in ``problems`` (data None if unusable)."""
+    """Parse an experiment's YAML text; every problem in ``problems`` (data None if unusable).
+
+    Memoised on the text (a sweep builds hundreds of runs from one file): each call returns its own
+    copy, which the caller may change.
+    """
+    return copy.deepcopy(_parse(text))
+
+
+@functools.lru_cache(maxsize=16)
+def _parse(text: str) -> Parsed:
     out = Parsed()
     loader = _Loader(text)
     try:

@@ -35,7 +35,7 @@ STUDY_FILES = ("study.json", "study.parquet")
 #: columns of a sweep summary / study table that are bookkeeping, not metrics or axes
 BOOKKEEPING = {"status", "message", "wall_s", "run", "run_dir", "folder", "run_folder", "path", "run_id",
                "index", "scenario", "controller", "samples", "steps", "sim_s", "realtime_factor",
-               "kernel_wall_s", "t_stop"}
+               "kernel_wall_s", "t_stop", "seed", "trial"}
 
 #: metrics drawn for sweeps and studies, in this order, when present (the rest follow)
 MAIN_METRICS = ("e_rms", "e_rms_last", "e_max", "tip_err_rms_last", "force_err_rms_pct",

@@ -57,10 +57,19 @@ class Run:
     record: dict
 
 
-def new_run_folder(base: Path, name: str) -> Path:
-    """Create ``base/name/<UTC stamp>-<random>`` exclusively and return it."""
+def new_run_folder(base: Path, name: str, run_id: str | None = None) -> Path:
+    """Create ``base/name/<UTC stamp>-<random>`` (or ``base/name/<run_id>``) exclusively and return it.
+
+    With ``run_id`` an existing folder of that name raises :class:`FileExistsError` (never reused).
+    """
     parent = Path(base) / name
     parent.mkdir(parents=True, exist_ok=True)
+    if run_id is not None:
+        if not run_id or "/" in run_id or run_id in (".", ".."):
+            raise ValueError(f"run_id {run_id!r}: not a folder name")
+        folder = parent / run_id
+        folder.mkdir()
+        return folder
     for _ in range(100):
         rid = datetime.now(timezone.utc).strftime("%Y%m%dT%H%M%SZ") + "-" + secrets.token_hex(3)
         folder = parent / rid
@@ -103,7 +112,8 @@ def estimate(exp) -> dict:
 def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None = None,
                   stop: Optional[Callable[[], Optional[str]]] = None,
                   progress: Optional[Callable[[Simulation], None]] = None,
-                  chunk_seconds: float = 0.1, simulation=None, extra: dict | None = None) -> Run:
+                  chunk_seconds: float = 0.1, simulation=None, extra: dict | None = None,
+                  run_id: str | None = None) -> Run:
     """Resolve, simulate and write a run, streaming; returns :class:`Run`.
 
     ``exp`` must be validated (:func:`nfexp.config.load_experiment`); it is resolved here.
@@ -112,12 +122,14 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
     reason, e.g. "SIGINT") ends the run as ``interrupted``.  ``progress`` is called after each chunk.
     ``simulation(resolved, folder)`` replaces :class:`nfexp.sim.Simulation` with an object of the
     same interface (the co-simulation master, :mod:`nfexp.fmu.master`); what is in ``extra`` when
-    the run ends goes into ``run.json``.
+    the run ends goes into ``run.json``.  ``run_id`` names the run folder instead of the time stamp
+    (a sweep's content-hash id); the folder must not exist yet (:class:`FileExistsError`, before
+    anything is written).
     """
     started = datetime.now(timezone.utc)
     t_wall = time.perf_counter()
     res = resolve(exp)
-    folder = new_run_folder(Path(base if base is not None else res.output.dir), res.name)
+    folder = new_run_folder(Path(base if base is not None else res.output.dir), res.name, run_id)
     write_text(folder / "config.resolved.yaml", dump_yaml(res))
     record = {
         "status": "running",

@@ -1,0 +1,43 @@
+# The default battery of `nfexp disturb`: scenarios x controllers, each a YAML fragment of
+# overrides of the base experiment (nested sections, or a list of path=value items as --set takes
+# them). A run is the base, then the controller's fragment, then the scenario's (a scenario's list
+# of disturbances replaces the base's). Copy this file, edit it, and pass it with --scenarios.
+# Times suit the 10 s headline experiment (the move lasts 8 s; metrics: last 2 s, force from 2 s).
+description: >
+  The headline experiment under torque steps, a sinusoidal torque, torque noise, force-sensor
+  noise, a payload, a +-20 % error of the nominal model and a link-length calibration error, for
+  PD + force control, the exact model, and three neuro-fuzzy laws.
+baseline: pd
+scenarios:
+  none: {}
+  torque-step-q1:                    # 0.5 N m on the first generalised force from 4 s
+    disturbances: [{type: torque_step, joint: 1, t_start: 4.0, amplitude: 0.5}]
+  torque-step-q2:
+    disturbances: [{type: torque_step, joint: 2, t_start: 4.0, amplitude: 0.5}]
+  torque-sine:                       # 0.3 N m at 1 Hz on joint 1 from 2 s
+    disturbances: [{type: torque_sine, joint: 1, t_start: 2.0, amplitude: 0.3, frequency: 1.0}]
+  torque-noise:                      # seeded band-limited noise on both generalised forces
+    disturbances:
+      - {type: torque_noise, joint: 1, rms: 0.2, bandwidth: 20.0}
+      - {type: torque_noise, joint: 2, rms: 0.2, bandwidth: 20.0}
+  force-noise:                       # noise on the measured force: 5 % of lambda_d
+    disturbances: [{type: force_noise, rms: 0.5, unit: lambda, bandwidth: 100.0}]
+  payload-30pct:                     # 0.24 kg (+30 % of m2) picked up at the tip at 5 s
+    disturbances: [{type: payload, t: 5.0, mass: 0.24}]
+  model-plus20:                      # the controller believes every a_i is 20 % larger
+    controller: {model: {scale: {a1: 1.2, a2: 1.2, a3: 1.2, a4: 1.2, a5: 1.2, a6: 1.2, a7: 1.2}}}
+  model-minus20:                     # ... or 20 % smaller
+    controller: {model: {scale: {a1: 0.8, a2: 0.8, a3: 0.8, a4: 0.8, a5: 0.8, a6: 0.8, a7: 0.8}}}
+  link-calibration:                  # the controller believes link 1 is 0.42 m (5 % long)
+    controller: {model: {l1: 0.42}}
+controllers:
+  pd:                                # PD on s and the force loop, no compensator (eq. 3.5, f_hat = 0)
+    controller: {compensator: {type: none}, robust: {K_z: 0.0}}
+  exact:                             # computed torque with the controller's nominal model (eq. 3.4)
+    controller: {compensator: {type: exact}, robust: {K_z: 0.0}}
+  nf-paper:                          # the paper's online law (eqs. 4.8-4.9), zero initial weights
+    controller: {compensator: {type: neuro_fuzzy, initial_weights: zeros}, adaptation: {force_gain: 0.0}}
+  nf-pretrained:                     # the paper's law from a rule base fitted offline to the nominal g_k
+    controller: {compensator: {type: neuro_fuzzy, initial_weights: fit}, adaptation: {force_gain: 0.0}}
+  nf-force:                          # the force-augmented law (gamma = 30, the headline's)
+    controller: {compensator: {type: neuro_fuzzy, initial_weights: zeros}, adaptation: {force_gain: 30.0}}

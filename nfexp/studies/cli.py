@@ -1,0 +1,416 @@
+"""The study commands of ``nfexp``: ``sweep``, ``tune``, ``disturb`` (registered by :func:`register`).
+
+Each is a thin layer over :mod:`nfexp.studies`.  Exit codes:
+
+* 0 - every run finished (a diverged run is a result, recorded with its status);
+* 1 - finished, but some run failed (raised), or ``--fail-fast`` stopped at a failed or diverged
+  run, or a worker process died (the finished runs are kept: resume to run the rest);
+* 2 - bad input: one ``error:`` line per problem (file and line, the config path, the value, the
+  reason), nothing run, nothing written; also a folder that holds another study;
+* 130 / 143 - stopped by SIGINT / SIGTERM: the finished runs are in the table, the running ones
+  stopped at their next chunk (their run.json says interrupted), the rest not started.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from ..config.errors import escape
+
+JOBS_HELP = "worker processes (default: the cores)"
+DASK_HELP = ("run on Dask: a scheduler address (tcp://host:8786) or 'local' for a LocalCluster of --jobs "
+             "worker processes")
+FILES_HELP = ("with --dask: 'shared' (workers write the run folders into the study folder: a filesystem "
+              "every worker sees at the same path) or 'return' (workers send the files back to this process)")
+SET_HELP = "override every run's config: path.to.key=value (as nfexp run --set); repeatable"
+
+
+def _bad(problems) -> typer.Exit:
+    for p in problems:
+        typer.echo(escape(f"error: {p}"), err=True)
+    return typer.Exit(2)
+
+
+class _Bar:
+    """A rich progress bar on stderr: done / total, ok, diverged, failed, running, ETA."""
+
+    def __init__(self, show: bool, total: int, label: str):
+        self.show, self.total, self.label = show, total, label
+        self.bar = None
+        self.started = False
+
+    def __enter__(self):
+        if not self.show:
+            return None
+        from rich.console import Console
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+
+        # no refresh thread: the bar is redrawn from the study's own loop (workers are forked)
+        self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                            TextColumn("{task.fields[counts]}"), TimeElapsedColumn(), TextColumn("ETA"),
+                            TimeRemainingColumn(), console=Console(stderr=True), auto_refresh=False, transient=False)
+        self.bar.__enter__()
+        self.task = None
+        return self.update
+
+    def update(self, counts) -> None:
+        text = (f"ok {counts.ok}  diverged {counts.diverged}  failed {counts.failed}  running {counts.running}"
+                + (f"  elsewhere {counts.elsewhere}" if counts.elsewhere else ""))
+        if self.task is None:           # runs found finished count from the start (no speed sample)
+            self.task = self.bar.add_task(self.label, total=counts.total, completed=counts.finished, counts=text)
+        else:
+            self.bar.update(self.task, completed=counts.finished, counts=text)
+        self.bar.refresh()
+
+    def __exit__(self, *exc):
+        if self.bar is not None:
+            self.bar.__exit__(*exc)
+        return False
+
+
+def _show_progress(quiet: bool) -> bool:
+    return not quiet and sys.stderr.isatty()
+
+
+def _exit_code(outcome, signals) -> int:
+    if outcome.state == "interrupted":
+        return 128 + (signals.signum or signal.SIGINT)
+    if outcome.state in ("fail-fast", "worker-died"):
+        return 1
+    return 1 if outcome.counts.failed else 0
+
+
+def _report_end(outcome, folder: Path, quiet: bool) -> None:
+    c = outcome.counts
+    if quiet:
+        typer.echo(str(folder))
+    else:
+        typer.echo(escape(f"{c.finished} of {c.total} runs finished (ok {c.ok}, diverged {c.diverged}, failed {c.failed}"
+                          + (f"; {c.reused} found finished" if c.reused else "") + f"): {folder}"))
+    if outcome.state == "interrupted":
+        typer.echo(escape(f"interrupted ({outcome.reason}): the finished runs are in the table, the rest not run; "
+                          f"run the same command again (or --resume {folder}) to complete it"), err=True)
+    elif outcome.state == "fail-fast":
+        typer.echo(escape(f"stopped (--fail-fast): {outcome.reason}"), err=True)
+    elif outcome.state == "worker-died":
+        typer.echo(escape(f"stopped: {outcome.reason}; resume to run the rest"), err=True)
+
+
+def _print_best(table, metric: str, columns: list[str], top: int, title: str) -> None:
+    from rich.console import Console
+
+    from .sweep import best
+    from .tables import frame_cells, rich_table
+
+    b = best(table, metric, columns, top)
+    if not len(b):
+        return
+    cols = list(b.columns)
+    Console().print(rich_table(title, cols, frame_cells(b, cols), right=set(range(len(cols))) - {cols.index("status")}
+                               - ({cols.index("run_id")} if "run_id" in cols else set())))
+
+
+def _on_event(quiet: bool):
+    def event(kind, spec, res):
+        if not quiet and res.get("status") == "failed":
+            typer.echo(escape(f"failed: run {spec.run_id} ({', '.join(f'{k}={v}' for k, v in spec.labels.items())}): "
+                              f"{res.get('message', '')}"), err=True)
+    return event
+
+
+def _options(jobs, dask, dask_files, fail_fast, force, stale_after):
+    from .runner import Options
+
+    if dask_files not in ("shared", "return"):
+        raise _bad([f"--dask-files {dask_files!r}: one of shared, return"])
+    if jobs is not None and jobs < 1:
+        raise _bad([f"--jobs {jobs}: must be at least 1"])
+    return Options(jobs=jobs, dask=dask, dask_files=dask_files, fail_fast=fail_fast, force=force,
+                   stale_after=stale_after)
+
+
+def _status_cmd(folder: str, rank: Optional[str], top: int) -> None:
+    from .sweep import status
+
+    try:
+        st = status(Path(folder))
+    except FileNotFoundError as ex:
+        raise _bad([str(ex)])
+    info = st["info"]
+    running = ("being run now" if st["busy"] else "not running now") + (
+        f" (last by pid {info.get('pid')} on {info.get('host')})" if info.get("host") else "")
+    typer.echo(escape(f"{st['kind']} {info.get('name', '?')}: {info.get('state', '?')}, {running}; "
+                      f"updated {info.get('updated_utc', '?')}"))
+    tab = st["table"]
+    parts = [f"{k} {v}" for k, v in sorted(st["by_status"].items())] + [f"{k} {v}" for k, v in st["states"].items() if v]
+    typer.echo(escape(f"{len(tab)} of {st['planned'] or '?'} runs finished; " + ", ".join(parts)))
+    metric = rank or info.get("rank") or ("objective" if st["kind"] == "tune" else "force_err_rms_pct")
+    cols = [a.get("name") for a in info.get("axes", []) if isinstance(a, dict)] or \
+        [c for c in ("scenario", "controller", "trial") if c in tab.columns]
+    if len(tab) and metric in tab.columns:
+        _print_best(tab, metric, cols, top, f"best {min(top, len(tab))} by {metric}")
+    elif len(tab):
+        typer.echo(escape(f"no column {metric} in the table"))
+
+
+def sweep_cmd(
+        file: Optional[str] = typer.Argument(None, metavar="SWEEP.yaml|EXPERIMENT.yaml",
+                                             help="a sweep file, or with -p a base experiment"),
+        param: Optional[List[str]] = typer.Option(None, "-p", "--param", metavar="PATH=VALUES",
+                                                  help="a grid axis: values a,b,c (YAML) or linspace(a,b,n), "
+                                                       "logspace(a,b,n), geomspace(a,b,n), range(a,b[,step]); repeatable"),
+        repeats: Optional[int] = typer.Option(None, "--repeats", metavar="N",
+                                              help="quick form: N repeats with seeds derived from the base seed"),
+        set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
+        out: Optional[str] = typer.Option(None, "--out", metavar="DIR",
+                                          help="the sweep folder (default: <output.dir>/sweeps/<name>)"),
+        jobs: Optional[int] = typer.Option(None, "--jobs", "-j", metavar="N", help=JOBS_HELP),
+        dask: Optional[str] = typer.Option(None, "--dask", metavar="ADDRESS|local", help=DASK_HELP),
+        dask_files: str = typer.Option("shared", "--dask-files", metavar="shared|return", help=FILES_HELP),
+        resume: Optional[str] = typer.Option(None, "--resume", metavar="DIR",
+                                             help="resume the sweep in DIR from the definition it stores"),
+        force: bool = typer.Option(False, "--force", help="start over: clear a folder that holds another (or the same) sweep"),
+        fail_fast: bool = typer.Option(False, "--fail-fast", help="stop at the first failed or diverged run"),
+        rank: Optional[str] = typer.Option(None, "--rank", metavar="METRIC", help="rank the best runs by this metric "
+                                           "(default: the file's rank, force_err_rms_pct)"),
+        top: int = typer.Option(10, "--top", min=0, metavar="N", help="rows of the table of best runs"),
+        status_dir: Optional[str] = typer.Option(None, "--status", metavar="DIR",
+                                                 help="show the progress and best runs of the study in DIR (it may run elsewhere)"),
+        stale_after: float = typer.Option(3600.0, "--stale-after", metavar="SECONDS", min=0.0,
+                                          help="a run another host says is running is taken as killed after this long"),
+        dry_run: bool = typer.Option(False, "--dry-run", help="build and check every run, print the count; run nothing"),
+        quiet: bool = typer.Option(False, "--quiet", "-q", help="print only the sweep folder")):
+    """Run a parameter sweep: every run's config built and checked first, then run in parallel
+    (local processes or Dask), resumable, into one sweep folder with summary.parquet."""
+    from ..config import ConfigError
+    from .campaign import Signals
+    from .runner import Refused
+    from .spec import METRICS
+    from .sweep import default_folder, from_definition, load_quick, load_sweep_file, run_sweep
+
+    if status_dir is not None:
+        if file or param or resume:
+            raise _bad(["--status DIR: give no sweep file, -p or --resume with it"])
+        _status_cmd(status_dir, rank, top)
+        return
+    if rank is not None and rank not in METRICS:
+        raise _bad([f"--rank {rank!r}: one of {', '.join(METRICS)}"])
+    opts = _options(jobs, dask, dask_files, fail_fast, force, stale_after)
+    try:
+        if resume is not None:
+            if file or param or repeats is not None or set_:
+                raise _bad(["--resume DIR: give no sweep file, -p, --repeats or --set with it (the folder holds the definition)"])
+            from .store import _read_json
+
+            info = _read_json(Path(resume) / "sweep.json")
+            if not info or info.get("kind") != "sweep" or "definition" not in info:
+                raise _bad([f"--resume {resume}: not a sweep folder (no readable sweep.json with its definition)"])
+            sw = from_definition(info["definition"], str(Path(resume) / "sweep.json"))
+            folder = Path(resume)
+        else:
+            if file is None:
+                raise _bad(["give a sweep file, or a base experiment with -p PATH=VALUES (or --status DIR, --resume DIR)"])
+            if param or repeats is not None:
+                sw = load_quick(Path(file), param or [], repeats, set_ or [])
+            else:
+                sw = _load_sweep_or_explain(Path(file), set_ or [])
+            folder = Path(out) if out is not None else default_folder(sw)
+    except ConfigError as err:
+        raise _bad([str(p) for p in err.problems])
+    metric = rank or sw.rank
+    if dry_run:
+        typer.echo(escape(f"ok: {len(sw.runs)} runs ({', '.join(sw.label_columns)}); sweep folder {folder}"))
+        return
+    with Signals() as signals, _Bar(_show_progress(quiet), len(sw.runs), sw.name) as progress:
+        try:
+            outcome, rows = run_sweep(sw, folder, opts, stop=signals, progress=progress, on_event=_on_event(quiet))
+        except Refused as ex:
+            raise _bad(ex.problems)
+        except KeyboardInterrupt:
+            typer.echo("interrupted: aborted at once (a second Ctrl-C); resume to complete the sweep", err=True)
+            raise typer.Exit(130)
+        except OSError as ex:
+            typer.echo(escape(f"error: cannot write the sweep under {folder} ({ex})"), err=True)
+            raise typer.Exit(1)
+    _report_end(outcome, folder, quiet)
+    if not quiet and top:
+        from .store import StudyFolder
+
+        _print_best(StudyFolder(folder, "sweep").read_table(), metric, sw.label_columns, top,
+                    f"best {min(top, outcome.counts.finished)} by {metric}")
+    raise typer.Exit(_exit_code(outcome, signals))
+
+
+def _load_sweep_or_explain(path: Path, sets: list[str]):
+    """A sweep file; an experiment file given without -p gets a hint instead of schema errors."""
+    from ..config import ConfigError
+    from ..config.errors import ConfigProblem, MISSING
+    from ..config.yamlread import parse, read_text
+    from .sweep import load_sweep_file
+
+    text, _ = read_text(path)
+    if text is not None:
+        data = parse(text).data
+        if isinstance(data, dict) and "axes" not in data and "base" not in data and (
+                {"controller", "plant", "simulation", "reference"} & set(data)):
+            raise ConfigError([ConfigProblem("", MISSING, "an experiment, not a sweep file: give axes with "
+                                             "-p PATH=VALUES (e.g. -p controller.gains.K_F=0.5,1,2)", source=str(path))])
+    return load_sweep_file(path, sets)
+
+
+def _print_pivots(rows, scenarios, controllers, baseline) -> None:
+    from rich.console import Console
+
+    from .disturb import pivots
+    from .tables import rich_table
+
+    con = Console()
+    for title, header, body in pivots(rows, scenarios, controllers, baseline):
+        con.print(rich_table(f"{title} (ratio to {baseline})", header, body))
+
+
+def disturb_cmd(
+        base: Optional[str] = typer.Argument(None, metavar="BASE.yaml", help="the base experiment"),
+        scenarios: Optional[str] = typer.Option(None, "--scenarios", metavar="FILE|NAMES",
+                                                help="a battery file (scenarios: and optionally controllers:), or "
+                                                     "comma-separated names of the battery's scenarios"),
+        controllers: Optional[str] = typer.Option(None, "--controllers", metavar="FILE|NAMES",
+                                                  help="a file with controllers:, or comma-separated names of the "
+                                                       "battery's controllers (default: all)"),
+        set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
+        out: Optional[str] = typer.Option(None, "--out", metavar="DIR",
+                                          help="the study folder (default: <output.dir>/studies/<name>)"),
+        jobs: Optional[int] = typer.Option(None, "--jobs", "-j", metavar="N", help=JOBS_HELP),
+        dask: Optional[str] = typer.Option(None, "--dask", metavar="ADDRESS|local", help=DASK_HELP),
+        dask_files: str = typer.Option("shared", "--dask-files", metavar="shared|return", help=FILES_HELP),
+        force: bool = typer.Option(False, "--force", help="start over: clear a folder that holds another (or the same) study"),
+        fail_fast: bool = typer.Option(False, "--fail-fast", help="stop at the first failed or diverged run"),
+        status_dir: Optional[str] = typer.Option(None, "--status", metavar="DIR", help="show the progress of the study in DIR"),
+        stale_after: float = typer.Option(3600.0, "--stale-after", metavar="SECONDS", min=0.0,
+                                          help="a run another host says is running is taken as killed after this long"),
+        show_battery: bool = typer.Option(False, "--show-battery", help="print the default battery (YAML) and exit"),
+        dry_run: bool = typer.Option(False, "--dry-run", help="build and check every run, print the count; run nothing"),
+        quiet: bool = typer.Option(False, "--quiet", "-q", help="print only the study folder")):
+    """Run the base experiment under a battery of disturbance scenarios for each controller; write
+    study.parquet and study.md (each metric and its ratio to the PD baseline)."""
+    from ..config import ConfigError
+    from .campaign import Signals
+    from .disturb import DEFAULT_BATTERY, load_study, run_disturb
+    from .runner import Refused
+    from .sweep import default_folder
+
+    if show_battery:
+        typer.echo(DEFAULT_BATTERY.read_text(), nl=False)
+        return
+    if status_dir is not None:
+        if base:
+            raise _bad(["--status DIR: give no base experiment with it"])
+        _status_cmd(status_dir, None, 10)
+        return
+    if base is None:
+        raise _bad(["give the base experiment (or --status DIR, --show-battery)"])
+    opts = _options(jobs, dask, dask_files, fail_fast, force, stale_after)
+    try:
+        st = load_study(Path(base), scenarios, controllers, set_ or [])
+    except ConfigError as err:
+        raise _bad([str(p) for p in err.problems])
+    folder = Path(out) if out is not None else default_folder(st, "studies")
+    if dry_run:
+        typer.echo(escape(f"ok: {len(st.runs)} runs ({len(st.scenarios)} scenarios x {len(st.controllers)} "
+                          f"controllers); study folder {folder}"))
+        return
+    with Signals() as signals, _Bar(_show_progress(quiet), len(st.runs), st.name) as progress:
+        try:
+            outcome, rows = run_disturb(st, folder, opts, stop=signals, progress=progress, on_event=_on_event(quiet))
+        except Refused as ex:
+            raise _bad(ex.problems)
+        except KeyboardInterrupt:
+            typer.echo("interrupted: aborted at once (a second Ctrl-C); run it again to complete the study", err=True)
+            raise typer.Exit(130)
+        except OSError as ex:
+            typer.echo(escape(f"error: cannot write the study under {folder} ({ex})"), err=True)
+            raise typer.Exit(1)
+    _report_end(outcome, folder, quiet)
+    if not quiet:
+        _print_pivots(rows, list(st.scenarios), list(st.controllers), st.baseline)
+    raise typer.Exit(_exit_code(outcome, signals))
+
+
+def tune_cmd(
+        file: Optional[str] = typer.Argument(None, metavar="TUNE.yaml", help="a tuning file"),
+        trials: Optional[int] = typer.Option(None, "--trials", metavar="N", min=1,
+                                             help="finished trials to reach (default: the file's)"),
+        set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
+        out: Optional[str] = typer.Option(None, "--out", metavar="DIR",
+                                          help="the study folder (default: <output.dir>/tune/<name>)"),
+        jobs: Optional[int] = typer.Option(None, "--jobs", "-j", metavar="N", help="trials in flight: " + JOBS_HELP),
+        dask: Optional[str] = typer.Option(None, "--dask", metavar="ADDRESS|local", help=DASK_HELP),
+        dask_files: str = typer.Option("shared", "--dask-files", metavar="shared|return", help=FILES_HELP),
+        force: bool = typer.Option(False, "--force", help="start over: clear a folder that holds another (or the same) study"),
+        status_dir: Optional[str] = typer.Option(None, "--status", metavar="DIR", help="show the progress of the study in DIR"),
+        stale_after: float = typer.Option(3600.0, "--stale-after", metavar="SECONDS", min=0.0,
+                                          help="a run another host says is running is taken as killed after this long"),
+        top: int = typer.Option(10, "--top", min=0, metavar="N", help="rows of the table of best trials"),
+        dry_run: bool = typer.Option(False, "--dry-run", help="check the file (each parameter at both ends); run nothing"),
+        quiet: bool = typer.Option(False, "--quiet", "-q", help="print only the study folder")):
+    """Search gains and rates with Optuna (TPE, persistent in the folder's optuna.db): every trial
+    an ordinary run; best.yaml is the best feasible trial as a ready experiment."""
+    from ..config import ConfigError
+    from .campaign import Signals
+    from .runner import Refused
+    from .tune import load_tune, run_tune
+
+    if status_dir is not None:
+        if file:
+            raise _bad(["--status DIR: give no tuning file with it"])
+        _status_cmd(status_dir, "objective", top)
+        return
+    if file is None:
+        raise _bad(["give a tuning file (or --status DIR)"])
+    opts = _options(jobs, dask, dask_files, False, force, stale_after)
+    try:
+        tn = load_tune(Path(file), set_ or [], trials)
+    except ConfigError as err:
+        raise _bad([str(p) for p in err.problems])
+    from json import loads
+
+    out_dir = loads(tn.base.prepare(tn.fixed, {})[0].model_dump_json())["output"]["dir"]
+    folder = Path(out) if out is not None else Path(out_dir) / "tune" / tn.name
+    if dry_run:
+        typer.echo(escape(f"ok: {tn.spec.trials} trials over {', '.join(tn.columns)}; study folder {folder}"))
+        return
+    with Signals() as signals, _Bar(_show_progress(quiet), tn.spec.trials, tn.name) as progress:
+        try:
+            outcome, rows, best = run_tune(tn, folder, opts, stop=signals, progress=progress, on_event=_on_event(quiet))
+        except Refused as ex:
+            raise _bad(ex.problems)
+        except KeyboardInterrupt:
+            typer.echo("interrupted: aborted at once (a second Ctrl-C); run it again to resume the study", err=True)
+            raise typer.Exit(130)
+        except OSError as ex:
+            typer.echo(escape(f"error: cannot write the study under {folder} ({ex})"), err=True)
+            raise typer.Exit(1)
+    _report_end(outcome, folder, quiet)
+    if not quiet:
+        from .store import StudyFolder
+
+        if best is None:
+            typer.echo("no feasible trial yet", err=True)
+        else:
+            typer.echo(escape(f"best: trial {best['trial']}, objective {best['objective']:.6g} "
+                              f"({', '.join(f'{c} = {best[c]!r}' for c in tn.columns)}); {folder / 'best.yaml'}"))
+        if top:
+            _print_best(StudyFolder(folder, "tune").read_table(), "objective", ["trial"] + tn.columns, top,
+                        f"best {min(top, len(rows))} trials")
+    raise typer.Exit(_exit_code(outcome, signals))
+
+
+def register(app: typer.Typer) -> None:
+    """Add the study commands to the ``nfexp`` app."""
+    app.command("sweep")(sweep_cmd)
+    app.command("tune")(tune_cmd)
+    app.command("disturb")(disturb_cmd)

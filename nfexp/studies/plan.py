@@ -1,0 +1,221 @@
+"""From a study file to its runs: every run's config built and validated before anything runs.
+
+Each run is the base experiment with overrides (the ``--set`` items of the fixed ``set`` list and of
+its point), built by :func:`nfexp.build.prepare` exactly as ``nfexp run --set`` would build it, so a
+bad value is reported with the same reasons, located in the study file (or the ``-p`` option).
+
+A run's **id** is a content hash of its resolved config: the first 16 hex digits of the sha256 of
+the resolved experiment as canonical JSON (sorted keys), leaving out ``name``, ``description`` and
+``output.dir``, which do not change what is computed.  The same config gives the same id in any
+sweep, from any axis order, in any process.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..build.prepare import prepare
+from ..config.errors import ConfigError, ConfigProblem, MISSING, fmt_loc
+from ..config.loader import problems_from_validation
+from ..config.yamlread import parse, read_text
+
+#: reasons that are about the path, not the value (reported once per path, not once per value)
+PATH_PROBLEMS = ("no such setting", "unknown key")
+
+#: fields of the resolved experiment left out of the run id (they do not change the result)
+ID_EXCLUDES = ("name", "description", "output.dir")
+
+
+def run_id(exp) -> str:
+    """The run's id: 16 hex digits of the sha256 of its resolved config minus :data:`ID_EXCLUDES`."""
+    d = exp.model_dump(mode="json")
+    for key in ID_EXCLUDES:
+        *head, last = key.split(".")
+        cur = d
+        for h in head:
+            cur = cur.get(h, {})
+        cur.pop(last, None)
+    blob = json.dumps(d, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def loop_mode(exp) -> str:
+    """The compiled loop a run uses: continuous, sampled, or ivp (solve_ivp, no kernel to warm)."""
+    return "ivp" if exp.simulation.integrator == "solve_ivp" else exp.simulation.controller
+
+
+@dataclass
+class RunSpec:
+    """One planned run: its swept values, overrides, id, name and resolved config (JSON)."""
+
+    index: int
+    labels: dict
+    sets: list[str]
+    run_id: str
+    name: str
+    seed: int
+    config: str = field(repr=False)
+    mode: str = "continuous"
+
+
+@dataclass
+class Blame:
+    """Where an override came from, for the messages: ``source`` (a file or an option), ``line``, ``note``."""
+
+    source: str
+    line: int | None = None
+    note: str = ""
+
+
+@dataclass
+class Base:
+    """The base experiment: its text and the name to give it in messages."""
+
+    source: str
+    text: str
+
+    @classmethod
+    def read(cls, path: Path, shown: str | None = None) -> "Base":
+        text, why = read_text(path)
+        if text is None:
+            raise ConfigError([ConfigProblem("", MISSING, why, source=shown or str(path))])
+        return cls(shown or str(path), text)
+
+    def prepare(self, sets: list[str], blames: dict[str, Blame]):
+        """(resolved experiment, packed) of the base with ``sets``, or :class:`ConfigError` located."""
+        try:
+            return prepare(text=self.text, sets=sets)
+        except ConfigError as err:
+            raise ConfigError([self._locate(p, blames) for p in err.problems]) from None
+
+    def _locate(self, p: ConfigProblem, blames: dict[str, Blame]) -> ConfigProblem:
+        if p.source == "<text>":
+            return ConfigProblem(p.path, p.value, p.reason, p.line, self.source)
+        if p.source.startswith("--set "):
+            key = p.source[len("--set "):]
+            b = blames.get(key)
+            if b is not None:
+                return ConfigProblem(p.path, p.value, p.reason + (f" ({b.note})" if b.note else ""), b.line, b.source)
+        return p
+
+
+def overlapping(a: str, b: str) -> bool:
+    """Whether two config paths touch the same setting (equal, or one inside the other)."""
+    return a == b or b.startswith(a + ".") or b.startswith(a + "[") or a.startswith(b + ".") or a.startswith(b + "[")
+
+
+def build_runs(base: Base, fixed: list[str], points, blames: dict[str, Blame], name_of=None,
+               progress=None, dup_path: str = "axes") -> list[RunSpec]:
+    """Build and validate every point's config; :class:`ConfigError` with every problem (each once).
+
+    ``fixed`` are the overrides of every run, ``points`` the :class:`nfexp.studies.expand.Point`
+    list; ``blames`` maps an override's path (as typed) to where it came from; ``name_of(point)``
+    gives a run's experiment name (default: the base's).
+    """
+    problems: dict = {}
+    runs: list[RunSpec] = []
+    for k, pt in enumerate(points):
+        sets = list(fixed) + list(pt.sets)
+        if name_of is not None:
+            sets.append(f"name={json.dumps(name_of(pt))}")
+        try:
+            exp, _ = base.prepare(sets, {**blames, **pt.blames} if pt.blames else blames)
+        except ConfigError as err:
+            for p in err.problems:
+                # an unknown setting is one problem whatever the value; a bad value one per value
+                key = (p.source, p.line, p.path, p.reason) if p.reason in PATH_PROBLEMS else str(p)
+                problems.setdefault(key, p)
+            continue
+        if not problems:
+            runs.append(RunSpec(pt.index, dict(pt.labels), list(pt.sets), run_id(exp), exp.name, int(exp.seed),
+                                exp.model_dump_json(), loop_mode(exp)))
+        if progress is not None:
+            progress(k + 1, len(points))
+    if problems:
+        raise ConfigError(list(problems.values()))
+    seen: dict[str, RunSpec] = {}
+    dups = []
+    for r in runs:
+        if r.run_id in seen:
+            a = seen[r.run_id]
+            dups.append(ConfigProblem(dup_path, MISSING, f"runs {a.index + 1} ({_labels(a.labels)}) and {r.index + 1} "
+                                      f"({_labels(r.labels)}) are the same experiment (run id {r.run_id}): "
+                                      f"remove the duplicate", source=_first_source(blames)))
+        else:
+            seen[r.run_id] = r
+    if dups:
+        raise ConfigError(dups[:10] + ([ConfigProblem(dup_path, MISSING, f"... and {len(dups) - 10} more duplicates",
+                                                      source=_first_source(blames))] if len(dups) > 10 else []))
+    return runs
+
+
+def _labels(labels: dict) -> str:
+    return ", ".join(f"{k} = {json.dumps(v)}" for k, v in labels.items()) or "no swept values"
+
+
+def _first_source(blames: dict[str, Blame]) -> str:
+    return next((b.source for b in blames.values()), "")
+
+
+def check_overlaps(targets: list[tuple[str, str, int | None, str]]) -> list[ConfigProblem]:
+    """Problems for paths set twice: ``targets`` are (path, source, line, where) of every override."""
+    out = []
+    for i, (p, src, line, where) in enumerate(targets):
+        for q, src2, line2, where2 in targets[:i]:
+            if overlapping(p, q) and where != where2:
+                out.append(ConfigProblem(where, p, f"also set by {where2} ({q})", line, src))
+                break
+    return out
+
+
+# ----------------------------------------------------------------------------- study files
+
+
+@dataclass
+class Read:
+    spec: object
+    text: str
+    lines: dict
+    problems: list
+
+
+def read_spec(path: Path, model, shown: str | None = None, inject=None) -> Read:
+    """Read and validate a study file (sweep, tuning, battery) with the experiment files' rules
+    (safe YAML, every problem located by line); ``inject(data)`` may fill defaults in the raw data
+    (e.g. an axis' ``type: grid``) before validation."""
+    from pydantic import ValidationError
+
+    source = shown or str(path)
+    text, why = read_text(path)
+    if text is None:
+        return Read(None, "", {}, [ConfigProblem("", MISSING, why, source=source)])
+    parsed = parse(text)
+    problems = [ConfigProblem(fmt_loc(p), v if v is not None else MISSING, r, line, source)
+                for p, v, r, line in parsed.problems]
+    data = parsed.data
+    if problems:
+        return Read(None, text, parsed.lines, problems)
+    if not isinstance(data, dict):
+        return Read(None, text, parsed.lines, [ConfigProblem("", MISSING if data is None else data,
+                                                             "the file must be a mapping", 1, source)])
+    if inject is not None:
+        inject(data)
+    try:
+        spec = model.model_validate(data)
+    except ValidationError as err:
+        return Read(None, text, parsed.lines, problems_from_validation(err, data, parsed.lines, source, {}))
+    return Read(spec, text, parsed.lines, [])
+
+
+def line_of(lines: dict, loc: tuple) -> int | None:
+    for n in range(len(loc), 0, -1):
+        if loc[:n] in lines:
+            return lines[loc[:n]]
+    return None
+
+
+def parse_set_key(item: str) -> str:
+    """The path of a ``path=value`` item as typed (the loader's key)."""
+    return item.split("=", 1)[0].strip()

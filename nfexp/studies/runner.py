@@ -1,0 +1,152 @@
+"""Opening a study folder (new, resumed, refused or started over) and running a list of runs in it.
+
+Shared by sweeps and disturbance studies (tuning opens its folder the same way):
+
+* a folder holding the same definition is resumed (finished runs are kept, the rest run);
+* one holding another definition is refused (:class:`Refused`), or cleared with ``force``;
+* a folder that holds anything else (not a study of this kind) is refused, even with ``force``;
+* a folder another process is running is refused (its lock is held).
+"""
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..runs.files import write_json
+from .campaign import Campaign, Outcome, base_row, frame, info_common, make_executor
+from .store import Busy, StudyFolder, now_utc
+
+#: the files a study writes in its folder (what --force removes)
+OWN_FILES = ("sweep.json", "summary.parquet", "study.json", "study.parquet", "plan.json", "study.md",
+             "optuna.db", "best.yaml", "history.png", "history.md", "report.html")
+
+
+class Refused(Exception):
+    """The folder cannot take this study: one line per problem."""
+
+    def __init__(self, problems):
+        self.problems = [problems] if isinstance(problems, str) else list(problems)
+        super().__init__("\n".join(self.problems))
+
+
+@dataclass
+class Options:
+    jobs: int | None = None
+    dask: str | None = None
+    dask_files: str = "shared"
+    fail_fast: bool = False
+    force: bool = False
+    stale_after: float = 3600.0
+
+
+def open_folder(store: StudyFolder, definition_hash: str, force: bool, what: str) -> dict | None:
+    """Lock the folder for this definition; returns the existing description (None if new).
+
+    Nothing is written before every check passed, except the lock file of the folder.
+    """
+    existing = store.info()
+    other = store.other_content()
+    if store.path.exists() and not store.path.is_dir():
+        raise Refused(f"{store.path}: not a folder")
+    if existing is not None:
+        if existing.get("kind") != store.kind:
+            raise Refused(f"{store.path}: holds a {existing.get('kind', 'different')} study, not a {store.kind}: "
+                          f"give another folder (--out)")
+        if existing.get("definition_hash") != definition_hash and not force:
+            n_old = (existing.get("progress") or {}).get("total", "?")
+            raise Refused(f"{store.path}: holds another {what} ({existing.get('name', '?')}, {n_old} runs, created "
+                          f"{existing.get('created_utc', '?')}) whose definition differs from this one: "
+                          f"use --force to start over, or --out for another folder")
+    elif other:
+        raise Refused(f"{store.path}: exists and is not a {what} folder (it holds {', '.join(other[:5])}"
+                      f"{' ...' if len(other) > 5 else ''}): give an empty or new folder (--out)")
+    try:
+        store.lock()
+    except Busy as ex:
+        raise Refused(str(ex)) from None
+    if force and existing is not None:
+        for name in OWN_FILES:
+            p = store.path / name
+            if p.exists():
+                p.unlink()
+        shutil.rmtree(store.runs_dir, ignore_errors=True)
+        shutil.rmtree(store.path / "figures", ignore_errors=True)
+        existing = None
+    return existing
+
+
+def write_plan(store: StudyFolder, specs, label_columns: list[str]) -> None:
+    """``plan.json``: every planned run (index, id, experiment name, swept values), written once."""
+    write_json(store.path / "plan.json", {
+        "columns": label_columns,
+        "runs": [{"index": s.index, "run_id": s.run_id, "name": s.name, "labels": s.labels} for s in specs]})
+
+
+@dataclass
+class StudyRun:
+    """What :func:`run_study` needs besides the runs: names, the description's own fields."""
+
+    kind: str
+    name: str
+    label_columns: list[str]
+    definition_hash: str
+    extra: dict = field(default_factory=dict)
+    what: str = "sweep"
+
+
+def run_study(store: StudyFolder, study: StudyRun, specs, opts: Options, stop=None, progress=None,
+              on_event=None) -> tuple[Outcome, list[dict]]:
+    """Run (or resume) a list of planned runs in ``store``; returns the outcome and the table rows.
+
+    The folder must have been opened with :func:`open_folder`; it is unlocked at the end.
+    """
+    created = (store.info() or {}).get("created_utc") or now_utc()
+    state = {"executor": None}
+    label_columns = study.label_columns
+
+    def describe(counts, st):
+        return info_common(study.kind, study.name, counts, st, state["executor"],
+                           {"created_utc": created, "definition_hash": study.definition_hash, **study.extra})
+
+    def row_of(spec, res):
+        return {**spec.labels, **base_row(spec, res, store)}
+
+    def write(rows, counts):
+        store.write_table(frame(rows, label_columns))
+        store.write_info(describe(counts, "running"))
+
+    make = make_executor(opts.jobs, opts.dask, opts.dask_files)
+
+    def make_tracked(todo):
+        ex = make(todo)
+        state["executor"] = ex
+        return ex
+
+    camp = Campaign(store, make_tracked, row_of, write, fail_fast=opts.fail_fast, stale_after=opts.stale_after,
+                    on_event=on_event)
+    try:
+        store.write_info(describe(camp.counts, "running"))
+        if not (store.path / "plan.json").exists():
+            write_plan(store, specs, label_columns)
+        outcome = camp.run_all(specs, stop=stop, progress=progress)
+        final = {"complete": "complete", "interrupted": "interrupted", "fail-fast": "stopped (fail-fast)",
+                 "worker-died": "incomplete (a worker died)"}[outcome.state]
+        info = describe(outcome.counts, final)
+        if outcome.reason:
+            info["stopped_because"] = outcome.reason
+        store.write_info(info)
+        rows = [camp.rows[k] for k in sorted(camp.rows, key=lambda k: camp.order[k])]
+        return outcome, rows
+    finally:
+        camp.close()
+        store.unlock()
+
+
+def definition_hash(kind: str, label_columns: list[str], specs) -> str:
+    """The hash of what a study runs: its kind, columns, and every run's swept values and id in order."""
+    import hashlib
+
+    blob = json.dumps([kind, label_columns, [[s.labels, s.run_id] for s in specs]], sort_keys=True, default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]

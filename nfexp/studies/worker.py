@@ -1,0 +1,204 @@
+"""What runs in a worker (a local process or a Dask worker): one planned run to its run folder.
+
+A task is a small dict: the run's resolved config (JSON), its id, where its folder goes, and whether
+the files go back to the client.  :func:`execute` rebuilds the experiment, checks that it hashes to
+the planned id, makes sure the compiled kernels of its loop are loaded in this process (once per
+process, never once per run: :func:`warm`), and runs it with :func:`nfexp.review.run_to_folder`
+(``output.rerun`` honoured) into the first free attempt folder ``<id>``, ``<id>-2``, ...  It returns
+the metrics and the record, never the tables (they are in the run folder).
+
+Kernels are compiled (or loaded from numba's on-disk cache) under a host-wide file lock, so that
+several processes never compile the same function at once (numba's cache race, issue 4807).
+"""
+from __future__ import annotations
+
+import fcntl
+import os
+import shutil
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+_WARM: set = set()
+_WARM_LOCK = threading.Lock()
+
+#: the stop of a run in a local pool worker: set by :func:`init_local`
+_LOCAL = {"event": None, "parent": None}
+
+
+def attempt_name(run_id: str, k: int) -> str:
+    """The folder of a run's k-th attempt: ``<id>``, then ``<id>-2``, ``<id>-3``, ..."""
+    return run_id if k == 1 else f"{run_id}-{k}"
+
+
+def attempt_of(folder_name: str, run_id: str) -> int | None:
+    """k if ``folder_name`` is attempt k of ``run_id``, else None."""
+    if folder_name == run_id:
+        return 1
+    if folder_name.startswith(run_id + "-"):
+        tail = folder_name[len(run_id) + 1:]
+        if tail.isdigit() and int(tail) >= 2:
+            return int(tail)
+    return None
+
+
+def _compile_lock_path() -> Path:
+    from ..jit import source_hash
+
+    return Path(tempfile.gettempdir()) / f"nfexp-compile-{source_hash()[:12]}.lock"
+
+
+def warm(configs: dict[str, str]) -> None:
+    """Load (or compile) the loop kernels of each mode in ``configs`` (mode -> a resolved config as
+    JSON) in this process, once; under a host-wide lock so that no two processes compile at once."""
+    todo = {m: c for m, c in configs.items() if m not in _WARM and m != "ivp"}
+    if not todo:
+        return
+    from ..config import Experiment
+    from ..sim.engine import Simulation
+
+    with _WARM_LOCK:
+        with open(_compile_lock_path(), "a+") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            try:
+                for mode, cfg in todo.items():
+                    if mode not in _WARM:
+                        Simulation(Experiment.model_validate_json(cfg)).warm_up()
+                        _WARM.add(mode)
+            finally:
+                fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def preload() -> None:
+    """Everything a run loads once per process besides the kernels (modules, the provenance asked
+    of git and of the package metadata), so that forked workers inherit it instead of each paying."""
+    import numpy as np
+    import pandas  # noqa: F401  (pyarrow imports it on its first array)
+    import pyarrow as pa
+    import pyarrow.parquet  # noqa: F401
+    import yaml  # noqa: F401
+
+    pa.array(np.zeros(1))
+
+    from ..review import run_to_folder  # noqa: F401  (and its recording hook)
+    from ..runs.provenance import git_commit, package_versions
+
+    git_commit()
+    package_versions()
+
+
+def init_local(event, parent: int) -> None:
+    """Initialiser of a local pool worker: Ctrl-C is the parent's business (it stops the runs through
+    ``event``); a run also stops when the parent is gone."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _LOCAL["event"], _LOCAL["parent"] = event, parent
+
+
+def _local_stop() -> str | None:
+    ev = _LOCAL["event"]
+    if ev is not None and ev.is_set():
+        return "the sweep was stopped"
+    if _LOCAL["parent"] is not None and os.getppid() != _LOCAL["parent"]:
+        return "the sweep process is gone"
+    return None
+
+
+def local_task(task: dict) -> dict:
+    """A local pool's task (its workers are forks of the process that planned the run: the same
+    code, so the config's id needs no second check)."""
+    return execute({**task, "check_id": False}, _local_stop)
+
+
+class _DaskStop:
+    """Asks the study's Dask event whether to stop, at most every ``every`` seconds."""
+
+    def __init__(self, name: str, every: float = 0.5):
+        self.name, self.every, self.last, self.value = name, every, 0.0, None
+
+    def __call__(self) -> str | None:
+        now = time.monotonic()
+        if self.value is None and now - self.last >= self.every:
+            self.last = now
+            try:
+                from distributed import Event
+
+                if Event(self.name).is_set():
+                    self.value = "the sweep was stopped"
+            except Exception:  # noqa: BLE001 - no scheduler to ask: keep running
+                pass
+        return self.value
+
+
+def dask_task(task: dict, event_name: str) -> dict:
+    """A Dask worker's task (the same run; stopped through a Dask event)."""
+    if not _LOCAL.get("preloaded"):
+        preload()
+        _LOCAL["preloaded"] = True
+    return execute(task, _DaskStop(event_name))
+
+
+def execute(task: dict, stop=None) -> dict:
+    """Run one planned task; returns its result (metrics and record, no tables)."""
+    from ..config import Experiment
+    from .plan import run_id as id_of
+
+    t0 = time.perf_counter()
+    rid = task["run_id"]
+    base = {"index": task["index"], "run_id": rid, "host": _host(), "pid": os.getpid()}
+    why = stop() if stop is not None else None
+    if why:                          # queued before the stop: never started, no folder
+        return {**base, "status": "cancelled", "message": why, "metrics": {}, "folder": None,
+                "wall_s": 0.0, "kernel_wall_s": None}
+    try:
+        exp = Experiment.model_validate_json(task["config"])
+        if task.get("check_id", True) and id_of(exp) != rid:
+            raise RuntimeError(f"the config does not hash to its planned id {rid} (another nfexp version on this worker?)")
+        warm({task["mode"]: task["config"]})
+    except Exception as ex:  # noqa: BLE001 - reported as a failed run with no folder
+        return {**base, "status": "failed", "message": f"{type(ex).__name__}: {ex}", "metrics": {}, "folder": None,
+                "wall_s": time.perf_counter() - t0, "kernel_wall_s": None}
+    from ..review import run_to_folder
+
+    ret = task.get("return_files", False)
+    runs_dir = Path(tempfile.mkdtemp(prefix="nfexp-run-")) if ret else Path(task["runs_dir"])
+    try:
+        run = None
+        for _ in range(1000):
+            k = next_attempt(runs_dir / exp.name, rid)
+            try:
+                run = run_to_folder(exp, runs_dir, stop=stop, run_id=attempt_name(rid, k))
+                break
+            except FileExistsError:        # another worker took that attempt: take the next
+                continue
+        if run is None:
+            raise RuntimeError(f"no free attempt folder for {rid} under {runs_dir / exp.name}")
+        out = {**base, "status": run.status, "message": run.message,
+               "metrics": {k: v for k, v in run.metrics.items() if k != "nulls"},
+               "wall_s": run.record.get("wall_s"), "kernel_wall_s": run.metrics.get("wall_s"),
+               "folder": str(run.folder), "name": exp.name}
+        if ret:
+            out["files"] = {p.name: p.read_bytes() for p in sorted(run.folder.iterdir()) if p.is_file()}
+            out["folder"] = None
+        return out
+    finally:
+        if ret:
+            shutil.rmtree(runs_dir, ignore_errors=True)
+
+
+def next_attempt(parent: Path, run_id: str) -> int:
+    """The next free attempt number of ``run_id`` under ``parent``."""
+    try:
+        names = os.listdir(parent)
+    except FileNotFoundError:
+        return 1
+    ks = [k for k in (attempt_of(n, run_id) for n in names) if k is not None]
+    return max(ks) + 1 if ks else 1
+
+
+def _host() -> str:
+    import platform
+
+    return platform.node()

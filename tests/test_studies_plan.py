@@ -1,0 +1,347 @@
+"""Sweep definitions before anything runs: expansion (grid, zip, random, repeats), seeds, run ids,
+every class of bad input (exit 2, one line per problem, nothing written), the sweep JSON Schema.
+
+Expected values are computed here independently (itertools, numpy, SeedSequence, the loader on
+the same overrides), never read back from the code under test.
+"""
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from nfexp.cli import app
+from nfexp.config import load_experiment
+from nfexp.build import resolve
+from nfexp.studies.expand import expand, random_samples, repeat_seeds
+from nfexp.studies.plan import run_id
+from nfexp.studies.spec import GridAxis, RandomAxis, RepeatsAxis, SweepSpec, ZipAxis, values_expression
+from nfexp.studies.sweep import load_quick, load_sweep_file
+
+ROOT = Path(__file__).resolve().parents[1]
+HEADLINE = ROOT / "experiments" / "headline.yaml"
+runner = CliRunner()
+
+
+def invoke(*args):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+def write_sweep(tmp_path: Path, body: dict, name: str = "s.yaml") -> Path:
+    body = {"base": str(HEADLINE), **body}
+    p = tmp_path / name
+    p.write_text(yaml.safe_dump(body, sort_keys=False))
+    return p
+
+
+def assert_bad(result, out: Path | None = None, n: int | None = 1) -> list[str]:
+    assert result.exit_code == 2, (result.exit_code, result.output, result.exception)
+    assert isinstance(result.exception, SystemExit), result.exception
+    assert "Traceback" not in result.output
+    lines = result.stderr.splitlines()
+    if n is not None:
+        assert len(lines) == n, lines
+    assert lines and all(ln.startswith("error: ") for ln in lines), lines
+    if out is not None:
+        assert not out.exists(), list(out.rglob("*"))
+    return lines
+
+
+# ----------------------------------------------------------------------------- expansion
+
+
+def test_grid_is_the_cartesian_product_last_axis_fastest():
+    a = GridAxis(path="controller.gains.K_F", values=[0.5, 1.0, 2.0])
+    b = GridAxis(path="controller.gains.Lambda", values="linspace(1, 5, 3)")
+    cols, pts, probs = expand([a, b], 0)
+    assert not probs
+    want = list(itertools.product([0.5, 1.0, 2.0], [1.0, 3.0, 5.0]))
+    assert [(p.labels["controller.gains.K_F"], p.labels["controller.gains.Lambda"]) for p in pts] == want
+    assert pts[4].sets == ["controller.gains.K_F=1.0", "controller.gains.Lambda=3.0"]
+    assert [c.name for c in cols] == ["controller.gains.K_F", "controller.gains.Lambda"]
+
+
+def test_zip_advances_its_lists_together_and_checks_lengths():
+    z = ZipAxis(type="zip", axes=[{"path": "controller.gains.K_F", "values": [0.5, 1.0]},
+                                  {"path": "controller.gains.Lambda", "values": [2.0, 4.0]}])
+    g = GridAxis(path="seed", values=[1, 2, 3])
+    _, pts, probs = expand([z, g], 0)
+    assert not probs and len(pts) == 6
+    assert {(p.labels["controller.gains.K_F"], p.labels["controller.gains.Lambda"]) for p in pts} == {(0.5, 2.0), (1.0, 4.0)}
+    bad = ZipAxis(type="zip", axes=[{"path": "controller.gains.K_F", "values": [0.5, 1.0]},
+                                    {"path": "controller.gains.Lambda", "values": [2.0]}])
+    _, pts, probs = expand([bad], 0)
+    assert not pts and "same number of values (got 2, 1)" in probs[0].reason
+
+
+@pytest.mark.parametrize("text,want", [
+    ("linspace(0, 1, 5)", np.linspace(0, 1, 5)),
+    ("logspace(0, 2, 5)", np.logspace(0, 2, 5)),
+    ("geomspace(1, 1000, 4)", np.geomspace(1, 1000, 4)),
+    ("range(2, 11, 3)", np.arange(2, 11, 3)),
+])
+def test_value_expressions_match_numpy(text, want):
+    got = values_expression(text)
+    assert got == [type(got[0])(v) for v in want]
+    assert all(isinstance(v, int) for v in got) == text.startswith("range")
+
+
+@pytest.mark.parametrize("text", ["logspace(0, 2)", "linspace(0, 1, 2.5)", "range(0, 1, 0)", "geomspace(0, 1, 3)",
+                                  "expspace(1, 2, 3)", "linspace(a, b, 3)", "linspace(0, 1, 100001)"])
+def test_bad_value_expressions_say_why(text):
+    with pytest.raises(ValueError) as ex:
+        values_expression(text)
+    assert str(ex.value)
+
+
+def test_random_samples_uniform_and_log_uniform():
+    u = RandomAxis(type="random", n=4000, seed=7, params=[{"path": "plant.m2", "low": 0.5, "high": 2.0}]).params[0]
+    lg = RandomAxis(type="random", n=4000, seed=7,
+                    params=[{"path": "plant.b1", "low": 0.01, "high": 1.0, "scale": "log"}]).params[0]
+    x = np.array(random_samples(u, 4000, 7))
+    y = np.array(random_samples(lg, 4000, 7))
+    assert x.min() >= 0.5 and x.max() <= 2.0 and y.min() >= 0.01 and y.max() <= 1.0
+    # uniform: a quarter of the mass below low + (high - low) / 4; log-uniform: half below the geometric mean
+    assert abs(np.mean(x < 0.875) - 0.25) < 0.03
+    assert abs(np.mean(y < 0.1) - 0.5) < 0.03
+    assert abs(np.mean(np.log(y)) - 0.5 * (math.log(0.01) + math.log(1.0))) < 0.05
+    assert random_samples(u, 10, 7) == list(x[:10])                 # reproducible, a prefix of a longer draw
+    assert random_samples(u, 10, 8) != list(x[:10])                 # another seed, other samples
+
+
+def test_random_streams_depend_on_the_path_not_the_order():
+    p = [{"path": "plant.m1", "low": 0.8, "high": 1.2}, {"path": "plant.m2", "low": 0.6, "high": 1.0}]
+    a = RandomAxis(type="random", n=5, seed=3, params=p)
+    b = RandomAxis(type="random", n=5, seed=3, params=p[::-1])
+    _, pa, _ = expand([a], 0)
+    _, pb, _ = expand([b], 0)
+    assert [x.labels for x in pa] == [x.labels for x in pb]
+    assert len({x.labels["plant.m1"] for x in pa}) == 5
+
+
+def test_random_integer_parameters_stay_in_range():
+    p = RandomAxis(type="random", n=200, seed=1, params=[{"path": "output.every", "low": 1, "high": 4,
+                                                         "integer": True}]).params[0]
+    v = random_samples(p, 200, 1)
+    assert set(v) == {1, 2, 3, 4} and all(isinstance(k, int) for k in v)
+
+
+def test_repeat_seeds_are_seedsequence_children_reproducible_and_distinct():
+    want = [int(np.random.SeedSequence(42, spawn_key=(i,)).generate_state(1, np.uint32)[0]) for i in range(6)]
+    assert repeat_seeds(42, 6) == want
+    assert repeat_seeds(42, 3) == want[:3]                       # more repeats keep the first ones
+    assert len(set(repeat_seeds(42, 200))) == 200
+    assert repeat_seeds(43, 3) != want[:3]
+    _, pts, _ = expand([RepeatsAxis(type="repeats", n=3)], 42)
+    assert [p.labels["repeat"] for p in pts] == [0, 1, 2]
+    assert [p.sets for p in pts] == [[f"seed={s}"] for s in want[:3]]
+
+
+def test_repeats_reach_the_runs_and_derive_from_the_base_seed(tmp_path):
+    sw = load_quick(HEADLINE, [], repeats=3, extra_sets=["seed=42", "simulation.t_end=0.1"])
+    assert [r.seed for r in sw.runs] == repeat_seeds(42, 3)
+    assert len({r.run_id for r in sw.runs}) == 3
+
+
+# ----------------------------------------------------------------------------- runs and ids
+
+
+def resolved(sets):
+    return resolve(load_experiment(HEADLINE, sets=list(sets)))
+
+
+def test_each_run_is_the_base_with_its_overrides():
+    sw = load_quick(HEADLINE, ["controller.gains.K_F=0.5,2", "controller.adaptation.F_W=logspace(0,1,2)"],
+                    extra_sets=["simulation.t_end=0.5"])
+    assert len(sw.runs) == 4
+    for r in sw.runs:
+        want = resolved(["simulation.t_end=0.5", f"controller.gains.K_F={r.labels['controller.gains.K_F']}",
+                         f"controller.adaptation.F_W={r.labels['controller.adaptation.F_W']}"])
+        assert json.loads(r.config) == want.model_dump(mode="json")
+        assert r.run_id == run_id(want)
+
+
+def test_ids_do_not_depend_on_axis_order_name_or_output_dir():
+    a = load_quick(HEADLINE, ["controller.gains.K_F=0.5,2", "controller.gains.Lambda=2,5"])
+    b = load_quick(HEADLINE, ["controller.gains.Lambda=2,5", "controller.gains.K_F=0.5,2"],
+                   extra_sets=["name=other", "output.dir=/tmp/elsewhere", "description=x"])
+    assert {r.run_id for r in a.runs} == {r.run_id for r in b.runs}
+    assert len({r.run_id for r in a.runs}) == 4
+    assert run_id(resolved([])) != run_id(resolved(["controller.gains.K_F=1.0000001"]))
+    assert run_id(resolved([])) != run_id(resolved(["output.every=2"]))      # changes what is written
+
+
+def test_ids_are_stable_across_processes():
+    code = ("from nfexp.config import load_experiment; from nfexp.build import resolve; "
+            "from nfexp.studies.plan import run_id; "
+            f"print(run_id(resolve(load_experiment({str(HEADLINE)!r}, sets=['controller.gains.K_F=0.7']))))")
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == run_id(resolved(["controller.gains.K_F=0.7"]))
+
+
+def test_sweep_file_axes_with_several_paths_and_a_name(tmp_path):
+    f = write_sweep(tmp_path, {"name": "kd", "axes": [
+        {"name": "K_D", "path": ["controller.gains.K_D[0]", "controller.gains.K_D[1]"], "values": [5.0, 7.0]}]})
+    sw = load_sweep_file(f)
+    assert sw.name == "kd" and sw.label_columns == ["K_D"]
+    assert [json.loads(r.config)["controller"]["gains"]["K_D"] for r in sw.runs] == [[5.0, 5.0], [7.0, 7.0]]
+
+
+def test_default_sweep_name_is_the_file_name(tmp_path):
+    f = write_sweep(tmp_path, {"axes": [{"path": "controller.gains.K_F", "values": [1.0]}]}, "my-sweep.yaml")
+    assert load_sweep_file(f).name == "my-sweep"
+
+
+def test_fixed_set_of_the_file_applies_to_every_run(tmp_path):
+    f = write_sweep(tmp_path, {"set": ["simulation.t_end=0.25"], "axes": [
+        {"path": "controller.gains.K_F", "values": [0.5, 1.0]}]})
+    assert {json.loads(r.config)["simulation"]["t_end"] for r in load_sweep_file(f).runs} == {0.25}
+
+
+def test_shipped_sweeps_are_valid():
+    for f in sorted((ROOT / "experiments" / "sweeps").glob("*.yaml")):
+        if f.name.startswith("tune"):
+            continue
+        r = invoke("sweep", f, "--dry-run")
+        assert r.exit_code == 0, (f, r.output)
+        assert r.stdout.startswith("ok: "), r.stdout
+
+
+# ----------------------------------------------------------------------------- bad input
+
+
+BAD_QUICK = [
+    (["-p", "controller.gains.K_X=1,2"], "controller.gains.K_X = 1: no such setting"),
+    (["-p", "controller.gains.K_F=-1,1"], "controller.gains.K_F = -1: Input should be greater than or equal to 0"),
+    (["-p", "controller.gains.K_F=1,1.0"], "are the same experiment"),
+    (["-p", "controller.gains.K_F=logspace(0,2)"], "logspace(a, b, n) takes three numbers"),
+    (["-p", "controller.gains.K_F=1", "-p", "controller.gains.K_F=2"], "also set by axes[0]"),
+    (["-p", "controller.gains.K_D=[1,1],[2,2]", "-p", "controller.gains.K_D[0]=3"], "also set by axes[0]"),
+    (["-p", "controller.gains.K_F"], "expected PATH=VALUES"),
+    (["-p", "controller.gains.K_F="], "no values"),
+    (["-p", "controller..K_F=1"], "not a valid path"),
+    (["-p", "controller.gains.K_F=010"], "010"),
+    (["-p", "controller.gains.K_F=1", "--set", "controller.gains.K_F=2"], "also set by"),
+    (["-p", "controller.gains.K_F=1", "--rank", "speed"], "--rank 'speed'"),
+    (["-p", "controller.gains.K_F=1", "--jobs", "0"], "--jobs 0"),
+    (["-p", "controller.gains.K_F=1", "--repeats", "0"], "--repeats"),
+]
+
+
+@pytest.mark.parametrize("args,needle", BAD_QUICK, ids=[" ".join(a) for a, _ in BAD_QUICK])
+def test_bad_quick_sweeps_exit_2_and_write_nothing(tmp_path, args, needle):
+    out = tmp_path / "sweep"
+    lines = assert_bad(invoke("sweep", HEADLINE, *args, "--out", out), out)
+    assert needle in lines[0], lines
+
+
+def test_one_line_per_problem(tmp_path):
+    out = tmp_path / "sweep"
+    lines = assert_bad(invoke("sweep", HEADLINE, "-p", "controller.gains.K_F=-1,-2,1", "-p", "plant.m1=0,1",
+                              "--out", out), out, n=3)
+    assert sorted(ln.split(": ", 2)[2].split(":")[0] for ln in lines) == [
+        "controller.gains.K_F = -1", "controller.gains.K_F = -2", "plant.m1 = 0"]
+
+
+BAD_FILES = [
+    # (id, sweep file body, what the message says, the text of the line it names or None)
+    ("empty-axis", {"axes": [{"path": "controller.gains.K_F", "values": []}]}, "axes[0].values = []", "values: []"),
+    ("unknown-key", {"axes": [{"path": "controller.gains.K_F", "values": [1], "vals": 2}]},
+     "axes[0].vals = 2: unknown key", "vals: 2"),
+    ("no-axes", {"axes": []}, "axes = []", "axes: []"),
+    ("bad-type", {"axes": [{"type": "spiral", "path": "controller.gains.K_F"}]}, "unknown type", "type: spiral"),
+    ("bad-path", {"axes": [{"path": "controller gains", "values": [1]}]}, "axes[0].path", "path: controller gains"),
+    ("bad-value", {"axes": [{"path": "controller.gains.K_F", "values": [1, -3]}]},
+     "controller.gains.K_F = -3: Input should be greater than or equal to 0 (axes[0])", "- -3"),
+    ("bad-zip-value", {"axes": [{"type": "zip", "axes": [{"path": "controller.gains.K_F", "values": [1, 2]},
+                                                        {"path": "plant.m1", "values": [1, -1]}]}]},
+     "plant.m1 = -1: Input should be greater than 0 (axes[0])", "- -1"),
+    ("bad-set", {"set": ["plant.m1=-1"], "axes": [{"path": "controller.gains.K_F", "values": [1]}]},
+     "plant.m1 = -1: Input should be greater than 0 (set[0])", "- plant.m1=-1"),
+    ("too-many", {"axes": [{"path": "controller.gains.K_F", "values": "linspace(0, 1, 1000)"},
+                           {"path": "controller.gains.Lambda", "values": "linspace(1, 2, 1000)"}]}, "1,000,000 runs",
+     "axes:"),
+    ("random-range", {"axes": [{"type": "random", "n": 3, "params": [{"path": "plant.m1", "low": 2, "high": 1}]}]},
+     "need low < high", "- path: plant.m1"),
+    ("random-log", {"axes": [{"type": "random", "n": 3, "params": [{"path": "plant.b1", "low": 0, "high": 1,
+                                                                    "scale": "log"}]}]}, "needs low > 0", "- path: plant.b1"),
+    ("two-paths-no-name", {"axes": [{"path": ["controller.gains.K_D[0]", "controller.gains.K_D[1]"], "values": [1]}]},
+     "several paths need a name", "- path:"),
+    ("reserved-name", {"axes": [{"path": "controller.gains.K_F", "name": "status", "values": [1]}]},
+     "taken by the summary", "- path: controller.gains.K_F"),
+    ("bad-rank", {"rank": "speed", "axes": [{"path": "controller.gains.K_F", "values": [1]}]}, "rank = 'speed'",
+     "rank: speed"),
+    ("bool-number", {"axes": [{"type": "repeats", "n": True}]}, "true/false is not allowed", "n: true"),
+    ("missing-base", {"base": "nowhere.yaml", "axes": [{"path": "controller.gains.K_F", "values": [1]}]},
+     "base = 'nowhere.yaml'", "base: nowhere.yaml"),
+]
+
+
+@pytest.mark.parametrize("body,needle,at", [b[1:] for b in BAD_FILES], ids=[b[0] for b in BAD_FILES])
+def test_bad_sweep_files_exit_2_located(tmp_path, body, needle, at):
+    f = write_sweep(tmp_path, body)
+    out = tmp_path / "sweep"
+    lines = assert_bad(invoke("sweep", f, "--out", out), out)
+    assert needle in lines[0], lines
+    line = next(i + 1 for i, t in enumerate(f.read_text().splitlines()) if at in t)
+    assert lines[0].startswith(f"error: {f}:{line}: "), (lines, line)
+
+
+def test_an_experiment_given_as_a_sweep_file_gets_a_hint(tmp_path):
+    lines = assert_bad(invoke("sweep", HEADLINE, "--out", tmp_path / "x"), tmp_path / "x")
+    assert "an experiment, not a sweep file" in lines[0]
+
+
+def test_unreadable_sweep_file(tmp_path):
+    lines = assert_bad(invoke("sweep", tmp_path / "none.yaml", "--out", tmp_path / "x"), tmp_path / "x")
+    assert "none.yaml" in lines[0]
+
+
+def test_resume_of_a_folder_that_is_not_a_sweep(tmp_path):
+    lines = assert_bad(invoke("sweep", "--resume", tmp_path))
+    assert "not a sweep folder" in lines[0]
+
+
+def test_status_of_a_folder_that_is_not_a_study(tmp_path):
+    lines = assert_bad(invoke("sweep", "--status", tmp_path))
+    assert "not a sweep, tuning or study folder" in lines[0]
+
+
+def test_a_folder_with_other_content_is_refused(tmp_path):
+    out = tmp_path / "busy"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    lines = assert_bad(invoke("sweep", HEADLINE, "-p", "simulation.t_end=0.1", "--out", out))
+    assert "is not a sweep folder" in lines[0]
+    assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]
+
+
+# ----------------------------------------------------------------------------- schema
+
+
+def test_schema_of_sweep_files_validates_the_shipped_ones():
+    import jsonschema
+
+    r = invoke("schema", "--sweep")
+    assert r.exit_code == 0
+    schema = json.loads(r.stdout)
+    assert schema == SweepSpec.model_json_schema()
+    for f in sorted((ROOT / "experiments" / "sweeps").glob("*.yaml")):
+        if not f.name.startswith("tune"):
+            jsonschema.validate(yaml.safe_load(f.read_text()), schema)
+    with pytest.raises(jsonschema.ValidationError):
+        jsonschema.validate({"base": "x.yaml", "axes": [{"path": "a", "values": [1], "extra": 1}]}, schema)
+
+
+@pytest.mark.parametrize("flag,key", [("--tune", "params"), ("--battery", "scenarios")])
+def test_schema_of_tuning_and_battery_files(flag, key):
+    r = invoke("schema", flag)
+    assert r.exit_code == 0 and key in json.loads(r.stdout)["properties"]
