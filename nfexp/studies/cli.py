@@ -190,7 +190,7 @@ def sweep_cmd(
     from .campaign import Signals
     from .runner import Refused
     from .spec import METRICS
-    from .sweep import default_folder, from_definition, load_quick, load_sweep_file, run_sweep
+    from .sweep import default_folder, from_definition, load_quick, run_sweep
 
     if status_dir is not None:
         if file or param or resume:
@@ -248,8 +248,8 @@ def sweep_cmd(
 def _load_sweep_or_explain(path: Path, sets: list[str]):
     """A sweep file; an experiment file given without -p gets a hint instead of schema errors."""
     from ..config import ConfigError
-    from ..config.errors import ConfigProblem, MISSING
     from ..config.yamlread import parse, read_text
+    from .plan import Note
     from .sweep import load_sweep_file
 
     text, _ = read_text(path)
@@ -257,8 +257,8 @@ def _load_sweep_or_explain(path: Path, sets: list[str]):
         data = parse(text).data
         if isinstance(data, dict) and "axes" not in data and "base" not in data and (
                 {"controller", "plant", "simulation", "reference"} & set(data)):
-            raise ConfigError([ConfigProblem("", MISSING, "an experiment, not a sweep file: give axes with "
-                                             "-p PATH=VALUES (e.g. -p controller.gains.K_F=0.5,1,2)", source=str(path))])
+            raise ConfigError([Note(str(path), "an experiment, not a sweep file: give axes with "
+                                    "-p PATH=VALUES (e.g. -p controller.gains.K_F=0.5,1,2)")])
     return load_sweep_file(path, sets)
 
 

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from ..config.errors import ConfigError, ConfigProblem, MISSING
 from .expand import Point, set_item
-from .plan import Base, Blame, RunSpec, build_runs, line_of, read_spec
+from .plan import Base, Blame, Note, RunSpec, build_runs, line_of, read_spec
 from .spec import Battery
 
 DEFAULT_BATTERY = Path(__file__).with_name("battery.yaml")
@@ -81,8 +81,7 @@ def _select(known: dict, names: str, what: str, source: str) -> dict:
     want = [n.strip() for n in names.split(",") if n.strip()]
     bad = [n for n in want if n not in known]
     if bad or not want:
-        raise ConfigError([ConfigProblem("", ", ".join(bad) or names, f"no such {what} (known: {', '.join(known)})",
-                                         source=source)])
+        raise ConfigError([Note(source, f"no such {what} (known: {', '.join(known)})", ", ".join(bad) or names)])
     return {n: known[n] for n in dict.fromkeys(want)}
 
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..build.prepare import prepare
-from ..config.errors import ConfigError, ConfigProblem, MISSING, fmt_loc
+from ..config.errors import ConfigError, ConfigProblem, MISSING, escape, fmt_loc
 from ..config.loader import problems_from_validation
 from ..config.yamlread import parse, read_text
 
@@ -44,6 +44,17 @@ def run_id(exp) -> str:
 def loop_mode(exp) -> str:
     """The compiled loop a run uses: continuous, sampled, or ivp (solve_ivp, no kernel to warm)."""
     return "ivp" if exp.simulation.integrator == "solve_ivp" else exp.simulation.controller
+
+
+class Note(ConfigProblem):
+    """A problem that is about an option or a whole file, not a config path: ``source: reason``."""
+
+    def __init__(self, source: str, reason: str, value=MISSING):
+        super().__init__("", value, reason, None, source)
+
+    def __str__(self) -> str:
+        val = "" if self.value is MISSING else f" {self.value}"
+        return escape(f"{self.source}{val}: {self.reason}".replace("\n", " "))
 
 
 @dataclass

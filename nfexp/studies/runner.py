@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import shutil
 from dataclasses import dataclass, field
-from pathlib import Path
 
 from ..runs.files import write_json
 from .campaign import Campaign, Outcome, base_row, frame, info_common, make_executor

@@ -19,7 +19,7 @@ from pathlib import Path
 from ..config.errors import ConfigError, ConfigProblem, MISSING
 from ..config.yamlread import Surprise, parse_value
 from .expand import Column, expand
-from .plan import Base, Blame, RunSpec, build_runs, check_overlaps, line_of, parse_set_key, read_spec
+from .plan import Base, Blame, Note, RunSpec, build_runs, check_overlaps, line_of, parse_set_key, read_spec
 from .spec import PATH_RE, GridAxis, RepeatsAxis, SweepSpec, split_values, values_expression
 
 
@@ -164,8 +164,8 @@ def quick_axes(params: list[str]) -> tuple[list[GridAxis], list[ConfigProblem]]:
     for item in params:
         src = f"-p {item}"
         if "=" not in item:
-            problems.append(ConfigProblem("", MISSING, "expected PATH=VALUES (e.g. controller.gains.K_F=0.5,1,2 "
-                                          "or controller.adaptation.F_W=logspace(0,2,5))", source=src))
+            problems.append(Note(src, "expected PATH=VALUES (e.g. controller.gains.K_F=0.5,1,2 "
+                                      "or controller.adaptation.F_W=logspace(0,2,5))"))
             continue
         key, raw = (s.strip() for s in item.split("=", 1))
         if not re.fullmatch(PATH_RE, key):
@@ -205,7 +205,7 @@ def load_quick(base_file: Path, params: list[str], repeats: int | None = None, e
     axes, problems = quick_axes(params)
     if repeats is not None:
         if repeats < 1:
-            problems.append(ConfigProblem("", repeats, "must be at least 1", source="--repeats"))
+            problems.append(Note("--repeats", "must be at least 1", repeats))
         else:
             axes.append(RepeatsAxis(type="repeats", n=repeats))
     try:
@@ -215,8 +215,7 @@ def load_quick(base_file: Path, params: list[str], repeats: int | None = None, e
     if problems:
         raise ConfigError(problems)
     if not axes:
-        raise ConfigError([ConfigProblem("", MISSING, "no axes: give -p PATH=VALUES (repeatable), or a sweep file",
-                                         source=str(base_file))])
+        raise ConfigError([Note(str(base_file), "no axes: give -p PATH=VALUES (repeatable), or a sweep file")])
     spec = SweepSpec.model_construct(name=None, description="", base=str(base_file), set=[], axes=axes,
                                      rank="force_err_rms_pct")
     srcs = [f"-p {p}" for p in params] + (["--repeats"] if repeats is not None else [])

@@ -1,0 +1,156 @@
+"""Disturbance studies: the default battery on a short horizon gives every scenario x controller
+row; a user's battery (YAML fragments) reaches the runs as the disturbances and controllers it
+names (checked against their definitions in the runs' tables); the ratios to the PD baseline are
+the metrics' quotients; resume and bad input as for sweeps."""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from nfexp.cli import app
+from nfexp.studies.disturb import DEFAULT_BATTERY, fragment_sets
+
+ROOT = Path(__file__).resolve().parents[1]
+HEADLINE = ROOT / "experiments" / "headline.yaml"
+SHORT = ["--set", "simulation.t_end=0.3", "--set", "metrics.force_from=0.1", "--set", "metrics.last_window=0.1",
+         "--set", "reference.force.rise_time=0.2", "--set", "output.rulebase_every=50"]
+runner = CliRunner()
+
+
+def invoke(*args):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+def test_default_battery_gives_every_scenario_and_controller(tmp_path):
+    out = tmp_path / "study"
+    r = invoke("disturb", HEADLINE, *SHORT, "--out", out, "--jobs", 2)
+    assert r.exit_code == 0, (r.output, r.exception)
+    battery = yaml.safe_load(DEFAULT_BATTERY.read_text())
+    t = pd.read_parquet(out / "study.parquet")
+    assert len(t) == len(battery["scenarios"]) * len(battery["controllers"]) == 50
+    assert set(zip(t.scenario, t.controller)) == {(s, c) for s in battery["scenarios"] for c in battery["controllers"]}
+    assert set(t.status) == {"ok"} and t.run_id.is_unique
+    info = json.loads((out / "study.json").read_text())
+    assert info["kind"] == "study" and info["baseline"] == "pd" and info["state"] == "complete"
+    md = (out / "study.md").read_text()
+    assert md.count("## ") == 4 and all(f"| {s} |" in md for s in battery["scenarios"])
+    for _, row in t.iterrows():
+        cfg = yaml.safe_load((out / row.run_dir / "config.resolved.yaml").read_text())
+        assert cfg["name"] == f"{row.controller}.{row.scenario}"
+        want = {"pd": "none", "exact": "exact"}.get(row.controller, "neuro_fuzzy")
+        assert cfg["controller"]["compensator"]["type"] == want
+    r = invoke("plot", out, "-o", tmp_path / "fig")
+    assert r.exit_code == 0 and (tmp_path / "fig" / "study_bars.png").exists()
+    r = invoke("report", out, "-o", tmp_path / "r.html")
+    assert r.exit_code == 0 and "50 runs, 50 ok" in (tmp_path / "r.html").read_text()
+
+
+BATTERY = {
+    "baseline": "pd",
+    "scenarios": {
+        "none": {},
+        "step": {"disturbances": [{"type": "torque_step", "joint": 2, "t_start": 0.1, "amplitude": 0.7}]},
+        "calib": ["controller.model.l1=0.42"],
+    },
+    "controllers": {
+        "pd": {"controller": {"compensator": {"type": "none"}, "robust": {"K_z": 0.0}}},
+        "nf": {"controller": {"adaptation": {"force_gain": 30.0}}},
+    },
+}
+
+
+@pytest.fixture(scope="module")
+def own(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("own")
+    f = tmp / "battery.yaml"
+    f.write_text(yaml.safe_dump(BATTERY, sort_keys=False))
+    out = tmp / "study"
+    r = invoke("disturb", HEADLINE, "--scenarios", f, *SHORT, "--out", out, "--jobs", 2)
+    assert r.exit_code == 0, (r.output, r.exception)
+    return f, out, r
+
+
+def test_fragments_reach_the_runs(own):
+    _, out, _ = own
+    t = pd.read_parquet(out / "study.parquet").set_index(["scenario", "controller"])
+    assert len(t) == 6
+    for c in ("pd", "nf"):
+        sig = pd.read_parquet(out / t.loc[("step", c), "run_dir"] / "timeseries.parquet")
+        on = sig.t >= 0.1 - 1e-12
+        assert np.all(sig.tau_d2[on] == 0.7) and np.all(sig.tau_d2[~on] == 0.0) and np.all(sig.tau_d1 == 0.0)
+        quiet = pd.read_parquet(out / t.loc[("none", c), "run_dir"] / "timeseries.parquet")
+        assert np.all(quiet.tau_d2 == 0.0)
+        cfg = yaml.safe_load((out / t.loc[("calib", c), "run_dir"] / "config.resolved.yaml").read_text())
+        assert cfg["controller"]["model"]["l1"] == 0.42 and cfg["plant"]["l1"] == 0.4
+    # the believed l1 moves the controller's theta_d by the change of the inverse kinematics (eq. 2.7):
+    # theta_d = phi_d + atan2(l2 sin delta, l1 + l2 cos delta), cos delta = (R^2 - l1^2 - l2^2) / (2 l1 l2)
+    def offset(l1, l2=0.3, R=0.5):
+        d = math.acos((R * R - l1 * l1 - l2 * l2) / (2 * l1 * l2))
+        return math.atan2(l2 * math.sin(d), l1 + l2 * math.cos(d))
+
+    for c in ("pd", "nf"):
+        a = pd.read_parquet(out / t.loc[("calib", c), "run_dir"] / "timeseries.parquet")
+        b = pd.read_parquet(out / t.loc[("none", c), "run_dir"] / "timeseries.parquet")
+        assert np.allclose(a.theta_d - b.theta_d, offset(0.42) - offset(0.4), atol=1e-12)
+
+
+def test_the_table_gives_each_metric_and_its_ratio_to_pd(own):
+    _, out, r = own
+    t = pd.read_parquet(out / "study.parquet").set_index(["scenario", "controller"])
+    md = (out / "study.md").read_text()
+    block = md.split("## force error RMS [%]")[1].split("##")[0]
+    row = next(ln for ln in block.splitlines() if ln.startswith("| step |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    pd_v, nf_v = t.loc[("step", "pd"), "force_err_rms_pct"], t.loc[("step", "nf"), "force_err_rms_pct"]
+    assert cells[1] == f"{pd_v:.3g}"
+    assert cells[2] == f"{nf_v:.3g} ({nf_v / pd_v:.2g}x)"
+    assert "(ratio to pd)" in r.stdout
+
+
+def test_selecting_controllers_and_scenarios_by_name(tmp_path):
+    out = tmp_path / "s"
+    r = invoke("disturb", HEADLINE, "--scenarios", "none,torque-step-q1", "--controllers", "pd,nf-force", *SHORT,
+               "--out", out, "--jobs", 1)
+    assert r.exit_code == 0, r.output
+    t = pd.read_parquet(out / "study.parquet")
+    assert sorted(zip(t.scenario, t.controller)) == [("none", "nf-force"), ("none", "pd"),
+                                                     ("torque-step-q1", "nf-force"), ("torque-step-q1", "pd")]
+    r2 = invoke("disturb", HEADLINE, "--scenarios", "none,torque-step-q1", "--controllers", "pd,nf-force", *SHORT,
+                "--out", out, "--jobs", 1)
+    assert r2.exit_code == 0 and "4 found finished" in r2.stdout
+
+
+def test_fragment_sets_flatten_sections_and_keep_lists():
+    assert fragment_sets({"controller": {"gains": {"K_F": 0.5}, "model": {"scale": {"a1": 1.2}}},
+                          "disturbances": [{"type": "payload", "t": 1.0, "mass": 0.1}]}) == [
+        "controller.gains.K_F=0.5", "controller.model.scale.a1=1.2",
+        'disturbances=[{"type": "payload", "t": 1.0, "mass": 0.1}]']
+    assert fragment_sets(["a.b=1"]) == ["a.b=1"] and fragment_sets(None) == []
+
+
+def test_bad_batteries_exit_2_located(tmp_path):
+    f = tmp_path / "b.yaml"
+    f.write_text("scenarios:\n  ok: {}\n  bad:\n    disturbances: [{type: torque_step, joint: 3, amplitude: 1}]\n")
+    r = invoke("disturb", HEADLINE, "--scenarios", f, "--out", tmp_path / "o")
+    assert r.exit_code == 2, r.output
+    lines = r.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"error: {f}:3: ") and "(scenarios.bad)" in lines[0]
+    assert not (tmp_path / "o").exists()
+    r = invoke("disturb", HEADLINE, "--controllers", "pd,nobody", "--out", tmp_path / "o")
+    assert r.exit_code == 2 and "error: --controllers nobody: no such controller" in r.stderr
+    f.write_text("scenarios: {}\n")
+    r = invoke("disturb", HEADLINE, "--scenarios", f, "--out", tmp_path / "o")
+    assert r.exit_code == 2 and "give at least one" in r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_show_battery_prints_the_default():
+    r = invoke("disturb", "--show-battery")
+    assert r.exit_code == 0 and yaml.safe_load(r.stdout) == yaml.safe_load(DEFAULT_BATTERY.read_text())

@@ -1,0 +1,184 @@
+"""Tuning with Optuna: a short study at 200 Hz sampled control improves on its first trial (the
+base gains, which ring), resumes from its SQLite file (nothing recomputed), retries a trial a killed
+process left running, and writes best.yaml, which reproduces the best trial when run on its own."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pandas as pd
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from nfexp.cli import app
+from nfexp.studies.spec import TuneSpec
+from nfexp.studies.tune import PENALTY, objective_of
+
+ROOT = Path(__file__).resolve().parents[1]
+HEADLINE = ROOT / "experiments" / "headline.yaml"
+runner = CliRunner()
+
+TUNE = {
+    "name": "t200",
+    "description": "short test study",
+    "base": str(HEADLINE),
+    # at 200 Hz the headline gains ring from about 5 s on (the sampled force loop, K_F = 1)
+    "set": ["simulation.controller=sampled", "simulation.controller_dt=0.005", "simulation.t_end=6.0",
+            "metrics.force_from=2.0", "output.rulebase_every=100"],
+    "params": [{"path": "controller.gains.K_F", "low": 0.05, "high": 1.0, "scale": "log"},
+               {"path": "controller.adaptation.force_gain", "low": 0.0, "high": 60.0}],
+    "objective": {"force_err_rms_pct": 1.0},
+    "trials": 6,
+    "startup_trials": 3,
+    "seed": 3,
+}
+
+
+def invoke(*args):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+def write(tmp: Path, body: dict) -> Path:
+    f = tmp / "tune.yaml"
+    f.write_text(yaml.safe_dump(body, sort_keys=False))
+    return f
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("tune")
+    f = write(tmp, TUNE)
+    out = tmp / "study"
+    r = invoke("tune", f, "--out", out, "--jobs", 1)
+    assert r.exit_code == 0, (r.output, r.exception)
+    return f, out, r
+
+
+def test_the_first_trial_is_the_base_and_the_study_improves_on_it(study):
+    _, out, r = study
+    t = pd.read_parquet(out / "summary.parquet").set_index("trial")
+    assert list(t.index) == list(range(6))
+    assert t.loc[0, "controller.gains.K_F"] == 1.0 and t.loc[0, "controller.adaptation.force_gain"] == 30.0
+    assert t.loc[0, "force_err_rms_pct"] > 20                  # the default gains ring at 200 Hz
+    assert t["objective"].min() < 0.5 * t.loc[0, "objective"]
+    assert (t["objective"] == t["force_err_rms_pct"]).all()     # weight 1 on one metric
+    for n, row in t.iterrows():
+        cfg = yaml.safe_load((out / row["run_dir"] / "config.resolved.yaml").read_text())
+        assert cfg["controller"]["gains"]["K_F"] == row["controller.gains.K_F"]
+        assert 0.05 <= row["controller.gains.K_F"] <= 1.0 and 0 <= row["controller.adaptation.force_gain"] <= 60
+        assert cfg["simulation"]["controller_dt"] == 0.005
+    assert "best: trial" in r.stdout
+
+
+def test_best_yaml_reproduces_the_best_trial(study, tmp_path):
+    _, out, _ = study
+    t = pd.read_parquet(out / "summary.parquet")
+    best = t[t["feasible"]].sort_values("objective").iloc[0]
+    info = json.loads((out / "sweep.json").read_text())
+    assert info["best"]["trial"] == best["trial"] and info["kind"] == "tune"
+    r = invoke("run", out / "best.yaml", "--out", tmp_path, "-q")
+    assert r.exit_code == 0, r.output
+    m = json.loads((Path(r.stdout.strip()) / "metrics.json").read_text())
+    assert m["force_err_rms_pct"] == best["force_err_rms_pct"]
+    assert "Best trial" in yaml.safe_load((out / "best.yaml").read_text())["description"]
+
+
+@pytest.mark.filterwarnings("ignore:constrained_layout not applied")
+def test_history_and_the_review_read_the_study(study, tmp_path):
+    _, out, _ = study
+    hist = (out / "history.md").read_text()
+    assert hist.count("\n| ") == 7                              # header + 6 trials
+    assert (out / "history.png").stat().st_size > 1000
+    r = invoke("plot", out, "-o", tmp_path)
+    assert r.exit_code == 0, r.output
+    from nfexp.review.folders import TableFolder
+
+    tf = TableFolder.read(out)
+    assert tf.axes == ["controller.gains.K_F", "controller.adaptation.force_gain"]
+    assert "trial" not in tf.metrics and "objective" in tf.metrics
+
+
+def test_the_study_resumes_from_its_sqlite_file(study, tmp_path):
+    import shutil
+
+    import optuna
+
+    f, out0, _ = study
+    out = tmp_path / "copy"
+    shutil.copytree(out0, out)
+    before = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/run.json")}
+    t0 = pd.read_parquet(out / "summary.parquet")
+    r = invoke("tune", f, "--out", out, "--jobs", 1, "--trials", 8)
+    assert r.exit_code == 0, r.output
+    assert "6 found finished" in r.stdout
+    for p, mt in before.items():
+        assert p.stat().st_mtime_ns == mt
+    t = pd.read_parquet(out / "summary.parquet")
+    assert list(t["trial"]) == list(range(8))
+    pd.testing.assert_frame_equal(t.iloc[:6].reset_index(drop=True), t0)
+    st = optuna.load_study(study_name="t200", storage=f"sqlite:///{out / 'optuna.db'}")
+    assert [x.state.name for x in st.trials] == ["COMPLETE"] * 8
+    assert [x.value for x in st.trials[:6]] == list(t0["objective"])
+
+
+def test_a_trial_left_running_is_retried_and_not_recomputed(study, tmp_path):
+    """A killed process leaves its trial RUNNING in the database: on resume it is told failed and
+    its parameters are tried again, taking the run from its folder if it had finished."""
+    import shutil
+
+    import optuna
+
+    f, out0, _ = study
+    out = tmp_path / "copy"
+    shutil.copytree(out0, out)
+    st = optuna.load_study(study_name="t200", storage=f"sqlite:///{out / 'optuna.db'}")
+    done = st.trials[2]
+    st.enqueue_trial(done.params)
+    stuck = st.ask()                                   # RUNNING, with the params of a finished run
+    for name, dist in done.distributions.items():      # (as nfexp asks them: every parameter at once)
+        stuck.suggest_float(name, dist.low, dist.high, log=dist.log)
+    stuck.set_user_attr("run_id", done.user_attrs["run_id"])
+    n_folders = len(list(out.glob("runs/*/*/run.json")))
+    r = invoke("tune", f, "--out", out, "--jobs", 1, "--trials", 7)
+    assert r.exit_code == 0, r.output
+    st = optuna.load_study(study_name="t200", storage=f"sqlite:///{out / 'optuna.db'}")
+    assert st.trials[stuck.number].state.name == "FAIL"
+    retry = [x for x in st.trials if x.user_attrs.get("retry_of") == stuck.number]
+    assert len(retry) == 1 and retry[0].state.name == "COMPLETE" and retry[0].value == done.value
+    assert len(list(out.glob("runs/*/*/run.json"))) == n_folders      # the retry found the finished run
+
+
+def test_objective_constraints_and_penalty():
+    spec = TuneSpec.model_validate({**TUNE, "objective": {"force_err_rms_pct": 2.0, "e_rms_last": 1000.0},
+                                    "limits": {"e_rms_last": 0.001}})
+    m = {"force_err_rms_pct": 3.0, "e_rms_last": 0.0005}
+    obj, cons = objective_of(spec, "ok", m)
+    assert obj == pytest.approx(2 * 3.0 + 1000 * 0.0005) and cons == [0.0, pytest.approx(-0.0005)]
+    assert objective_of(spec, "diverged", m)[1][0] == 1.0           # require_ok: infeasible
+    assert objective_of(spec, "ok", {**m, "e_rms_last": 0.002})[1][1] > 0
+    assert objective_of(spec.model_copy(update={"require_ok": False}), "diverged", m)[1] == [pytest.approx(-0.0005)]
+    assert objective_of(spec, "failed", {})[0] is None and PENALTY > 1e9
+
+
+BAD = [
+    ({"params": [{"path": "controller.gains.K_F", "low": 1.0, "high": 0.5}]}, "need low < high"),
+    ({"params": [{"path": "controller.gains.K_F", "low": 0.0, "high": 1.0, "scale": "log"}]}, "needs low > 0"),
+    ({"params": [{"path": "controller.gains.K_F", "low": -1.0, "high": 1.0}]}, "controller.gains.K_F = -1.0"),
+    ({"params": [{"path": "controller.gains.K_X", "low": 0.1, "high": 1.0}]}, "no such setting"),
+    ({"params": [{"path": "controller.gains.K_F", "choices": [1], "low": 0}]}, "not both"),
+    ({"objective": {"speed": 1.0}}, "objective.speed"),
+    ({"params": [{"path": "controller.gains.K_F", "low": 0.1, "high": 1.0},
+                 {"path": "controller.gains.K_F", "low": 0.1, "high": 1.0}]}, "also set by params[0]"),
+]
+
+
+@pytest.mark.parametrize("change,needle", BAD, ids=[b[1] for b in BAD])
+def test_bad_tuning_files_exit_2(tmp_path, change, needle):
+    f = write(tmp_path, {**TUNE, **change})
+    r = invoke("tune", f, "--out", tmp_path / "o")
+    assert r.exit_code == 2, r.output
+    lines = r.stderr.splitlines()
+    assert lines and all(ln.startswith("error: ") for ln in lines) and needle in lines[0], lines
+    assert not (tmp_path / "o").exists()
+    assert "Traceback" not in r.output
