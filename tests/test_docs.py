@@ -21,6 +21,7 @@ def test_ci_runs_the_readme_commands():
 
 # ----------------------------------------------------------------------------- every command the README shows
 
+import os  # noqa: E402
 import re  # noqa: E402
 import shlex  # noqa: E402
 import shutil  # noqa: E402
@@ -68,6 +69,8 @@ def test_readme_command_runs(cmd, tmp_path, runs, sweep, study):
     line = concrete(cmd, runs[0], sweep, study)
     py = shlex.quote(sys.executable)
     shell = re.sub(r"^nfexp\b", f"{py} -m nfexp.cli", line)
-    p = subprocess.run(shell, shell=True, cwd=tmp_path, capture_output=True, text=True, timeout=600)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
+    p = subprocess.run(shell, shell=True, cwd=tmp_path, capture_output=True, text=True, timeout=600,
+                       env=env)                    # this tree's nfexp, not whichever is installed
     assert p.returncode == 0, (line, p.stdout[-1500:], p.stderr[-1500:])
     assert "Traceback" not in p.stderr

@@ -345,3 +345,28 @@ def test_schema_of_sweep_files_validates_the_shipped_ones():
 def test_schema_of_tuning_and_battery_files(flag, key):
     r = invoke("schema", flag)
     assert r.exit_code == 0 and key in json.loads(r.stdout)["properties"]
+
+
+def test_the_readme_examples_are_valid():
+    """The sweep file and the battery the README shows validate, and the sweep expands as it says."""
+    import re
+
+    from nfexp.studies.spec import Battery
+
+    text = (ROOT / "README.md").read_text()
+    sec = text[text.index("## Studies"):text.index("## Config reference")]
+    sweep, battery = re.findall(r"```yaml\n(.*?)```", sec, re.S)
+    d = yaml.safe_load(sweep)
+    for a in d["axes"]:
+        a.setdefault("type", "grid")
+    spec = SweepSpec.model_validate(d)
+    cols, pts, probs = expand(spec.axes, 0)
+    assert not probs and len(pts) == 4 * 4 * 2 * 32 * 5
+    assert [c.name for c in cols][:2] == ["K_D", "controller.gains.Lambda"]
+    assert Battery.model_validate(yaml.safe_load(battery)).baseline == "pd"
+
+
+def test_command_line_set_overrides_the_files_set(tmp_path):
+    f = write_sweep(tmp_path, {"set": ["simulation.t_end=0.25"], "axes": [{"path": "controller.gains.K_F", "values": [1.0]}]})
+    sw = load_sweep_file(f, ["simulation.t_end=0.5"])
+    assert json.loads(sw.runs[0].config)["simulation"]["t_end"] == 0.5

@@ -143,13 +143,14 @@ def _status_cmd(folder: str, rank: Optional[str], top: int) -> None:
     info = st["info"]
     running = ("being run now" if st["busy"] else "not running now") + (
         f" (last by pid {info.get('pid')} on {info.get('host')})" if info.get("host") else "")
-    typer.echo(escape(f"{st['kind']} {info.get('name', '?')}: {info.get('state', '?')}, {running}; "
-                      f"updated {info.get('updated_utc', '?')}"))
+    typer.echo(escape(f"{st['kind']} {info.get('name', Path(folder).name)}: {info.get('state', 'state unknown')}, "
+                      f"{running}" + (f"; updated {info['updated_utc']}" if info.get("updated_utc") else "")))
     tab = st["table"]
     parts = [f"{k} {v}" for k, v in sorted(st["by_status"].items())] + [f"{k} {v}" for k, v in st["states"].items() if v]
     typer.echo(escape(f"{len(tab)} of {st['planned'] or '?'} runs finished; " + ", ".join(parts)))
     metric = rank or info.get("rank") or ("objective" if st["kind"] == "tune" else "force_err_rms_pct")
-    cols = [a.get("name") for a in info.get("axes", []) if isinstance(a, dict)] or \
+    cols = [a if isinstance(a, str) else a.get("name") or a.get("path") for a in info.get("axes", [])
+            if isinstance(a, (str, dict))] or \
         [c for c in ("scenario", "controller", "trial") if c in tab.columns]
     if len(tab) and metric in tab.columns:
         _print_best(tab, metric, cols, top, f"best {min(top, len(tab))} by {metric}")

@@ -170,12 +170,19 @@ def _first_source(blames: dict[str, Blame]) -> str:
     return next((b.source for b in blames.values()), "")
 
 
+def _fixed(where: str) -> bool:
+    return where.startswith("set[") or where == "--set"
+
+
 def check_overlaps(targets: list[tuple[str, str, int | None, str]]) -> list[ConfigProblem]:
-    """Problems for paths set twice: ``targets`` are (path, source, line, where) of every override."""
+    """Problems for paths set twice: ``targets`` are (path, source, line, where) of every override.
+
+    Fixed overrides (a file's ``set`` items, then the command line's ``--set``) may overlap each
+    other: the later one wins, as with ``nfexp run --set``; a swept path may not be fixed too."""
     out = []
     for i, (p, src, line, where) in enumerate(targets):
         for q, src2, line2, where2 in targets[:i]:
-            if overlapping(p, q) and where != where2:
+            if overlapping(p, q) and where != where2 and not (_fixed(where) and _fixed(where2)):
                 out.append(ConfigProblem(where, p, f"also set by {where2} ({q})", line, src))
                 break
     return out

@@ -1,0 +1,175 @@
+"""The README's study results: the tuning frontier and the default disturbance study (not a test).
+
+    python benchmarks/studies_readme.py frontier [--trials 100] [--update]
+    python benchmarks/studies_readme.py disturb [--update]
+    python benchmarks/studies_readme.py sampling [--update]
+
+``frontier`` runs ``experiments/sweeps/tune-sampled.yaml`` (Optuna, resumable) at each controller
+rate of RATES and each delay of DELAYS into ``results/tune/frontier/<rate>hz-delay<d>/``, then draws
+the best feasible force error against the sample rate (``docs/studies/frontier.png``, nfexp's paper
+style) and prints the table (``--update`` writes it into the README between the frontier markers).
+
+``disturb`` runs ``nfexp disturb experiments/headline.yaml`` (the default battery) into
+``results/studies/headline-disturb/`` and prints two of its tables (``--update``: into the README).
+
+``sampling`` runs ``experiments/sweeps/sampling.yaml`` into ``results/sweeps/sampling/`` and prints
+the force error against the controller rate and K_F (``--update``: into the README).
+"""
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+RATES = [200, 500, 1000]            # Hz
+DELAYS = [0]                        # controller periods of delay; [0, 1] once simulation.delay is in the schema
+TUNE = ROOT / "experiments" / "sweeps" / "tune-sampled.yaml"
+
+
+def _replace_block(name: str, text: str) -> None:
+    readme = ROOT / "README.md"
+    src = readme.read_text()
+    start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
+    if start not in src or end not in src:
+        raise SystemExit(f"README.md has no {start} ... {end} block")
+    new = re.sub(re.escape(start) + r".*?" + re.escape(end), lambda _: f"{start}\n{text}{end}", src, flags=re.S)
+    readme.write_text(new)
+    print(f"README.md: {name} updated")
+
+
+def frontier(trials: int, update: bool, jobs: int | None) -> None:
+    from nfexp.config.schema import Simulation
+    from nfexp.studies.runner import Options
+    from nfexp.studies.tune import load_tune, run_tune
+
+    if any(d for d in DELAYS) and "delay" not in Simulation.model_fields:
+        raise SystemExit("DELAYS asks for a delay but simulation.delay is not in this nfexp's schema")
+    rows = []
+    for delay in DELAYS:
+        for rate in RATES:
+            sets = [f"simulation.controller_dt={1.0 / rate!r}"] + ([f"simulation.delay={delay}"] if delay else [])
+            tn = load_tune(TUNE, sets, trials)
+            folder = ROOT / "results" / "tune" / "frontier" / f"{rate}hz-delay{delay}"
+            outcome, trows, best = run_tune(tn, folder, Options(jobs=jobs))
+            base = next(r for r in trows if r["trial"] == 0)
+            feas = sum(1 for r in trows if r["feasible"])
+            print(f"{rate} Hz, delay {delay}: {outcome.state}; best {best and best['objective']:.4g} % "
+                  f"(trial {best and best['trial']}), default gains {base['force_err_rms_pct']:.4g} %")
+            rows.append({"rate": rate, "delay": delay, "best": best, "base": base, "feasible": feas, "trials": len(trows)})
+    draw(rows, ROOT / "docs" / "studies" / "frontier.png")
+    table = markdown(rows)
+    print(table)
+    if update:
+        _replace_block("frontier-table", table)
+
+
+def markdown(rows) -> str:
+    from nfexp.studies.tables import fmt, markdown_table
+
+    header = ["rate [Hz]", "delay [periods]", "default gains: force err RMS [%]", "tuned: force err RMS [%]",
+              "e RMS last 2 s [mrad]", "K_F", "force_gain", "K_D", "Lambda", "F_W", "K_z", "feasible / trials"]
+    body = []
+    for r in rows:
+        b = r["best"] or {}
+        body.append([str(r["rate"]), str(r["delay"]), fmt(r["base"]["force_err_rms_pct"], 3),
+                     fmt(b.get("force_err_rms_pct"), 3), fmt(1e3 * b["e_rms_last"], 3) if b else "-",
+                     fmt(b.get("controller.gains.K_F"), 3), fmt(b.get("controller.adaptation.force_gain"), 3),
+                     fmt(b.get("K_D"), 3), fmt(b.get("controller.gains.Lambda"), 3),
+                     fmt(b.get("controller.adaptation.F_W"), 3), fmt(b.get("controller.robust.K_z"), 2),
+                     f"{r['feasible']} / {r['trials']}"])
+    return markdown_table(header, body)
+
+
+def draw(rows, path: Path) -> None:
+    from nfexp.review.figures import paper_style
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with paper_style() as plt:
+        fig, ax = plt.subplots(figsize=(4.5, 2.6))
+        for delay in sorted({r["delay"] for r in rows}):
+            rs = sorted((r for r in rows if r["delay"] == delay), key=lambda r: r["rate"])
+            x = [r["rate"] for r in rs]
+            ax.plot(x, [r["best"]["force_err_rms_pct"] if r["best"] else float("nan") for r in rs], "-o",
+                    label=f"tuned, delay {delay}")
+            ax.plot(x, [r["base"]["force_err_rms_pct"] for r in rs], "--x", label=f"default gains, delay {delay}")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        from matplotlib.ticker import NullFormatter
+
+        ax.set_xticks(RATES, [str(r) for r in RATES])
+        ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_xlabel("controller rate [Hz]")
+        ax.set_ylabel("force error RMS [%]")
+        ax.set_title("best force error found by nfexp tune")
+        ax.legend(loc="best")
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+    print(f"{path} written")
+
+
+def disturb(update: bool, jobs: int | None) -> None:
+    from nfexp.studies.disturb import load_study, pivots, run_disturb
+    from nfexp.studies.runner import Options
+    from nfexp.studies.tables import markdown_table
+
+    st = load_study(ROOT / "experiments" / "headline.yaml")
+    folder = ROOT / "results" / "studies" / st.name
+    outcome, rows = run_disturb(st, folder, Options(jobs=jobs))
+    print(f"{outcome.state}: {outcome.counts.as_dict()}; {folder}")
+    parts = []
+    for title, header, body in pivots(rows, list(st.scenarios), list(st.controllers), st.baseline):
+        if title.startswith(("tip error", "force error RMS")):
+            parts.append(f"**{title}** (in parentheses: the ratio to `{st.baseline}`)\n\n" + markdown_table(header, body))
+    text = "\n".join(parts)
+    print(text)
+    if update:
+        _replace_block("disturb-table", text)
+
+
+def sampling(update: bool, jobs: int | None) -> None:
+    from nfexp.studies.runner import Options
+    from nfexp.studies.sweep import load_sweep_file, run_sweep
+    from nfexp.studies.tables import fmt, markdown_table
+
+    sw = load_sweep_file(ROOT / "experiments" / "sweeps" / "sampling.yaml")
+    folder = ROOT / "results" / "sweeps" / sw.name
+    outcome, rows = run_sweep(sw, folder, Options(jobs=jobs))
+    print(f"{outcome.state}: {outcome.counts.as_dict()}; {folder}")
+    dts = sorted({r["simulation.controller_dt"] for r in rows})
+    kfs = sorted({r["controller.gains.K_F"] for r in rows})
+    cell = {(r["simulation.controller_dt"], r["controller.gains.K_F"]): r for r in rows}
+    body = []
+    for dt in dts:
+        line = [f"{1 / dt:.0f}"]
+        for kf in kfs:
+            r = cell.get((dt, kf))
+            line.append("-" if r is None else (fmt(r["force_err_rms_pct"], 3) if r["status"] == "ok" else r["status"]))
+        body.append(line)
+    text = ("**force error RMS [%]**, the controller sampled at each rate (rows) with each K_F (columns)\n\n"
+            + markdown_table(["rate [Hz]"] + [f"K_F = {k:g}" for k in kfs], body))
+    print(text)
+    if update:
+        _replace_block("sampling-table", text)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("what", choices=["frontier", "disturb", "sampling"])
+    ap.add_argument("--trials", type=int, default=100)
+    ap.add_argument("--jobs", type=int, default=None)
+    ap.add_argument("--update", action="store_true", help="write the table into README.md")
+    a = ap.parse_args()
+    if a.what == "frontier":
+        frontier(a.trials, a.update, a.jobs)
+    elif a.what == "disturb":
+        disturb(a.update, a.jobs)
+    else:
+        sampling(a.update, a.jobs)
+
+
+if __name__ == "__main__":
+    main()
