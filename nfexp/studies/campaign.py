@@ -493,10 +493,13 @@ def frame(rows: list[dict], label_columns: list[str]):
     return pd.DataFrame(data, columns=cols)
 
 
-def make_executor(jobs: int | None, dask: str | None, files: str = "shared"):
+def make_executor(jobs: int | None, dask: str | None, files: str = "shared", ready=None):
     """A function of the specs to run that makes the executor of the options: a LocalPool
-    (``jobs`` workers, default the cores, at most one per run) or a DaskPool."""
+    (``jobs`` workers, default the cores, at most one per run) or a DaskPool (``ready``: one
+    connected already)."""
     def make(specs: list[RunSpec]):
+        if ready is not None:
+            return ready
         if dask:
             return DaskPool(dask, jobs or (os.cpu_count() or 1), files)
         warm_configs: dict[str, str] = {}

@@ -72,6 +72,36 @@ class _Bar:
         return False
 
 
+class _Checking:
+    """A progress bar on stderr while many runs are built and checked (only on a terminal, and
+    only for more than 200 runs)."""
+
+    def __init__(self, show: bool):
+        self.show, self.bar, self.task = show, None, None
+
+    def __call__(self, k: int, n: int) -> None:
+        if not self.show or n <= 200:
+            return
+        if self.bar is None:
+            from rich.console import Console
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+            self.bar = Progress(TextColumn("checking runs"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
+                                console=Console(stderr=True), auto_refresh=False, transient=True)
+            self.bar.__enter__()
+            self.task = self.bar.add_task("", total=n)
+        self.bar.update(self.task, completed=k)
+        if k % 50 == 0 or k == n:
+            self.bar.refresh()
+        if k == n:
+            self.close()
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(None, None, None)
+            self.bar = None
+
+
 def _show_progress(quiet: bool) -> bool:
     return not quiet and sys.stderr.isatty()
 
@@ -215,10 +245,14 @@ def sweep_cmd(
         else:
             if file is None:
                 raise _bad(["give a sweep file, or a base experiment with -p PATH=VALUES (or --status DIR, --resume DIR)"])
-            if param or repeats is not None:
-                sw = load_quick(Path(file), param or [], repeats, set_ or [])
-            else:
-                sw = _load_sweep_or_explain(Path(file), set_ or [])
+            checking = _Checking(_show_progress(quiet))
+            try:
+                if param or repeats is not None:
+                    sw = load_quick(Path(file), param or [], repeats, set_ or [], progress=checking)
+                else:
+                    sw = _load_sweep_or_explain(Path(file), set_ or [], progress=checking)
+            finally:
+                checking.close()
             folder = Path(out) if out is not None else default_folder(sw)
     except ConfigError as err:
         raise _bad([str(p) for p in err.problems])
@@ -246,7 +280,7 @@ def sweep_cmd(
     raise typer.Exit(_exit_code(outcome, signals))
 
 
-def _load_sweep_or_explain(path: Path, sets: list[str]):
+def _load_sweep_or_explain(path: Path, sets: list[str], progress=None):
     """A sweep file; an experiment file given without -p gets a hint instead of schema errors."""
     from ..config import ConfigError
     from ..config.yamlread import parse, read_text
@@ -260,7 +294,7 @@ def _load_sweep_or_explain(path: Path, sets: list[str]):
                 {"controller", "plant", "simulation", "reference"} & set(data)):
             raise ConfigError([Note(str(path), "an experiment, not a sweep file: give axes with "
                                     "-p PATH=VALUES (e.g. -p controller.gains.K_F=0.5,1,2)")])
-    return load_sweep_file(path, sets)
+    return load_sweep_file(path, sets, progress=progress)
 
 
 def _print_pivots(rows, scenarios, controllers, baseline) -> None:

@@ -163,12 +163,11 @@ def _base_name(base: Base) -> str:
 
 def run_disturb(study: Study, folder: Path, opts, stop=None, progress=None, on_event=None):
     """Run (or resume) the study in ``folder``; writes study.md at the end; returns (outcome, rows)."""
-    from .runner import StudyRun, definition_hash, open_folder, run_study
+    from .runner import StudyRun, definition_hash, run_study
     from .store import StudyFolder
 
     store = StudyFolder(folder, "study")
     dh = definition_hash("study", study.label_columns, study.runs)
-    open_folder(store, dh, opts.force, "disturbance study")
     sr = StudyRun("study", study.name, study.label_columns, dh, what="disturbance study", extra={
         "description": study.description, "scenarios": list(study.scenarios), "controllers": list(study.controllers),
         "baseline": study.baseline, "definition": study.definition()})

@@ -10,8 +10,10 @@ Shared by sweeps and disturbance studies (tuning opens its folder the same way):
 from __future__ import annotations
 
 import json
+import os
 import shutil
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from ..runs.files import write_json
 from .campaign import Campaign, Outcome, base_row, frame, info_common, make_executor
@@ -40,11 +42,50 @@ class Options:
     stale_after: float = 3600.0
 
 
+#: the most local worker processes per core (more only cost memory)
+MAX_JOBS_PER_CORE = 4
+
+
+def connect(opts: Options):
+    """The Dask executor of the options, connected now (None for the local pool): a scheduler that
+    cannot be reached is refused before anything is written."""
+    if opts.dask is None:
+        cores = os.cpu_count() or 1
+        if opts.jobs is not None and opts.jobs > MAX_JOBS_PER_CORE * cores:
+            raise Refused(f"--jobs {opts.jobs}: more than {MAX_JOBS_PER_CORE} worker processes per core "
+                          f"({cores} cores here); use --dask for more")
+        return None
+    from .campaign import DaskPool
+
+    try:
+        return DaskPool(opts.dask, opts.jobs or os.cpu_count() or 1, opts.dask_files)
+    except Exception as ex:  # noqa: BLE001 - an address, a network or a cluster that does not answer
+        raise Refused(f"--dask {opts.dask}: cannot start or reach the Dask scheduler "
+                      f"({type(ex).__name__}: {str(ex).splitlines()[0] if str(ex) else ''})") from None
+
+
+def writable(path: Path) -> str | None:
+    """Why a study folder cannot be made at ``path`` (None if it can); creates nothing."""
+    probe = Path(path)
+    while not probe.exists():
+        if probe.parent == probe:
+            return "no existing parent folder"
+        probe = probe.parent
+    if not probe.is_dir():
+        return f"{probe} is not a folder"
+    if not os.access(probe, os.W_OK | os.X_OK):
+        return f"{probe} is not writable"
+    return None
+
+
 def open_folder(store: StudyFolder, definition_hash: str, force: bool, what: str) -> dict | None:
     """Lock the folder for this definition; returns the existing description (None if new).
 
     Nothing is written before every check passed, except the lock file of the folder.
     """
+    why = writable(store.path)
+    if why:
+        raise Refused(f"{store.path}: cannot write the {what} there ({why})")
     existing = store.info()
     other = store.other_content()
     if store.path.exists() and not store.path.is_dir():
@@ -99,8 +140,16 @@ def run_study(store: StudyFolder, study: StudyRun, specs, opts: Options, stop=No
               on_event=None) -> tuple[Outcome, list[dict]]:
     """Run (or resume) a list of planned runs in ``store``; returns the outcome and the table rows.
 
-    The folder must have been opened with :func:`open_folder`; it is unlocked at the end.
+    Connects to Dask (if asked), opens the folder (:func:`open_folder`: :class:`Refused` if it
+    cannot take the study) and unlocks it at the end.
     """
+    ready = connect(opts)
+    try:
+        open_folder(store, study.definition_hash, opts.force, study.what)
+    except BaseException:
+        if ready is not None:
+            ready.close()
+        raise
     created = (store.info() or {}).get("created_utc") or now_utc()
     state = {"executor": None}
     label_columns = study.label_columns
@@ -116,7 +165,7 @@ def run_study(store: StudyFolder, study: StudyRun, specs, opts: Options, stop=No
         store.write_table(frame(rows, label_columns))
         store.write_info(describe(counts, "running"))
 
-    make = make_executor(opts.jobs, opts.dask, opts.dask_files)
+    make = make_executor(opts.jobs, opts.dask, opts.dask_files, ready)
 
     def make_tracked(todo):
         ex = make(todo)
@@ -140,6 +189,8 @@ def run_study(store: StudyFolder, study: StudyRun, specs, opts: Options, stop=No
         return outcome, rows
     finally:
         camp.close()
+        if ready is not None and not camp.started:
+            ready.close()
         store.unlock()
 
 

@@ -52,7 +52,7 @@ class Sweep:
             d = {"name": c.name, "paths": c.paths, "type": c.kind, "axis": c.axis}
             if c.kind == "repeats":
                 d["seeds"] = c.seeds
-            d["values"] = c.values if len(c.values) <= 10_000 else f"{len(c.values)} values"
+            d["values"] = c.values if len(c.values) <= 1000 else f"{len(c.values)} values (plan.json lists every run)"
             out.append(d)
         return out
 
@@ -260,12 +260,11 @@ def default_folder(sweep: Sweep, kind: str = "sweeps") -> Path:
 def run_sweep(sweep: Sweep, folder: Path, opts, stop=None, progress=None, on_event=None):
     """Run (or resume) the sweep in ``folder``; returns (outcome, rows).  :class:`Refused` if the
     folder holds another sweep (``opts.force`` starts over) or something else."""
-    from .runner import StudyRun, definition_hash, open_folder, run_study
+    from .runner import StudyRun, definition_hash, run_study
     from .store import StudyFolder
 
     store = StudyFolder(folder, "sweep")
     dh = definition_hash("sweep", sweep.label_columns, sweep.runs)
-    open_folder(store, dh, opts.force, "sweep")
     study = StudyRun("sweep", sweep.name, sweep.label_columns, dh, what="sweep", extra={
         "description": sweep.description, "axes": sweep.axes_info(), "rank": sweep.rank,
         "definition": sweep.definition()})

@@ -168,13 +168,19 @@ def run_tune(tn: Tuning, folder: Path, opts, stop=None, progress=None, on_event=
     import optuna
 
     from .campaign import Campaign, Outcome, WorkerDied, base_row, frame, info_common, make_executor
-    from .runner import open_folder
+    from .runner import connect, open_folder
     from .store import FINISHED, StudyFolder, now_utc
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     store = StudyFolder(folder, "tune")
     dh = tn.definition_hash()
-    open_folder(store, dh, opts.force, "tuning study")
+    ready = connect(opts)
+    try:
+        open_folder(store, dh, opts.force, "tuning study")
+    except BaseException:
+        if ready is not None:
+            ready.close()
+        raise
     created = (store.info() or {}).get("created_utc") or now_utc()
     spec = tn.spec
     columns = tn.columns
@@ -201,7 +207,7 @@ def run_tune(tn: Tuning, folder: Path, opts, stop=None, progress=None, on_event=
     base_exp, _ = tn.base.prepare(tn.fixed, {})
     warm_spec = RunSpec(-1, {}, [], run_id(base_exp), base_exp.name, base_exp.seed, base_exp.model_dump_json(),
                         loop_mode(base_exp))
-    make = make_executor(opts.jobs, opts.dask, opts.dask_files)
+    make = make_executor(opts.jobs, opts.dask, opts.dask_files, ready)
     want = max(1, min(opts.jobs or os.cpu_count() or 1, spec.trials))
 
     def make_tracked(_specs):
