@@ -84,15 +84,20 @@ def test_best_yaml_reproduces_the_best_trial(study, tmp_path):
     assert "Best trial" in yaml.safe_load((out / "best.yaml").read_text())["description"]
 
 
-@pytest.mark.filterwarnings("ignore:constrained_layout not applied")
-def test_history_and_the_review_read_the_study(study, tmp_path):
+def test_history_and_the_review_read_the_study(study):
     _, out, _ = study
     hist = (out / "history.md").read_text()
     assert hist.count("\n| ") == 7                              # header + 6 trials
     assert (out / "history.png").stat().st_size > 1000
-    r = invoke("plot", out, "-o", tmp_path)
-    assert r.exit_code == 0, r.output
+    from nfexp.review.figures import sweep_figures
     from nfexp.review.folders import TableFolder
+
+    figs = sweep_figures(TableFolder.read(out))
+    assert sorted(figs) == ["sweep_controller_adaptation_force_gain", "sweep_controller_gains_K_F"]  # no heat map
+    import matplotlib.pyplot as plt
+
+    for f in figs.values():
+        plt.close(f)
 
     tf = TableFolder.read(out)
     assert tf.axes == ["controller.gains.K_F", "controller.adaptation.force_gain"]

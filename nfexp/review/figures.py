@@ -310,9 +310,15 @@ def sweep_figures(sweep: TableFolder) -> dict:
                     ax.legend(loc="best")
             fig.suptitle(f"{sweep.name}: metrics against {axis}", fontsize=9)
             out[f"sweep_{_safe(axis)}"] = fig
-        if len(axes) == 2:
+        if len(axes) == 2 and _is_grid(tab, axes):       # (not for scattered points, e.g. a tuning study's)
             out["heatmap"] = _heatmaps(plt, sweep, axes, metrics)
     return out
+
+
+def _is_grid(tab, axes) -> bool:
+    """Whether two swept columns form a full grid, each cell once."""
+    a0, a1 = (tab[a].astype(str) for a in axes)
+    return len(tab) == a0.nunique() * a1.nunique() == len(set(zip(a0, a1)))
 
 
 def pivot(tab, axes, metric):
