@@ -279,3 +279,52 @@ def test_sigkill_then_resume_runs_each_exactly_once(tmp_path):
         assert again.name == f"{f.name}-2" and json.loads((again / "run.json").read_text())["status"] == "ok"
     n_folders = len(records(out))
     assert n_folders == 10 + len(stale)
+
+
+def test_workers_stop_their_runs_when_the_sweep_process_is_killed(tmp_path):
+    """Only the sweep's own process is killed: its workers notice, end their runs as interrupted at
+    the next chunk and exit; nothing stays running."""
+    out = tmp_path / "s"
+    p = start([HEADLINE, *SLOW, "--jobs", 2], out)
+    wait_for_rows(out, 2, p)
+    os.kill(p.pid, signal.SIGKILL)
+    p.communicate(timeout=30)
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 30:
+        recs = records(out)
+        if all(r["status"] != "running" for r in recs.values()):
+            break
+        time.sleep(0.1)
+    assert all(r["status"] in ("ok", "interrupted") for r in recs.values()), recs
+    assert any(r["status"] == "interrupted" and "the sweep process is gone" in r["message"] for r in recs.values()) \
+        or len(recs) == 10
+
+
+def _kernel_state(_=None):
+    """(overloads, cache hits, cache misses) of the continuous loop's kernel in this process."""
+    from nfexp.sim.loops import run_continuous
+
+    st = run_continuous.stats
+    return len(run_continuous.overloads), sum(st.cache_hits.values()), sum(st.cache_misses.values())
+
+
+def test_workers_inherit_the_kernels_and_never_load_them(tmp_path):
+    """The parent loads the loop once; its forked workers run many runs without loading or
+    compiling a kernel (numba's cache counters and the compiled overloads do not change)."""
+    from nfexp.studies.campaign import LocalPool, task_of
+    from nfexp.studies.store import StudyFolder
+    from nfexp.studies.sweep import load_quick
+
+    sw = load_quick(HEADLINE, ["controller.gains.K_F=0.5,0.7,0.9,1.1"], extra_sets=["simulation.t_end=0.2"])
+    store = StudyFolder(tmp_path / "s", "sweep")
+    pool = LocalPool(2, {"continuous": sw.runs[0].config})
+    try:
+        parent = _kernel_state()
+        assert parent[0] == 1                                 # loaded here, before the fork
+        results = [pool.submit(task_of(r, store)).result() for r in sw.runs]
+        assert [r["status"] for r in results] == ["ok"] * 4
+        assert len({r["pid"] for r in results} - {os.getpid()}) >= 1
+        seen = {pool.pool.submit(_kernel_state).result() for _ in range(6)}
+        assert seen == {parent}
+    finally:
+        pool.close()

@@ -127,8 +127,20 @@ class DaskPool:
         self.address = address
         self.cluster = None
         if address == "local":
-            self.cluster = LocalCluster(n_workers=max(1, int(jobs)), threads_per_worker=1, processes=True,
-                                        host="127.0.0.1", dashboard_address=None)
+            import logging
+
+            # the cluster's processes inherit an ignored SIGINT: Ctrl-C is this process's to handle
+            # (it stops the runs through the study's event), not a signal that kills the workers
+            try:
+                old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+            except ValueError:                # not the main thread
+                old = None
+            try:
+                self.cluster = LocalCluster(n_workers=max(1, int(jobs)), threads_per_worker=1, processes=True,
+                                            host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR)
+            finally:
+                if old is not None:
+                    signal.signal(signal.SIGINT, old)
             self.client = Client(self.cluster)
         else:
             self.client = Client(address, timeout="20s")
@@ -148,21 +160,37 @@ class DaskPool:
         if not handles:
             time.sleep(timeout)
             return []
+        gone = [h for h in handles if h.cancelled()]
+        if gone:                                   # (wait refuses cancelled futures)
+            return gone
         try:
             done, _ = wait(list(handles), timeout=timeout, return_when="FIRST_COMPLETED")
         except TimeoutError:
             return []
+        except Exception:  # noqa: BLE001 - futures cancelled meanwhile (e.g. by the scheduler)
+            return [h for h in handles if h.done() or h.cancelled()]
         return list(done)
 
     def result(self, handle, spec: RunSpec) -> dict:
+        if handle.cancelled():
+            return {**_failed(spec, "cancelled"), "status": "cancelled"}
         try:
             return handle.result()
-        except Exception as ex:  # noqa: BLE001 - e.g. KilledWorker, CancelledError
+        except Exception as ex:  # noqa: BLE001 - e.g. KilledWorker
             return _failed(spec, f"{type(ex).__name__}: {ex}")
 
     def cancel(self, handles) -> None:
-        if handles:
-            self.client.cancel(list(handles))
+        """Cancel the tasks not started yet (a running one is stopped through the event instead,
+        and waited for: it may finish)."""
+        if not handles:
+            return
+        try:
+            busy = {k for ks in self.client.processing().values() for k in ks}
+        except Exception:  # noqa: BLE001 - no scheduler: cancel everything
+            busy = set()
+        todo = [h for h in handles if h.key not in busy]
+        if todo:
+            self.client.cancel(todo)
 
     def interrupt(self) -> None:
         from distributed import Event
@@ -342,6 +370,10 @@ class Campaign:
             if res.get("files") is not None:
                 folder = write_returned(self.store, res.get("name") or spec.name, spec.run_id, res.pop("files"))
                 res["folder"] = str(folder)
+            if res.get("status") == "cancelled":       # cancelled here, but it may have run to the end there
+                att, _ = self.store.finished(spec.name, spec.run_id, self.stale_after)
+                if att is not None:
+                    res = {**result_from_attempt(att, self.store), "index": spec.index, "run_id": spec.run_id}
             self._record(spec, res)
             self.on_event("ended", spec, res)
             out.append((spec, res))
@@ -371,14 +403,22 @@ class Campaign:
         if not self.started:
             self.flush(force=True)
             return
-        self.ex.cancel(list(self.inflight))
         self.ex.interrupt()
+        pending = dict(self.inflight)
+        self.ex.cancel(list(self.inflight))
         t0 = time.monotonic()
         while self.inflight and time.monotonic() - t0 < timeout:
             try:
                 self.poll(0.2)
             except WorkerDied:
                 break
+        # a run cancelled as it started may have finished meanwhile: its folder says so
+        for spec in pending.values():
+            if self.key_of(spec) not in self.rows:
+                att, _ = self.store.finished(spec.name, spec.run_id, self.stale_after)
+                if att is not None:
+                    self._record(spec, {**result_from_attempt(att, self.store), "index": spec.index,
+                                        "run_id": spec.run_id})
         self.counts.running = len(self.inflight)
         self.flush(force=True)
 
@@ -388,10 +428,10 @@ class Campaign:
         """Run every spec not finished yet, honouring ``stop()`` (a reason string) and the failure policy."""
         self.counts.total = len(specs)
         todo = [s for s in specs if self.lookup(s) == "todo"]
-        self.flush(force=True)
         self._pending_specs = todo + list(self.watch.values())
-        for s in todo:
+        for s in todo:                   # the runs start first; the table is written while they run
             self.submit(s)
+        self.flush(force=True)
         outcome = Outcome("complete")
         try:
             while self.inflight or self.watch:

@@ -95,6 +95,17 @@ def init_local(event, parent: int) -> None:
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     _LOCAL["event"], _LOCAL["parent"] = event, parent
+    threading.Thread(target=_orphan_watch, args=(parent,), daemon=True, name="nfexp-parent-watch").start()
+
+
+def _orphan_watch(parent: int) -> None:
+    """Exit once the parent is gone (killed): the run in progress, if any, ends first (its stop
+    says so at the next chunk); an idle worker would otherwise wait for work forever."""
+    while os.getppid() == parent:
+        time.sleep(0.5)
+    while _LOCAL.get("busy"):
+        time.sleep(0.05)
+    os._exit(0)
 
 
 def _local_stop() -> str | None:
@@ -109,7 +120,11 @@ def _local_stop() -> str | None:
 def local_task(task: dict) -> dict:
     """A local pool's task (its workers are forks of the process that planned the run: the same
     code, so the config's id needs no second check)."""
-    return execute({**task, "check_id": False}, _local_stop)
+    _LOCAL["busy"] = True
+    try:
+        return execute({**task, "check_id": False}, _local_stop)
+    finally:
+        _LOCAL["busy"] = False
 
 
 class _DaskStop:
