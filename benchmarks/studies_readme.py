@@ -26,7 +26,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 RATES = [200, 500, 1000]            # Hz
-DELAYS = [0]                        # controller periods of delay; [0, 1] once simulation.delay is in the schema
+DELAYS = [0, 1]                     # controller periods between measurement and actuation (simulation.delay)
 TUNE = ROOT / "experiments" / "sweeps" / "tune-sampled.yaml"
 
 
@@ -41,7 +41,7 @@ def _replace_block(name: str, text: str) -> None:
     print(f"README.md: {name} updated")
 
 
-def frontier(trials: int, update: bool, jobs: int | None) -> None:
+def frontier(trials: int, update: bool, jobs: int | None, force: bool = False) -> None:
     from nfexp.config.schema import Simulation
     from nfexp.studies.runner import Options
     from nfexp.studies.tune import load_tune, run_tune
@@ -54,8 +54,8 @@ def frontier(trials: int, update: bool, jobs: int | None) -> None:
             sets = [f"simulation.controller_dt={1.0 / rate!r}"] + ([f"simulation.delay={delay}"] if delay else [])
             tn = load_tune(TUNE, sets, trials)
             folder = ROOT / "results" / "tune" / "frontier" / f"{rate}hz-delay{delay}"
-            outcome, trows, best = run_tune(tn, folder, Options(jobs=jobs))
-            base = next(r for r in trows if r["trial"] == 0)
+            outcome, trows, best = run_tune(tn, folder, Options(jobs=jobs, force=force))
+            base = next(r for r in trows if r["trial"] == 0)         # the base's own gains (start_from_base)
             feas = sum(1 for r in trows if r["feasible"])
             print(f"{rate} Hz, delay {delay}: {outcome.state}; best {best and best['objective']:.4g} % "
                   f"(trial {best and best['trial']}), default gains {base['force_err_rms_pct']:.4g} %")
@@ -90,12 +90,15 @@ def draw(rows, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     with paper_style() as plt:
         fig, ax = plt.subplots(figsize=(4.5, 2.6))
-        for delay in sorted({r["delay"] for r in rows}):
+        colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+        for i, delay in enumerate(sorted({r["delay"] for r in rows})):
             rs = sorted((r for r in rows if r["delay"] == delay), key=lambda r: r["rate"])
             x = [r["rate"] for r in rs]
-            ax.plot(x, [r["best"]["force_err_rms_pct"] if r["best"] else float("nan") for r in rs], "-o",
+            c = colors[i % len(colors)]
+            ax.plot(x, [r["best"]["force_err_rms_pct"] if r["best"] else float("nan") for r in rs], "-o", color=c,
                     label=f"tuned, delay {delay}")
-            ax.plot(x, [r["base"]["force_err_rms_pct"] for r in rs], "--x", label=f"default gains, delay {delay}")
+            ax.plot(x, [r["base"]["force_err_rms_pct"] for r in rs], "--x", color=c, alpha=0.7,
+                    label=f"default gains, delay {delay}")
         ax.set_xscale("log")
         ax.set_yscale("log")
         from matplotlib.ticker import NullFormatter
@@ -111,14 +114,14 @@ def draw(rows, path: Path) -> None:
     print(f"{path} written")
 
 
-def disturb(update: bool, jobs: int | None) -> None:
+def disturb(update: bool, jobs: int | None, force: bool = False) -> None:
     from nfexp.studies.disturb import load_study, pivots, run_disturb
     from nfexp.studies.runner import Options
     from nfexp.studies.tables import markdown_table
 
     st = load_study(ROOT / "experiments" / "headline.yaml")
     folder = ROOT / "results" / "studies" / st.name
-    outcome, rows = run_disturb(st, folder, Options(jobs=jobs))
+    outcome, rows = run_disturb(st, folder, Options(jobs=jobs, force=force))
     print(f"{outcome.state}: {outcome.counts.as_dict()}; {folder}")
     parts = []
     for title, header, body in pivots(rows, list(st.scenarios), list(st.controllers), st.baseline):
@@ -130,14 +133,14 @@ def disturb(update: bool, jobs: int | None) -> None:
         _replace_block("disturb-table", text)
 
 
-def sampling(update: bool, jobs: int | None) -> None:
+def sampling(update: bool, jobs: int | None, force: bool = False) -> None:
     from nfexp.studies.runner import Options
     from nfexp.studies.sweep import load_sweep_file, run_sweep
     from nfexp.studies.tables import fmt, markdown_table
 
     sw = load_sweep_file(ROOT / "experiments" / "sweeps" / "sampling.yaml")
     folder = ROOT / "results" / "sweeps" / sw.name
-    outcome, rows = run_sweep(sw, folder, Options(jobs=jobs))
+    outcome, rows = run_sweep(sw, folder, Options(jobs=jobs, force=force))
     print(f"{outcome.state}: {outcome.counts.as_dict()}; {folder}")
     dts = sorted({r["simulation.controller_dt"] for r in rows})
     kfs = sorted({r["controller.gains.K_F"] for r in rows})
@@ -162,13 +165,15 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=100)
     ap.add_argument("--jobs", type=int, default=None)
     ap.add_argument("--update", action="store_true", help="write the table into README.md")
+    ap.add_argument("--force", action="store_true", help="start the study over (e.g. after an nfexp that resolves "
+                                                         "configs differently: the run ids changed)")
     a = ap.parse_args()
     if a.what == "frontier":
-        frontier(a.trials, a.update, a.jobs)
+        frontier(a.trials, a.update, a.jobs, a.force)
     elif a.what == "disturb":
-        disturb(a.update, a.jobs)
+        disturb(a.update, a.jobs, a.force)
     else:
-        sampling(a.update, a.jobs)
+        sampling(a.update, a.jobs, a.force)
 
 
 if __name__ == "__main__":

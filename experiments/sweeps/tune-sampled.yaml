@@ -3,7 +3,8 @@ description: >
   The headline controller's gains and rates under sampled control at 200 Hz (zero-order hold,
   the force measured just before each update), where the default gains ring (157 % force error).
   Minimise the force error RMS; a trial must end ok and keep the motion error within 5 mrad RMS
-  over the last 2 s. Other rates: --set simulation.controller_dt=0.002 (500 Hz) or 0.001 (1 kHz).
+  over the last 2 s. Other rates: --set simulation.controller_dt=0.002 (500 Hz) or 0.001 (1 kHz);
+  one period of delay between measurement and actuation: --set simulation.delay=1.
 base: ../headline.yaml
 set:
   - simulation.controller=sampled

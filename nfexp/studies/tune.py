@@ -39,6 +39,7 @@ class Tuning:
     spec: TuneSpec
     source: str
     base_values: dict            # column -> the base experiment's value (for the first trial)
+    base_id: str = ""            # the run id of the base with the fixed overrides (this nfexp's resolution)
 
     @property
     def columns(self) -> list[str]:
@@ -48,9 +49,11 @@ class Tuning:
         d = self.spec.model_dump(mode="json")
         d.pop("trials")
         return {"source": self.source, "base_source": self.base.source, "base_text": self.base.text,
-                "set": list(self.fixed), "spec": d}
+                "set": list(self.fixed), "spec": d, "base_run_id": self.base_id}
 
     def definition_hash(self) -> str:
+        """The hash of what the study searches; it includes the base run's id, so a study made by an
+        nfexp that resolves configs differently (its trials' ids would not be found) is refused."""
         return hashlib.sha256(json.dumps(self.definition(), sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -112,7 +115,7 @@ def load_tune(path: Path, extra_sets: list[str] | None = None, trials: int | Non
     if problems:
         raise ConfigError(list({str(p): p for p in problems}.values()))
     base_values = {p.column: _lookup(d0, p.paths[0]) for p in spec.params}
-    return Tuning(spec.name or path.stem, spec.description, base, fixed, spec, src, base_values)
+    return Tuning(spec.name or path.stem, spec.description, base, fixed, spec, src, base_values, run_id(exp0))
 
 
 #: what Optuna is told for a finished run whose metrics cannot give the objective (it is infeasible too)
