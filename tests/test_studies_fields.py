@@ -115,7 +115,7 @@ def _random_draws(seed: int, n: int) -> list[tuple]:
     return out
 
 
-@pytest.mark.parametrize("seed,startup", [(11, 3), (12, 3), (11, 0)])
+@pytest.mark.parametrize("seed,startup", [(11, 3), (11, 0)])
 def test_tune_seed_and_startup_trials(tmp_path, seed, startup):
     f = dump(tmp_path, {**TUNE, "name": "fields", "description": "a described study", "seed": seed,
                         "startup_trials": startup}, "t.yaml")
@@ -125,7 +125,7 @@ def test_tune_seed_and_startup_trials(tmp_path, seed, startup):
     t = pd.read_parquet(out / "summary.parquet").sort_values("trial")
     got = list(zip(t["controller.gains.K_F"], t["controller.gains.Lambda"]))
     if startup == 3:                 # the random start: Optuna's RandomSampler with the study's seed
-        assert got == _random_draws(seed, 3)
+        assert got == _random_draws(seed, 3) != _random_draws(seed + 1, 3)
     else:                            # TPE from the first trial on: not the random draws
         assert got != _random_draws(seed, 3)
     assert json.loads((out / "sweep.json").read_text())["description"] == "a described study"

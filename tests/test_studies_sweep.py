@@ -282,8 +282,8 @@ def test_sigkill_then_resume_runs_each_exactly_once(tmp_path):
 
 
 def test_workers_stop_their_runs_when_the_sweep_process_is_killed(tmp_path):
-    """Only the sweep's own process is killed: its workers notice, end their runs as interrupted at
-    the next chunk and exit; nothing stays running."""
+    """Only the sweep's own process is killed: its workers notice, end their run (interrupted at its
+    next chunk, or finished if it was about to), start no other and exit; nothing stays running."""
     out = tmp_path / "s"
     p = start([HEADLINE, *SLOW, "--jobs", 2], out)
     wait_for_rows(out, 2, p)
@@ -296,8 +296,17 @@ def test_workers_stop_their_runs_when_the_sweep_process_is_killed(tmp_path):
             break
         time.sleep(0.1)
     assert all(r["status"] in ("ok", "interrupted") for r in recs.values()), recs
-    assert any(r["status"] == "interrupted" and "the sweep process is gone" in r["message"] for r in recs.values()) \
-        or len(recs) == 10
+    for r in recs.values():
+        if r["status"] == "interrupted":
+            assert "the sweep process is gone" in r["message"]
+    # and the workers exit (an orphan would wait for work for ever)
+    from nfexp.studies.store import pid_alive
+
+    pids = {r["pid"] for r in recs.values()}
+    t0 = time.monotonic()
+    while any(pid_alive(pid) for pid in pids) and time.monotonic() - t0 < 30:
+        time.sleep(0.1)
+    assert not any(pid_alive(pid) for pid in pids)
 
 
 def _kernel_state(_=None):
