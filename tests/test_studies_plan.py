@@ -370,3 +370,23 @@ def test_command_line_set_overrides_the_files_set(tmp_path):
     f = write_sweep(tmp_path, {"set": ["simulation.t_end=0.25"], "axes": [{"path": "controller.gains.K_F", "values": [1.0]}]})
     sw = load_sweep_file(f, ["simulation.t_end=0.5"])
     assert json.loads(sw.runs[0].config)["simulation"]["t_end"] == 0.5
+
+
+@pytest.mark.parametrize("cmd,needle", [
+    (["tune", "experiments/sweeps/gains.yaml"], "a sweep file, not a tuning file: give it to nfexp sweep"),
+    (["sweep", "experiments/sweeps/tune-sampled.yaml"], "a tuning file, not a sweep file: give it to nfexp tune"),
+    (["disturb", "experiments/sweeps/gains.yaml"], "a sweep file, not an experiment: run it with nfexp sweep"),
+    (["disturb", "experiments/headline.yaml", "--scenarios", "experiments/sweeps/gains.yaml"], "not a battery"),
+    (["tune", "experiments/headline.yaml"], "an experiment, not a tuning file"),
+])
+def test_a_file_of_another_kind_gets_a_hint(tmp_path, cmd, needle):
+    cmd = [str(ROOT / c) if c.endswith(".yaml") else c for c in cmd]
+    lines = assert_bad(invoke(*cmd, "--out", tmp_path / "o"), tmp_path / "o")
+    assert needle in lines[0], lines
+
+
+@pytest.mark.parametrize("args", [["sweep", HEADLINE, "-p", "controller.gains.K_F=\x1b[31m"],
+                                  ["run", HEADLINE, "--set", "controller.gains.K_F=\x1b[2J"]])
+def test_a_control_character_is_one_error_line_not_a_crash(tmp_path, args):
+    lines = assert_bad(invoke(*args, "--out", tmp_path / "o"), tmp_path / "o")
+    assert "unacceptable character #x001b" in lines[0] and "\x1b" not in lines[0] and "\\x1b" in lines[0]

@@ -228,7 +228,8 @@ def wait_for_rows(out: Path, n: int, proc, timeout: float = 120.0) -> None:
     raise AssertionError("the sweep did not get going")
 
 
-SLOW = ["-p", "controller.gains.K_F=linspace(0.5,1.5,10)", "--set", "simulation.t_end=4.0"]
+N_SLOW = 16
+SLOW = ["-p", f"controller.gains.K_F=linspace(0.5,1.5,{N_SLOW})", "--set", "simulation.t_end=8.0"]
 
 
 def test_ctrl_c_keeps_the_finished_runs_and_starts_no_more(tmp_path):
@@ -243,13 +244,13 @@ def test_ctrl_c_keeps_the_finished_runs_and_starts_no_more(tmp_path):
     assert all(r["status"] in ("ok", "interrupted") for r in recs.values()), recs
     done = {p.name for p, r in recs.items() if r["status"] == "ok"}
     t = table(out)
-    assert set(t["run_id"]) == done and 2 <= len(done) < 10
+    assert set(t["run_id"]) == done and 2 <= len(done) < N_SLOW
     assert len(recs) <= len(done) + 2                      # the rest never started
     assert json.loads((out / "sweep.json").read_text())["state"] == "interrupted"
     r = invoke("sweep", HEADLINE, *SLOW, "--out", out, "--jobs", 2)
     assert r.exit_code == 0, r.output
     t = table(out)
-    assert len(t) == 10 and t["run_id"].is_unique and set(t["status"]) == {"ok"}
+    assert len(t) == N_SLOW and t["run_id"].is_unique and set(t["status"]) == {"ok"}
 
 
 def test_sigkill_then_resume_runs_each_exactly_once(tmp_path):
@@ -267,7 +268,7 @@ def test_sigkill_then_resume_runs_each_exactly_once(tmp_path):
     r = invoke("sweep", HEADLINE, *SLOW, "--out", out, "--jobs", 2)
     assert r.exit_code == 0, r.output
     t = table(out)
-    assert len(t) == 10 and t["run_id"].is_unique and set(t["status"]) == {"ok"}
+    assert len(t) == N_SLOW and t["run_id"].is_unique and set(t["status"]) == {"ok"}
     # no finished run recomputed: its folder and record untouched, and it is the one in the table
     for f, mt in finished.items():
         assert (f / "run.json").stat().st_mtime_ns == mt
@@ -278,7 +279,7 @@ def test_sigkill_then_resume_runs_each_exactly_once(tmp_path):
         again = out / t.set_index("run_id").loc[f.name, "run_dir"]
         assert again.name == f"{f.name}-2" and json.loads((again / "run.json").read_text())["status"] == "ok"
     n_folders = len(records(out))
-    assert n_folders == 10 + len(stale)
+    assert n_folders == N_SLOW + len(stale)
 
 
 def test_workers_stop_their_runs_when_the_sweep_process_is_killed(tmp_path):

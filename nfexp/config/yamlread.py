@@ -214,7 +214,11 @@ def parse(text: str) -> Parsed:
 @functools.lru_cache(maxsize=16)
 def _parse(text: str) -> Parsed:
     out = Parsed()
-    loader = _Loader(text)
+    try:
+        loader = _Loader(text)
+    except yaml.YAMLError as ex:          # the reader refuses a control character before any parsing
+        out.problems.append(((), None, f"YAML error: {' '.join(str(ex).split())}", None))
+        return out
     try:
         try:
             root = loader.get_single_node()

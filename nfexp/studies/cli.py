@@ -281,19 +281,9 @@ def sweep_cmd(
 
 
 def _load_sweep_or_explain(path: Path, sets: list[str], progress=None):
-    """A sweep file; an experiment file given without -p gets a hint instead of schema errors."""
-    from ..config import ConfigError
-    from ..config.yamlread import parse, read_text
-    from .plan import Note
+    """A sweep file (an experiment or another study file given instead gets a hint)."""
     from .sweep import load_sweep_file
 
-    text, _ = read_text(path)
-    if text is not None:
-        data = parse(text).data
-        if isinstance(data, dict) and "axes" not in data and "base" not in data and (
-                {"controller", "plant", "simulation", "reference"} & set(data)):
-            raise ConfigError([Note(str(path), "an experiment, not a sweep file: give axes with "
-                                    "-p PATH=VALUES (e.g. -p controller.gains.K_F=0.5,1,2)")])
     return load_sweep_file(path, sets, progress=progress)
 
 

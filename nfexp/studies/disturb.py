@@ -130,6 +130,9 @@ def load_study(base_file: Path, scenarios: str | None = None, controllers: str |
     if baseline not in ctrl:
         baseline = next(iter(ctrl))
     base = Base.read(Path(base_file), str(base_file))
+    hint = _not_an_experiment(base.text)
+    if hint:
+        raise ConfigError([Note(str(base_file), hint)])
     fixed = list(sets or [])
     points, k = [], 0
     for c, cfrag in ctrl.items():
@@ -154,6 +157,20 @@ def load_study(base_file: Path, scenarios: str | None = None, controllers: str |
             blob = json.dumps([fixed, scen, ctrl], sort_keys=True, default=str)
             name = f"{base_exp_name}-disturb-{hashlib.sha256(blob.encode()).hexdigest()[:8]}"
     return Study(name, description, base, fixed, scen, ctrl, baseline, runs, sources)
+
+
+def _not_an_experiment(text: str) -> str | None:
+    """A hint when the base given is a study file."""
+    from ..config.yamlread import parse
+
+    data = parse(text).data
+    if isinstance(data, dict) and "base" in data:
+        for key, what, cmd in (("axes", "a sweep file", "nfexp sweep"), ("params", "a tuning file", "nfexp tune")):
+            if key in data:
+                return f"{what}, not an experiment: run it with {cmd}"
+    if isinstance(data, dict) and "scenarios" in data and "base" not in data:
+        return "a battery, not an experiment: give it with --scenarios, and an experiment as the base"
+    return None
 
 
 def _base_name(base: Base) -> str:

@@ -218,6 +218,9 @@ def read_spec(path: Path, model, shown: str | None = None, inject=None) -> Read:
     if not isinstance(data, dict):
         return Read(None, text, parsed.lines, [ConfigProblem("", MISSING if data is None else data,
                                                              "the file must be a mapping", 1, source)])
+    hint = _kind_hint(data, model.__name__)
+    if hint:
+        return Read(None, text, parsed.lines, [Note(source, hint)])
     if inject is not None:
         inject(data)
     try:
@@ -225,6 +228,25 @@ def read_spec(path: Path, model, shown: str | None = None, inject=None) -> Read:
     except ValidationError as err:
         return Read(None, text, parsed.lines, problems_from_validation(err, data, parsed.lines, source, {}))
     return Read(spec, text, parsed.lines, [])
+
+
+#: what each kind of file has that the others do not: (key, the file it makes, the command for it)
+_KINDS = {"SweepSpec": ("axes", "a sweep file", "nfexp sweep"), "TuneSpec": ("params", "a tuning file", "nfexp tune"),
+          "Battery": ("scenarios", "a battery", "nfexp disturb --scenarios")}
+
+
+def _kind_hint(data: dict, model: str) -> str | None:
+    """A hint when a study file of another kind (or an experiment) is given."""
+    own = _KINDS.get(model)
+    if own is None or own[0] in data:
+        return None
+    for key, what, cmd in _KINDS.values():
+        if key in data and key != own[0]:
+            return f"{what}, not {own[1]}: give it to {cmd}"
+    if {"plant", "controller", "simulation", "reference"} & set(data) and "base" not in data:
+        return f"an experiment, not {own[1]}" + (": give axes with -p PATH=VALUES (e.g. -p controller.gains.K_F=0.5,1,2)"
+                                                  if model == "SweepSpec" else "")
+    return None
 
 
 def line_of(lines: dict, loc: tuple) -> int | None:
