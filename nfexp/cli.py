@@ -18,6 +18,7 @@ import typer
 
 from .config import ConfigError, Experiment, schema_markdown
 from .config.errors import escape
+from .runs.stop import StopFlag
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                   help="Adaptive neuro-fuzzy force/position control of a constrained two-link arm: "
@@ -58,35 +59,6 @@ def writable_base(base: str) -> str | None:
     if not os.access(probe, os.W_OK | os.X_OK):
         return f"{probe} is not writable"
     return None
-
-
-class StopFlag:
-    """Asks a run to stop at its next chunk on SIGINT or SIGTERM; a second SIGINT aborts at once."""
-
-    def __init__(self):
-        self.signum: int | None = None
-        self._old = {}
-
-    def __call__(self) -> str | None:
-        return signal.Signals(self.signum).name if self.signum is not None else None
-
-    def _handler(self, signum, frame):
-        if self.signum is not None and signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        self.signum = signum
-
-    def __enter__(self):
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                self._old[sig] = signal.signal(sig, self._handler)
-            except ValueError:          # not the main thread (e.g. called from a test harness)
-                pass
-        return self
-
-    def __exit__(self, *exc):
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
-        return False
 
 
 def _cost_table(est: dict, free: int | None) -> str:

@@ -32,6 +32,7 @@ from dataclasses import dataclass, field
 
 from .plan import RunSpec
 from .store import FINISHED, STALE_AFTER, StudyFolder, now_utc, result_from_attempt, state_of, write_returned
+from ..runs.stop import StopFlag
 
 
 def task_of(spec: RunSpec, store: StudyFolder, return_files: bool = False) -> dict:
@@ -215,34 +216,9 @@ class DaskPool:
 # ----------------------------------------------------------------------------- stop on signals
 
 
-class Signals:
-    """SIGINT / SIGTERM ask the campaign to stop (finished runs kept, the rest not started);
-    a second SIGINT aborts at once."""
-
-    def __init__(self):
-        self.signum: int | None = None
-        self._old = {}
-
-    def __call__(self) -> str | None:
-        return signal.Signals(self.signum).name if self.signum is not None else None
-
-    def _handler(self, signum, frame):
-        if self.signum is not None and signum == signal.SIGINT:
-            raise KeyboardInterrupt
-        self.signum = signum
-
-    def __enter__(self):
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            try:
-                self._old[sig] = signal.signal(sig, self._handler)
-            except ValueError:              # not the main thread
-                pass
-        return self
-
-    def __exit__(self, *exc):
-        for sig, old in self._old.items():
-            signal.signal(sig, old)
-        return False
+#: SIGINT / SIGTERM ask the campaign to stop (finished runs kept, the rest not started); a second
+#: SIGINT aborts at once: the same flag as a single run's
+Signals = StopFlag
 
 
 # ----------------------------------------------------------------------------- the campaign
