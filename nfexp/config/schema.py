@@ -28,9 +28,15 @@ MAX_RULES = 20_000
 
 
 class Strict(BaseModel):
-    """Base of every section: unknown keys are errors, numbers are finite, booleans are not numbers."""
+    """Base of every section: unknown keys are errors, numbers are finite, booleans are not numbers.
+
+    A subclass may name fields whose values may be anything, booleans included (``_ANY``), and
+    list fields whose items are left as they are (``_KEEP_ITEMS``).
+    """
 
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
+    _ANY: typing.ClassVar[tuple] = ()
+    _KEEP_ITEMS: typing.ClassVar[tuple] = ()
 
     @model_validator(mode="before")
     @classmethod
@@ -41,11 +47,11 @@ class Strict(BaseModel):
             data = dict(data)
             for name, v in data.items():
                 fld = cls.model_fields.get(name) if isinstance(name, str) else None
-                if fld is None or fld.annotation is bool:
+                if fld is None or fld.annotation is bool or name in cls._ANY:
                     continue
                 if isinstance(v, bool):
                     data[name] = _Bool(v)
-                elif isinstance(v, (list, tuple)):
+                elif isinstance(v, (list, tuple)) and name not in cls._KEEP_ITEMS:
                     data[name] = [_Bool(x) if isinstance(x, bool) else x for x in v]
                 elif isinstance(v, dict) and typing.get_origin(fld.annotation) is dict:
                     data[name] = {k: _Bool(x) if isinstance(x, bool) else x for k, x in v.items()}

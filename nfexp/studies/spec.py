@@ -27,7 +27,7 @@ from typing import Annotated, Any, Literal, Optional, Union
 
 from pydantic import Field, field_validator, model_validator
 
-from ..config.schema import Strict, _Bool
+from ..config.schema import Strict
 
 #: the most runs one sweep may expand to
 MAX_RUNS = 100_000
@@ -51,23 +51,7 @@ class Spec(Strict):
     a boolean is meant; swept values (``values``, ``choices``) may be anything, booleans included."""
 
     _ANY: typing.ClassVar[tuple] = ("values", "choices")
-
-    @model_validator(mode="before")
-    @classmethod
-    def _no_bool(cls, data):
-        if isinstance(data, dict):
-            data = dict(data)
-            for name, v in data.items():
-                fld = cls.model_fields.get(name) if isinstance(name, str) else None
-                if fld is None or fld.annotation is bool or name in cls._ANY:
-                    continue
-                if isinstance(v, bool):
-                    data[name] = _Bool(v)
-                elif isinstance(v, (list, tuple)) and name not in ("axes", "params", "set"):
-                    data[name] = [_Bool(x) if isinstance(x, bool) else x for x in v]
-                elif isinstance(v, dict) and typing.get_origin(fld.annotation) is dict:
-                    data[name] = {k: _Bool(x) if isinstance(x, bool) else x for k, x in v.items()}
-        return data
+    _KEEP_ITEMS: typing.ClassVar[tuple] = ("axes", "params", "set")
 
 
 class Target(Spec):
