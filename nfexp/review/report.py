@@ -146,7 +146,7 @@ def table_report(tf: TableFolder) -> str:
     n_ok = int((tab["status"].astype(str) == "ok").sum()) if "status" in tab.columns else len(tab)
     lead = (f"<p>{len(tab)} runs, {n_ok} ok"
             + (f"; swept: {', '.join(html.escape(a) for a in tf.axes)}" if tf.kind == "sweep" else "")
-            + f"</p>")
+            + "</p>")
     what = "summary.parquet" if tf.kind == "sweep" else "study.parquet"
     desc = json.dumps(tf.info, indent=2, default=str) if tf.info else "(none)"
     body = (f"<h2>{'Sweep' if tf.kind == 'sweep' else 'Study'}</h2>{lead}"
