@@ -218,8 +218,6 @@ def sweep_cmd(
     """Run a parameter sweep: every run's config built and checked first, then run in parallel
     (local processes or Dask), resumable, into one sweep folder with summary.parquet."""
     from ..config import ConfigError
-    from .campaign import Signals
-    from .runner import Refused
     from .spec import METRICS
     from .sweep import default_folder, from_definition, load_quick, run_sweep
 
@@ -260,17 +258,8 @@ def sweep_cmd(
     if dry_run:
         typer.echo(escape(f"ok: {len(sw.runs)} runs ({', '.join(sw.label_columns)}); sweep folder {folder}"))
         return
-    with Signals() as signals, _Bar(_show_progress(quiet), len(sw.runs), sw.name) as progress:
-        try:
-            outcome, rows = run_sweep(sw, folder, opts, stop=signals, progress=progress, on_event=_on_event(quiet))
-        except Refused as ex:
-            raise _bad(ex.problems)
-        except KeyboardInterrupt:
-            typer.echo("interrupted: aborted at once (a second Ctrl-C); resume to complete the sweep", err=True)
-            raise typer.Exit(130)
-        except OSError as ex:
-            typer.echo(escape(f"error: cannot write the sweep under {folder} ({ex})"), err=True)
-            raise typer.Exit(1)
+    signals, (outcome, rows) = _campaign(run_sweep, sw, folder, opts, quiet, len(sw.runs), sw.name,
+                                         "sweep", "resume to complete the sweep")
     _report_end(outcome, folder, quiet)
     if not quiet and top:
         from .store import StudyFolder
@@ -278,6 +267,25 @@ def sweep_cmd(
         _print_best(StudyFolder(folder, "sweep").read_table(), metric, sw.label_columns, top,
                     f"best {min(top, outcome.counts.finished)} by {metric}")
     raise typer.Exit(_exit_code(outcome, signals))
+
+
+def _campaign(run, study, folder, opts, quiet, total, name, what, again):
+    """Run a sweep, study or tuning (``run``) under the stop flag and a progress bar; map its failures
+    to exit codes (2 refused, 130 aborted at once, 1 unwritable).  Returns (signals, its result)."""
+    from .campaign import Signals
+    from .runner import Refused
+
+    with Signals() as signals, _Bar(_show_progress(quiet), total, name) as progress:
+        try:
+            return signals, run(study, folder, opts, stop=signals, progress=progress, on_event=_on_event(quiet))
+        except Refused as ex:
+            raise _bad(ex.problems)
+        except KeyboardInterrupt:
+            typer.echo(f"interrupted: aborted at once (a second Ctrl-C); {again}", err=True)
+            raise typer.Exit(130)
+        except OSError as ex:
+            typer.echo(escape(f"error: cannot write the {what} under {folder} ({ex})"), err=True)
+            raise typer.Exit(1)
 
 
 def _load_sweep_or_explain(path: Path, sets: list[str], progress=None):
@@ -323,9 +331,7 @@ def disturb_cmd(
     """Run the base experiment under a battery of disturbance scenarios for each controller; write
     study.parquet and study.md (each metric and its ratio to the PD baseline)."""
     from ..config import ConfigError
-    from .campaign import Signals
     from .disturb import DEFAULT_BATTERY, load_study, run_disturb
-    from .runner import Refused
     from .sweep import default_folder
 
     if show_battery:
@@ -348,17 +354,8 @@ def disturb_cmd(
         typer.echo(escape(f"ok: {len(st.runs)} runs ({len(st.scenarios)} scenarios x {len(st.controllers)} "
                           f"controllers); study folder {folder}"))
         return
-    with Signals() as signals, _Bar(_show_progress(quiet), len(st.runs), st.name) as progress:
-        try:
-            outcome, rows = run_disturb(st, folder, opts, stop=signals, progress=progress, on_event=_on_event(quiet))
-        except Refused as ex:
-            raise _bad(ex.problems)
-        except KeyboardInterrupt:
-            typer.echo("interrupted: aborted at once (a second Ctrl-C); run it again to complete the study", err=True)
-            raise typer.Exit(130)
-        except OSError as ex:
-            typer.echo(escape(f"error: cannot write the study under {folder} ({ex})"), err=True)
-            raise typer.Exit(1)
+    signals, (outcome, rows) = _campaign(run_disturb, st, folder, opts, quiet, len(st.runs), st.name,
+                                         "study", "run it again to complete the study")
     _report_end(outcome, folder, quiet)
     if not quiet:
         _print_pivots(rows, list(st.scenarios), list(st.controllers), st.baseline)
@@ -385,8 +382,6 @@ def tune_cmd(
     """Search gains and rates with Optuna (TPE, persistent in the folder's optuna.db): every trial
     an ordinary run; best.yaml is the best feasible trial as a ready experiment."""
     from ..config import ConfigError
-    from .campaign import Signals
-    from .runner import Refused
     from .tune import load_tune, run_tune
 
     if status_dir is not None:
@@ -408,17 +403,8 @@ def tune_cmd(
     if dry_run:
         typer.echo(escape(f"ok: {tn.spec.trials} trials over {', '.join(tn.columns)}; study folder {folder}"))
         return
-    with Signals() as signals, _Bar(_show_progress(quiet), tn.spec.trials, tn.name) as progress:
-        try:
-            outcome, rows, best = run_tune(tn, folder, opts, stop=signals, progress=progress, on_event=_on_event(quiet))
-        except Refused as ex:
-            raise _bad(ex.problems)
-        except KeyboardInterrupt:
-            typer.echo("interrupted: aborted at once (a second Ctrl-C); run it again to resume the study", err=True)
-            raise typer.Exit(130)
-        except OSError as ex:
-            typer.echo(escape(f"error: cannot write the study under {folder} ({ex})"), err=True)
-            raise typer.Exit(1)
+    signals, (outcome, rows, best) = _campaign(run_tune, tn, folder, opts, quiet, tn.spec.trials, tn.name,
+                                               "study", "run it again to resume the study")
     _report_end(outcome, folder, quiet)
     if not quiet:
         from .store import StudyFolder
