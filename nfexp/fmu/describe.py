@@ -64,6 +64,19 @@ def model_description(spec: ModelSpec, fmi_version: int) -> str:
     raise ValueError(f"FMI version {fmi_version}: use 2 or 3")
 
 
+def _var_attrs(v) -> dict:
+    """The attributes a variable has in both FMI 2 and FMI 3: name, reference, description,
+    causality, variability and (but for inputs) initial."""
+    attrs = {"name": v.name, "valueReference": str(v.vr)}
+    if v.description:
+        attrs["description"] = v.description
+    attrs["causality"] = v.causality
+    attrs["variability"] = v.variability
+    if v.initial and v.causality != "input":
+        attrs["initial"] = v.initial
+    return attrs
+
+
 def _md2(spec: ModelSpec) -> str:
     root = ET.Element("fmiModelDescription", fmiVersion="2.0", modelName=spec.identifier, guid=spec.token,
                       description=spec.description, generationTool=f"nfexp {__version__}",
@@ -84,13 +97,7 @@ def _md2(spec: ModelSpec) -> str:
     listed = [v for v in spec.vars if v.causality != "independent"]
     position = {v.vr: i + 1 for i, v in enumerate(listed)}
     for v in listed:
-        attrs = {"name": v.name, "valueReference": str(v.vr)}
-        if v.description:
-            attrs["description"] = v.description
-        attrs["causality"] = v.causality
-        attrs["variability"] = v.variability
-        if v.initial and v.causality != "input":
-            attrs["initial"] = v.initial
+        attrs = _var_attrs(v)
         sv = ET.SubElement(mv, "ScalarVariable", attrs)
         ta = {}
         if v.type == "Real" and v.unit:
@@ -124,13 +131,7 @@ def _md3(spec: ModelSpec) -> str:
     root.append(_experiment(spec))
     mv = ET.SubElement(root, "ModelVariables")
     for v in spec.vars:
-        attrs = {"name": v.name, "valueReference": str(v.vr)}
-        if v.description:
-            attrs["description"] = v.description
-        attrs["causality"] = v.causality
-        attrs["variability"] = v.variability
-        if v.initial and v.causality != "input":
-            attrs["initial"] = v.initial
+        attrs = _var_attrs(v)
         if v.start is not None:
             attrs["start"] = _num(v.start) if v.type == "Real" else str(int(v.start))
         if v.type == "Real" and v.unit:
