@@ -9,6 +9,8 @@ in tabs, each subsystem's membership functions as they move.  Right, three rows:
 """
 from __future__ import annotations
 
+import inspect
+
 import rerun.blueprint as rrb
 
 from .entities import ARM, SUMMARY, TIMELINE, rule_entity, signal_entity
@@ -54,6 +56,15 @@ def default_blueprint(n_sub: int, n_rule_sub: int, arm_bounds: float) -> rrb.Blu
         rrb.Horizontal(rrb.Vertical(*left, row_shares=shares), rrb.Vertical(fig4, fig5, fig6), column_shares=[1, 2.6]),
         rrb.BlueprintPanel(state="collapsed"),
         rrb.SelectionPanel(state="collapsed"),
-        rrb.TimePanel(state="collapsed", timeline=TIMELINE, play_state="following"),
+        time_panel(state="collapsed", timeline=TIMELINE),
         collapse_panels=False,
     )
+
+
+def time_panel(**kw) -> rrb.TimePanel:
+    """The time panel, following the data where the SDK still lets a blueprint say so (rerun-sdk
+    0.45 removed ``play_state`` from :class:`rrb.TimePanel`; the viewer then starts at the end of a
+    file it opens, which shows the same)."""
+    if "play_state" in inspect.signature(rrb.TimePanel.__init__).parameters:
+        kw["play_state"] = "following"
+    return rrb.TimePanel(**kw)

@@ -213,16 +213,13 @@ def recording_info(path: str | Path) -> dict:
 
 
 def record_hook(folder: Path, exp) -> dict | None:
-    """The run-folder hook (:data:`nfexp.runs.folder.AFTER_WRITE`): ``output.rerun`` -> ``run.rrd``.
+    """The run-folder step ``recording`` (:func:`nfexp.review.after_hooks`): ``output.rerun`` -> ``run.rrd``.
 
     Returns what goes into ``run.json`` under ``recording`` (None when not asked for); a failure
-    to record never fails the run, it is reported there.
+    to record never fails the run: :func:`nfexp.runs.folder.run_after_hook` reports it there.
     """
     if not getattr(getattr(exp, "output", None), "rerun", False):
         return None
     t0 = time.perf_counter()
-    try:
-        out = write_recording(folder)
-    except (ReviewError, OSError, ImportError, ValueError, RuntimeError) as ex:
-        return {"status": "failed", "message": f"{type(ex).__name__}: {ex}".replace("\n", " ")}
+    out = write_recording(folder)  # what it raises, runs.folder.run_after_hook records as failed
     return {"status": "ok", **recording_info(out), "wall_s": time.perf_counter() - t0}

@@ -28,7 +28,7 @@ import time
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Callable, Optional
+from typing import Callable, Mapping, Optional
 
 from ..build.resolve import resolve
 from ..config.loader import dump_yaml
@@ -42,10 +42,8 @@ from .provenance import git_commit, package_versions
 STATUSES = ("running", "ok", "diverged", "failed", "interrupted")
 
 
-#: hooks run once a run's files are written: ``key -> hook(folder, resolved experiment)``, whose
-#: result (a dict, or None) goes into run.json under ``key``.  Packages above runs register here
-#: (nfexp.review: "recording", the run.rrd of output.rerun), so runs imports nothing above itself.
-AFTER_WRITE: dict = {}
+#: what a step after the simulation (a hook of ``after``) returns: a dict for run.json, or None
+AfterHook = Callable[[Path, object], Optional[dict]]
 
 
 @dataclass
@@ -113,7 +111,7 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
                   stop: Optional[Callable[[], Optional[str]]] = None,
                   progress: Optional[Callable[[Simulation], None]] = None,
                   chunk_seconds: float = 0.1, simulation=None, extra: dict | None = None,
-                  run_id: str | None = None) -> Run:
+                  run_id: str | None = None, after: Mapping[str, AfterHook] | None = None) -> Run:
     """Resolve, simulate and write a run, streaming; returns :class:`Run`.
 
     ``exp`` must be validated (:func:`nfexp.config.load_experiment`); it is resolved here.
@@ -124,7 +122,11 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
     same interface (the co-simulation master, :mod:`nfexp.fmu.master`); what is in ``extra`` when
     the run ends goes into ``run.json``.  ``run_id`` names the run folder instead of the time stamp
     (a sweep's content-hash id); the folder must not exist yet (:class:`FileExistsError`, before
-    anything is written).
+    anything is written).  ``after`` holds the steps run once the files are written, ``key ->
+    hook(folder, resolved experiment)`` (nfexp.review's ``after_hooks()``: ``recording``, the run.rrd
+    of ``output.rerun``); what a hook returns goes into run.json under its key.  A hook that raises
+    never changes the run's status: run.json records ``{"status": "failed", "error": type,
+    "message": ...}`` under its key.
     """
     started = datetime.now(timezone.utc)
     t_wall = time.perf_counter()
@@ -204,17 +206,34 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
         if interrupted:
             raise
         return Run(folder, "failed", record["message"], {}, record)
-    for key, hook in AFTER_WRITE.items():  # e.g. the Rerun recording (nfexp.review)
-        out = hook(folder, res)
+    for key, hook in (after or {}).items():  # e.g. the Rerun recording (nfexp.review.after_hooks)
+        out = run_after_hook(hook, folder, res)
         if out is not None:
             record[key] = out
-    if res.output.rerun and "recording" not in AFTER_WRITE:
-        record["recording"] = {"status": "skipped", "message": "output.rerun: nfexp.review is not loaded"}
+    if res.output.rerun and "recording" not in (after or {}):
+        record["recording"] = {"status": "skipped",
+                               "message": "output.rerun: no recording step was given (nfexp.review.after_hooks)"}
     record.update(extra or {})
     record["wall_s"] = time.perf_counter() - t_wall
     record["finished_utc"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
     write_json(folder / "run.json", record)
     return Run(folder, record["status"], record["message"], metrics, record)
+
+
+def run_after_hook(hook: AfterHook, folder: Path, res) -> dict | None:
+    """One step after the simulation; whatever it raises is caught and described, never propagated:
+    the run is complete, so its status stays what the simulation earned (a Ctrl-C here stops only
+    this step, recorded as ``interrupted``)."""
+    t0 = time.perf_counter()
+    try:
+        return hook(folder, res)
+    except KeyboardInterrupt:
+        return {"status": "interrupted", "message": "interrupted while this step ran",
+                "wall_s": time.perf_counter() - t0}
+    except Exception as ex:  # noqa: BLE001 - a step after the run never fails the run
+        return {"status": "failed", "error": type(ex).__name__,
+                "message": f"{type(ex).__name__}: {ex}".replace("\n", " ")[:2000],
+                "wall_s": time.perf_counter() - t0}
 
 
 def _write_record_even_if_full(folder: Path, record: dict) -> None:
