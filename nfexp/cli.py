@@ -16,19 +16,57 @@ from typing import List, Optional
 
 import typer
 
-from .config import ConfigError, Experiment, schema_markdown
-from .config.errors import escape
-from .runs.stop import StopFlag
+from .text import escape
+
+# Nothing heavy is imported here or by the commands' registration (numba, pandas, pyarrow, scipy,
+# matplotlib, dask, optuna, fmpy, rerun, even pydantic): each command imports what it needs when it
+# runs, so `nfexp --help` starts as fast as typer itself (tests/test_startup.py checks it).
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                   help="Adaptive neuro-fuzzy force/position control of a constrained two-link arm: "
                        "experiments from YAML, results to Parquet.")
 
+def _versions(verbose: bool) -> str:
+    """``nfexp X.Y.Z``; with ``verbose`` also Python's and the versions of the packages whose APIs
+    nfexp follows (read from the installed metadata: nothing is imported)."""
+    import platform
+    from importlib import metadata
+
+    from .version import __version__
+
+    lines = [f"nfexp {__version__}"]
+    if verbose:
+        lines.append(f"python {platform.python_version()} ({sys.executable})")
+        for dist in ("numba", "llvmlite", "numpy", "rerun-sdk", "fmpy", "pydantic", "typer", "pyarrow", "pandas"):
+            try:
+                lines.append(f"{dist} {metadata.version(dist)}")
+            except metadata.PackageNotFoundError:
+                lines.append(f"{dist} not installed")
+    return "\n".join(lines)
+
+
+def _version_option(value: bool) -> None:
+    if value:
+        verbose = any(a in ("-v", "--verbose") for a in sys.argv[1:])
+        typer.echo(_versions(verbose))
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(version: bool = typer.Option(False, "--version", is_eager=True, callback=_version_option,
+                                       help="print the version and exit (with -v: also numba's, rerun-sdk's, "
+                                            "fmpy's and the other core packages')"),
+          verbose: bool = typer.Option(False, "--verbose", "-v", help="with --version: the packages' versions too")):
+    """Adaptive neuro-fuzzy force/position control of a constrained two-link arm: experiments from
+    YAML, results to Parquet."""
+
+
 SET_HELP = ("Override a setting: path.to.key=value (value parsed as YAML, e.g. "
             "--set controller.gains.K_F=0.5 --set controller.gains.K_D=[5,5]); repeatable.")
 
 
-def _bad_input(err: ConfigError) -> typer.Exit:
+def _bad_input(err) -> typer.Exit:
+    """Exit 2 with one ``error:`` line per problem of a :class:`nfexp.config.ConfigError`."""
     for p in err.problems:
         typer.echo(f"error: {p}", err=True)
     return typer.Exit(2)
@@ -37,11 +75,38 @@ def _bad_input(err: ConfigError) -> typer.Exit:
 def _prepare(file: str, sets: list[str]):
     """The resolved experiment and its blocks, or exit 2 with every problem."""
     from .build import prepare
+    from .config import ConfigError
 
     try:
-        return prepare(file, sets=sets)
+        return prepare(file, sets=sets, on_read=compile_notice)
     except ConfigError as err:
         raise _bad_input(err)
+
+
+def _plain_models() -> None:
+    """Load the models uncompiled (as ``NFEXP_JIT=0``) if nothing has loaded them yet: ``validate``
+    evaluates them a few hundred times, far less than numba's compile or cache load costs.  The
+    environment is left as it was (a child process still compiles)."""
+    if "nfexp.jit" in sys.modules:
+        return
+    old = os.environ.get("NFEXP_JIT")
+    os.environ["NFEXP_JIT"] = "0"
+    try:
+        import nfexp.jit  # noqa: F401  (reads the switch once, at import)
+    finally:
+        if old is None:
+            del os.environ["NFEXP_JIT"]
+        else:
+            os.environ["NFEXP_JIT"] = old
+
+
+def compile_notice(exp) -> None:
+    """One line on stderr when the kernels this experiment needs are not compiled yet (the first
+    run after an install or an upgrade), so the wait that follows is not a blank terminal."""
+    from .sim.loops import cold_kernels
+
+    if cold_kernels(exp):
+        typer.echo("compiling the simulation kernels once (about 15 s); later runs start at once", err=True)
 
 
 def writable_base(base: str) -> str | None:
@@ -85,8 +150,9 @@ def run(file: str = typer.Argument(..., metavar="FILE", help="experiment YAML fi
     Ctrl-C or SIGTERM stops the run at its next chunk (within about 0.2 s), keeps every row so far
     and marks it interrupted (exit 130 / 143); a second Ctrl-C aborts at once.
     """
-    from .review import run_to_folder          # runs' own, with the run.rrd hook registered
+    from .review import run_to_folder          # runs' own, with the run.rrd step (review.after_hooks)
     from .runs.folder import estimate, free_bytes
+    from .runs.stop import StopFlag
 
     # every problem is reported before anything is written
     exp, _ = _prepare(file, (set_ or []) + (["output.rerun=true"] if rerun else []))
@@ -190,6 +256,7 @@ def validate(file: str = typer.Argument(..., metavar="FILE", help="experiment YA
              set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
              resolved: bool = typer.Option(False, "--resolved", help="print the resolved experiment as YAML")):
     """Check an experiment file (and overrides) as `run` would, and print what the run would cost."""
+    _plain_models()                            # checking compiles nothing: the models run as plain Python
     from .config import dump_yaml
     from .runs.folder import estimate
 
@@ -207,6 +274,8 @@ def schema(markdown: bool = typer.Option(False, "--markdown", help="the config r
            tune: bool = typer.Option(False, "--tune", help="the JSON Schema of tuning files (nfexp tune)"),
            battery: bool = typer.Option(False, "--battery", help="the JSON Schema of scenario/controller files (nfexp disturb)")):
     """Print the experiment JSON Schema (for editors) or the Markdown reference."""
+    from .config import Experiment, schema_markdown
+
     if sweep or tune or battery:
         from .studies.spec import schema_of
 
@@ -222,7 +291,13 @@ from .review.cli import register as _register_review  # noqa: E402  (rerun, view
 _register_review(app)
 from .fmu.cli import register as _register_fmu  # noqa: E402  (fmu export, cosim)
 
-_register_fmu(app, summary=lambda name, r: _summary(name, r), command=lambda: _COMMAND, stop=StopFlag)
+def _stop_flag(*a, **kw):
+    from .runs.stop import StopFlag
+
+    return StopFlag(*a, **kw)
+
+
+_register_fmu(app, summary=lambda name, r: _summary(name, r), command=lambda: _COMMAND, stop=_stop_flag)
 
 from .studies.cli import register as _register_studies  # noqa: E402  (sweep, tune, disturb)
 

@@ -79,3 +79,19 @@ if ENABLED:
 else:  # pragma: no cover - exercised in a subprocess by the tests
     def jit(func=None, *, inline: bool = False):
         return func if func is not None else (lambda f: f)
+
+
+def uncached(*kernels) -> list:
+    """The compiled kernels among ``kernels`` that numba's disk cache cannot serve yet (never
+    compiled here, or compiled from other sources or another numba): calling them compiles first.
+    Plain functions (``NFEXP_JIT=0``) are never listed."""
+    out = []
+    for k in kernels:
+        cache = getattr(k, "_cache", None)
+        try:
+            index = cache._cache_file._load_index()      # {} when missing, stale (stamp) or another numba
+        except Exception:  # noqa: BLE001 - numba internals moved: assume cached, say nothing
+            continue
+        if not index:
+            out.append(k)
+    return out

@@ -15,7 +15,7 @@ PKG = Path(__file__).resolve().parents[1] / "nfexp"
 
 #: the layers, bottom first; a module may import its own layer's modules and those of lower layers
 LAYERS = [
-    {"nfexp.version", "nfexp.layout", "nfexp.jit"},
+    {"nfexp.version", "nfexp.layout", "nfexp.jit", "nfexp.text"},
     {"nfexp.config", "nfexp.models"},
     {"nfexp.build"},
     {"nfexp.sim"},
@@ -127,7 +127,7 @@ def test_declarations_and_schema_import_no_kernel(top):
     g = graph()
     for mod, deps in g.items():
         if mod == top or mod.startswith(top + "."):
-            allowed = {"nfexp.layout"} | {m for m in g if m.startswith("nfexp.config")} if top == "nfexp.config" else set()
+            allowed = {"nfexp.layout", "nfexp.text"} | {m for m in g if m.startswith("nfexp.config")} if top == "nfexp.config" else set()
             assert deps <= allowed, (mod, deps - allowed)
             src = (PKG.parent / Path(*mod.split("."))).with_suffix(".py")
             src = src if src.exists() else PKG.parent / Path(*mod.split(".")) / "__init__.py"

@@ -29,14 +29,17 @@ def _source_loc(var) -> tuple:
     return _BLAME.get(var.name, _BLAME["a"] if var.name[:1] == "a" and var.name[1:].isdigit() else ("plant",))
 
 
-def prepare(path=None, sets: list[str] | None = None, text: str | None = None):
+def prepare(path=None, sets: list[str] | None = None, text: str | None = None, on_read=None):
     """The resolved experiment of a file (with overrides), or :class:`ConfigError` with every problem.
 
-    Returns ``(resolved experiment, packed blocks)``.
+    Returns ``(resolved experiment, packed blocks)``.  ``on_read(experiment)`` is called once the
+    file is valid, before resolving and packing (which may compile kernels: the CLI says so there).
     """
     r = read_experiment(path, sets, text)
     if r.problems:
         raise ConfigError(r.problems)
+    if on_read is not None:
+        on_read(r.experiment)
     loc8 = r.locator
     res = resolve(r.experiment, loc8)
     try:

@@ -6,6 +6,8 @@ from typing import Any, Optional
 
 import yaml
 
+from ..text import escape  # noqa: F401  (re-exported: config.errors.escape)
+
 MISSING = object()
 """A problem's value when there is none to show (a required key, a whole section)."""
 
@@ -65,9 +67,6 @@ def short(v: Any) -> str:
     return s if len(s) <= 80 else s[:77] + "..."
 
 
-def escape(text: str) -> str:
-    """Control characters as visible escapes (\\x1b ...): a file cannot write to the terminal."""
-    return "".join(ch if (ch >= " " and not "\x7f" <= ch <= "\x9f") else f"\\x{ord(ch):02x}" for ch in text)
 
 
 def fmt_loc(loc: tuple) -> str:

@@ -12,7 +12,7 @@ from typing import List, Optional
 
 import typer
 
-from .folders import ReviewError
+from .errors import ReviewError
 
 
 def _fail(err: ReviewError) -> typer.Exit:

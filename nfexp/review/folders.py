@@ -27,6 +27,7 @@ import numpy as np
 import yaml
 
 from ..layout import SIGNAL_TABLE, rulebase_names
+from .errors import ReviewError
 
 RUN_FILES = ("config.resolved.yaml", "timeseries.parquet")
 SWEEP_FILES = ("sweep.json", "summary.parquet")
@@ -45,14 +46,6 @@ METRIC_UNITS = {"e_rms": "rad", "e_max": "rad", "e_rms_last": "rad", "e_max_last
                 "tip_err_rms_last": "rad", "tip_err_max_last": "rad", "force_err_rms_pct": "%",
                 "force_err_max_pct": "%", "h_max": "m^2", "effort_rms": "N m", "sim_s": "s",
                 "wall_s": "s", "realtime_factor": "", "samples": "", "steps": ""}
-
-
-class ReviewError(Exception):
-    """Problems reading a folder: ``problems`` holds one line each (``file: reason``)."""
-
-    def __init__(self, problems):
-        self.problems = [problems] if isinstance(problems, str) else list(problems)
-        super().__init__("\n".join(self.problems))
 
 
 def _read_json(path: Path) -> dict:

@@ -306,3 +306,17 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
     carry[SC.u2] = u2
     carry[SC.lam_meas] = lam_meas
     return row, rrow, code, n_end
+
+
+def cold_kernels(exp) -> list:
+    """The kernels a run of the (validated) experiment ``exp`` needs that are not compiled yet:
+    the ones the packing always calls and the loop of its mode (``nfexp run`` says so before the
+    wait).  Empty when everything loads from numba's cache."""
+    from ..jit import uncached
+    from ..models.controller import controller_calculated_parameters
+    from ..models.plant import plant_calculated_parameters
+    from ..models.reference import path_ref
+
+    sim = exp.simulation
+    loop = rhs_continuous if sim.integrator == "solve_ivp" else run_sampled if sim.controller == "sampled" else run_continuous
+    return uncached(path_ref, controller_calculated_parameters, plant_calculated_parameters, loop)

@@ -19,7 +19,7 @@ from typing import List, Optional
 
 import typer
 
-from ..config.errors import escape
+from ..text import escape
 
 JOBS_HELP = "worker processes (default: the cores)"
 DASK_HELP = ("run on Dask: a scheduler address (tcp://host:8786) or 'local' for a LocalCluster of --jobs "
