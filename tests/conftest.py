@@ -1,6 +1,9 @@
 """Shared helpers of the test suite (paths, loading and running experiments)."""
 from __future__ import annotations
 
+import importlib.util
+import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -11,6 +14,34 @@ EXPERIMENTS = ROOT / "experiments"
 TESTS = Path(__file__).resolve().parent
 if str(TESTS) not in sys.path:          # so that the tests can import the independent model _arm
     sys.path.insert(0, str(TESTS))
+
+
+def in_ci() -> bool:
+    """True under CI (``CI=true``, as .ci/run and every CI service set it)."""
+    return os.environ.get("CI", "").lower() in ("1", "true", "yes")
+
+
+def need(what, package: str) -> None:
+    """Skip the calling test when ``what`` is missing, saying which package brings it; under CI
+    (``CI=true``) fail instead, so nothing is silently untested there.
+
+    ``what``: a program on PATH (``"chromium"``), a Python module (``"module:ecospy"``), or a
+    callable returning true when the thing is there (e.g. a Vulkan driver probe).
+    ``package``: what to install, e.g. ``"Debian: apt-get install -y chromium"``.
+    """
+    if callable(what):
+        ok, name = bool(what()), getattr(what, "__name__", str(what))
+    elif what.startswith("module:"):
+        name = what.split(":", 1)[1]
+        ok = importlib.util.find_spec(name) is not None
+    else:
+        ok, name = shutil.which(what) is not None, what
+    if ok:
+        return
+    msg = f"needs {name}: {package}"
+    if in_ci():
+        pytest.fail(f"{msg} (CI=true: a missing system package fails the suite)", pytrace=False)
+    pytest.skip(msg)
 
 
 def experiment(name: str, sets=(), text: str | None = None):

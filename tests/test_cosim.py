@@ -118,11 +118,9 @@ def test_disturbances_feed_tau_d_and_payload_switches_inside_the_plant_fmu(tmp_p
 def _engine(name):
     from nfexp.fmu import engines
 
-    if not engines.available(name):
-        msg = f"{name} missing: {engines.NEEDS[name]}"
-        if engines.in_ci():
-            pytest.fail(msg)
-        pytest.skip(msg)
+    from conftest import need
+
+    need(lambda: engines.available(name), engines.NEEDS[name])
 
 
 def _engine_metrics(ref, q1, lam):

@@ -384,6 +384,9 @@ def test_a_diverging_plant_returns_an_error_with_its_reason(fmus):
 @pytest.mark.parametrize("model,fmi", [("controller", 3), ("plant", 2)])
 def test_fmpy_compile_rebuilds_from_sources_with_identical_results(fmus, model, fmi, tmp_path):
     """The FMU without its binary, rebuilt by ``fmpy compile`` (CMake, from sources/), co-simulates the same."""
+    from conftest import need
+
+    need("make", "Debian: apt-get install -y make (fmpy compile drives CMake's Makefiles)")
     from nfexp.fmu.master import cosimulate
 
     path = fmus[(model, fmi)][0]

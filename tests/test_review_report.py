@@ -1,6 +1,6 @@
 """The HTML report of a run, a sweep and a study: self-contained (figures embedded, nothing
 fetched), the metrics and config in it, and it renders in headless Chromium (Debian's
-``chromium``; the test fails, not skips, without it) with every figure decoded, no console
+``chromium``; skipped without it, a failure under CI=true) with every figure decoded, no console
 message, and a screenshot that shows the figures' pixels."""
 from __future__ import annotations
 
@@ -23,9 +23,10 @@ C0 = (0x1F, 0x77, 0xB4)      # the style's first colour (nfexp/review/paper.mpls
 
 
 def chromium() -> str:
-    exe = shutil.which("chromium") or shutil.which("chromium-browser")
-    assert exe, "headless Chromium is needed: apt-get install -y chromium"
-    return exe
+    from conftest import need
+
+    need(lambda: shutil.which("chromium") or shutil.which("chromium-browser"), "Debian: apt-get install -y chromium")
+    return shutil.which("chromium") or shutil.which("chromium-browser")
 
 
 def render(page: Path, tmp: Path, shot: Path | None = None, size=(1200, 2400)):

@@ -2,7 +2,7 @@
 Parquet files: every entity, as many rows, the same values; the arm against the forward
 kinematics (eq. 2.1); the membership curves against eq. 4.4; the blueprint embedded; one
 recording per run with recording id = run id; output.rerun / --rerun; the viewer commands and a
-headless screenshot (needs Debian's mesa-vulkan-drivers: the test fails, not skips, without it).
+headless screenshot (needs Debian's mesa-vulkan-drivers: skipped without it, a failure under CI=true).
 """
 from __future__ import annotations
 
@@ -260,12 +260,14 @@ def test_screenshot_without_a_vulkan_driver_says_what_to_install(runs, tmp_path,
 
 
 def test_headless_screenshot_shows_the_layout(recorded, tmp_path):
-    """Needs a Vulkan driver (Debian: apt-get install -y mesa-vulkan-drivers); fails without one."""
+    """Needs a Vulkan driver (Debian: apt-get install -y mesa-vulkan-drivers): skipped without one,
+    a failure under CI=true."""
     from PIL import Image
 
+    from conftest import need
     from nfexp.review.viewer import vulkan_drivers
 
-    assert vulkan_drivers(), "no Vulkan driver: apt-get install -y mesa-vulkan-drivers"
+    need(vulkan_drivers, "a Vulkan driver (Debian: apt-get install -y mesa-vulkan-drivers)")
     folder = recorded[0]
     out = tmp_path / "shot.png"
     result = runner.invoke(_app(), ["screenshot", str(folder), "-o", str(out), "--size", "1200x700", "--wait", "0.5"])
