@@ -1,12 +1,12 @@
 """Benchmark: the co-simulation master's step pairs per second, beside `nfexp run` in sampled mode.
 
-Run:  python benchmarks/bench_cosim.py [--repeat 5] [--fmi 2] [--update]   (--update rewrites the README's table)
+Run:  python benchmarks/bench_cosim.py [--repeat 5] [--fmi 2] [--update]   (--update rewrites the table in docs/fmu.md)
 
 For headline-cosim.yaml (10 s at 1 kHz: 10 000 controller + plant step pairs) prints, best of
 --repeat, the wall time of the master's loop and its step pairs per second for each pairing
 (both FMUs; FMU controller + Python plant; Python controller + plant FMU) and the sampled kernel of
 `nfexp run` (delay 0 and 1) for comparison.  The FMUs are built once, outside the timing.
-Not a test: the figures go in the README.
+Not a test: the figures go in the manual (docs/fmu.md).
 """
 from __future__ import annotations
 
@@ -49,7 +49,7 @@ def main() -> int:
     table = "\n".join(lines) + "\n"
     print(table, end="")
     if args.update:
-        readme = ROOT / "README.md"
+        readme = ROOT / "docs" / "fmu.md"
         pat = re.compile(r"(<!-- cosim-speed:start -->\n).*?(<!-- cosim-speed:end -->)", re.S)
         readme.write_text(pat.sub(lambda m: m.group(1) + table + m.group(2), readme.read_text()))
     return 0

@@ -6,7 +6,7 @@ Prints, for the headline experiment (10 s at 1 kHz, RK4, 274 states): the kernel
 (JIT compile excluded; best of --repeat), the real-time factor, the same for the sampled mode
 and for the PD baseline, the plain-Python (NFEXP_JIT=0) cost per step measured on a short run
 in a subprocess, and the warm end-to-end time of `nfexp run experiments/headline.yaml`.
-Not a test: the figures go in the issue notes and the README.
+Not a test: the figures go in the issue notes and the manual (docs/experiments.md: Speed).
 """
 from __future__ import annotations
 

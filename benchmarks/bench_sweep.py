@@ -15,7 +15,7 @@ is quiet (it prints the load average before and after):
 * **overhead per run** = sweep time on 1 worker / runs - bare run, as a fraction of the bare run;
 * **speed-up** = time on 1 worker / time on 2 workers.
 
-``--update`` writes the figures into the README (between the scaling-table markers).
+``--update`` writes the figures into the manual, docs/studies.md (between the scaling-table markers).
 """
 from __future__ import annotations
 
@@ -82,7 +82,7 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--repeat", type=int, default=1, help="sweeps per job count (the best is kept)")
     ap.add_argument("--dask", action="store_true", help="also run on a Dask LocalCluster of 2 workers")
-    ap.add_argument("--update", action="store_true", help="write the figures into README.md")
+    ap.add_argument("--update", action="store_true", help="write the figures into docs/studies.md")
     a = ap.parse_args()
     before = load()
     print(f"{os.cpu_count()} cores; before: {before}")
@@ -140,12 +140,12 @@ def main() -> None:
                 f"before and {after.split()[2]} after (1-minute).\n")
         import re
 
-        readme = ROOT / "README.md"
+        readme = ROOT / "docs" / "studies.md"
         src = readme.read_text()
         start, end = "<!-- scaling-table:start -->", "<!-- scaling-table:end -->"
         readme.write_text(re.sub(re.escape(start) + r".*?" + re.escape(end), lambda _: f"{start}\n{text}{end}", src,
                                  flags=re.S))
-        print("README.md: scaling-table updated")
+        print("docs/studies.md: scaling-table updated")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
-"""Run every shipped experiment and print the README's results table (Markdown).
+"""Run every shipped experiment and print the manual's results table (Markdown, docs/experiments.md).
 
-Run:  python benchmarks/experiments_table.py [--update]   (--update rewrites the README's table)
+Run:  python benchmarks/experiments_table.py [--update]   (--update rewrites the table in docs/experiments.md)
 Ratios are to the PD baseline (baseline-pd.yaml): < 1 means smaller error than PD.
 """
 from __future__ import annotations
@@ -41,7 +41,7 @@ def main() -> None:
     tab = table()
     print(tab, end="")
     if "--update" in sys.argv[1:]:
-        readme = ROOT / "README.md"
+        readme = ROOT / "docs" / "experiments.md"
         text = readme.read_text()
         start, end = "<!-- results-table:start -->\n", "<!-- results-table:end -->"
         a, b = text.index(start) + len(start), text.index(end)

@@ -1,12 +1,12 @@
 """The sampled force loop's limit: force error against K_F and the controller rate, delay 0 and 1.
 
-Run:  python benchmarks/force_loop_table.py [--update]   (--update rewrites the README's table)
+Run:  python benchmarks/force_loop_table.py [--update]   (--update rewrites the table in docs/fmu.md)
 
 The headline recipe (experiments/headline.yaml) in sampled mode, 10 s, plant RK4 at 1 ms; the
 controller at 1 kHz, 500 Hz and 200 Hz with no delay (delay 0: a Gauss-Seidel co-simulation)
 and with one period of delay (delay 1: a Jacobi master such as libcosim or Ecos).  Each cell is
 the force error RMS from t = 2 s in per cent of the desired force (and its maximum); "diverged"
-when the run stopped.  Theory (README): lam_k ~ lam_free - K_F lam_(k-1-delay), so |z| = K_F
+when the run stopped.  Theory (docs/fmu.md): lam_k ~ lam_free - K_F lam_(k-1-delay), so |z| = K_F
 (delay 0) or sqrt(K_F) (delay 1), marginal at K_F = 1.
 """
 from __future__ import annotations
@@ -49,11 +49,11 @@ def main(argv) -> int:
     t = table()
     print(t, end="")
     if "--update" in argv:
-        readme = ROOT / "README.md"
+        readme = ROOT / "docs" / "fmu.md"
         text = readme.read_text()
         pat = re.compile(r"(<!-- force-loop-table:start -->\n).*?(<!-- force-loop-table:end -->)", re.S)
         if not pat.search(text):
-            print("README has no force-loop-table markers", file=sys.stderr)
+            print("docs/fmu.md has no force-loop-table markers", file=sys.stderr)
             return 1
         readme.write_text(pat.sub(lambda m: m.group(1) + t + m.group(2), text))
     return 0

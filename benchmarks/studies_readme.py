@@ -1,4 +1,4 @@
-"""The README's study results: the tuning frontier and the default disturbance study (not a test).
+"""The manual's study results (docs/studies.md): the tuning frontier and the default disturbance study (not a test).
 
     python benchmarks/studies_readme.py frontier [--trials 100] [--update]
     python benchmarks/studies_readme.py disturb [--update]
@@ -7,13 +7,13 @@
 ``frontier`` runs ``experiments/sweeps/tune-sampled.yaml`` (Optuna, resumable) at each controller
 rate of RATES and each delay of DELAYS into ``results/tune/frontier/<rate>hz-delay<d>/``, then draws
 the best feasible force error against the sample rate (``docs/studies/frontier.png``, nfexp's paper
-style) and prints the table (``--update`` writes it into the README between the frontier markers).
+style) and prints the table (``--update`` writes it into docs/studies.md between the frontier markers).
 
 ``disturb`` runs ``nfexp disturb experiments/headline.yaml`` (the default battery) into
-``results/studies/headline-disturb/`` and prints two of its tables (``--update``: into the README).
+``results/studies/headline-disturb/`` and prints two of its tables (``--update``: into docs/studies.md).
 
 ``sampling`` runs ``experiments/sweeps/sampling.yaml`` into ``results/sweeps/sampling/`` and prints
-the force error against the controller rate and K_F (``--update``: into the README).
+the force error against the controller rate and K_F (``--update``: into docs/studies.md).
 """
 from __future__ import annotations
 
@@ -31,14 +31,14 @@ TUNE = ROOT / "experiments" / "sweeps" / "tune-sampled.yaml"
 
 
 def _replace_block(name: str, text: str) -> None:
-    readme = ROOT / "README.md"
+    readme = ROOT / "docs" / "studies.md"
     src = readme.read_text()
     start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
     if start not in src or end not in src:
-        raise SystemExit(f"README.md has no {start} ... {end} block")
+        raise SystemExit(f"docs/studies.md has no {start} ... {end} block")
     new = re.sub(re.escape(start) + r".*?" + re.escape(end), lambda _: f"{start}\n{text}{end}", src, flags=re.S)
     readme.write_text(new)
-    print(f"README.md: {name} updated")
+    print(f"docs/studies.md: {name} updated")
 
 
 def frontier(trials: int, update: bool, jobs: int | None, force: bool = False) -> None:
@@ -164,7 +164,7 @@ def main() -> None:
     ap.add_argument("what", choices=["frontier", "disturb", "sampling"])
     ap.add_argument("--trials", type=int, default=100)
     ap.add_argument("--jobs", type=int, default=None)
-    ap.add_argument("--update", action="store_true", help="write the table into README.md")
+    ap.add_argument("--update", action="store_true", help="write the table into docs/studies.md")
     ap.add_argument("--force", action="store_true", help="start the study over (e.g. after an nfexp that resolves "
                                                          "configs differently: the run ids changed)")
     a = ap.parse_args()

@@ -1,7 +1,8 @@
-"""Generated parts of the README: the config reference and the results-file reference.
+"""Generated parts of the manual: the config reference and the results-file reference.
 
-``python -m nfexp.docs`` rewrites the blocks between the markers in README.md; a test checks
-that the README carries exactly what the code generates, so the reference stays true.
+``python -m nfexp.docs`` rewrites the blocks between the markers in the manual's pages
+(``docs/config.md``, ``docs/runs.md``); a test checks that each page carries exactly what the code
+generates, so the reference stays true.
 """
 from __future__ import annotations
 
@@ -13,22 +14,28 @@ from .config import schema_markdown
 from .layout import signals_markdown
 
 BLOCKS = {"config-reference": schema_markdown, "signals-reference": signals_markdown}
+PAGES = {"docs/config.md": ("config-reference",), "docs/runs.md": ("signals-reference",)}
 
 
-def render(text: str) -> str:
-    """README text with every generated block replaced by the current output."""
-    for name, fn in BLOCKS.items():
+def render(text: str, names: tuple[str, ...] | None = None) -> str:
+    """Page text with each generated block named (default: every block) replaced by the current output."""
+    for name in names or tuple(BLOCKS):
+        fn = BLOCKS[name]
         pat = re.compile(rf"(<!-- {name}:start -->\n).*?(<!-- {name}:end -->)", re.S)
         if not pat.search(text):
-            raise ValueError(f"README has no {name} markers")
+            raise ValueError(f"the page has no {name} markers")
         text = pat.sub(lambda m: m.group(1) + fn() + m.group(2), text)
     return text
 
 
-def main(path: str = "README.md") -> int:
-    p = Path(path)
-    new = render(p.read_text())
-    p.write_text(new)
+def main(root: str = ".") -> int:
+    """Rewrite the generated blocks of every page under the repository root ``root``."""
+    for page, names in PAGES.items():
+        p = Path(root) / page
+        new = render(p.read_text(), names)
+        if new != p.read_text():
+            p.write_text(new)
+            print(f"{page}: updated")
     return 0
 
 

@@ -5,7 +5,7 @@ place where a position is given a meaning.  Everything else is derived from it:
 
 * the slot indices the kernels use (``PC.K_F``, ``CO.u1``: :class:`enum.IntEnum` members, which
   numba compiles to constants, so naming a slot costs nothing);
-* the Parquet column names of the signal table and the README's signal reference;
+* the Parquet column names of the signal table and the manual's signal reference (docs/runs.md);
 * the model interfaces (inputs, outputs, parameters, states, with causality), from which the
   FMU's variables and the generated C header are made.
 
@@ -379,7 +379,7 @@ def rulebase_names(sizes) -> list[str]:
 
 
 def signals_markdown() -> str:
-    """The signal-table reference as Markdown (for the README)."""
+    """The signal-table reference as Markdown (for the manual, docs/runs.md)."""
     rows = ["| column | unit | meaning |", "|---|---|---|"]
     rows += [f"| `{v.name}` | {v.unit} | {v.description} |" for v in SIGNAL_TABLE]
     rows.append(f"| `ghat_k` | {GHAT_DOC[0]} | {GHAT_DOC[1]} |")

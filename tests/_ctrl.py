@@ -2,7 +2,7 @@
 
 Nothing here imports nfexp: it reads a *resolved* config (the dict of config.resolved.yaml) and
 computes, in plain numpy, what the controller outputs and how its rule base changes, from the
-paper's equations and the README's documented choices (the robust term, the force-augmented
+paper's equations and the manual's documented choices (docs/model.md) (the robust term, the force-augmented
 learning signal, the e-modification on ||L s||).  The rule base is passed as W (NR,), C (NR, 2)
 and R (NR, 2) (centre and width of rule j on input i), rules ordered subsystem by subsystem with
 input 2 fastest.

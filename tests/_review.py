@@ -1,6 +1,6 @@
 """Fixtures of the review tests: short real runs, and a sweep and a study folder around such runs.
 
-The sweep and study folders follow the format nfexp.review reads (README: Review): a sweep folder
+The sweep and study folders follow the format nfexp.review reads (docs/review.md): a sweep folder
 holds sweep.json and summary.parquet (one row per run: one column per swept parameter, every
 metric, status, message, wall_s, run_dir), a study folder study.json and study.parquet
 (scenario, controller, the metrics, status, run_dir); the run folders sit inside.  They are

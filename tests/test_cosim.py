@@ -346,7 +346,7 @@ def test_delay_and_cosim_names_are_validated(tmp_path):
 
 
 def test_the_readme_ecospy_example_runs(tmp_path):
-    """The README's "The pair in ecospy" block, as written, ends where the delay-1 run ends."""
+    """The manual's "The pair in ecospy" block (docs/fmi-tools.md), as written, ends where the delay-1 run ends."""
     import os
     import re
     import subprocess
@@ -354,8 +354,8 @@ def test_the_readme_ecospy_example_runs(tmp_path):
 
     _engine("ecospy")
     root = EXPERIMENTS.parent
-    text = (root / "README.md").read_text()
-    sec = text[text.index("### The pair in ecospy"):]
+    text = (root / "docs" / "fmi-tools.md").read_text()
+    sec = text[text.index("## The pair in ecospy"):]
     code = re.search(r"```python\n(.*?)```", sec, re.S).group(1)
     (tmp_path / "experiments").symlink_to(EXPERIMENTS)
     env = dict(os.environ, PYTHONPATH=str(root))

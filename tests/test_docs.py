@@ -1,14 +1,27 @@
-"""The README's generated references match the code, and its commands are the CI's."""
+"""The manual's generated references match the code, its commands (and the README's) are run, it builds."""
 from pathlib import Path
 
-from nfexp.docs import render
+from nfexp.docs import PAGES, render
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_readme_references_are_current():
+def test_the_manual_references_are_current():
+    for page, names in PAGES.items():
+        text = (ROOT / page).read_text()
+        assert render(text, names) == text, f"{page}: generated references are stale: run `python -m nfexp.docs`"
+
+
+def test_the_readme_is_a_landing_page():
+    """At most 12 KB, every manual page linked from it, and every link to a file of the repository alive."""
+    import re
+
     text = (ROOT / "README.md").read_text()
-    assert render(text) == text, "README references are stale: run `python -m nfexp.docs`"
+    assert len(text.encode()) <= 12 * 1024
+    targets = {m.split("#")[0] for m in re.findall(r"\]\(([^)\s]+)\)", text) if "://" not in m}
+    assert all((ROOT / t).exists() for t in targets), sorted(t for t in targets if not (ROOT / t).exists())
+    pages = {f"docs/{f.name}" for f in (ROOT / "docs").glob("*.md")} - {"docs/index.md"}
+    assert pages <= targets, sorted(pages - targets)
 
 
 def test_ci_runs_the_readme_commands():
@@ -19,7 +32,7 @@ def test_ci_runs_the_readme_commands():
     assert "python -m pytest" in readme and "python -m pytest" in ci
 
 
-# ----------------------------------------------------------------------------- every command the README shows
+# ----------------------------------------------------------------------------- every command the docs show
 
 import os  # noqa: E402
 import re  # noqa: E402
@@ -33,16 +46,36 @@ import pytest  # noqa: E402
 from _review import runs, study, sweep, _rerun_home  # noqa: E402,F401  (fixtures)
 
 
-def readme_commands() -> list[str]:
-    """Every `nfexp ...` line of the README's shell blocks (comments stripped)."""
-    text = (ROOT / "README.md").read_text()
+SEQUENCE = "<!-- sequence -->"          # put before a shell block: its commands run in order, in one folder
+
+
+def doc_files() -> list[Path]:
+    return [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
+
+
+def shell_blocks() -> list[tuple[str, bool, list[str]]]:
+    """(file, is a sequence, its `nfexp ...` lines, comments stripped) for every shell block of the docs."""
     out = []
-    for block in re.findall(r"```(?:bash|sh)\n(.*?)```", text, re.S):
-        for line in block.splitlines():
-            line = line.split("  #")[0].strip()
-            if line.startswith("nfexp "):
-                out.append(line)
+    for f in doc_files():
+        text = f.read_text()
+        for m in re.finditer(r"```(?:bash|sh)\n(.*?)```", text, re.S):
+            lines = [line.split("  #")[0].strip() for line in m.group(1).splitlines()]
+            lines = [line for line in lines if line.startswith("nfexp ")]
+            seq = text[:m.start()].rstrip().endswith(SEQUENCE)
+            out.append((str(f.relative_to(ROOT)), seq, lines))
     return out
+
+
+def readme_commands() -> list[str]:
+    """Every `nfexp ...` line of the README's and the manual's shell blocks, once each (not the sequences')."""
+    out = []
+    for _, seq, lines in shell_blocks():
+        out += [line for line in lines if not seq and line not in out]
+    return out
+
+
+def sequences() -> list[tuple[str, list[str]]]:
+    return [(f, lines) for f, seq, lines in shell_blocks() if seq]
 
 
 def concrete(cmd: str, run_dir: Path, sweep_dir: Path, study_dir: Path) -> str:
@@ -62,15 +95,49 @@ def test_the_readme_shows_commands():
     assert len(cmds) >= 8 and any(c.startswith("nfexp run") for c in cmds)
 
 
-@pytest.mark.parametrize("cmd", readme_commands())
-def test_readme_command_runs(cmd, tmp_path, runs, sweep, study):
-    """Each command shown, run as written (in a copy of the project's experiments), exits 0."""
-    shutil.copytree(ROOT / "experiments", tmp_path / "experiments")
+def _run_line(cmd, cwd, runs, sweep, study):
     line = concrete(cmd, runs[0], sweep, study)
     py = shlex.quote(sys.executable)
     shell = re.sub(r"^nfexp\b", f"{py} -m nfexp.cli", line)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
-    p = subprocess.run(shell, shell=True, cwd=tmp_path, capture_output=True, text=True, timeout=600,
+    p = subprocess.run(shell, shell=True, cwd=cwd, capture_output=True, text=True, timeout=600,
                        env=env)                    # this tree's nfexp, not whichever is installed
     assert p.returncode == 0, (line, p.stdout[-1500:], p.stderr[-1500:])
     assert "Traceback" not in p.stderr
+
+
+@pytest.mark.parametrize("cmd", readme_commands())
+def test_readme_command_runs(cmd, tmp_path, runs, sweep, study):
+    """Each command shown, run as written (in a copy of the project's experiments), exits 0."""
+    shutil.copytree(ROOT / "experiments", tmp_path / "experiments")
+    _run_line(cmd, tmp_path, runs, sweep, study)
+
+
+def test_the_docs_show_sequences():
+    seqs = sequences()
+    assert len(seqs) >= 3 and all(len(lines) >= 2 for _, lines in seqs)
+
+
+@pytest.mark.parametrize("lines", [s[1] for s in sequences()], ids=[s[1][0][:60] for s in sequences()])
+def test_sequence_runs(lines, tmp_path, runs, sweep, study):
+    """A recipe: its commands, run in order in one folder (a copy of the experiments), each exits 0."""
+    shutil.copytree(ROOT / "experiments", tmp_path / "experiments")
+    for cmd in lines:
+        _run_line(cmd, tmp_path, runs, sweep, study)
+
+
+# ----------------------------------------------------------------------------- the manual builds
+
+def test_mkdocs_build_strict(tmp_path):
+    """`mkdocs build --strict` (broken links, anchors, pages left out of the nav are errors)."""
+    import importlib.util
+
+    if importlib.util.find_spec("mkdocs") is None or importlib.util.find_spec("material") is None:
+        if os.environ.get("CI") == "true":
+            pytest.fail("mkdocs-material is not installed: pip install -e '.[test]'")
+        pytest.skip("mkdocs-material is not installed (pip install -e '.[docs]')")
+    env = {**os.environ, "NO_MKDOCS_2_WARNING": "1"}
+    p = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "-q", "-d", str(tmp_path / "site")],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300, env=env)
+    assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]
+    assert (tmp_path / "site" / "config" / "index.html").exists()

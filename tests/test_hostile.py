@@ -144,7 +144,7 @@ def test_what_validates_runs(tmp_path):
 
 
 def test_set_reaches_into_the_default_rule_base():
-    """The README's example: an item of the paper's rule base, which the file leaves at null."""
+    """The manual's example (docs/runs.md): an item of the paper's rule base, which the file leaves at null."""
     from nfexp.build import prepare
 
     for p in sorted(EXPERIMENTS.glob("*.yaml")):

@@ -348,13 +348,12 @@ def test_schema_of_tuning_and_battery_files(flag, key):
 
 
 def test_the_readme_examples_are_valid():
-    """The sweep file and the battery the README shows validate, and the sweep expands as it says."""
+    """The sweep file and the battery the manual's studies page shows validate, and the sweep expands as it says."""
     import re
 
     from nfexp.studies.spec import Battery
 
-    text = (ROOT / "README.md").read_text()
-    sec = text[text.index("## Studies"):text.index("## Config reference")]
+    sec = (ROOT / "docs" / "studies.md").read_text()
     sweep, battery = re.findall(r"```yaml\n(.*?)```", sec, re.S)
     d = yaml.safe_load(sweep)
     for a in d["axes"]:

@@ -1,6 +1,6 @@
 """The config reference: every field, its type, default, unit and meaning, as a Markdown table.
 
-``nfexp schema --markdown`` prints it and the README carries it (kept equal by a test).
+``nfexp schema --markdown`` prints it and the manual (docs/config.md) carries it (kept equal by a test).
 """
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 Each side is an FMU (ours, built from the experiment, or any FMU whose variables the ``cosim:``
 section maps to our names) or the Python model of :mod:`nfexp.models` (not a copy).  Both sides
-obey the same exchange semantics (README "Co-simulation"): outputs are evaluated from the current
+obey the same exchange semantics (docs/fmu.md "The exchange scheme"): outputs are evaluated from the current
 inputs, state and time when read; ``doStep(t, h)`` advances over [t, t + h] with the inputs held.
 
 At every communication point t_k = k h (computed from k, never summed), with ``delay``:

@@ -1,4 +1,4 @@
-"""The sampled force loop's limit (README "Co-simulation: the force loop").
+"""The sampled force loop's limit (docs/fmu.md "The force loop").
 
 With the controller sampled at T and a rigid constraint, the force obeys
 lam_k ~ lam_free - K_F lam_(k-1) with no delay (a pole at z = -K_F) and
@@ -30,4 +30,4 @@ def force_loop_warnings(exp, cosim: bool = False) -> list[str]:
     return [f"controller.gains.K_F = {kf:g}: the sampled force loop has |z| = {z:.3g} "
             f"({'on' if abs(z - 1) < 1e-12 else ('beyond' if z > 1 else 'next to')} the unit circle) with "
             f"delay {sim.delay}; lam rings at {ring} of the sampling rate instead of settling; use K_F < 1 "
-            f"(README: the force-loop limit table)"]
+            f"(docs/fmu.md: the force-loop table)"]

@@ -6,7 +6,7 @@ initial state and, for the controller, the rule base now (local variables, so it
 out).  Every name, unit and description comes from the layout; the C header (:mod:`.cgen`) and
 the modelDescription.xml (:mod:`.describe`) are both made from this one list.
 
-Exchange semantics (README "The exchange scheme"): ``doStep(t, h)`` advances the state over
+Exchange semantics (docs/fmu.md "The exchange scheme"): ``doStep(t, h)`` advances the state over
 [t, t + h] with the inputs held; the plant's outputs are evaluated from its current inputs, state
 and time when read; so are the controller's when it is exported with ``simulation.delay: 0``
 (u depends directly on the measured lam), while with ``delay: 1`` it computes its outputs in

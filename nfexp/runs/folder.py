@@ -4,7 +4,7 @@ Files of a run:
 
 * ``config.resolved.yaml`` - the experiment with every default filled in (loading it again
   reproduces the run: a run is a pure function of this file);
-* ``timeseries.parquet``  - the signal table, one row per output sample (README: results files);
+* ``timeseries.parquet``  - the signal table, one row per output sample (docs/runs.md: results files);
 * ``rulebase.parquet``    - t, then every weight, centre and width, every ``output.rulebase_every`` steps;
 * ``metrics.json``        - :func:`nfexp.runs.metrics.compute_metrics`, plus timing;
 * ``run.json``            - the record: status, message, versions, provenance, pid and host, limits.
@@ -98,7 +98,7 @@ def estimate(exp) -> dict:
     rows = n_steps // out.every + 1
     rb_rows = n_steps // out.rulebase_every + 1
     rb_cols = 1 + 5 * NR
-    # measured on the 2-core reference machine (README: Speed); the rule base scales with NR
+    # measured on the 2-core reference machine (docs/experiments.md: Speed); the rule base scales with NR
     nf = exp.controller.compensator.type == "neuro_fuzzy"
     per_step = {"continuous": 1.2e-6 + (3.1e-6 * NR / 54 if nf else 0.0),
                 "sampled": 0.9e-6 + (0.7e-6 * NR / 54 if nf else 0.0)}.get(sim.controller, 1.2e-6)
