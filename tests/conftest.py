@@ -97,3 +97,17 @@ def rule_base(z0, NR):
     C = np.stack([z0[NR:2 * NR], z0[2 * NR:3 * NR]], axis=1)
     R = np.stack([z0[3 * NR:4 * NR], z0[4 * NR:5 * NR]], axis=1)
     return W, C, R
+
+
+#: the files of the slow tests (studies, review, FMUs and co-simulation, signals and kills, the docs'
+#: commands): every test in them is marked ``slow``, so ``./tests/run -m "not slow"`` is the quick loop
+#: (the models, the physics, the configuration, the command line); CI runs everything.
+SLOW_FILES = ("test_studies_", "test_review_", "test_cosim.py", "test_fmu.py", "test_robust.py", "test_docs.py",
+              "test_hostile", "test_differential.py", "test_hooks.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        name = Path(str(item.fspath)).name
+        if any(name.startswith(s) if s.endswith("_") else name == s or name.startswith(s) for s in SLOW_FILES):
+            item.add_marker(pytest.mark.slow)

@@ -1,4 +1,6 @@
-"""The manual's generated references match the code, its commands (and the README's) are run, it builds."""
+"""The manual's generated references match the code, its commands (and the README's) are run, it builds;
+CI runs the README's set-up; the lock pins everything."""
+import re
 from pathlib import Path
 
 from nfexp.docs import PAGES, render
@@ -24,12 +26,38 @@ def test_the_readme_is_a_landing_page():
     assert pages <= targets, sorted(pages - targets)
 
 
+def readme_setup() -> tuple[str, str]:
+    """The README's two set-up commands: (install and run the default experiment, run the tests)."""
+    text = (ROOT / "README.md").read_text()
+    part = text[text.index("## Set up and run"):text.index("## Quick tour")]
+    blocks = [b.strip() for b in re.findall(r"```bash\n(.*?)```", part, re.S)]
+    assert len(blocks) == 2 and all("\n" not in b for b in blocks), blocks
+    return blocks[0], blocks[1]
+
+
 def test_ci_runs_the_readme_commands():
-    readme = (ROOT / "README.md").read_text()
-    ci = (ROOT / ".ci" / "run").read_text()
-    install = 'pip install -e ".[test]" && nfexp run experiments/headline.yaml'
-    assert install in readme and install in ci
-    assert "python -m pytest" in readme and "python -m pytest" in ci
+    """.ci/run makes a fresh venv and runs the README's two commands verbatim (from the lock), then
+    the tests again with the newest versions the ranges allow."""
+    install, tests = readme_setup()
+    assert "pip install -c constraints.txt" in install and install.endswith("nfexp run experiments/headline.yaml")
+    ci = (ROOT / ".ci" / "run").read_text().splitlines()
+    assert install in ci and tests in ci
+    assert ci.index("rm -rf .venv") < ci.index(install) < ci.index(tests)
+    assert any(line.startswith("pip install --upgrade -e") for line in ci)
+    assert ci[-1] == tests                      # the closing lines CI reads are the newest run's pytest
+
+
+def test_the_lock_pins_every_dependency():
+    """constraints.txt pins (==) every package pyproject names, and says how to regenerate it."""
+    import tomllib
+
+    lock = (ROOT / "constraints.txt").read_text()
+    assert "uv pip compile pyproject.toml" in lock.splitlines()[1]
+    pinned = {re.sub(r"[-_.]+", "-", m).lower() for m in re.findall(r"^([A-Za-z0-9_.\-]+)==", lock, re.M)}
+    meta = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    reqs = meta["dependencies"] + [r for extra in meta["optional-dependencies"].values() for r in extra]
+    names = {re.sub(r"[-_.]+", "-", re.match(r"[A-Za-z0-9_.\-]+", r).group()).lower() for r in reqs}
+    assert names <= pinned, sorted(names - pinned)
 
 
 # ----------------------------------------------------------------------------- every command the docs show
