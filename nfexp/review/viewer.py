@@ -103,7 +103,12 @@ def screenshot(rrd: str | Path, out: str | Path, size: tuple[int, int] = (1600, 
     """
     if not vulkan_drivers():
         raise ToolMissing(f"no Vulkan driver found (looked in {', '.join(ICD_DIRS)}): {INSTALL_VULKAN}")
-    from rerun.experimental import ViewerClient
+    import rerun
+
+    # rerun-sdk 0.46 renamed rerun.experimental.ViewerClient to rerun.Viewer (the old name warns)
+    ViewerClient = getattr(rerun, "Viewer", None)
+    if ViewerClient is None or not hasattr(ViewerClient, "save_screenshot"):
+        from rerun.experimental import ViewerClient
 
     binary = rerun_binary()
     rrd, out = Path(rrd).resolve(), Path(out).resolve()
