@@ -21,21 +21,22 @@ def in_ci() -> bool:
     return os.environ.get("CI", "").lower() in ("1", "true", "yes")
 
 
-def need(what, package: str) -> None:
+def need(what, package: str, name: str | None = None) -> None:
     """Skip the calling test when ``what`` is missing, saying which package brings it; under CI
     (``CI=true``) fail instead, so nothing is silently untested there.
 
     ``what``: a program on PATH (``"chromium"``), a Python module (``"module:ecospy"``), or a
     callable returning true when the thing is there (e.g. a Vulkan driver probe).
-    ``package``: what to install, e.g. ``"Debian: apt-get install -y chromium"``.
+    ``package``: what to install, e.g. ``"Debian: apt-get install -y chromium"``; ``name`` what the
+    message calls the missing thing (default: the program, module or function name).
     """
     if callable(what):
-        ok, name = bool(what()), getattr(what, "__name__", str(what))
+        ok, name = bool(what()), name or getattr(what, "__name__", str(what))
     elif what.startswith("module:"):
-        name = what.split(":", 1)[1]
-        ok = importlib.util.find_spec(name) is not None
+        name = name or what.split(":", 1)[1]
+        ok = importlib.util.find_spec(what.split(":", 1)[1]) is not None
     else:
-        ok, name = shutil.which(what) is not None, what
+        ok, name = shutil.which(what) is not None, name or what
     if ok:
         return
     msg = f"needs {name}: {package}"

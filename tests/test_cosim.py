@@ -120,7 +120,7 @@ def _engine(name):
 
     from conftest import need
 
-    need(lambda: engines.available(name), engines.NEEDS[name])
+    need(lambda: engines.available(name), engines.NEEDS[name], name=f"the {name} engine")
 
 
 def _engine_metrics(ref, q1, lam):

@@ -25,7 +25,8 @@ C0 = (0x1F, 0x77, 0xB4)      # the style's first colour (nfexp/review/paper.mpls
 def chromium() -> str:
     from conftest import need
 
-    need(lambda: shutil.which("chromium") or shutil.which("chromium-browser"), "Debian: apt-get install -y chromium")
+    need(lambda: shutil.which("chromium") or shutil.which("chromium-browser"), "Debian: apt-get install -y chromium",
+         name="headless Chromium")
     return shutil.which("chromium") or shutil.which("chromium-browser")
 
 

@@ -267,7 +267,7 @@ def test_headless_screenshot_shows_the_layout(recorded, tmp_path):
     from conftest import need
     from nfexp.review.viewer import vulkan_drivers
 
-    need(vulkan_drivers, "a Vulkan driver (Debian: apt-get install -y mesa-vulkan-drivers)")
+    need(vulkan_drivers, "Debian: apt-get install -y mesa-vulkan-drivers", name="a Vulkan driver")
     folder = recorded[0]
     out = tmp_path / "shot.png"
     result = runner.invoke(_app(), ["screenshot", str(folder), "-o", str(out), "--size", "1200x700", "--wait", "0.5"])
