@@ -123,7 +123,7 @@ def test_signal_stops_at_the_next_chunk_and_keeps_the_rows(tmp_path, sig, code):
     _, err = p.communicate(timeout=60)
     stopped_in = time.time() - t0
     assert p.returncode == code, err
-    assert stopped_in < 2.0                       # a chunk is ~0.1 s of work; writing the tail takes the rest
+    assert stopped_in < 5.0     # a chunk is ~0.1 s of work, writing the tail the rest: ~0.3 s idle, 2-4 s on a loaded 2-core box
     assert "Traceback" not in err and err.strip().startswith("interrupted")
     rec = _strict_json(folder / "run.json")
     assert rec["status"] == "interrupted" and signal.Signals(sig).name in rec["message"]
