@@ -85,5 +85,68 @@ def study(tmp_path_factory):
                          "run_dir": str(r.folder.relative_to(base))})
     pd.DataFrame(rows).to_parquet(base / "study.parquet", index=False)
     (base / "study.json").write_text(json.dumps({"name": "robustness", "scenarios": list(scen),
-                                                 "controllers": ["headline", "baseline-pd"]}))
+                                                 "controllers": ["headline", "baseline-pd"], "baseline": "baseline-pd"}))
+    return base
+
+
+# ----------------------------------------------------------------------------- tables alone (no runs)
+# What a reader sees of large sweeps and studies: tables shaped like nfexp.studies writes them, with
+# made-up metric values (the figures' layout is tested on them; their data on the real folders above).
+
+def write_log_sweep(base: Path) -> Path:
+    """A 10-value log-spaced F_W x 3 force gains sweep with long paths, one run failed."""
+    import numpy as np
+
+    base.mkdir(parents=True, exist_ok=True)
+    fw = np.logspace(0, 2, 10)
+    rows = []
+    for f in fw:
+        for g in (0.0, 10.0, 30.0):
+            rows.append({"controller.adaptation.F_W": f, "controller.adaptation.force_gain": g,
+                         "e_rms": 2e-3 / f ** 0.3, "e_rms_last": 1e-3 / f ** 0.5, "e_max": 7e-3, "tip_err_rms_last": 1e-3 / f ** 0.5,
+                         "force_err_rms_pct": 40.0 / (1 + g) / f ** 0.2, "force_err_max_pct": 50.0 / (1 + g),
+                         "effort_rms": 3.0 + 0.01 * g, "h_max": 1e-15, "status": "ok", "message": "", "run_dir": ""})
+    rows[-1].update(status="failed", force_err_rms_pct=float("nan"), tip_err_rms_last=float("nan"))
+    pd.DataFrame(rows).to_parquet(base / "summary.parquet", index=False)
+    (base / "sweep.json").write_text(json.dumps({"name": "adaptation-rates-and-force-gain", "axes": [
+        {"name": "controller.adaptation.F_W", "paths": ["controller.adaptation.F_W"], "type": "grid", "values": list(fw)},
+        {"name": "controller.adaptation.force_gain", "paths": ["controller.adaptation.force_gain"], "type": "grid",
+         "values": [0.0, 10.0, 30.0]}]}))
+    return base
+
+
+def write_big_grid(base: Path) -> Path:
+    """A 10 x 8 grid (a heat map of 80 cells per metric), long paths."""
+    import numpy as np
+
+    base.mkdir(parents=True, exist_ok=True)
+    kd, lam = np.linspace(5, 50, 10), np.geomspace(0.5, 20, 8)
+    rows = [{"controller.gains.K_D[0]": a, "controller.gains.Lambda": b, "e_rms_last": 1e-2 / (a * b),
+             "tip_err_rms_last": 1.3e-2 / (a * b), "force_err_rms_pct": 100.0 / (a + b), "effort_rms": 2 + a / 50 + b / 20,
+             "status": "ok", "run_dir": ""} for a in kd for b in lam]
+    pd.DataFrame(rows).to_parquet(base / "summary.parquet", index=False)
+    (base / "sweep.json").write_text(json.dumps({"name": "gains", "axes": [
+        {"name": "controller.gains.K_D[0]", "type": "grid"}, {"name": "controller.gains.Lambda", "type": "grid"}]}))
+    return base
+
+
+BATTERY_SCENARIOS = ["none", "torque-step-q1", "torque-step-q2", "torque-sine", "torque-noise", "force-noise",
+                     "payload-30pct", "model-plus20", "model-minus20", "link-calibration"]
+
+
+def write_battery_study(base: Path) -> Path:
+    """The default battery's shape: 10 scenarios x 5 controllers, the exact model at round-off
+    where its model is right (ratios near 1e-12 to PD)."""
+    base.mkdir(parents=True, exist_ok=True)
+    ctrl = {"pd": 1.0, "exact": 0.1, "nf-paper": 0.03, "nf-pretrained": 0.01, "nf-force": 0.02}
+    rows = []
+    for i, s in enumerate(BATTERY_SCENARIOS):
+        for c, r in ctrl.items():
+            k = 1e-12 if (c == "exact" and s in ("none", "force-noise")) else r * (1 + 0.1 * i)
+            rows.append({"scenario": s, "controller": c, "e_rms_last": 0.02 * k, "tip_err_rms_last": 0.021 * k,
+                         "force_err_rms_pct": 45.0 * k, "force_err_max_pct": 54.0 * k, "effort_rms": 3.0,
+                         "status": "ok", "run_dir": ""})
+    pd.DataFrame(rows).to_parquet(base / "study.parquet", index=False)
+    (base / "study.json").write_text(json.dumps({"name": "headline-disturb", "scenarios": BATTERY_SCENARIOS,
+                                                 "controllers": list(ctrl), "baseline": "pd"}))
     return base

@@ -41,7 +41,10 @@ def test_run_figures_draw_the_parquet_columns(runs):
             assert gid.startswith(rid + ":"), gid
             col = gid.split(":", 1)[1]
             x, y = np.asarray(ln.get_xdata(), float), np.asarray(ln.get_ydata(), float)
-            if col in sig.columns:
+            if col == "1000*e":                              # the motion error in mrad
+                np.testing.assert_array_equal(x, sig["t"].to_numpy())
+                np.testing.assert_allclose(y, 1000.0 * sig["e"].to_numpy(), rtol=1e-15)
+            elif col in sig.columns:
                 np.testing.assert_array_equal(x, sig["t"].to_numpy())
                 np.testing.assert_array_equal(y, sig[col].to_numpy())
             elif col in rb.columns:
@@ -69,6 +72,19 @@ def test_run_figures_draw_the_parquet_columns(runs):
     assert w == [f"{rid}:{c}" for k in range(1, 7) for c in rule_columns(k, 9, "W")]
     assert len(_axes(f6, "c)").get_lines()) == len(_axes(f6, "d)").get_lines()) == 108
     assert [ln.get_gid() for ln in _axes(f6, "e)").get_lines()] == [f"{rid}:lam_d", f"{rid}:lam"]
+    # identical curves stay told apart: component 2 dashed over component 1, the desired force dashed on top
+    for title in ("a)", "b)", "c)", "d)"):
+        l1, l2 = _axes(f5, title).get_lines()
+        assert l1.get_linestyle() == "-" and l2.get_linestyle() == "--" and l2.get_zorder() > l1.get_zorder()
+    lam_d, lam = _axes(f6, "e)").get_lines()
+    assert lam_d.get_linestyle() == "--" and lam.get_linestyle() == "-" and lam_d.get_zorder() > lam.get_zorder()
+    assert "[mrad]" in _axes(f6, "a)").get_ylabel()
+    # the force-error axis is scaled by the error from metrics.force_from on, not by the start
+    ax_f = _axes(f6, "f)")
+    late = sig["lam_err"][sig["t"] >= 0.1].to_numpy()                 # force_from of the short runs
+    lo, hi = ax_f.get_ylim()
+    assert lo <= late.min() and hi >= late.max() and (hi - lo) <= 1.3 * (late.max() - late.min())
+    assert len(fig6_lines := [ln for ln in _axes(f6, "f)").get_lines()]) == 1, fig6_lines
     # units on the axes
     assert "[N m]" in _axes(f5, "a)").get_ylabel() and "[N/m]" in _axes(f6, "f)").get_ylabel()
     assert _axes(f6, "f)").get_xlabel() == "t [s]"
@@ -114,35 +130,119 @@ def test_sweep_metrics_against_each_parameter_and_heat_map(sweep):
     figs = sweep_figures(tf)
     assert set(figs) == {"sweep_controller_gains_K_F", "sweep_controller_gains_Lambda", "heatmap"}
     fig = figs["sweep_controller_gains_K_F"]
-    for lam in (2.0, 5.0):
-        (ln,) = [ln for ln in _lines(fig).values() if ln.get_gid() == f"e_max|controller.gains.K_F|controller.gains.Lambda = {lam}"]
-        sub = tab[tab["controller.gains.Lambda"] == lam].sort_values("controller.gains.K_F")
-        np.testing.assert_array_equal(ln.get_xdata(), sub["controller.gains.K_F"].to_numpy())
-        np.testing.assert_array_equal(ln.get_ydata(), sub["e_max"].to_numpy())
-    # heat map cells: the pivot of the table (independently, with pandas)
+    # by default: the force error, the real tip's error, the effort, in display units, short names
+    assert [ax.get_title("left") for ax in fig.axes] == ["force err RMS [%]", "tip err RMS last [mrad]", "effort RMS [N m]"]
+    assert {ax.get_xlabel() for ax in fig.axes} == {"K_F"}
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["2", "5", "not ok"]
+    assert fig.legends[0].get_title().get_text() == "Lambda"
+    for m, scale in (("tip_err_rms_last", 1e3), ("force_err_rms_pct", 1.0)):      # rad shown in mrad
+        for lam in (2.0, 5.0):
+            (ln,) = [ln for ln in _lines(fig).values() if ln.get_gid() == f"{m}|controller.gains.K_F|controller.gains.Lambda={lam}"]
+            sub = tab[tab["controller.gains.Lambda"] == lam].sort_values("controller.gains.K_F")
+            np.testing.assert_array_equal(ln.get_xdata(), sub["controller.gains.K_F"].to_numpy())
+            np.testing.assert_allclose(ln.get_ydata(), scale * sub[m].to_numpy(), rtol=1e-15)
+    # other metrics on request
+    figs = sweep_figures(tf, metrics=["e_max", "e_rms", "force_err_max_pct"])
+    (ln,) = [ln for ln in _lines(figs["sweep_controller_gains_K_F"]).values()
+             if ln.get_gid() == "e_max|controller.gains.K_F|controller.gains.Lambda=5.0"]
+    np.testing.assert_allclose(ln.get_ydata(), 1e3 * tab[tab["controller.gains.Lambda"] == 5.0]
+                               .sort_values("controller.gains.K_F")["e_max"].to_numpy(), rtol=1e-15)
+    # heat map cells: the pivot of the table (independently, with pandas), in display units
     hm = figs["heatmap"]
-    for m in ("e_rms", "force_err_max_pct"):
+    for m, scale in (("e_rms", 1e3), ("force_err_max_pct", 1.0)):
         (mesh,) = [c for ax in hm.axes for c in ax.collections if c.get_gid() == f"heatmap|{m}"]
-        want = tab.pivot(index="controller.gains.Lambda", columns="controller.gains.K_F", values=m).to_numpy()
+        want = scale * tab.pivot(index="controller.gains.Lambda", columns="controller.gains.K_F", values=m).to_numpy()
         got = np.ma.filled(mesh.get_array().astype(float), np.nan).reshape(want.shape)
-        np.testing.assert_array_equal(got, want)
+        np.testing.assert_allclose(got, want, rtol=1e-15)
+        assert [t.get_text() for t in hm.axes[0].get_xticklabels()] == ["0.5", "1"]
     assert np.isnan(want).sum() == 0 and np.isnan(
         tab.pivot(index="controller.gains.Lambda", columns="controller.gains.K_F", values="e_rms").to_numpy()).sum() == 1
 
 
-def test_study_grouped_bars(study):
+def test_a_log_spaced_axis_is_drawn_on_a_log_scale(tmp_path):
+    from _review import write_log_sweep
+    from nfexp.review.figures import log_spaced, sweep_figures
+    from nfexp.review.folders import TableFolder
+
+    figs = sweep_figures(TableFolder.read(write_log_sweep(tmp_path / "s")))
+    assert {ax.get_xscale() for ax in figs["sweep_controller_adaptation_F_W"].axes} == {"log"}
+    assert {ax.get_xscale() for ax in figs["sweep_controller_adaptation_force_gain"].axes} == {"linear"}
+    assert log_spaced(np.logspace(-1, 1, 5)) and log_spaced([1, 10, 1000]) and not log_spaced([0.5, 1, 2])
+    assert not log_spaced(np.linspace(1, 100, 10)) and not log_spaced([0, 1, 10, 100])
+
+
+def test_a_metric_that_does_not_vary_gets_no_panel(tmp_path):
+    from _review import write_log_sweep
+    from nfexp.review.figures import sweep_figures
+    from nfexp.review.folders import ReviewError, TableFolder
+
+    tf = TableFolder.read(write_log_sweep(tmp_path / "s"))
+    fig = sweep_figures(tf, metrics=None)["sweep_controller_adaptation_F_W"]
+    assert len(fig.axes) == 3
+    tf.table["effort_rms"] = 3.0
+    fig = sweep_figures(tf)["sweep_controller_adaptation_F_W"]
+    assert [ax.get_title("left") for ax in fig.axes] == ["force err RMS [%]", "tip err RMS last [mrad]"]
+    with pytest.raises(ReviewError, match="--metrics nope"):
+        sweep_figures(tf, metrics=["nope"])
+
+
+def test_study_bars_are_ratios_to_the_baseline(study, tmp_path):
+    from _review import write_battery_study
     from nfexp.review.figures import study_figures
     from nfexp.review.folders import TableFolder
 
     tab = pd.read_parquet(study / "study.parquet")
     (fig,) = study_figures(TableFolder.read(study)).values()
-    for m in ("e_rms", "force_err_rms_pct"):
-        for c in ("headline", "baseline-pd"):
-            (bars,) = [b for ax in fig.axes for b in ax.containers if b.patches[0].get_gid() == f"{m}|{c}"]
-            want = [tab[(tab.scenario == s) & (tab.controller == c)][m].iloc[0] for s in ("nominal", "torque-step")]
-            np.testing.assert_array_equal([b.get_height() for b in bars], want)
-    ax = [a for a in fig.axes if a.get_ylabel().startswith("e_rms [")][0]
-    assert [t.get_text() for t in ax.get_xticklabels()] == ["nominal", "torque-step"]
+    for m in ("e_rms_last", "force_err_rms_pct"):
+        (bars,) = [b for ax in fig.axes for b in ax.containers if b.patches[0].get_gid() == f"{m}|headline"]
+        want = [tab[(tab.scenario == s) & (tab.controller == "headline")][m].iloc[0]
+                / tab[(tab.scenario == s) & (tab.controller == "baseline-pd")][m].iloc[0] for s in ("nominal", "torque-step")]
+        np.testing.assert_allclose([b.get_width() for b in bars], want, rtol=1e-15)
+        assert not [b for ax in fig.axes for b in ax.containers if b.patches[0].get_gid() == f"{m}|baseline-pd"]
+    ax = [a for a in fig.axes if a.get_title("left").startswith("e RMS last")][0]
+    assert [t.get_text() for t in ax.get_yticklabels()] == ["nominal", "torque-step"]
+    assert ax.get_xscale() == "log" and ax.get_xlabel() == "ratio to baseline-pd"
+    (base,) = [ln for ln in ax.get_lines() if ln.get_gid() == "baseline|e_rms_last|baseline-pd"]
+    assert list(base.get_xdata()) == [1.0, 1.0]
+    # round-off: drawn at 1e-6, hatched, the axis not stretched to 1e-12
+    (fig,) = study_figures(TableFolder.read(write_battery_study(tmp_path / "b"))).values()
+    ax = [a for a in fig.axes if a.get_title("left").startswith("force err RMS")][0]
+    (bars,) = [b for b in ax.containers if b.patches[0].get_gid() == "force_err_rms_pct|exact"]
+    w = [b.get_width() for b in bars]
+    assert w[0] == 1e-6 and bars[0].get_hatch() == "////" and w[1] == pytest.approx(0.1, rel=1e-12) and not bars[1].get_hatch()
+    assert ax.get_xlim()[0] >= 1e-7
+    assert "\u2264 1e-06 (round-off)" in [t.get_text() for t in fig.legends[0].get_texts()]
+
+
+def test_a_controller_has_one_colour_in_every_figure(runs, study):
+    """The study's bars and the overlay of its runs give each controller the same colour."""
+    from matplotlib.colors import to_hex
+
+    from nfexp.review.figures import run_figures, study_figures
+    from nfexp.review.folders import RunFolder, TableFolder
+
+    (fig,) = study_figures(TableFolder.read(study)).values()
+    bar = {b.patches[0].get_gid().split("|")[1]: to_hex(b.patches[0].get_facecolor()) for ax in fig.axes for b in ax.containers}
+    over = run_figures([RunFolder(p) for p in runs])["fig5_control"]
+    legend = {t.get_text(): to_hex(h.get_color()) for t, h in zip(over.legends[0].get_texts(), over.legends[0].legend_handles)}
+    assert bar["headline"] == legend["headline"]
+    base = [ln for ax in fig.axes for ln in ax.get_lines() if (ln.get_gid() or "").startswith("baseline|")][0]
+    assert to_hex(base.get_color()) == legend["baseline-pd"]
+    assert len(set(legend[k] for k in ("headline", "baseline-pd", "paper"))) == 3
+
+
+def test_disturbance_onsets_are_marked(runs, tmp_path):
+    from _review import make_run
+    from nfexp.review.figures import run_figures
+    from nfexp.review.folders import RunFolder
+
+    r = make_run(tmp_path, "headline", ["disturbances=[{type: torque_step, joint: 1, amplitude: 0.5, t_start: 0.3}]"])
+    figs = run_figures([RunFolder(r.folder)])
+    marks = [ln for ax in figs["fig6_adaptation"].axes for ln in ax.get_lines() if (ln.get_gid() or "").startswith("onset:")]
+    assert len(marks) == 3 and all(list(ln.get_xdata()) == [0.3, 0.3] for ln in marks)
+    assert "disturbance onset" in [t.get_text() for t in figs["fig5_control"].legends[0].get_texts()]
+    assert not [ln for ax in run_figures([RunFolder(runs[0])])["fig6_adaptation"].axes for ln in ax.get_lines()
+                if (ln.get_gid() or "").startswith("onset:")]
 
 
 @pytest.mark.parametrize("fmt,magic", [("png", b"\x89PNG"), ("pdf", b"%PDF"), ("svg", b"<?xml")])
@@ -183,3 +283,168 @@ def test_plot_bad_input(runs, sweep, tmp_path, args):
     lines = result.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: "), lines
     assert not (tmp_path / "out").exists()
+
+
+# ----------------------------------------------------------------------------- readable as a reader sees it
+# Each kind of figure is drawn at the size it is written and looked at the way a reader would:
+# no two pieces of text overlap, no legend lies on data, no panel collapsed, no layout warning.
+
+def _texts(fig):
+    """Every text artist a reader sees, with what it is (for the message)."""
+    out = []
+
+    def add(t, what):
+        if t is not None and t.get_visible() and t.get_text().strip():
+            out.append((t, what))
+
+    if getattr(fig, "_suptitle", None) is not None:
+        add(fig._suptitle, "suptitle")
+    for t in fig.texts:
+        if t is not getattr(fig, "_suptitle", None):
+            add(t, "figure text")
+    legends = list(fig.legends) + [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]
+    for lg in legends:
+        add(lg.get_title(), "legend title")
+        for t in lg.get_texts():
+            add(t, "legend")
+    for ax in fig.axes:
+        if not ax.get_visible():
+            continue
+        where = ax.get_title("left") or ax.get_title() or ax.get_ylabel() or "axes"
+        for loc in ("left", "center", "right"):
+            add(ax.title if loc == "center" else getattr(ax, f"_{loc}_title"), f"{where}: title")
+        add(ax.xaxis.label, f"{where}: xlabel")
+        add(ax.yaxis.label, f"{where}: ylabel")
+        for axis, name in ((ax.xaxis, "x"), (ax.yaxis, "y")):
+            lo, hi = sorted(axis.get_view_interval())
+            add(axis.get_offset_text(), f"{where}: {name} offset")
+            for tick in axis.get_major_ticks() + axis.get_minor_ticks():
+                loc = tick.get_loc()
+                if loc is not None and lo - 1e-9 * abs(hi - lo) <= loc <= hi + 1e-9 * abs(hi - lo):
+                    add(tick.label1, f"{where}: {name} tick")
+                    add(tick.label2, f"{where}: {name} tick")
+        for t in ax.texts:
+            add(t, f"{where}: text")
+    return out
+
+
+def _overlap(a, b, tol=0.5):
+    return min(a.x1, b.x1) - max(a.x0, b.x0) > tol and min(a.y1, b.y1) - max(a.y0, b.y0) > tol
+
+
+def _data_points(ax):
+    """Display coordinates of what is drawn in the axes: the lines (densified) and the bars' corners."""
+    pts = []
+    for ln in ax.get_lines():
+        if not ln.get_visible():
+            continue
+        xy = np.column_stack([np.asarray(ln.get_xdata(), float), np.asarray(ln.get_ydata(), float)])
+        xy = xy[np.all(np.isfinite(xy), axis=1)]
+        if len(xy) == 0:
+            continue
+        d = ln.get_transform().transform(xy)
+        if len(d) > 1 and ln.get_linestyle() not in ("None", "none", " ", ""):
+            s = np.linspace(0, 1, 12)[:, None, None]
+            d = (d[:-1][None] * (1 - s) + d[1:][None] * s).reshape(-1, 2)
+        pts.append(d)
+    for p in ax.patches:
+        if p.get_visible() and p.get_height() if hasattr(p, "get_height") else False:
+            bb = p.get_window_extent()
+            pts.append(np.array([[bb.x0, bb.y1], [bb.x1, bb.y1], [(bb.x0 + bb.x1) / 2, bb.y1]]))
+    if not pts:
+        return np.empty((0, 2))
+    d = np.concatenate(pts)
+    box = ax.get_window_extent()
+    inside = (d[:, 0] >= box.x0) & (d[:, 0] <= box.x1) & (d[:, 1] >= box.y0) & (d[:, 1] <= box.y1)
+    return d[inside]
+
+
+def readability_problems(fig) -> list[str]:
+    import warnings
+
+    from matplotlib.transforms import Bbox
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fig.canvas.draw()
+    probs = [f"warning: {w.message}" for w in caught if "layout" in str(w.message) or "collapsed" in str(w.message)]
+    r = fig.canvas.get_renderer()
+    texts = [(t.get_window_extent(r), t.get_text(), what) for t, what in _texts(fig)]
+    for i in range(len(texts)):
+        for j in range(i + 1, len(texts)):
+            (a, ta, wa), (b, tb, wb) = texts[i], texts[j]
+            if _overlap(a, b):
+                probs.append(f"text overlap: {wa} {ta!r} and {wb} {tb!r}")
+    for ax in fig.axes:
+        if ax.get_visible():
+            bb = ax.get_window_extent(r)
+            if getattr(ax, "_colorbar", None) is not None:       # a colour bar is thin by design: its length counts
+                bb = Bbox.from_bounds(0, 0, max(bb.width, bb.height), max(bb.width, bb.height))
+            if bb.width < 30 or bb.height < 30:
+                probs.append(f"collapsed axes {ax.get_title('left') or ax.get_ylabel()!r}: {bb.width:.0f} x {bb.height:.0f} px")
+    for lg in list(fig.legends) + [ax.get_legend() for ax in fig.axes if ax.get_legend() is not None]:
+        lb = lg.get_window_extent(r)
+        for ax in fig.axes:
+            pts = _data_points(ax)
+            n = int(((pts[:, 0] > lb.x0) & (pts[:, 0] < lb.x1) & (pts[:, 1] > lb.y0) & (pts[:, 1] < lb.y1)).sum())
+            if n:
+                probs.append(f"legend {[t.get_text() for t in lg.get_texts()][:3]} covers {n} data points of "
+                             f"{ax.get_title('left') or ax.get_ylabel()!r}")
+            if lg in fig.legends and _overlap(lb, ax.get_window_extent(r), tol=1.0):
+                probs.append(f"figure legend lies on the panel {ax.get_title('left') or ax.get_ylabel()!r}")
+    return probs
+
+
+def _all_figures(runs, sweep, study, tmp_path):
+    from nfexp.review.figures import run_figures, study_figures, sweep_figures
+    from nfexp.review.folders import RunFolder, TableFolder
+    from _review import write_battery_study, write_big_grid, write_log_sweep
+
+    figs = {f"run/{k}": f for k, f in run_figures([RunFolder(runs[0])]).items()}
+    figs |= {f"pd/{k}": f for k, f in run_figures([RunFolder(runs[1])]).items()}
+    figs |= {f"overlay/{k}": f for k, f in run_figures([RunFolder(p) for p in runs]).items()}
+    figs |= {f"sweep/{k}": f for k, f in sweep_figures(TableFolder.read(sweep)).items()}
+    figs |= {f"logsweep/{k}": f for k, f in sweep_figures(TableFolder.read(write_log_sweep(tmp_path / "ls"))).items()}
+    figs |= {f"grid/{k}": f for k, f in sweep_figures(TableFolder.read(write_big_grid(tmp_path / "g"))).items()}
+    figs |= {f"study/{k}": f for k, f in study_figures(TableFolder.read(study)).items()}
+    figs |= {f"battery/{k}": f for k, f in study_figures(TableFolder.read(write_battery_study(tmp_path / "b"))).items()}
+    return figs
+
+
+def test_every_kind_of_figure_is_readable(runs, sweep, study, tmp_path):
+    """Run, overlay, sweep (log axis, long names), 2-D heat map, study: nothing overlaps, nothing collapsed."""
+    import matplotlib.pyplot as plt
+
+    from nfexp.review.figures import paper_style
+
+    with paper_style():
+        figs = _all_figures(runs, sweep, study, tmp_path)
+        assert {"logsweep/heatmap", "grid/heatmap", "battery/study_bars", "overlay/fig6_adaptation"} <= set(figs)
+        problems = {name: readability_problems(f) for name, f in figs.items()}
+    for f in figs.values():
+        plt.close(f)
+    bad = {k: v for k, v in problems.items() if v}
+    assert not bad, "\n".join(f"{k}: {p}" for k, v in bad.items() for p in v[:6])
+
+
+def test_the_readability_check_finds_what_it_looks_for():
+    """The check itself: overlapping labels, a legend on the data and a collapsed panel are each reported."""
+    import matplotlib.pyplot as plt
+
+    from nfexp.review.figures import paper_style
+
+    with paper_style():
+        fig, ax = plt.subplots(figsize=(3, 2))
+        ax.plot(np.linspace(0, 1, 50), np.linspace(0, 1, 50), label="a line")
+        ax.text(0.5, 0.5, "one text")
+        ax.text(0.5, 0.5, "another text")
+        ax.legend(loc="center")
+        probs = readability_problems(fig)
+        plt.close(fig)
+        assert any(p.startswith("text overlap") and "one text" in p for p in probs)
+        assert any(p.startswith("legend") and "covers" in p for p in probs)
+        fig = plt.figure(figsize=(3, 2), layout="none")
+        fig.add_axes([0.1, 0.1, 0.8, 0.05])
+        probs = readability_problems(fig)
+        plt.close(fig)
+        assert any(p.startswith("collapsed axes") for p in probs)

@@ -6,13 +6,18 @@ SI unit (from :mod:`nfexp.layout`).  Every line drawn from a table carries a ``g
 ``<run id>:<column>`` (or ``<run id>:<expression>``), so what is drawn can be checked against the
 Parquet files.
 
-* :func:`run_figures` (one run, or several overlaid, legends from the run names): the paper's
-  Fig. 4 (desired tip velocity, path, desired force), Fig. 5 (total, compensatory, PD, force
-  control), Fig. 6 (motion error, weights, widths, centres, desired and realised force, force
-  error) and the arm's path on the constraint;
-* :func:`sweep_figures`: each metric against each swept parameter, and a heat map per metric
-  for a 2-D grid;
-* :func:`study_figures`: grouped bars of the metrics per scenario and controller.
+* :func:`run_figures` (one run, or several overlaid, one legend per figure, outside the panels,
+  from the run names): the paper's Fig. 4 (desired tip velocity, path, desired force), Fig. 5
+  (total, compensatory, PD, force control; component 2 dashed), Fig. 6 (motion error in mrad,
+  weights, widths, centres, desired (dashed) and realised force, force error scaled from
+  ``metrics.force_from`` on) and the arm's path on the constraint; disturbance onsets dotted;
+* :func:`sweep_figures`: the metrics that matter (force error, tip error, effort; or those asked)
+  against each swept parameter, one line per value of a second axis, log axes where the values
+  are log-spaced; a heat map per metric for a 2-D grid;
+* :func:`study_figures`: each controller relative to the baseline per scenario, log axis, baseline at 1.
+
+Display units are those of :mod:`nfexp.runs.display` (mrad, %, N m), names short (the last
+component of a path); a controller or experiment has one colour in every figure (:func:`colors_for`).
 """
 from __future__ import annotations
 
@@ -23,7 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from .entities import rule_columns, signal_unit
-from .folders import METRIC_UNITS, RunFolder, TableFolder, finite, unique_labels
+from ..runs.display import STUDY_DEFAULT, SWEEP_DEFAULT, fmt, metric_label, metric_scale, short_names
+from .folders import RunFolder, TableFolder, finite, unique_labels
 
 STYLE = Path(__file__).with_name("paper.mplstyle")
 FORMATS = ("png", "pdf", "svg")
@@ -51,9 +57,52 @@ def _unit(col: str) -> str:
     return f" [{u}]" if u else ""
 
 
+def _palette(plt):
+    return plt.rcParams["axes.prop_cycle"].by_key()["color"]
+
+
+#: colour index (in the style's cycle) of the shipped controllers and experiments, so that one
+#: controller has one colour in every figure: a study's bars, its runs overlaid, a report
+FIXED_COLORS = {"pd": 0, "baseline-pd": 0, "exact": 1, "computed-torque": 1, "nf-paper": 2, "paper": 2,
+                "nf-pretrained": 3, "paper-pretrained": 3, "nf-force": 4, "headline": 4,
+                "headline-disturbed": 5, "mismatch": 6, "headline-cosim": 7}
+
+
+def color_key(label: str) -> str:
+    """What a colour belongs to: the controller of a study's run (``<controller>.<scenario>``), the
+    experiment name (a run label ``name (run id)``), or the label itself."""
+    return str(label).split(" (")[0].split(".")[0]
+
+
+def colors_for(plt, labels) -> list:
+    """One colour per label, the same for the same controller or experiment in every figure: the
+    shipped names have fixed colours, other names a colour from a hash of the name; labels that
+    would share a colour within one figure take the next free one."""
+    pal = _palette(plt)
+    keys = [color_key(lb) for lb in labels]
+    if len(set(keys)) < len(keys):                   # the same controller twice (several scenarios): by label
+        keys = [str(lb) for lb in labels]
+    import zlib
+
+    taken, out = {}, []
+    for k in keys:
+        if k in taken:
+            out.append(pal[taken[k]])
+            continue
+        i = FIXED_COLORS.get(k, zlib.crc32(k.encode()) % len(pal))
+        used = set(taken.values())
+        for d in range(len(pal)):
+            if (i + d) % len(pal) not in used:
+                i = (i + d) % len(pal)
+                break
+        taken[k] = i
+        out.append(pal[i])
+    return out
+
+
 def _colors(plt, n):
-    cyc = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    return [cyc[i % len(cyc)] for i in range(n)]
+    pal = _palette(plt)
+    return [pal[i % len(pal)] for i in range(n)]
 
 
 # ----------------------------------------------------------------------------- runs
@@ -71,21 +120,48 @@ def run_figures(runs: list[RunFolder]) -> dict:
                 "fig6_adaptation": _fig6(plt, runs), "arm_path": _arm_path(plt, runs)}
 
 
-def _series(ax, runs, cols, colors, *, comp_labels=None, styles=("-", "--", ":", "-.")):
-    """Draw columns of each run's signal table against t: single run, one colour per column;
-    several runs, one colour per run and one line style per column."""
+def _series(ax, runs, cols, colors, *, single=None, styles=("-", "--"), scale=1.0):
+    """Draw columns of each run's signal table (times ``scale``) against t.  One run: a colour per
+    column (``single``); several runs: a colour per run.  Either way a line style per column, so
+    two columns that coincide stay told apart (the dashed one drawn on top)."""
     overlay = len(runs) > 1
     for i, run in enumerate(runs):
         sig = run.signals
         t = sig["t"].to_numpy()
         for m, col in enumerate(cols):
-            label = (comp_labels or cols)[m]
-            kw = {"color": colors[i], "linestyle": styles[m % len(styles)]} if overlay else {}
-            ln, = ax.plot(t, sig[col].to_numpy(), label=f"{run.label}: {label}" if overlay else label, **kw)
-            ln.set_gid(f"{run.run_id}:{col}")
+            color = colors[i] if overlay else (single or colors)[m % len(single or colors)]
+            ln, = ax.plot(t, scale * sig[col].to_numpy(), color=color, linestyle=styles[m % len(styles)],
+                          zorder=2 + m)
+            ln.set_gid(f"{run.run_id}:{col}" if scale == 1 else f"{run.run_id}:{scale:g}*{col}")
     ax.set_xlabel("t [s]")
-    if not overlay:
-        ax.legend(loc="best")
+
+
+def onsets(run: RunFolder) -> list[float]:
+    """Times at which the run's disturbances start (torque, noise, payload, parameter change)."""
+    out = []
+    for d in run.config.get("disturbances") or []:
+        if isinstance(d, dict):
+            t = d.get("t_start", d.get("t"))
+            try:
+                t = float(t)
+            except (TypeError, ValueError):
+                continue
+            if math.isfinite(t) and t > 0 and t not in out:
+                out.append(t)
+    return sorted(out)
+
+
+def _mark_onsets(axs, runs, colors):
+    """A dotted vertical line at every disturbance onset, on every time axis (run colour when overlaid)."""
+    drew = False
+    for i, run in enumerate(runs):
+        for t in onsets(run):
+            for ax in axs:
+                ln = ax.axvline(t, color=colors[i] if len(runs) > 1 else "0.35", linestyle=":", linewidth=0.9,
+                                zorder=1.5)
+                ln.set_gid(f"onset:{run.run_id}:{t:g}")
+            drew = True
+    return drew
 
 
 def _bottom_xlabels(axs):
@@ -94,26 +170,34 @@ def _bottom_xlabels(axs):
         ax.set_xlabel("")
 
 
-def _run_legend(fig, runs, colors, styles=()):
-    """Several runs: one legend for the figure, a colour per run (and a line style per component)."""
-    if len(runs) < 2:
-        return
+def _figure_legend(fig, runs, colors, entries=(), onset=False, loc="outside upper center"):
+    """One legend for the figure, outside the panels: a colour per run (several runs), then the
+    series (``entries``: label and line style, colour given for one run), then the disturbance onsets."""
     from matplotlib.lines import Line2D
 
-    handles = [Line2D([], [], color=c, label=r.label) for r, c in zip(runs, colors)]
-    handles += [Line2D([], [], color="0.3", linestyle=ls, label=lab) for lab, ls in zip(styles, ("-", "--", ":"))]
-    fig.legend(handles=handles, loc="outside upper center", ncols=min(len(handles), 5))
+    handles = []
+    if len(runs) > 1:
+        handles += [Line2D([], [], color=c, label=r.label) for r, c in zip(runs, colors)]
+    for label, kw in entries:
+        kw = dict(kw)
+        if len(runs) > 1:
+            kw["color"] = "0.35"
+        handles.append(Line2D([], [], label=label, **kw))
+    if onset:
+        handles.append(Line2D([], [], color="0.35", linestyle=":", linewidth=0.9, label="disturbance onset"))
+    if handles:
+        fig.legend(handles=handles, loc=loc, ncols=min(len(handles), 4))
 
 
 def _fig4(plt, runs):
     fig, axs = plt.subplots(1, 3, figsize=(7.0, 2.3))
-    cols = _colors(plt, len(runs))
+    cols = colors_for(plt, [r.label for r in runs])
     a, b, c = axs
     for i, run in enumerate(runs):
         sig = run.signals
         _, _, R = run.geometry()
         t = sig["t"].to_numpy()
-        kw = {"color": cols[i]} if len(runs) > 1 else {}
+        kw = {"color": cols[i]}
         ln, = a.plot(t, R * sig["dtheta_d"].to_numpy(), label=run.label, **kw)
         ln.set_gid(f"{run.run_id}:R*dtheta_d")
         phi_d = sig["phi_d"].to_numpy()
@@ -134,23 +218,32 @@ def _fig4(plt, runs):
     c.set_title("c) desired force")
     c.set_ylabel(r"$\lambda_d$" + _unit("lam_d"))
     c.set_xlabel("t [s]")
-    _run_legend(fig, runs, cols)
+    _figure_legend(fig, runs, cols)
     return fig
 
 
+#: the colours of a single run's two components (1 solid, 2 dashed)
+def _component_colors(plt):
+    pal = _palette(plt)
+    return [pal[0], pal[1]]
+
+
 def _fig5(plt, runs):
-    fig, axs = plt.subplots(2, 2, figsize=(7.0, 4.4), sharex=True)
-    cols = _colors(plt, len(runs))
-    spec = [("a) total control", ["u1", "u2"], "u", ["$u_1$", "$u_2$"]),
-            ("b) compensatory control", ["uc1", "uc2"], r"u_C = \hat f", [r"$\hat f_1$", r"$\hat f_2$"]),
-            ("c) PD control", ["upd1", "upd2"], "u_{PD}", ["$u_{PD,1}$", "$u_{PD,2}$"]),
-            ("d) force control", ["uf1", "uf2"], "u_F", ["$u_{F,1}$", "$u_{F,2}$"])]
-    for ax, (title, cs, sym, labels) in zip(axs.flat, spec):
-        _series(ax, runs, cs, cols, comp_labels=labels)
+    fig, axs = plt.subplots(2, 2, figsize=(7.0, 4.6), sharex=True)
+    cols = colors_for(plt, [r.label for r in runs])
+    single = _component_colors(plt)
+    spec = [("a) total control", ["u1", "u2"], "u"),
+            ("b) compensatory control", ["uc1", "uc2"], r"u_C = \hat f"),
+            ("c) PD control", ["upd1", "upd2"], "u_{PD}"),
+            ("d) force control", ["uf1", "uf2"], "u_F")]
+    for ax, (title, cs, sym) in zip(axs.flat, spec):
+        _series(ax, runs, cs, cols, single=single)
         ax.set_title(title)
         ax.set_ylabel(f"${sym}$" + _unit(cs[0]))
+    onset = _mark_onsets(list(axs.flat), runs, cols)
     _bottom_xlabels(axs)
-    _run_legend(fig, runs, cols, ["component 1", "component 2"])
+    _figure_legend(fig, runs, cols, [("component 1", {"color": single[0]}),
+                                     ("component 2 (dashed)", {"color": single[1], "linestyle": "--"})], onset)
     return fig
 
 
@@ -162,50 +255,91 @@ def _rule_lines(ax, runs, blocks, colors, ylabel):
         if rb is None or run.compensator() not in ("neuro_fuzzy", ""):
             continue             # no rule base, or one the controller does not use (compensator none/exact)
         t = rb["t"].to_numpy()
-        first = True
         for k, n in enumerate(run.rule_sizes, start=1):
             for block in blocks:
                 for col in rule_columns(k, n, block):
                     kw = {"color": colors[i], "alpha": 0.55} if len(runs) > 1 else {}
-                    ln, = ax.plot(t, rb[col].to_numpy(), linewidth=0.6,
-                                  label=run.label if (first and len(runs) > 1) else None, **kw)
+                    ln, = ax.plot(t, rb[col].to_numpy(), linewidth=0.6, **kw)
                     ln.set_gid(f"{run.run_id}:{col}")
-                    first = False
         drew = True
     if not drew:
         comp = ", ".join(sorted({r.compensator() or "?" for r in runs}))
-        ax.text(0.5, 0.5, f"no rule base in use (compensator: {comp})", ha="center", va="center", transform=ax.transAxes)
+        ax.text(0.5, 0.5, f"no rule base in use\n(compensator: {comp})", ha="center", va="center",
+                transform=ax.transAxes)
     ax.set_ylabel(ylabel)
     ax.set_xlabel("t [s]")
 
 
+def force_from(run: RunFolder) -> float:
+    """``metrics.force_from`` of the run [s] (0 when the config has none)."""
+    try:
+        return float(((run.config.get("metrics") or {}).get("force_from")) or 0.0)
+    except (TypeError, ValueError):
+        return 0.0
+
+
+def _force_error_axis(ax, runs):
+    """The force-error axis scaled by the data from ``metrics.force_from`` on (the steady ripple the
+    metrics measure), the earlier part shaded and its peak, off the scale, written there."""
+    t0 = max(force_from(r) for r in runs)
+    if t0 <= 0:
+        return
+    late, early = [], []
+    for run in runs:
+        sig = run.signals
+        t, y = sig["t"].to_numpy(), sig["lam_err"].to_numpy()
+        late.append(y[(t >= t0) & np.isfinite(y)])
+        early.append(y[(t < t0) & np.isfinite(y)])
+    late, early = np.concatenate(late), np.concatenate(early)
+    if not len(late):
+        return
+    lo, hi = float(late.min()), float(late.max())
+    pad = 0.08 * (hi - lo) if hi > lo else max(abs(hi), 1e-9) * 0.5
+    lo, hi = lo - pad, hi + pad
+    ax.axvspan(0.0, t0, color="0.9", zorder=0, linewidth=0)
+    if len(early) and (early.min() < lo or early.max() > hi):
+        peak = early.max() if early.max() > hi else early.min()      # the extreme off the scale
+        ax.set_ylim(lo, hi)
+        ax.text(t0 / 2, 0.96, f"start:\n{peak:.3g}\n{signal_unit('lam_err')[0]}", transform=ax.get_xaxis_transform(),
+                ha="center", va="top", fontsize=6.5, color="0.2", zorder=5,
+                bbox={"facecolor": "0.9", "edgecolor": "none", "pad": 1.0},
+                gid="force-start-peak")
+
+
 def _fig6(plt, runs):
-    fig, axs = plt.subplots(3, 2, figsize=(7.0, 6.4), sharex=True)
-    cols = _colors(plt, len(runs))
+    fig, axs = plt.subplots(3, 2, figsize=(7.0, 6.6), sharex=True)
+    cols = colors_for(plt, [r.label for r in runs])
     (a, b), (c, d), (e, f) = axs
-    _series(a, runs, ["e"], cols, comp_labels=[r"$e_\theta$"])
+    _series(a, runs, ["e"], cols, single=_component_colors(plt), scale=1e3)
     a.set_title("a) motion error")
-    a.set_ylabel(r"$e_\theta = \theta_d - \theta$" + _unit("e"))
+    a.set_ylabel(r"$e_\theta = \theta_d - \theta$ [mrad]")
     _rule_lines(b, runs, ["W"], cols, r"$w_j$ [N m]")
     b.set_title("b) weights of the rule conclusions")
     _rule_lines(c, runs, ["r1", "r2"], cols, r"$r_{ji}$ [1/input unit]")
     c.set_title("c) widths")
     _rule_lines(d, runs, ["c1", "c2"], cols, r"$c_{ji}$ [input unit]")
     d.set_title("d) centres")
-    _series(e, runs, ["lam_d", "lam"], cols, comp_labels=[r"$\lambda_d$", r"$\lambda$"])
+    lam_colors = ["k", _palette(plt)[0]]
+    _series(e, runs, ["lam_d", "lam"], cols, single=lam_colors, styles=("--", "-"))
+    for ln in e.get_lines():                         # the desired force (dashed) on top of the realised one
+        if ln.get_gid().endswith(":lam_d"):
+            ln.set_zorder(4)
     e.set_title("e) desired and realised force")
     e.set_ylabel(r"$\lambda$" + _unit("lam"))
-    _series(f, runs, ["lam_err"], cols, comp_labels=[r"$\tilde\lambda$"])
+    _series(f, runs, ["lam_err"], cols, single=_component_colors(plt))
     f.set_title("f) force error")
     f.set_ylabel(r"$\tilde\lambda = \lambda_d - \lambda$" + _unit("lam_err"))
+    _force_error_axis(f, runs)
+    onset = _mark_onsets([a, e, f], runs, cols)
     _bottom_xlabels(axs)
-    _run_legend(fig, runs, cols, [r"e): $\lambda_d$", r"e): $\lambda$"])
+    _figure_legend(fig, runs, cols, [(r"$\lambda_d$ (e, dashed)", {"color": "k", "linestyle": "--"}),
+                                     (r"$\lambda$ (e)", {"color": lam_colors[1]})], onset)
     return fig
 
 
 def _arm_path(plt, runs, n_poses: int = 6):
-    fig, ax = plt.subplots(figsize=(3.6, 3.4))
-    cols = _colors(plt, len(runs))
+    fig, ax = plt.subplots(figsize=(3.6, 3.9))
+    cols = colors_for(plt, [r.label for r in runs])
     l1, l2, R = runs[0].geometry()
     ang = np.linspace(0, 2 * np.pi, 361)
     ax.plot(R * np.cos(ang), R * np.sin(ang), color="0.6", linewidth=0.8, label=f"constraint, R = {R:g} m")
@@ -233,7 +367,7 @@ def _arm_path(plt, runs, n_poses: int = 6):
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title("the arm's path on the constraint")
-    ax.legend(loc="lower left")
+    fig.legend(*ax.get_legend_handles_labels(), loc="outside lower center", ncols=2)
     return fig
 
 
@@ -241,8 +375,7 @@ def _arm_path(plt, runs, n_poses: int = 6):
 
 
 def _metric_label(m: str) -> str:
-    u = METRIC_UNITS.get(m, "")
-    return f"{m} [{u}]" if u else m
+    return metric_label(m)
 
 
 def _axis_values(col):
@@ -259,6 +392,17 @@ def _axis_values(col):
     return np.array([cats.index(str(v)) for v in vals], dtype=float), cats
 
 
+def log_spaced(x) -> bool:
+    """Whether swept values are best read on a log axis: positive and evenly spaced in log (three
+    values or more, a decade or more), or spanning more than two decades."""
+    u = np.unique(np.asarray(x, dtype=float))
+    u = u[np.isfinite(u)]
+    if len(u) < 3 or u[0] <= 0:
+        return False
+    r = u[1:] / u[:-1]
+    return bool((u[-1] / u[0] >= 10 and r.max() / r.min() < 1.05) or u[-1] / u[0] > 100)
+
+
 def _log_if_wide(ax, y):
     y = np.asarray(y, dtype=float)
     y = y[np.isfinite(y)]
@@ -266,52 +410,125 @@ def _log_if_wide(ax, y):
         ax.set_yscale("log")
 
 
-def _grid(plt, n, ncols=3, w=7.0, h_row=2.0):
+def _grid(plt, n, ncols=3, w=7.0, h_row=2.0, extra=0.3):
     ncols = max(1, min(ncols, n))
     nrows = max(1, math.ceil(n / ncols))
-    fig, axs = plt.subplots(nrows, ncols, figsize=(w, h_row * nrows + 0.3), squeeze=False)
+    fig, axs = plt.subplots(nrows, ncols, figsize=(w, h_row * nrows + extra), squeeze=False)
     for ax in axs.flat[n:]:
-        ax.set_visible(False)
+        ax.remove()
     return fig, list(axs.flat[:n])
 
 
-def sweep_figures(sweep: TableFolder) -> dict:
-    """``sweep_<axis>`` for each swept parameter (every metric against it; one line per value of the
-    other axes) and, for a 2-D grid, ``heatmap`` (one panel per metric)."""
+def _varies(y) -> bool:
+    y = np.asarray(y, dtype=float)
+    y = y[np.isfinite(y)]
+    return len(y) > 1 and float(y.max() - y.min()) > 1e-9 * max(abs(float(y.max())), abs(float(y.min())), 1e-300)
+
+
+def sweep_metrics(tf: TableFolder, metrics=None) -> list[str]:
+    """The metrics a sweep figure shows: those asked (``--metrics``), else the force error, the
+    real tip's error and the effort; of those, only the ones that vary (at least one panel)."""
+    have = tf.metrics
+    if metrics:
+        bad = [m for m in metrics if m not in have]
+        if bad:
+            from .folders import ReviewError
+
+            raise ReviewError(f"--metrics {','.join(bad)}: not a metric of {tf.path} (it has: {', '.join(have)})")
+        return list(metrics)
+    chosen = [m for m in SWEEP_DEFAULT if m in have] or have[:3]
+    varying = [m for m in chosen if _varies(tf.table[m].map(finite))]
+    return varying or chosen[:1]
+
+
+def axis_types(tf: TableFolder) -> dict:
+    """Swept column -> its axis type (grid, zip, random, repeats) from ``sweep.json`` (grid if unknown)."""
+    out = {}
+    listed = tf.info.get("axes")
+    if isinstance(listed, list):
+        for a in listed:
+            if isinstance(a, dict):
+                n = a.get("name") or a.get("path")
+                if isinstance(n, list):
+                    n = None
+                if n:
+                    out[str(n)] = str(a.get("type", "grid"))
+    return {a: out.get(a, "grid") for a in tf.axes}
+
+
+def _second_axis(tab, axis, others, types):
+    """The other axis drawn as one line per value: the first with at most 8 values that is not random."""
+    for o in others:
+        if types.get(o) != "random" and tab[o].astype(str).nunique() <= 8:
+            return o
+    return None
+
+
+def sweep_figures(sweep: TableFolder, metrics=None) -> dict:
+    """``sweep_<axis>`` for each swept parameter (the metrics against it, one line per value of a
+    second axis, the median over any further axes) and, for a 2-D grid, ``heatmap`` (one panel
+    per metric)."""
     tab = sweep.table
-    axes, metrics = sweep.axes, sweep.metrics
+    axes = sweep.axes
+    metrics = sweep_metrics(sweep, metrics)
+    types = axis_types(sweep)
+    short = short_names(axes)
     ok = tab["status"].astype(str).eq("ok").to_numpy() if "status" in tab.columns else np.ones(len(tab), bool)
     out = {}
     with paper_style() as plt:
         for axis in axes:
             others = [a for a in axes if a != axis]
-            fig, axs = _grid(plt, len(metrics))
+            second = _second_axis(tab, axis, others, types)
+            rest = [o for o in others if o != second]
+            fig, axs = _grid(plt, len(metrics), h_row=2.1, extra=0.6)
             x_all, cats = _axis_values(tab[axis])
-            groups = tab.groupby(others, sort=True, dropna=False).indices if others else {(): np.arange(len(tab))}
+            if second is not None:
+                keys = list(dict.fromkeys(tab[second]))
+                try:
+                    keys = sorted(keys)
+                except TypeError:
+                    pass
+                groups = [(k, np.flatnonzero(tab[second].astype(str).to_numpy() == str(k))) for k in keys]
+            else:
+                groups = [(None, np.arange(len(tab)))]
+            colors = _colors(plt, len(groups))
+            markers_only = types.get(axis) == "random"
             for ax, m in zip(axs, metrics):
-                y_all = np.array([finite(v) for v in tab[m]])
-                for key, rows in groups.items():
-                    rows = np.asarray(rows)
-                    rows = rows[np.argsort(x_all[rows], kind="stable")]
-                    key = key if isinstance(key, tuple) else (key,)
-                    label = ", ".join(f"{o} = {v}" for o, v in zip(others, key)) or None
-                    ln, = ax.plot(x_all[rows], y_all[rows], "-o", label=label)
-                    ln.set_gid(f"{m}|{axis}|{label or ''}")
+                y_all = np.array([finite(v) for v in tab[m]]) * metric_scale(m)
+                for (key, rows), color in zip(groups, colors):
+                    xs = np.unique(x_all[rows])
+                    ys = np.array([np.nanmedian(y_all[rows][x_all[rows] == v])
+                                   if np.any(np.isfinite(y_all[rows][x_all[rows] == v])) else np.nan for v in xs])
+                    ln, = ax.plot(xs, ys, "o" if markers_only else "-o", color=color, markersize=3)
+                    ln.set_gid(f"{m}|{axis}|{'' if second is None else f'{second}={key}'}")
                     bad = rows[~ok[rows]]
                     if len(bad):
-                        ax.plot(x_all[bad], np.full(len(bad), np.nanmin(y_all) if np.any(np.isfinite(y_all)) else 0),
-                                "x", color="red", label="not ok" if key == next(iter(groups)) else None)
+                        fin = y_all[np.isfinite(y_all)]
+                        ax.plot(x_all[bad], np.full(len(bad), fin.min() if len(fin) else 0.0), "x", color="red",
+                                markersize=5, zorder=5)
                 _log_if_wide(ax, y_all)
-                ax.set_xlabel(axis)
-                ax.set_ylabel(_metric_label(m))
                 if cats:
                     ax.set_xticks(range(len(cats)), cats)
-                if others and len(groups) <= 6:
-                    ax.legend(loc="best")
-            fig.suptitle(f"{sweep.name}: metrics against {axis}", fontsize=9)
+                elif log_spaced(x_all):
+                    ax.set_xscale("log")
+                ax.set_xlabel(short[axis])
+                ax.set_title(_metric_label(m))
+            from matplotlib.lines import Line2D
+
+            handles = []
+            if second is not None:
+                handles += [Line2D([], [], color=c, marker="o", markersize=3, label=fmt(k))
+                            for (k, _), c in zip(groups, colors)]
+            if not ok.all():
+                handles.append(Line2D([], [], color="red", marker="x", linestyle="none", label="not ok"))
+            if handles:
+                title = None if second is None else short[second] + (" (median over " + ", ".join(
+                    short[r] for r in rest) + ")" if rest else "")
+                fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 6), title=title)
+            fig.suptitle(f"{sweep.name}: against {short[axis]}", fontsize=8)
             out[f"sweep_{_safe(axis)}"] = fig
         if len(axes) == 2 and _is_grid(tab, axes):       # (not for scattered points, e.g. a tuning study's)
-            out["heatmap"] = _heatmaps(plt, sweep, axes, metrics)
+            out["heatmap"] = _heatmaps(plt, sweep, axes, metrics, short)
     return out
 
 
@@ -336,65 +553,138 @@ def pivot(tab, axes, metric):
     return xs, ys, Z
 
 
-def _heatmaps(plt, sweep, axes, metrics):
-    fig, axs = _grid(plt, len(metrics), h_row=2.3)
+def _heatmaps(plt, sweep, axes, metrics, short):
+    from matplotlib.colors import LogNorm, Normalize
+
+    nx = len(pivot(sweep.table, axes, metrics[0])[0])
+    ny = len(pivot(sweep.table, axes, metrics[0])[1])
+    ncols = max(1, min(3, len(metrics), int(6.3 // max(nx * 0.42, 1.9))))
+    w_panel = 7.0 / ncols
+    fig, axs = _grid(plt, len(metrics), ncols=ncols, h_row=min(4.5, max(2.2, 0.3 * ny + 1.2)), extra=0.4)
+    cell_pt = 72 * 0.62 * w_panel / nx                 # about the width of a cell, in points
+    fs = min(7.0, cell_pt / (5 * 0.62))
     for ax, m in zip(axs, metrics):
         xs, ys, Z = pivot(sweep.table, axes, m)
+        Z = Z * metric_scale(m)
         fin = Z[np.isfinite(Z)]
-        from matplotlib.colors import LogNorm
-
-        norm = LogNorm() if len(fin) and np.all(fin > 0) and fin.max() / fin.min() > 100 else None
+        norm = (LogNorm() if len(fin) and np.all(fin > 0) and fin.max() / fin.min() > 100 else Normalize())
         mesh = ax.pcolormesh(np.arange(len(xs) + 1) - 0.5, np.arange(len(ys) + 1) - 0.5,
                              np.ma.masked_invalid(Z), norm=norm, shading="flat")
         mesh.set_gid(f"heatmap|{m}")
-        for (r, c), v in np.ndenumerate(Z):
-            ax.text(c, r, "failed" if not np.isfinite(v) else f"{v:.3g}", ha="center", va="center", fontsize=6,
-                    color="red" if not np.isfinite(v) else "w")
-        ax.set_xticks(range(len(xs)), [f"{v:g}" if isinstance(v, (int, float)) else str(v) for v in xs])
-        ax.set_yticks(range(len(ys)), [f"{v:g}" if isinstance(v, (int, float)) else str(v) for v in ys])
-        ax.set_xlabel(axes[0])
-        ax.set_ylabel(axes[1])
+        if fs >= 4.5:
+            for (r, c), v in np.ndenumerate(Z):
+                if np.isfinite(v):
+                    rgb = mesh.cmap(mesh.norm(v))[:3]
+                    dark = 0.299 * rgb[0] + 0.587 * rgb[1] + 0.114 * rgb[2] < 0.55
+                    ax.text(c, r, fmt(float(v)), ha="center", va="center", fontsize=fs, color="w" if dark else "k")
+                else:
+                    ax.text(c, r, "failed", ha="center", va="center", fontsize=fs * 0.9, color="red")
+        ax.set_xticks(range(len(xs)), [fmt(v) for v in xs], rotation=45 if nx > 5 else 0,
+                      ha="right" if nx > 5 else "center")
+        ax.set_yticks(range(len(ys)), [fmt(v) for v in ys])
+        ax.set_xlabel(short[axes[0]])
+        ax.set_ylabel(short[axes[1]])
         ax.set_title(_metric_label(m))
         ax.grid(False)
         fig.colorbar(mesh, ax=ax, shrink=0.85)
-    fig.suptitle(f"{sweep.name}: {axes[0]} x {axes[1]}", fontsize=9)
+    fig.suptitle(f"{sweep.name}: {short[axes[0]]} x {short[axes[1]]}", fontsize=8)
     return fig
 
 
-def study_figures(study: TableFolder) -> dict:
-    """``study_bars``: one panel per metric, bars grouped by scenario, one bar per controller."""
+#: ratios at or below this are drawn at it, hatched: the round-off of an exact model
+RATIO_FLOOR = 1e-6
+
+
+def study_baseline(study: TableFolder, controllers: list[str]) -> str:
+    """The controller the ratios are taken to: study.json's ``baseline``, else ``pd``, else the first."""
+    b = study.info.get("baseline")
+    if b in controllers:
+        return b
+    return "pd" if "pd" in controllers else controllers[0]
+
+
+def study_ratios(study: TableFolder, metric: str):
+    """(scenarios, controllers, baseline, R[controller][scenario]): each value over the baseline's
+    under the same scenario (NaN where either is missing, not finite, or the baseline's is 0)."""
     tab = study.table
-    metrics = study.metrics
     scen = list(dict.fromkeys(tab["scenario"].astype(str)))
     ctrl = list(dict.fromkeys(tab["controller"].astype(str)))
+    base = study_baseline(study, ctrl)
+
+    def value(c, s):
+        rows = tab[(tab["scenario"].astype(str) == s) & (tab["controller"].astype(str) == c)]
+        return finite(rows[metric].iloc[0]) if len(rows) else math.nan
+
+    R = {}
+    for c in ctrl:
+        R[c] = {}
+        for s in scen:
+            v, b = value(c, s), value(base, s)
+            R[c][s] = v / b if (np.isfinite(v) and np.isfinite(b) and b != 0) else math.nan
+    return scen, ctrl, base, R
+
+
+def study_figures(study: TableFolder, metrics=None) -> dict:
+    """``study_bars``: per metric (those of ``study.md``), each controller's value relative to the
+    baseline's under the same scenario, on a log axis with the baseline at 1; ratios at or below
+    :data:`RATIO_FLOOR` (round-off) are drawn there, hatched."""
+    have = study.metrics
+    if metrics:
+        bad = [m for m in metrics if m not in have]
+        if bad:
+            from .folders import ReviewError
+
+            raise ReviewError(f"--metrics {','.join(bad)}: not a metric of {study.path} (it has: {', '.join(have)})")
+    else:
+        metrics = [m for m in STUDY_DEFAULT if m in have] or have[:4]
     with paper_style() as plt:
-        fig, axs = _grid(plt, len(metrics), ncols=2, h_row=2.2)
-        colors = _colors(plt, len(ctrl))
-        width = 0.8 / max(1, len(ctrl))
-        for ax, m in zip(axs, metrics):
+        scen, ctrl, base, _ = study_ratios(study, metrics[0])
+        others = [c for c in ctrl if c != base] or ctrl
+        colors = dict(zip(ctrl, colors_for(plt, ctrl)))
+        ncols = 1 if len(metrics) == 1 else 2
+        nrows = math.ceil(len(metrics) / ncols)
+        h_row = max(1.9, 0.07 * len(scen) * max(1, len(others)) + 0.9)
+        fig, axs = plt.subplots(nrows, ncols, figsize=(7.0, h_row * nrows + 0.6), sharey=True, squeeze=False)
+        for ax in axs.flat[len(metrics):]:
+            ax.remove()
+        height = 0.8 / max(1, len(others))
+        clipped_any = False
+        y = np.arange(len(scen))
+        for ax, m in zip(axs.flat, metrics):
+            _, _, _, R = study_ratios(study, m)
             allv = []
-            for j, c in enumerate(ctrl):
-                h = []
-                for s in scen:
-                    rows = tab[(tab["scenario"].astype(str) == s) & (tab["controller"].astype(str) == c)]
-                    h.append(finite(rows[m].iloc[0]) if len(rows) else math.nan)
-                h = np.array(h)
-                allv += list(h)
-                bars = ax.bar(np.arange(len(scen)) + (j - (len(ctrl) - 1) / 2) * width, np.nan_to_num(h, nan=0.0),
-                              width * 0.95, color=colors[j], label=c)
-                for b_ in bars:
+            for j, c in enumerate(others):
+                h = np.array([R[c][s] for s in scen])
+                clipped = np.isfinite(h) & (h <= RATIO_FLOOR)
+                hd = np.where(clipped, RATIO_FLOOR, h)
+                allv += list(hd[np.isfinite(hd)])
+                bars = ax.barh(y + (j - (len(others) - 1) / 2) * height, np.nan_to_num(hd, nan=0.0), height * 0.92,
+                               color=colors[c])
+                for b_, cl in zip(bars, clipped):
                     b_.set_gid(f"{m}|{c}")
-                for b_, v in zip(bars, h):
-                    if not np.isfinite(v):
-                        ax.text(b_.get_x() + b_.get_width() / 2, 0, "n/a", ha="center", va="bottom", fontsize=6,
-                                color="red", rotation=90)
-            _log_if_wide(ax, allv)
-            ax.set_xticks(range(len(scen)), scen, rotation=20, ha="right")
-            ax.set_ylabel(_metric_label(m))
-            ax.grid(axis="x", visible=False)
-        if axs:
-            axs[0].legend(loc="best", title="controller")
-        fig.suptitle(f"{study.name}: metrics per scenario and controller", fontsize=9)
+                    if cl:
+                        b_.set_hatch("////")
+                        b_.set_edgecolor("w")
+                        clipped_any = True
+            ln = ax.axvline(1.0, color=colors[base], linestyle="--", linewidth=1.0)
+            ln.set_gid(f"baseline|{m}|{base}")
+            ax.set_xscale("log")
+            fin = [v for v in allv if v > 0] + [1.0]
+            ax.set_xlim(10 ** math.floor(math.log10(min(fin)) - 0.3), 10 ** math.ceil(math.log10(max(fin)) + 0.3))
+            ax.set_yticks(y, scen)
+            ax.set_ylim(len(scen) - 0.5, -0.5)            # the first scenario on top
+            ax.set_xlabel(f"ratio to {base}")
+            ax.set_title(_metric_label(m))
+            ax.grid(axis="y", visible=False)
+        from matplotlib.lines import Line2D
+        from matplotlib.patches import Patch
+
+        handles = [Patch(facecolor=colors[c], label=c) for c in others if c != base]
+        handles.append(Line2D([], [], color=colors[base], linestyle="--", label=f"{base} (baseline) = 1"))
+        if clipped_any:
+            handles.append(Patch(facecolor="0.6", hatch="////", edgecolor="w", label=f"\u2264 {RATIO_FLOOR:g} (round-off)"))
+        fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 4))
+        fig.suptitle(f"{study.name}: each controller relative to {base}, per scenario", fontsize=8)
         return {"study_bars": fig}
 
 
@@ -422,8 +712,9 @@ def save_figures(figs: dict, outdir: str | Path, fmt: str = "png") -> list[Path]
     return files
 
 
-def figures_for(paths: list[str | Path]) -> dict:
-    """The figures of what the paths are: one run or several (overlaid), one sweep, one study."""
+def figures_for(paths: list[str | Path], metrics=None) -> dict:
+    """The figures of what the paths are: one run or several (overlaid), one sweep, one study
+    (``metrics``: the metrics of a sweep's or a study's figures, default theirs)."""
     from .folders import ReviewError, kind_of
 
     kinds = [kind_of(Path(p)) for p in paths]
@@ -432,8 +723,8 @@ def figures_for(paths: list[str | Path]) -> dict:
     if all(k == "run" for k in kinds):
         return run_figures([RunFolder(p) for p in paths])
     if len(paths) == 1 and kinds[0] == "sweep":
-        return sweep_figures(TableFolder.read(paths[0]))
+        return sweep_figures(TableFolder.read(paths[0]), metrics)
     if len(paths) == 1 and kinds[0] == "study":
-        return study_figures(TableFolder.read(paths[0]))
+        return study_figures(TableFolder.read(paths[0]), metrics)
     raise ReviewError(f"{', '.join(str(p) for p in paths)}: give run folders (one or several), "
                       f"or one sweep or one study folder")
