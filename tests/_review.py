@@ -150,3 +150,32 @@ def write_battery_study(base: Path) -> Path:
     (base / "study.json").write_text(json.dumps({"name": "headline-disturb", "scenarios": BATTERY_SCENARIOS,
                                                  "controllers": list(ctrl), "baseline": "pd"}))
     return base
+
+
+def write_tuning(base: Path, n: int = 30) -> Path:
+    """A tuning folder as nfexp tune writes it (summary with trial, objective, feasible; sweep.json
+    of kind tune with the searched ranges; optuna.db holding the same trials), made-up objectives."""
+    import numpy as np
+    import optuna
+
+    base.mkdir(parents=True, exist_ok=True)
+    rng = np.random.default_rng(3)
+    kf, fw = np.exp(rng.uniform(np.log(0.05), np.log(1.0), n)), rng.uniform(1, 50, n)
+    obj = 0.5 + 30 * kf ** 2 + 0.01 * fw
+    feas = obj < 10
+    rows = [{"controller.gains.K_F": a, "controller.adaptation.F_W": b, "trial": i, "objective": o, "feasible": bool(f),
+             "force_err_rms_pct": o, "tip_err_rms_last": 1e-3 * (1 + a), "effort_rms": 3 + b / 100, "status": "ok",
+             "run_dir": ""} for i, (a, b, o, f) in enumerate(zip(kf, fw, obj, feas))]
+    pd.DataFrame(rows).to_parquet(base / "summary.parquet", index=False)
+    axes = [{"name": "controller.gains.K_F", "type": "tune", "low": 0.05, "high": 1.0, "scale": "log"},
+            {"name": "controller.adaptation.F_W", "type": "tune", "low": 1.0, "high": 50.0, "scale": "linear"}]
+    (base / "sweep.json").write_text(json.dumps({"kind": "tune", "name": "tune-kf", "axes": axes,
+                                                 "objective": {"force_err_rms_pct": 1.0}}))
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    study = optuna.create_study(storage=f"sqlite:///{base / 'optuna.db'}", study_name="tune-kf")
+    dist = {"controller.gains.K_F": optuna.distributions.FloatDistribution(0.05, 1.0, log=True),
+            "controller.adaptation.F_W": optuna.distributions.FloatDistribution(1.0, 50.0)}
+    for a, b, o in zip(kf, fw, obj):
+        study.add_trial(optuna.trial.create_trial(params={"controller.gains.K_F": a, "controller.adaptation.F_W": b},
+                                                  distributions=dist, value=o))
+    return base

@@ -231,6 +231,47 @@ def test_a_controller_has_one_colour_in_every_figure(runs, study):
     assert len(set(legend[k] for k in ("headline", "baseline-pd", "paper"))) == 3
 
 
+def test_tuning_figures_history_importances_best(tmp_path):
+    import optuna
+
+    from _review import write_tuning
+    from nfexp.review.figures import figures_for
+
+    folder = write_tuning(tmp_path / "t")
+    tab = pd.read_parquet(folder / "summary.parquet")
+    figs = figures_for([folder])
+    assert {"tune_history", "tune_importance", "tune_best", "sweep_controller_gains_K_F"} <= set(figs)
+    (ax,) = figs["tune_history"].axes
+    lines = {ln.get_gid(): ln for ln in ax.get_lines()}
+    feas = tab[tab.feasible]
+    np.testing.assert_array_equal(lines["history|feasible"].get_ydata(), feas["objective"].to_numpy())
+    np.testing.assert_array_equal(lines["history|infeasible"].get_xdata(), tab[~tab.feasible]["trial"].to_numpy())
+    best = tab["objective"].where(tab.feasible).cummin().ffill()             # pandas: the best feasible so far
+    ok = best.notna().to_numpy()
+    np.testing.assert_array_equal(lines["history|best"].get_ydata(), best[ok].to_numpy())
+    assert "1 force_err_rms_pct" not in ax.get_title("left") and "objective = force_err_rms_pct" in ax.get_title("left")
+    assert [t.get_text() for t in figs["tune_history"].legends[0].get_texts()] == [
+        "feasible trial", "infeasible trial", "best feasible so far"]
+    # Optuna's own importances, drawn as they are
+    study = optuna.load_study(study_name="tune-kf", storage=f"sqlite:///{folder / 'optuna.db'}")
+    want = optuna.importance.get_param_importances(study)
+    (ax,) = figs["tune_importance"].axes
+    got = {b.get_gid().split("|", 1)[1]: b.get_width() for b in ax.patches}
+    assert got == pytest.approx(dict(want), rel=1e-12) and sum(got.values()) == pytest.approx(1.0)
+    assert [t.get_text() for t in ax.get_yticklabels()] == [{"controller.gains.K_F": "K_F"}.get(k, "F_W") for k in want]
+    # the best feasible trial: its values, and where they lie in the searched ranges (K_F on a log scale)
+    b = tab[tab.feasible].sort_values("objective").iloc[0]
+    (ax,) = figs["tune_best"].axes
+    pos = {p.get_gid(): p.get_width() for p in ax.patches}
+    assert pos["best|controller.gains.K_F"] == pytest.approx(np.log(b["controller.gains.K_F"] / 0.05) / np.log(20.0))
+    assert pos["best|controller.adaptation.F_W"] == pytest.approx((b["controller.adaptation.F_W"] - 1) / 49)
+    assert f"K_F = {b['controller.gains.K_F']:.3g}" in [t.get_text() for t in ax.get_yticklabels()]
+    # the scatter of every trial: a colour with a legend for each kind, K_F on its (log) search scale
+    fig = figs["sweep_controller_gains_K_F"]
+    assert [t.get_text() for t in fig.legends[0].get_texts()] == ["feasible trial", "infeasible trial"]
+    assert {a.get_xscale() for a in fig.axes} == {"log"}
+
+
 def test_disturbance_onsets_are_marked(runs, tmp_path):
     from _review import make_run
     from nfexp.review.figures import run_figures
@@ -268,6 +309,19 @@ def test_plot_sweep_and_study_commands(sweep, study, tmp_path):
     assert {p.name for p in (tmp_path / "s").iterdir()} == {
         "sweep_controller_gains_K_F.png", "sweep_controller_gains_Lambda.png", "heatmap.png"}
     assert {p.name for p in (tmp_path / "t").iterdir()} == {"study_bars.png"}
+
+
+def test_plot_metrics_option(sweep, runs, tmp_path):
+    from nfexp.cli import app
+
+    r = runner.invoke(app, ["plot", str(sweep), "-o", str(tmp_path / "s"), "--metrics", "e_max,h_max"])
+    assert r.exit_code == 0, r.output
+    for args in (["--metrics", "nope"], ["--metrics", ","]):
+        r = runner.invoke(app, ["plot", str(sweep), "-o", str(tmp_path / "x"), *args])
+        assert r.exit_code == 2 and r.stderr.startswith("error: --metrics") and len(r.stderr.splitlines()) == 1, r.output
+    r = runner.invoke(app, ["plot", str(runs[0]), "-o", str(tmp_path / "x"), "--metrics", "e_max"])
+    assert r.exit_code == 2 and "for a sweep or a study" in r.stderr
+    assert not (tmp_path / "x").exists()
 
 
 @pytest.mark.parametrize("args", [["--format", "jpg"], ["MIX"], ["--", "/no/such/folder"]])
@@ -396,9 +450,9 @@ def readability_problems(fig) -> list[str]:
 
 
 def _all_figures(runs, sweep, study, tmp_path):
-    from nfexp.review.figures import run_figures, study_figures, sweep_figures
+    from nfexp.review.figures import figures_for, run_figures, study_figures, sweep_figures
     from nfexp.review.folders import RunFolder, TableFolder
-    from _review import write_battery_study, write_big_grid, write_log_sweep
+    from _review import write_battery_study, write_big_grid, write_log_sweep, write_tuning
 
     figs = {f"run/{k}": f for k, f in run_figures([RunFolder(runs[0])]).items()}
     figs |= {f"pd/{k}": f for k, f in run_figures([RunFolder(runs[1])]).items()}
@@ -408,6 +462,7 @@ def _all_figures(runs, sweep, study, tmp_path):
     figs |= {f"grid/{k}": f for k, f in sweep_figures(TableFolder.read(write_big_grid(tmp_path / "g"))).items()}
     figs |= {f"study/{k}": f for k, f in study_figures(TableFolder.read(study)).items()}
     figs |= {f"battery/{k}": f for k, f in study_figures(TableFolder.read(write_battery_study(tmp_path / "b"))).items()}
+    figs |= {f"tuning/{k}": f for k, f in figures_for([write_tuning(tmp_path / "t")]).items()}
     return figs
 
 
@@ -419,7 +474,8 @@ def test_every_kind_of_figure_is_readable(runs, sweep, study, tmp_path):
 
     with paper_style():
         figs = _all_figures(runs, sweep, study, tmp_path)
-        assert {"logsweep/heatmap", "grid/heatmap", "battery/study_bars", "overlay/fig6_adaptation"} <= set(figs)
+        assert {"logsweep/heatmap", "grid/heatmap", "battery/study_bars", "overlay/fig6_adaptation",
+                "tuning/tune_history", "tuning/tune_importance", "tuning/tune_best"} <= set(figs)
         problems = {name: readability_problems(f) for name, f in figs.items()}
     for f in figs.values():
         plt.close(f)

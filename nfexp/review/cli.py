@@ -115,16 +115,23 @@ def plot_cmd(paths: List[str] = typer.Argument(..., metavar="RUN_DIR...|SWEEP_DI
              out: Optional[str] = typer.Option(None, "-o", "--out", metavar="DIR",
                                                help="output folder (default: FOLDER/figures for one folder, "
                                                     "./figures for several)"),
-             fmt: str = typer.Option("png", "--format", metavar="png|pdf|svg", help="file format")):
-    """Draw the paper's figures (runs), metric plots and heat maps (sweeps), grouped bars (studies)."""
+             fmt: str = typer.Option("png", "--format", metavar="png|pdf|svg", help="file format"),
+             metrics: Optional[str] = typer.Option(None, "--metrics", metavar="M1,M2,...",
+                                                   help="sweep or study: the metrics to draw (default: force error, "
+                                                        "tip error and effort for a sweep, the ratio tables' for a study)")):
+    """Draw the paper's figures (runs), metric plots and heat maps (sweeps), ratios to the baseline (studies)."""
     from .figures import FORMATS, figures_for, save_figures
+    from .folders import kind_of
 
     if fmt not in FORMATS:
         raise _fail(ReviewError(f"--format {fmt}: one of {', '.join(FORMATS)}"))
     ps = _check_paths(paths)
+    chosen = [m.strip() for m in metrics.split(",") if m.strip()] if metrics is not None else None
+    if chosen is not None and (not chosen or all(kind_of(p) == "run" for p in ps)):
+        raise _fail(ReviewError(f"--metrics {metrics}: give metric names, for a sweep or a study folder"))
     dest = Path(out) if out is not None else (ps[0] / "figures" if len(ps) == 1 else Path("figures"))
     try:
-        figs = figures_for(ps)
+        figs = figures_for(ps, chosen)
         for f in save_figures(figs, dest, fmt):
             typer.echo(str(f))
     except ReviewError as err:

@@ -436,7 +436,8 @@ def sweep_metrics(tf: TableFolder, metrics=None) -> list[str]:
 
             raise ReviewError(f"--metrics {','.join(bad)}: not a metric of {tf.path} (it has: {', '.join(have)})")
         return list(metrics)
-    chosen = [m for m in SWEEP_DEFAULT if m in have] or have[:3]
+    own = is_tuning(tf) and "objective" in have and objective_text(tf.info.get("objective")) not in SWEEP_DEFAULT
+    chosen = ((["objective"] if own else []) + [m for m in SWEEP_DEFAULT if m in have]) or have[:3]
     varying = [m for m in chosen if _varies(tf.table[m].map(finite))]
     return varying or chosen[:1]
 
@@ -454,6 +455,15 @@ def axis_types(tf: TableFolder) -> dict:
                 if n:
                     out[str(n)] = str(a.get("type", "grid"))
     return {a: out.get(a, "grid") for a in tf.axes}
+
+
+def axis_scales(tf: TableFolder) -> dict:
+    """Swept column -> ``log`` where ``sweep.json`` says the axis was searched or drawn on a log scale."""
+    out = {}
+    for a in tf.info.get("axes") or []:
+        if isinstance(a, dict) and isinstance(a.get("name"), str) and a.get("scale") == "log":
+            out[a["name"]] = "log"
+    return out
 
 
 def _second_axis(tab, axis, others, types):
@@ -478,11 +488,16 @@ def sweep_figures(sweep: TableFolder, metrics=None) -> dict:
     with paper_style() as plt:
         for axis in axes:
             others = [a for a in axes if a != axis]
-            second = _second_axis(tab, axis, others, types)
-            rest = [o for o in others if o != second]
+            tuning = is_tuning(sweep)
+            second = None if tuning else _second_axis(tab, axis, others, types)
+            rest = [] if tuning else [o for o in others if o != second]
             fig, axs = _grid(plt, len(metrics), h_row=2.1, extra=0.6)
             x_all, cats = _axis_values(tab[axis])
-            if second is not None:
+            if tuning:
+                feas = tab["feasible"].fillna(False).astype(bool).to_numpy()
+                groups = [(True, np.flatnonzero(feas)), (False, np.flatnonzero(~feas))]
+                groups = [g for g in groups if len(g[1])]
+            elif second is not None:
                 keys = list(dict.fromkeys(tab[second]))
                 try:
                     keys = sorted(keys)
@@ -491,35 +506,42 @@ def sweep_figures(sweep: TableFolder, metrics=None) -> dict:
                 groups = [(k, np.flatnonzero(tab[second].astype(str).to_numpy() == str(k))) for k in keys]
             else:
                 groups = [(None, np.arange(len(tab)))]
-            colors = _colors(plt, len(groups))
-            markers_only = types.get(axis) == "random"
+            colors = ([_palette(plt)[0] if k else "red" for k, _ in groups] if tuning else _colors(plt, len(groups)))
+            markers_only = tuning or types.get(axis) in ("random", "tune")
             for ax, m in zip(axs, metrics):
                 y_all = np.array([finite(v) for v in tab[m]]) * metric_scale(m)
                 for (key, rows), color in zip(groups, colors):
                     xs = np.unique(x_all[rows])
                     ys = np.array([np.nanmedian(y_all[rows][x_all[rows] == v])
                                    if np.any(np.isfinite(y_all[rows][x_all[rows] == v])) else np.nan for v in xs])
-                    ln, = ax.plot(xs, ys, "o" if markers_only else "-o", color=color, markersize=3)
-                    ln.set_gid(f"{m}|{axis}|{'' if second is None else f'{second}={key}'}")
+                    if tuning:                       # every trial a point (no median over equal values)
+                        xs, ys = x_all[rows], y_all[rows]
+                    ln, = ax.plot(xs, ys, ("x" if tuning and not key else "o") if markers_only else "-o", color=color,
+                                  markersize=3)
+                    ln.set_gid(f"{m}|{axis}|" + (f"feasible={key}" if tuning else
+                                                 '' if second is None else f'{second}={key}'))
                     bad = rows[~ok[rows]]
-                    if len(bad):
+                    if len(bad) and not tuning:
                         fin = y_all[np.isfinite(y_all)]
                         ax.plot(x_all[bad], np.full(len(bad), fin.min() if len(fin) else 0.0), "x", color="red",
                                 markersize=5, zorder=5)
                 _log_if_wide(ax, y_all)
                 if cats:
                     ax.set_xticks(range(len(cats)), cats)
-                elif log_spaced(x_all):
+                elif log_spaced(x_all) or axis_scales(sweep).get(axis) == "log":
                     ax.set_xscale("log")
                 ax.set_xlabel(short[axis])
                 ax.set_title(_metric_label(m))
             from matplotlib.lines import Line2D
 
             handles = []
-            if second is not None:
+            if tuning:
+                handles += [Line2D([], [], color=c, marker="o" if k else "x", linestyle="none", markersize=3,
+                                   label="feasible trial" if k else "infeasible trial") for (k, _), c in zip(groups, colors)]
+            elif second is not None:
                 handles += [Line2D([], [], color=c, marker="o", markersize=3, label=fmt(k))
                             for (k, _), c in zip(groups, colors)]
-            if not ok.all():
+            if not ok.all() and not tuning:
                 handles.append(Line2D([], [], color="red", marker="x", linestyle="none", label="not ok"))
             if handles:
                 title = None if second is None else short[second] + (" (median over " + ", ".join(
@@ -530,6 +552,120 @@ def sweep_figures(sweep: TableFolder, metrics=None) -> dict:
         if len(axes) == 2 and _is_grid(tab, axes):       # (not for scattered points, e.g. a tuning study's)
             out["heatmap"] = _heatmaps(plt, sweep, axes, metrics, short)
     return out
+
+
+def is_tuning(tf: TableFolder) -> bool:
+    """Whether a sweep folder is a tuning study's (``nfexp tune``: trials, objective, feasibility)."""
+    return tf.kind == "sweep" and (tf.info.get("kind") == "tune"
+                                   or {"trial", "objective", "feasible"} <= set(tf.table.columns))
+
+
+def objective_text(objective) -> str:
+    """The objective as the tuning file wrote it: ``force_err_rms_pct`` or ``2 e_rms_last + force_err_rms_pct``."""
+    if not isinstance(objective, dict) or not objective:
+        return "objective"
+    return " + ".join((f"{w:g} " if w != 1 else "") + str(m) for m, w in objective.items())
+
+
+def history_figure(plt, trials, objective, feasible, title: str):
+    """The optimisation history: every trial's objective (feasible: dots, infeasible: crosses; a
+    legend for each) and the best feasible so far (a step line)."""
+    n = np.asarray(trials, dtype=float)
+    y = np.asarray(objective, dtype=float)
+    ok = np.asarray(feasible, dtype=bool)
+    order = np.argsort(n, kind="stable")
+    n, y, ok = n[order], y[order], ok[order]
+    best = np.fmin.accumulate(np.where(ok & np.isfinite(y), y, np.inf))
+    fig, ax = plt.subplots(figsize=(7.0, 2.9))
+    pal = _palette(plt)
+    ln, = ax.plot(n[ok], y[ok], "o", ms=3, color=pal[0], label="feasible trial")
+    ln.set_gid("history|feasible")
+    if np.any(~ok):
+        ln, = ax.plot(n[~ok], y[~ok], "x", ms=4, color="red", label="infeasible trial")
+        ln.set_gid("history|infeasible")
+    fin = np.isfinite(best)
+    ln, = ax.step(n[fin], best[fin], where="post", color="k", linewidth=1.2, label="best feasible so far")
+    ln.set_gid("history|best")
+    fy = y[np.isfinite(y)]
+    if len(fy) and np.all(fy > 0) and fy.max() / fy.min() > 30:
+        ax.set_yscale("log")
+    ax.set_xlabel("trial")
+    ax.set_ylabel("objective")
+    ax.set_title(title)
+    fig.legend(loc="outside lower center", ncols=3)
+    return fig
+
+
+def tuning_figures(tf: TableFolder) -> dict:
+    """A tuning study: ``tune_history`` (objective per trial, best so far), ``tune_importance``
+    (Optuna's parameter importances, from ``optuna.db``; absent when Optuna cannot compute them)
+    and ``tune_best`` (where the best feasible trial lies in each parameter's searched range)."""
+    tab = tf.table
+    short = short_names(tf.axes)
+    feas = tab["feasible"].fillna(False).astype(bool).to_numpy()
+    obj = np.array([finite(v) for v in tab["objective"]])
+    out = {}
+    with paper_style() as plt:
+        best_i = int(np.nanargmin(np.where(feas, obj, np.nan))) if np.any(feas & np.isfinite(obj)) else None
+        title = f"{tf.name}: objective = {objective_text(tf.info.get('objective'))}"
+        if best_i is not None:
+            title += f" (best: {fmt(float(obj[best_i]))}, trial {int(tab['trial'].iloc[best_i])})"
+        out["tune_history"] = history_figure(plt, tab["trial"].to_numpy(), obj, feas, title)
+        imp = param_importances(tf)
+        if imp:
+            fig, ax = plt.subplots(figsize=(7.0, 0.35 * len(imp) + 1.1))
+            names = list(imp)
+            bars = ax.barh(np.arange(len(names)), [imp[k] for k in names], color=_palette(plt)[0])
+            for b_, k in zip(bars, names):
+                b_.set_gid(f"importance|{k}")
+            ax.set_yticks(np.arange(len(names)), [short.get(k, k) for k in names])
+            ax.set_ylim(len(names) - 0.5, -0.5)
+            ax.set_xlabel("importance (Optuna, fANOVA; sums to 1)")
+            ax.set_title(f"{tf.name}: parameter importances")
+            ax.grid(axis="y", visible=False)
+            out["tune_importance"] = fig
+        ranges = {a.get("name"): a for a in (tf.info.get("axes") or []) if isinstance(a, dict)}
+        if best_i is not None:
+            params = [a for a in tf.axes if a in ranges and "low" in ranges[a] and "high" in ranges[a]]
+            if params:
+                fig, ax = plt.subplots(figsize=(7.0, 0.35 * len(params) + 1.1))
+                pos, labels = [], []
+                for a in params:
+                    r, v = ranges[a], float(tab[a].iloc[best_i])
+                    lo, hi = float(r["low"]), float(r["high"])
+                    if r.get("scale") == "log" and lo > 0 and v > 0:
+                        pos.append((math.log(v) - math.log(lo)) / (math.log(hi) - math.log(lo)) if hi > lo else 0.5)
+                    else:
+                        pos.append((v - lo) / (hi - lo) if hi > lo else 0.5)
+                    labels.append(f"{short[a]} = {fmt(v)}")
+                bars = ax.barh(np.arange(len(params)), pos, color=_palette(plt)[0])
+                for b_, a in zip(bars, params):
+                    b_.set_gid(f"best|{a}")
+                ax.set_yticks(np.arange(len(params)), labels)
+                ax.set_ylim(len(params) - 0.5, -0.5)
+                ax.set_xlim(0, 1)
+                ax.set_xlabel("place in the searched range (0: low, 1: high; log where the parameter is)")
+                ax.set_title(f"{tf.name}: best feasible trial {int(tab['trial'].iloc[best_i])}")
+                ax.grid(axis="y", visible=False)
+                out["tune_best"] = fig
+    return out
+
+
+def param_importances(tf: TableFolder) -> dict:
+    """Optuna's parameter importances of the study in ``optuna.db`` ({column: importance}, largest
+    first), or {} when there is no database or too few finished trials."""
+    db = tf.path / "optuna.db"
+    if not db.exists():
+        return {}
+    try:
+        import optuna
+
+        optuna.logging.set_verbosity(optuna.logging.WARNING)
+        study = optuna.load_study(study_name=tf.name, storage=f"sqlite:///{db.resolve()}")
+        imp = optuna.importance.get_param_importances(study)
+    except Exception:                    # too few trials, one value only, an unreadable file: no figure
+        return {}
+    return {str(k): float(v) for k, v in imp.items()}
 
 
 def _is_grid(tab, axes) -> bool:
@@ -723,7 +859,8 @@ def figures_for(paths: list[str | Path], metrics=None) -> dict:
     if all(k == "run" for k in kinds):
         return run_figures([RunFolder(p) for p in paths])
     if len(paths) == 1 and kinds[0] == "sweep":
-        return sweep_figures(TableFolder.read(paths[0]), metrics)
+        tf = TableFolder.read(paths[0])
+        return {**sweep_figures(tf, metrics), **(tuning_figures(tf) if is_tuning(tf) else {})}
     if len(paths) == 1 and kinds[0] == "study":
         return study_figures(TableFolder.read(paths[0]), metrics)
     raise ReviewError(f"{', '.join(str(p) for p in paths)}: give run folders (one or several), "

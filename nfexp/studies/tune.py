@@ -415,30 +415,14 @@ def history_markdown(tn: Tuning, rows: list[dict]) -> str:
 
 
 def history_figure(tn: Tuning, rows: list[dict], path: Path) -> Path:
-    """The objective of every trial (feasible: dots, infeasible: crosses) and the best so far."""
-    import numpy as np
-
-    from ..review.figures import paper_style
+    """The objective of every trial (feasible: dots, infeasible: crosses) and the best so far
+    (the figure of ``nfexp plot`` on the study folder: :func:`nfexp.review.figures.history_figure`)."""
+    from ..review.figures import history_figure as draw, objective_text, paper_style
 
     rs = sorted(rows, key=lambda r: r["trial"])
-    n = np.array([r["trial"] for r in rs], dtype=float)
-    y = np.array([np.nan if r.get("objective") is None else r["objective"] for r in rs], dtype=float)
-    ok = np.array([bool(r.get("feasible")) for r in rs])
-    best = np.fmin.accumulate(np.where(ok, y, np.inf))
     with paper_style() as plt:
-        fig, ax = plt.subplots(figsize=(7.0, 2.6))
-        ax.plot(n[ok], y[ok], "o", ms=3, label="feasible trial")
-        if np.any(~ok):
-            ax.plot(n[~ok], y[~ok], "x", ms=4, color="red", label="infeasible")
-        fin = np.isfinite(best)
-        ax.step(n[fin], best[fin], where="post", label="best so far")
-        fy = y[np.isfinite(y)]
-        if len(fy) and np.all(fy > 0) and fy.max() / fy.min() > 30:
-            ax.set_yscale("log")
-        ax.set_xlabel("trial")
-        ax.set_ylabel("objective")
-        ax.set_title(f"{tn.name}: " + " + ".join(f"{w:g} {m}" for m, w in tn.spec.objective.items()))
-        ax.legend(loc="best")
+        fig = draw(plt, [r["trial"] for r in rs], [math.nan if r.get("objective") is None else r["objective"] for r in rs],
+                   [bool(r.get("feasible")) for r in rs], f"{tn.name}: objective = {objective_text(tn.spec.objective)}")
         fig.savefig(path)
         plt.close(fig)
     return path
