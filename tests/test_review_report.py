@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import pandas as pd
 from typer.testing import CliRunner
 
 from _review import _rerun_home, runs, study, sweep  # noqa: F401  (fixtures)
@@ -48,14 +49,37 @@ def _imgs(html: str) -> list[bytes]:
     return [base64.b64decode(m) for m in re.findall(r'src="data:image/png;base64,([A-Za-z0-9+/=]+)"', html)]
 
 
+def test_a_tuning_report_shows_the_best_trial_and_the_history(tmp_path):
+    from _review import write_tuning
+    from nfexp.cli import app
+
+    folder = write_tuning(tmp_path / "t")
+    tab = pd.read_parquet(folder / "summary.parquet")
+    result = runner.invoke(app, ["report", str(folder)])
+    assert result.exit_code == 0, result.output
+    html = (folder / "report.html").read_text()
+    assert "<title>nfexp tune: tune-kf</title>" in html
+    b = tab[tab.feasible].sort_values("objective").iloc[0]
+    best = html[html.index('<table id="best-trial">'):]
+    assert f"<td>{int(b['trial'])}</td>" in best[:best.index("</table>")]
+    trials = html[html.index("<h2>Trials"):html.index("<h2>Figures")]
+    feas = re.findall(r"<td[^>]*>(yes|no)</td>", trials)
+    assert feas == ["yes"] * int(tab.feasible.sum()) + ["no"] * int((~tab.feasible).sum())   # feasible first
+    assert {"tune_history", "tune_importance", "tune_best"} <= set(re.findall(r'<figure id="([^"]+)"', html))
+    dom, console = render(folder / "report.html", tmp_path)
+    assert console == [] and 'data-page-overflow="0"' in dom and 'data-tables-clipped="0"' in dom
+
+
 def test_the_console_check_can_fail(tmp_path):
     """A page with an undecodable figure: the report's check marks it and logs to the console."""
     from nfexp.review.report import _CHECK
 
     page = tmp_path / "bad.html"
-    page.write_text(f'<html><body><img src="data:image/png;base64,AAAA">{_CHECK}</body></html>')
+    wide = "<table><tr>" + "<td>a wide cell of a table</td>" * 60 + "</tr></table>"
+    page.write_text(f'<html><body><div style="max-width: 600px">{wide}</div><img src="data:image/png;base64,AAAA">'
+                    f'{_CHECK}</body></html>')
     dom, console = render(page, tmp_path)
-    assert 'data-figures-shown="0"' in dom
+    assert 'data-figures-shown="0"' in dom and 'data-tables-clipped="1"' in dom and 'data-page-overflow="1"' in dom
     assert any("figure(s) not shown" in ln for ln in console), console
 
 
@@ -74,11 +98,13 @@ def test_run_report_self_contained_and_rendered(runs, tmp_path):
     imgs = _imgs(html)
     assert len(imgs) == 4 and all(b.startswith(b"\x89PNG") for b in imgs)
     m = json.loads((folder / "metrics.json").read_text())
-    assert f"{m['e_rms']:.4g}" in html and f"{m['force_err_rms_pct']:.4g}" in html
+    # the metrics in the display units of the CLI and the figures: rad shown in mrad
+    assert f"<td>{1e3 * m['e_rms']:.4g}</td><td class=\"l\">mrad</td>" in html
+    assert f"<td>{m['force_err_rms_pct']:.4g}</td><td class=\"l\">%</td>" in html
     assert "K_D: [20.0, 20.0]" in html                      # the resolved config
     shot = tmp_path / "r.png"
     dom, console = render(out, tmp_path, shot)
-    assert 'data-figures-shown="4"' in dom
+    assert 'data-figures-shown="4"' in dom and 'data-page-overflow="0"' in dom and 'data-tables-clipped="0"' in dom
     assert console == []
     # the screenshot shows the figures: many pixels of the figures' first colour, as in the PNGs
     img = np.asarray(Image.open(shot).convert("RGB")).astype(int)
@@ -108,6 +134,23 @@ def test_sweep_and_study_reports(which, sweep, study, tmp_path):
         assert "torque-step" in html and "baseline-pd" in html
     dom, console = render(out, tmp_path)
     assert f'data-figures-shown="{n}"' in dom and console == []
+    assert 'data-page-overflow="0"' in dom and 'data-tables-clipped="0"' in dom
+    # the numbers of the table are the summary's, in display units, the rank first and sorted
+    tab = pd.read_parquet(folder / ("summary.parquet" if which == "sweep" else "study.parquet"))
+    if which == "sweep":
+        table = html[html.index("<h2>Runs"):html.index("<h2>Figures")]
+        rows = re.findall(r"<tr>(.*?)</tr>", table)
+        assert "force err RMS [%]" in rows[0] and "e RMS [mrad]" in rows[0] and ">K_F<" in rows[0]
+        first = [re.findall(r"<td[^>]*>(.*?)</td>", r)[0] for r in rows[1:]]
+        want = [f"{v:.4g}" for v in sorted(tab["force_err_rms_pct"].dropna())]
+        assert first == want + ["-"] * int(tab["force_err_rms_pct"].isna().sum())
+        for v in tab["e_rms"].dropna():
+            assert f">{1e3 * v:.4g}<" in table
+    else:
+        assert "(in parentheses: the ratio to baseline-pd)" in html
+        sel = lambda s, c: tab[(tab.scenario == s) & (tab.controller == c)]["force_err_rms_pct"].iloc[0]
+        r = sel("torque-step", "headline") / sel("torque-step", "baseline-pd")
+        assert f"{sel('torque-step', 'headline'):.3g} ({r:.2g}x)" in html
 
 
 def test_report_bad_input(tmp_path):

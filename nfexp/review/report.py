@@ -18,7 +18,8 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from ..version import __version__
-from .figures import run_figures, study_figures, sweep_figures
+from ..runs.display import METRICS as DISPLAY, STUDY_DEFAULT, metric_label, metric_scale
+from .figures import figures_for, is_tuning, run_figures
 from .folders import METRIC_UNITS, ReviewError, RunFolder, TableFolder, kind_of
 
 REPORT = "report.html"
@@ -28,14 +29,15 @@ body { font-family: DejaVu Sans, Helvetica, Arial, sans-serif; margin: 24px auto
        color: #222; background: #fff; font-size: 14px; }
 h1 { font-size: 22px; margin-bottom: 4px; } h2 { font-size: 17px; margin-top: 28px; border-bottom: 1px solid #ddd; }
 .meta { color: #666; font-size: 12px; }
-table { border-collapse: collapse; font-size: 12px; margin: 8px 0; }
+table { border-collapse: collapse; font-size: 12px; margin: 8px 0; white-space: nowrap; }
 th, td { border: 1px solid #ddd; padding: 3px 8px; text-align: right; }
 th { background: #f3f3f3; } td.l, th.l { text-align: left; }
 .status-ok { color: #1a7f37; font-weight: bold; } .status-bad { color: #c62828; font-weight: bold; }
-figure { margin: 16px 0; } figure img { max-width: 100%; border: 1px solid #eee; }
+figure { margin: 16px 0; } figure img { width: 100%; height: auto; box-sizing: border-box; border: 1px solid #eee; }
 figcaption { font-size: 12px; color: #555; }
 pre { background: #f7f7f7; padding: 8px; font-size: 11px; overflow-x: auto; max-height: 480px; }
-.scroll { overflow-x: auto; max-height: 520px; }
+.scroll { overflow-x: auto; max-width: 100%; }
+h3 { font-size: 14px; margin: 14px 0 4px; }
 """
 
 _CHECK = """<script>
@@ -44,6 +46,13 @@ addEventListener("load", function () {
   var shown = imgs.filter(function (i) { return i.complete && i.naturalWidth > 0; });
   document.body.setAttribute("data-figures-shown", String(shown.length));
   if (shown.length !== imgs.length) { console.error("report: " + (imgs.length - shown.length) + " figure(s) not shown"); }
+  var root = document.documentElement;
+  document.body.setAttribute("data-page-overflow", String(root.scrollWidth > root.clientWidth ? 1 : 0));
+  var clipped = Array.prototype.filter.call(document.querySelectorAll("table"), function (t) {
+    var box = t.closest(".scroll") || t.parentElement;
+    return !t.closest(".scroll") && t.scrollWidth > box.clientWidth + 1;
+  });
+  document.body.setAttribute("data-tables-clipped", String(clipped.length));
 });
 </script>"""
 
@@ -55,7 +64,11 @@ CAPTIONS = {
     "arm_path": "The arm on the constraint: poses at evenly spaced times (fainter earlier), the tip's path and "
                 "the desired path.",
     "heatmap": "Each metric over the 2-D grid of swept parameters.",
-    "study_bars": "Metrics per scenario (groups) and controller (bars).",
+    "study_bars": "Each controller's metric relative to the baseline's under the same scenario (the ratios of "
+                  "study.md), on a log axis; the baseline at 1.",
+    "tune_history": "The objective of every trial (feasible or not) and the best feasible so far.",
+    "tune_importance": "Optuna's parameter importances (fANOVA).",
+    "tune_best": "The best feasible trial: each parameter's value and its place in the searched range.",
 }
 
 
@@ -63,7 +76,7 @@ def _png(fig) -> str:
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    fig.savefig(buf, format="png", dpi=160)          # at least the page's width: shown at full width
     plt.close(fig)
     return base64.b64encode(buf.getvalue()).decode("ascii")
 
@@ -83,26 +96,91 @@ def _status(s: str) -> str:
     return f'<span class="{cls}">{html.escape(str(s))}</span>'
 
 
+def _shown(k: str, v):
+    """A metric's value in its display unit (mrad, %, N m: as the CLI and the figures show it)."""
+    if isinstance(v, (int, float)) and not isinstance(v, bool) and k in DISPLAY:
+        return v * metric_scale(k)
+    return v
+
+
 def _metrics_table(m: dict) -> str:
-    rows = "".join(f'<tr><td class="l">{html.escape(k)}</td><td>{_fmt(v)}</td>'
-                   f'<td class="l">{html.escape(METRIC_UNITS.get(k, ""))}</td></tr>' for k, v in m.items())
+    rows = "".join(f'<tr><td class="l">{html.escape(k)}</td><td>{_fmt(_shown(k, v))}</td>'
+                   f'<td class="l">{html.escape(DISPLAY[k][1] if k in DISPLAY else METRIC_UNITS.get(k, ""))}</td></tr>'
+                   for k, v in m.items())
     return f'<table><tr><th class="l">metric</th><th>value</th><th class="l">unit</th></tr>{rows}</table>'
 
 
-def _table(df) -> str:
-    cols = list(df.columns)
-    head = "".join(f'<th class="l">{html.escape(str(c))}</th>' for c in cols)
+def _cells_table(header: list[str], rows: list[list[str]], right: set) -> str:
+    head = "".join(f'<th class="{"" if i in right else "l"}">{html.escape(h)}</th>' for i, h in enumerate(header))
     body = []
-    for _, row in df.iterrows():
+    for r in rows:
         cells = []
-        for c in cols:
-            v = row[c]
-            if c == "status":
+        for i, (h, v) in enumerate(zip(header, r)):
+            if h == "status":
                 cells.append(f'<td class="l">{_status(v)}</td>')
             else:
-                cells.append(f'<td class="{"l" if isinstance(v, str) else ""}">{_fmt(v)}</td>')
+                cells.append(f'<td class="{"" if i in right else "l"}">{html.escape(v)}</td>')
         body.append("<tr>" + "".join(cells) + "</tr>")
     return f'<div class="scroll"><table><tr>{head}</tr>{"".join(body)}</table></div>'
+
+
+def runs_table(tf: TableFolder) -> str:
+    """Every run of a sweep, tuning or study folder, as the terminal shows the best: the rank metric
+    first and sorted (a tuning's feasible trials first), short names, every metric in its display
+    unit named in the header; a study by scenario and controller."""
+    from ..studies.tables import best_table, fmt
+
+    tab = tf.table
+    if tf.kind == "sweep":
+        rank = "objective" if is_tuning(tf) else str(tf.info.get("rank") or "force_err_rms_pct")
+        rank = rank if rank in tab.columns else (tf.metrics[0] if tf.metrics else None)
+        if rank is None:
+            return "<p>no metric in the table</p>"
+        header, rows, right = best_table(tab, rank, tf.axes, len(tab), [m for m in tf.metrics if m != rank], tf.info)
+        return _cells_table(header, rows, right)
+    metrics = [m for m in STUDY_DEFAULT if m in tf.metrics] + [m for m in tf.metrics if m not in STUDY_DEFAULT]
+    cols = ["scenario", "controller"] + metrics + [c for c in ("status", "message") if c in tab.columns]
+    header = [metric_label(c) if c in metrics else c for c in cols]
+    rows = [[fmt(_shown(c, r[c].item() if hasattr(r[c], "item") else r[c])) for c in cols] for _, r in tab.iterrows()]
+    return _cells_table(header, rows, {i for i, c in enumerate(cols) if c in metrics})
+
+
+def ratio_tables(tf: TableFolder) -> str:
+    """The ratio tables of study.md: per metric, scenarios x controllers, each value and its ratio to the baseline."""
+    from ..studies.disturb import pivots
+    from .figures import study_baseline
+
+    tab = tf.table
+    scen = list(dict.fromkeys(tab["scenario"].astype(str)))
+    ctrl = list(dict.fromkeys(tab["controller"].astype(str)))
+    base = study_baseline(tf, ctrl)
+    rows = [{k: (v.item() if hasattr(v, "item") else v) for k, v in r.items()} for r in tab.to_dict("records")]
+    for r in rows:
+        r["scenario"], r["controller"] = str(r["scenario"]), str(r["controller"])
+        r.setdefault("status", "ok")
+    parts = []
+    for title, header, body in pivots(rows, scen, ctrl, base):
+        parts.append(f"<h3>{html.escape(title)} (in parentheses: the ratio to {html.escape(base)})</h3>"
+                     + _cells_table(header, body, set(range(1, len(header)))))
+    return "".join(parts)
+
+
+def best_trial(tf: TableFolder) -> str:
+    """A tuning study's best feasible trial (its values and objective) and best.yaml."""
+    tab = tf.table
+    feas = tab[tab["feasible"].fillna(False).astype(bool)] if "feasible" in tab.columns else tab.head(0)
+    if not len(feas) or "objective" not in tab.columns:
+        return "<p>no feasible trial</p>"
+    b = feas.sort_values("objective", kind="stable").iloc[0]
+    facts = [("trial", b.get("trial")), ("objective", b.get("objective"))] + [(a, b.get(a)) for a in tf.axes] + [
+        (metric_label(m), _shown(m, b.get(m))) for m in ("force_err_rms_pct", "tip_err_rms_last", "effort_rms")
+        if m in tab.columns] + [("run", b.get("run_id"))]
+    info = "".join(f'<tr><td class="l">{html.escape(str(k))}</td><td>{_fmt(v.item() if hasattr(v, "item") else v)}'
+                   f'</td></tr>' for k, v in facts if v is not None)
+    y = tf.path / "best.yaml"
+    yml = f"<h3>best.yaml (run it with <code>nfexp run best.yaml</code>)</h3><pre>{html.escape(y.read_text())}</pre>" \
+        if y.exists() else ""
+    return f'<table id="best-trial">{info}</table>{yml}'
 
 
 def _figures(figs: dict) -> str:
@@ -141,19 +219,28 @@ def run_report(run: RunFolder) -> str:
 
 
 def table_report(tf: TableFolder) -> str:
-    figs = sweep_figures(tf) if tf.kind == "sweep" else study_figures(tf)
+    tuning = is_tuning(tf)
+    figs = figures_for([tf.path])
     tab = tf.table
     n_ok = int((tab["status"].astype(str) == "ok").sum()) if "status" in tab.columns else len(tab)
-    lead = (f"<p>{len(tab)} runs, {n_ok} ok"
+    kind = "tune" if tuning else tf.kind
+    noun = {"tune": "trials", "sweep": "runs", "study": "runs"}[kind]
+    lead = (f"<p>{len(tab)} {noun}, {n_ok} ok"
             + (f"; swept: {', '.join(html.escape(a) for a in tf.axes)}" if tf.kind == "sweep" else "")
             + "</p>")
     what = "summary.parquet" if tf.kind == "sweep" else "study.parquet"
     desc = json.dumps(tf.info, indent=2, default=str) if tf.info else "(none)"
-    body = (f"<h2>{'Sweep' if tf.kind == 'sweep' else 'Study'}</h2>{lead}"
-            f"<h2>Metrics ({what})</h2>{_table(tab)}"
+    extra = ""
+    if tuning:
+        extra = f"<h2>Best trial</h2>{best_trial(tf)}"
+    elif tf.kind == "study":
+        extra = f"<h2>Ratios to the baseline (study.md)</h2>{ratio_tables(tf)}"
+    title = {"tune": "Tuning study", "sweep": "Sweep", "study": "Study"}[kind]
+    body = (f"<h2>{title}</h2>{lead}{extra}"
+            f"<h2>{'Trials' if tuning else 'Runs'} ({what})</h2>{runs_table(tf)}"
             f"<h2>Figures</h2>{_figures(figs)}"
             f"<h2>Description ({'sweep' if tf.kind == 'sweep' else 'study'}.json)</h2><pre>{html.escape(desc)}</pre>")
-    return _page(f"nfexp {tf.kind}: {tf.name}", body)
+    return _page(f"nfexp {kind}: {tf.name}", body)
 
 
 def write_report(path: str | Path, out: str | Path | None = None) -> Path:

@@ -130,18 +130,28 @@ def _report_end(outcome, folder: Path, quiet: bool) -> None:
         typer.echo(escape(f"stopped: {outcome.reason}; resume to run the rest"), err=True)
 
 
-def _print_best(table, metric: str, columns: list[str], top: int, title: str) -> None:
+def _print_best(table, metric: str, columns: list[str], top: int, title: str, metrics=None, info=None) -> None:
     from rich.console import Console
 
-    from .sweep import best
-    from .tables import frame_cells, rich_table
+    from .tables import best_table, rich_table
 
-    b = best(table, metric, columns, top)
-    if not len(b):
+    header, rows, right = best_table(table, metric, columns, top, metrics, info)
+    if not rows:
         return
-    cols = list(b.columns)
-    Console().print(rich_table(title, cols, frame_cells(b, cols), right=set(range(len(cols))) - {cols.index("status")}
-                               - ({cols.index("run_id")} if "run_id" in cols else set())))
+    Console().print(rich_table(title, header, rows, right=right))
+
+
+def _metrics_option(metrics: Optional[str]) -> Optional[list]:
+    """``--metrics a,b``: the metrics of the table, each one of nfexp's (exit 2 otherwise)."""
+    from .spec import METRICS
+
+    if metrics is None:
+        return None
+    chosen = [m.strip() for m in metrics.split(",") if m.strip()]
+    bad = [m for m in chosen if m not in METRICS]
+    if not chosen or bad:
+        raise _bad([f"--metrics {metrics}: give metric names, each one of {', '.join(METRICS)}"])
+    return chosen
 
 
 def _on_event(quiet: bool):
@@ -163,7 +173,7 @@ def _options(jobs, dask, dask_files, fail_fast, force, stale_after):
                    stale_after=stale_after)
 
 
-def _status_cmd(folder: str, rank: Optional[str], top: int) -> None:
+def _status_cmd(folder: str, rank: Optional[str], top: int, metrics=None) -> None:
     from .sweep import status
 
     try:
@@ -183,7 +193,7 @@ def _status_cmd(folder: str, rank: Optional[str], top: int) -> None:
             if isinstance(a, (str, dict))] or \
         [c for c in ("scenario", "controller", "trial") if c in tab.columns]
     if len(tab) and metric in tab.columns:
-        _print_best(tab, metric, cols, top, f"best {min(top, len(tab))} by {metric}")
+        _print_best(tab, metric, cols, top, f"best {min(top, len(tab))} by {metric}", metrics, info)
     elif len(tab):
         typer.echo(escape(f"no column {metric} in the table"))
 
@@ -209,6 +219,9 @@ def sweep_cmd(
         rank: Optional[str] = typer.Option(None, "--rank", metavar="METRIC", help="rank the best runs by this metric "
                                            "(default: the file's rank, force_err_rms_pct)"),
         top: int = typer.Option(10, "--top", min=0, metavar="N", help="rows of the table of best runs"),
+        metrics: Optional[str] = typer.Option(None, "--metrics", metavar="M1,M2,...",
+                                              help="the metrics of the table besides the rank (default: force error, "
+                                                   "tip error, effort)"),
         status_dir: Optional[str] = typer.Option(None, "--status", metavar="DIR",
                                                  help="show the progress and best runs of the study in DIR (it may run elsewhere)"),
         stale_after: float = typer.Option(3600.0, "--stale-after", metavar="SECONDS", min=0.0,
@@ -224,8 +237,9 @@ def sweep_cmd(
     if status_dir is not None:
         if file or param or resume:
             raise _bad(["--status DIR: give no sweep file, -p or --resume with it"])
-        _status_cmd(status_dir, rank, top)
+        _status_cmd(status_dir, rank, top, _metrics_option(metrics))
         return
+    shown = _metrics_option(metrics)
     if rank is not None and rank not in METRICS:
         raise _bad([f"--rank {rank!r}: one of {', '.join(METRICS)}"])
     opts = _options(jobs, dask, dask_files, fail_fast, force, stale_after)
@@ -265,7 +279,7 @@ def sweep_cmd(
         from .store import StudyFolder
 
         _print_best(StudyFolder(folder, "sweep").read_table(), metric, sw.label_columns, top,
-                    f"best {min(top, outcome.counts.finished)} by {metric}")
+                    f"best {min(top, outcome.counts.finished)} by {metric}", shown)
     raise typer.Exit(_exit_code(outcome, signals))
 
 
@@ -377,6 +391,9 @@ def tune_cmd(
         stale_after: float = typer.Option(3600.0, "--stale-after", metavar="SECONDS", min=0.0,
                                           help="a run another host says is running is taken as killed after this long"),
         top: int = typer.Option(10, "--top", min=0, metavar="N", help="rows of the table of best trials"),
+        metrics: Optional[str] = typer.Option(None, "--metrics", metavar="M1,M2,...",
+                                              help="the metrics of the table besides the objective (default: force "
+                                                   "error, tip error, effort)"),
         dry_run: bool = typer.Option(False, "--dry-run", help="check the file (each parameter at both ends); run nothing"),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="print only the study folder")):
     """Search gains and rates with Optuna (TPE, persistent in the folder's optuna.db): every trial
@@ -387,8 +404,9 @@ def tune_cmd(
     if status_dir is not None:
         if file:
             raise _bad(["--status DIR: give no tuning file with it"])
-        _status_cmd(status_dir, "objective", top)
+        _status_cmd(status_dir, "objective", top, _metrics_option(metrics))
         return
+    shown = _metrics_option(metrics)
     if file is None:
         raise _bad(["give a tuning file (or --status DIR)"])
     opts = _options(jobs, dask, dask_files, False, force, stale_after)
@@ -415,8 +433,9 @@ def tune_cmd(
             typer.echo(escape(f"best: trial {best['trial']}, objective {best['objective']:.6g} "
                               f"({', '.join(f'{c} = {best[c]!r}' for c in tn.columns)}); {folder / 'best.yaml'}"))
         if top:
-            _print_best(StudyFolder(folder, "tune").read_table(), "objective", ["trial"] + tn.columns, top,
-                        f"best {min(top, len(rows))} trials")
+            store = StudyFolder(folder, "tune")
+            _print_best(store.read_table(), "objective", tn.columns, top, f"best {min(top, len(rows))} trials", shown,
+                        store.info() or {})
     raise typer.Exit(_exit_code(outcome, signals))
 
 
