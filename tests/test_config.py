@@ -349,3 +349,27 @@ def test_markdown_rows_are_well_formed():
 def test_json_schema_is_json():
     s = json.loads(json.dumps(Experiment.model_json_schema()))
     assert s["type"] == "object" and "controller" in s["properties"]
+
+
+@pytest.mark.parametrize("text,sets,want", [
+    ("name: x\ncontroler: {}\n", [], "controler = {}: unknown key (did you mean controller?)"),
+    ("name: x\ncontroller:\n  gains: {K_FF: 1}\n", [], "unknown key (did you mean controller.gains.K_F?)"),
+    ("disturbances:\n  - {type: torque_step, joint: 1, t_strat: 1.0, amplitude: 0.5}\n", [],
+     "disturbances[0].t_strat = 1.0: unknown key (did you mean disturbances[0].t_start?)"),
+    ("name: x\n", ["simulation.t_ed=3"], "--set simulation.t_ed: simulation.t_ed = 3: no such setting (did you mean simulation.t_end?)"),
+    ("name: x\n", ["contrller.gains.K_F=1"], "no such setting (did you mean controller?)"),
+    ("name: x\n", ["disturbances=[{type: payload, t: 1, mas: 0.1}]"], "(did you mean disturbances[0].mass?)"),
+])
+def test_did_you_mean(tmp_path, text, sets, want):
+    """An unknown key close to a known one (difflib, against the schema's keys at that place) is named."""
+    f = tmp_path / "e.yaml"
+    f.write_text(text)
+    msgs = problems(path=f, sets=sets)
+    assert any(want in m for m in msgs), msgs
+
+
+def test_no_suggestion_for_a_key_like_none(tmp_path):
+    f = tmp_path / "e.yaml"
+    f.write_text("name: x\ncontroller:\n  gains: {zzzz: 1}\n")
+    (msg,) = problems(path=f)
+    assert msg.endswith("unknown key"), msg

@@ -66,7 +66,7 @@ class Locator:
         if key is not None:
             src, line = "--set " + sp[key][0], None
             if unknown_key:
-                reason = "no such setting"
+                reason = "no such setting" + reason[len("unknown key"):]       # keeps a "did you mean"
         return ConfigProblem(path, value, reason, line, src)
 
 
@@ -104,7 +104,7 @@ def _entries(err: ValidationError, data: Any) -> list[tuple]:
         elif isinstance(value, Surprise):
             value, reason = value.text, value.reason
         elif e["type"] == "extra_forbidden":
-            reason, kind = "unknown key", "unknown"
+            reason, kind = "unknown key" + did_you_mean(loc, data), "unknown"
             value = _lookup(data, loc)
         elif e["type"] == "missing":
             value = MISSING
@@ -119,6 +119,55 @@ def _entries(err: ValidationError, data: Any) -> list[tuple]:
             value = MISSING  # whole-section validators: the section is not a useful 'value'
         out.append((loc, value, reason, kind, ()))
     return out
+
+
+def _keys_at(tp, loc: tuple, data: Any) -> list[str]:
+    """The keys the schema allows in the section at ``loc`` of type ``tp`` (an item of a tagged list
+    by its ``type``; every member's keys where the type is not known)."""
+    import types
+    import typing
+
+    from pydantic import BaseModel
+
+    def members(t):
+        o = typing.get_origin(t)
+        if o is typing.Annotated:
+            return members(typing.get_args(t)[0])
+        if o in (typing.Union, types.UnionType):
+            return [m for a in typing.get_args(t) for m in members(a)]
+        return [t]
+
+    cur = [tp]
+    for i, part in enumerate(loc):
+        nxt = []
+        for t in (m for c in cur for m in members(c)):
+            if isinstance(part, int) and typing.get_origin(t) in (list, tuple) and typing.get_args(t):
+                nxt.append(typing.get_args(t)[0])
+            elif isinstance(part, str) and isinstance(t, type) and issubclass(t, BaseModel) and part in t.model_fields:
+                nxt.append(t.model_fields[part].annotation)
+            elif isinstance(part, str) and typing.get_origin(t) is dict:
+                nxt.append(typing.get_args(t)[1])
+        cur = nxt
+    models = [m for c in cur for m in members(c) if isinstance(m, type) and issubclass(m, BaseModel)]
+    here = _lookup(data, loc) if data is not None else None
+    tag = here.get("type") if isinstance(here, dict) else None
+    if tag is not None:
+        tagged = [m for m in models if "type" in m.model_fields
+                  and tag in (typing.get_args(m.model_fields["type"].annotation) or (m.model_fields["type"].default,))]
+        models = tagged or models
+    return list(dict.fromkeys(k for m in models for k in m.model_fields))
+
+
+def did_you_mean(loc: tuple, data: Any = None) -> str:
+    """`` (did you mean controller.gains.K_F?)`` for a key that is close to one the schema has; '' otherwise."""
+    import difflib
+
+    if not loc or not isinstance(loc[-1], str):
+        return ""
+    keys = _keys_at(Experiment, tuple(loc[:-1]), data)
+    close = difflib.get_close_matches(loc[-1], keys, n=1, cutoff=0.6) or \
+        [k for k in keys if k.lower() == loc[-1].lower()]
+    return f" (did you mean {fmt_loc(tuple(loc[:-1]) + (close[0],))}?)" if close else ""
 
 
 def problems_from_validation(err: ValidationError, data: Any, lines: dict, source: str,
@@ -220,7 +269,8 @@ def apply_sets(data: dict, sets: list[tuple[tuple, Any, str]]) -> list[ConfigPro
     known_sections = set(Experiment.model_fields)
     for parts, val, key in sets:
         if parts[0] not in known_sections:
-            probs.append(ConfigProblem(key, val, f"no such setting (top-level keys: {', '.join(sorted(known_sections))})", source="--set"))
+            hint = did_you_mean(parts[:1]) or f" (top-level keys: {', '.join(sorted(known_sections))})"
+            probs.append(ConfigProblem(key, val, f"no such setting{hint}", source="--set"))
             continue
         cur, problem = data, None
         for i, part in enumerate(parts):
