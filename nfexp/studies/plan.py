@@ -136,7 +136,8 @@ def build_runs(base: Base, fixed: list[str], points, blames: dict[str, Blame], n
         except ConfigError as err:
             for p in err.problems:
                 # an unknown setting is one problem whatever the value; a bad value one per value
-                key = (p.source, p.line, p.path, p.reason) if p.reason in PATH_PROBLEMS else str(p)
+                key = ((p.source, p.line, p.path, p.reason) if p.reason.startswith(PATH_PROBLEMS)   # (did you mean)
+                       else str(p))
                 problems.setdefault(key, p)
             continue
         if not problems:
