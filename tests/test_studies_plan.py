@@ -233,6 +233,8 @@ BAD_QUICK = [
     (["-p", "controller.gains.K_F=1", "--rank", "speed"], "--rank 'speed'"),
     (["-p", "controller.gains.K_F=1", "--jobs", "0"], "--jobs 0"),
     (["-p", "controller.gains.K_F=1", "--repeats", "0"], "--repeats"),
+    (["-z", "controller.gains.K_F=1,2", "-z", "controller.gains.Lambda=1,2,3"], "the -z lists must have the same length"),
+    (["-z", "controller.gains.K_X=1,2"], "-z controller.gains.K_X=1,2: controller.gains.K_X = 1: no such setting"),
 ]
 
 
@@ -389,3 +391,15 @@ def test_a_file_of_another_kind_gets_a_hint(tmp_path, cmd, needle):
 def test_a_control_character_is_one_error_line_not_a_crash(tmp_path, args):
     lines = assert_bad(invoke(*args, "--out", tmp_path / "o"), tmp_path / "o")
     assert "unacceptable character #x001b" in lines[0] and "\x1b" not in lines[0] and "\\x1b" in lines[0]
+
+
+def test_quick_zip_axis_advances_its_lists_together():
+    """-z items are one zip axis: run i takes the i-th value of each list (after the -p grid axes)."""
+    from nfexp.studies.sweep import load_quick
+
+    sw = load_quick(HEADLINE, ["controller.adaptation.F_W=10,20"], None, [],
+                    zips=["controller.gains.K_F=0.5,1", "controller.gains.Lambda=2,5"])
+    got = [(json.loads(r.config)["controller"]["adaptation"]["F_W"], json.loads(r.config)["controller"]["gains"]["K_F"],
+            json.loads(r.config)["controller"]["gains"]["Lambda"]) for r in sw.runs]
+    assert got == [(10, 0.5, 2), (10, 1, 5), (20, 0.5, 2), (20, 1, 5)]
+    assert sw.label_columns == ["controller.adaptation.F_W", "controller.gains.K_F", "controller.gains.Lambda"]

@@ -204,6 +204,9 @@ def sweep_cmd(
         param: Optional[List[str]] = typer.Option(None, "-p", "--param", metavar="PATH=VALUES",
                                                   help="a grid axis: values a,b,c (YAML) or linspace(a,b,n), "
                                                        "logspace(a,b,n), geomspace(a,b,n), range(a,b[,step]); repeatable"),
+        zip_: Optional[List[str]] = typer.Option(None, "-z", "--zip", metavar="PATH=VALUES",
+                                                 help="quick form: the -z lists are one zip axis, advanced together "
+                                                      "(equal lengths; values as -p); repeatable"),
         repeats: Optional[int] = typer.Option(None, "--repeats", metavar="N",
                                               help="quick form: N repeats with seeds derived from the base seed"),
         set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
@@ -235,7 +238,7 @@ def sweep_cmd(
     from .sweep import default_folder, from_definition, load_quick, run_sweep
 
     if status_dir is not None:
-        if file or param or resume:
+        if file or param or zip_ or resume:
             raise _bad(["--status DIR: give no sweep file, -p or --resume with it"])
         _status_cmd(status_dir, rank, top, _metrics_option(metrics))
         return
@@ -259,8 +262,8 @@ def sweep_cmd(
                 raise _bad(["give a sweep file, or a base experiment with -p PATH=VALUES (or --status DIR, --resume DIR)"])
             checking = _Checking(_show_progress(quiet))
             try:
-                if param or repeats is not None:
-                    sw = load_quick(Path(file), param or [], repeats, set_ or [], progress=checking)
+                if param or zip_ or repeats is not None:
+                    sw = load_quick(Path(file), param or [], repeats, set_ or [], progress=checking, zips=zip_ or [])
                 else:
                     sw = _load_sweep_or_explain(Path(file), set_ or [], progress=checking)
             finally:

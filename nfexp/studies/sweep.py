@@ -156,13 +156,13 @@ def load_sweep_file(path: Path, extra_sets: list[str] | None = None, shown: str 
     return sw
 
 
-def quick_axes(params: list[str]) -> tuple[list[GridAxis], list[ConfigProblem]]:
+def quick_axes(params: list[str], flag: str = "-p") -> tuple[list[GridAxis], list[ConfigProblem]]:
     """``-p PATH=VALUES`` items as grid axes (VALUES: ``a,b,c`` parsed as YAML, or an expression)."""
     import re
 
     axes, problems = [], []
     for item in params:
-        src = f"-p {item}"
+        src = f"{flag} {item}"
         if "=" not in item:
             problems.append(Note(src, "expected PATH=VALUES (e.g. controller.gains.K_F=0.5,1,2 "
                                       "or controller.adaptation.F_W=logspace(0,2,5))"))
@@ -200,9 +200,23 @@ def quick_axes(params: list[str]) -> tuple[list[GridAxis], list[ConfigProblem]]:
 
 
 def load_quick(base_file: Path, params: list[str], repeats: int | None = None, extra_sets: list[str] | None = None,
-               name: str | None = None, progress=None) -> Sweep:
-    """The quick form: the base experiment and ``-p`` grid axes (and ``--repeats``)."""
+               name: str | None = None, progress=None, zips: list[str] | None = None) -> Sweep:
+    """The quick form: the base experiment and ``-p`` grid axes (and ``--repeats``); the ``-z``
+    items make one zip axis (their lists advanced together, after the grid axes)."""
+    from .spec import ZipAxis, ZipMember
+
     axes, problems = quick_axes(params)
+    zips = zips or []
+    if zips:
+        members, zprobs = quick_axes(zips, "-z")
+        problems += zprobs
+        lengths = {len(m.values) if isinstance(m.values, list) else None for m in members}
+        if members and not zprobs:
+            if len(lengths) > 1:
+                problems.append(Note("-z", "the -z lists must have the same length (they are advanced together)",
+                                     ", ".join(f"{m.path}: {len(m.values)}" for m in members)))
+            else:
+                axes.append(ZipAxis(type="zip", axes=[ZipMember(path=m.path, values=m.values) for m in members]))
     if repeats is not None:
         if repeats < 1:
             problems.append(Note("--repeats", "must be at least 1", repeats))
@@ -218,7 +232,8 @@ def load_quick(base_file: Path, params: list[str], repeats: int | None = None, e
         raise ConfigError([Note(str(base_file), "no axes: give -p PATH=VALUES (repeatable), or a sweep file")])
     spec = SweepSpec.model_construct(name=None, description="", base=str(base_file), set=[], axes=axes,
                                      rank="force_err_rms_pct")
-    srcs = [f"-p {p}" for p in params] + (["--repeats"] if repeats is not None else [])
+    srcs = [f"-p {p}" for p in params] + (["-z " + " -z ".join(zips)] if zips else []) + (
+        ["--repeats"] if repeats is not None else [])
     sw = _build(spec, base, {}, lambda i, j=0: Blame(srcs[i] if i < len(srcs) else "-p"), "command line",
                 extra_sets or [], progress=progress)
     if name is None:
