@@ -187,3 +187,35 @@ def test_bad_tuning_files_exit_2(tmp_path, change, needle):
     assert lines and all(ln.startswith("error: ") for ln in lines) and needle in lines[0], lines
     assert not (tmp_path / "o").exists()
     assert "Traceback" not in r.output
+
+
+def test_the_quick_form_needs_no_file():
+    """nfexp tune BASE -p PATH=FORM: the forms map to the tuning file's parameters."""
+    from conftest import EXPERIMENTS
+    from nfexp.studies.tune import load_quick_tune
+
+    tn = load_quick_tune(EXPERIMENTS / "headline.yaml", ["controller.gains.K_F=uniform(0,2)",
+                                                         "controller.adaptation.F_W=loguniform(1,100)",
+                                                         "controller.robust.K_z=int(0,3)",
+                                                         "controller.compensator.type=choice(none,neuro_fuzzy)"], [], 7)
+    p = {q.column: q for q in tn.spec.params}
+    assert (p["controller.gains.K_F"].low, p["controller.gains.K_F"].high, p["controller.gains.K_F"].scale) == (0, 2, "uniform")
+    assert p["controller.adaptation.F_W"].scale == "log" and p["controller.robust.K_z"].integer
+    assert p["controller.compensator.type"].choices == ["none", "neuro_fuzzy"]
+    assert tn.spec.trials == 7 and tn.spec.objective == {"force_err_rms_pct": 1.0} and tn.spec.require_ok
+    assert tn.name.startswith("headline-tune-")
+
+
+@pytest.mark.parametrize("item,needle", [
+    ("controller.gains.K_F=gauss(1)", "expected PATH=FORM"),
+    ("controller.gains.K_F=uniform(1)", "uniform(a, b) takes two numbers"),
+    ("controller.gains.K_F=uniform(-1,2)", "-p controller.gains.K_F=uniform(-1,2): controller.gains.K_F = -1.0"),
+    ("controller.gains.K_X=uniform(0,1)", "no such setting (did you mean controller.gains.K_F?)"),
+    ("controller.gains.K_F=loguniform(0,2)", "log needs low > 0"),
+])
+def test_bad_quick_tuning_exit_2(tmp_path, item, needle):
+    from conftest import EXPERIMENTS
+
+    r = CliRunner().invoke(app, ["tune", str(EXPERIMENTS / "headline.yaml"), "-p", item, "--out", str(tmp_path / "t")])
+    assert r.exit_code == 2 and needle in r.stderr, r.output
+    assert not (tmp_path / "t").exists()

@@ -380,7 +380,11 @@ def disturb_cmd(
 
 
 def tune_cmd(
-        file: Optional[str] = typer.Argument(None, metavar="TUNE.yaml", help="a tuning file"),
+        file: Optional[str] = typer.Argument(None, metavar="TUNE.yaml|EXPERIMENT.yaml",
+                                             help="a tuning file, or with -p a base experiment"),
+        param: Optional[List[str]] = typer.Option(None, "-p", "--param", metavar="PATH=FORM",
+                                                  help="quick form: a searched parameter, FORM one of uniform(a,b), "
+                                                       "loguniform(a,b), int(a,b), choice(a,b,...); repeatable"),
         trials: Optional[int] = typer.Option(None, "--trials", metavar="N", min=1,
                                              help="finished trials to reach (default: the file's)"),
         set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
@@ -402,10 +406,10 @@ def tune_cmd(
     """Search gains and rates with Optuna (TPE, persistent in the folder's optuna.db): every trial
     an ordinary run; best.yaml is the best feasible trial as a ready experiment."""
     from ..config import ConfigError
-    from .tune import load_tune, run_tune
+    from .tune import load_quick_tune, load_tune, run_tune
 
     if status_dir is not None:
-        if file:
+        if file or param:
             raise _bad(["--status DIR: give no tuning file with it"])
         _status_cmd(status_dir, "objective", top, _metrics_option(metrics))
         return
@@ -414,7 +418,7 @@ def tune_cmd(
         raise _bad(["give a tuning file (or --status DIR)"])
     opts = _options(jobs, dask, dask_files, False, force, stale_after)
     try:
-        tn = load_tune(Path(file), set_ or [], trials)
+        tn = load_quick_tune(Path(file), param, set_ or [], trials) if param else load_tune(Path(file), set_ or [], trials)
     except ConfigError as err:
         raise _bad([str(p) for p in err.problems])
     from json import loads

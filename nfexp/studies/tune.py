@@ -24,9 +24,9 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..config.errors import ConfigError, ConfigProblem
+from ..config.errors import MISSING, ConfigError, ConfigProblem
 from .expand import set_item
-from .plan import Base, Blame, RunSpec, check_overlaps, line_of, loop_mode, parse_set_key, read_spec, run_id
+from .plan import Base, Blame, Note, RunSpec, check_overlaps, line_of, loop_mode, parse_set_key, read_spec, run_id
 from .spec import TuneSpec
 
 
@@ -86,24 +86,98 @@ def load_tune(path: Path, extra_sets: list[str] | None = None, trials: int | Non
     except ConfigError as err:
         raise ConfigError([ConfigProblem("base", spec.base, p.reason, line_of(r.lines, ("base",)), src)
                            for p in err.problems]) from None
+    return _checked(spec, base, r.lines, src, extra_sets, spec.name or path.stem)
+
+
+#: the quick form's distributions: -p PATH=uniform(a,b) | loguniform(a,b) | int(a,b) | choice(a,b,...)
+QUICK_FORMS = "uniform(a,b), loguniform(a,b), int(a,b) or choice(a,b,...)"
+
+
+def quick_params(items: list[str]) -> tuple[list[dict], list[ConfigProblem]]:
+    """``-p PATH=FORM`` items as tuning parameters (:data:`QUICK_FORMS`)."""
+    import re
+
+    from ..config.yamlread import parse_value
+    from .spec import PATH_RE, split_values
+
+    out, problems = [], []
+    for item in items:
+        src = f"-p {item}"
+        key, _, raw = (s.strip() for s in item.partition("="))
+        m = re.fullmatch(r"(uniform|loguniform|int|choice)\s*\((.*)\)", raw)
+        if not _ or not re.fullmatch(PATH_RE, key) or m is None:
+            problems.append(ConfigProblem(key or item, raw or MISSING, f"expected PATH=FORM with FORM one of {QUICK_FORMS}",
+                                          source=src))
+            continue
+        form, args = m.group(1), [parse_value(a) for a in split_values(m.group(2))]
+        if form == "choice":
+            if not args:
+                problems.append(ConfigProblem(key, raw, "choice(...) needs at least one value", source=src))
+                continue
+            out.append({"path": key, "choices": args})
+            continue
+        if len(args) != 2 or not all(isinstance(a, (int, float)) and not isinstance(a, bool) for a in args):
+            problems.append(ConfigProblem(key, raw, f"{form}(a, b) takes two numbers", source=src))
+            continue
+        out.append({"path": key, "low": float(args[0]), "high": float(args[1]),
+                    "scale": "log" if form == "loguniform" else "uniform", "integer": form == "int"})
+    return out, problems
+
+
+def load_quick_tune(base_file: Path, items: list[str], extra_sets: list[str] | None = None,
+                    trials: int | None = None) -> Tuning:
+    """The quick form: a base experiment and ``-p PATH=FORM`` parameters, the default objective
+    (force error RMS) and constraints (the run ends ok); checked as a tuning file is."""
+    from pydantic import ValidationError
+
+    from ..config.loader import problems_from_validation
+
+    params, problems = quick_params(items)
+    try:
+        base = Base.read(Path(base_file), str(base_file))
+    except ConfigError as err:
+        raise ConfigError(problems + err.problems) from None
+    if problems:
+        raise ConfigError(problems)
+    if not params:
+        raise ConfigError([Note(str(base_file), f"no parameters: give -p PATH=FORM ({QUICK_FORMS}), or a tuning file")])
+    data = {"base": str(base_file), "params": params, **({"trials": trials} if trials is not None else {})}
+    try:
+        spec = TuneSpec.model_validate(data)
+    except ValidationError as err:
+        raise ConfigError([ConfigProblem(p.path, p.value, p.reason, None, f"-p {items[int(p.path.split('[')[1].split(']')[0])]}"
+                                         if p.path.startswith("params[") else "-p")
+                           for p in problems_from_validation(err, data, {}, "-p", {})]) from None
+    digest = hashlib.sha256(json.dumps([data["params"], extra_sets or []], sort_keys=True).encode()).hexdigest()[:8]
+    exp0, _ = base.prepare(list(extra_sets or []), {})
+    return _checked(spec, base, {}, "-p", extra_sets, f"{exp0.name}-tune-{digest}",
+                    [f"-p {i}" for i in items])
+
+
+def _checked(spec: TuneSpec, base: Base, lines: dict, src: str, extra_sets, name: str,
+             param_srcs: list[str] | None = None) -> Tuning:
+    """The tuning of a validated spec, checked: the base with the fixed overrides, and each
+    parameter at both ends of its range (or at each choice) on that base."""
+    r_lines = lines
+    psrc = (lambda i: param_srcs[i]) if param_srcs else (lambda i: src)
     fixed = list(spec.set) + list(extra_sets or [])
-    blames = {parse_set_key(s): Blame(src, line_of(r.lines, ("set", i)), f"set[{i}]") for i, s in enumerate(spec.set)}
-    targets = [(parse_set_key(s), src, line_of(r.lines, ("set", i)), f"set[{i}]") for i, s in enumerate(spec.set)]
+    blames = {parse_set_key(s): Blame(src, line_of(r_lines, ("set", i)), f"set[{i}]") for i, s in enumerate(spec.set)}
+    targets = [(parse_set_key(s), src, line_of(r_lines, ("set", i)), f"set[{i}]") for i, s in enumerate(spec.set)]
     targets += [(parse_set_key(s), f"--set {parse_set_key(s)}", None, "--set") for s in extra_sets or []]
     for i, p in enumerate(spec.params):
-        targets += [(q, src, line_of(r.lines, ("params", i)), f"params[{i}]") for q in p.paths]
+        targets += [(q, psrc(i), line_of(r_lines, ("params", i)), f"params[{i}]") for q in p.paths]
     problems = check_overlaps(targets)
     names = [p.column for p in spec.params]
     for i, n in enumerate(names):
         if n in names[:i]:
             problems.append(ConfigProblem(f"params[{i}]", n, "the column name is used twice: give one a name",
-                                          line_of(r.lines, ("params", i)), src))
+                                          line_of(r_lines, ("params", i)), psrc(i)))
     if problems:
         raise ConfigError(problems)
     exp0, _ = base.prepare(fixed, blames)
     d0 = exp0.model_dump(mode="json")
     for i, p in enumerate(spec.params):
-        b = Blame(src, line_of(r.lines, ("params", i)), f"params[{i}]")
+        b = Blame(psrc(i), line_of(r_lines, ("params", i)), f"params[{i}]")
         ends = p.choices if p.choices is not None else (
             [math.ceil(p.low), math.floor(p.high)] if p.integer else [p.low, p.high])
         for v in ends:
@@ -115,7 +189,7 @@ def load_tune(path: Path, extra_sets: list[str] | None = None, trials: int | Non
     if problems:
         raise ConfigError(list({str(p): p for p in problems}.values()))
     base_values = {p.column: _lookup(d0, p.paths[0]) for p in spec.params}
-    return Tuning(spec.name or path.stem, spec.description, base, fixed, spec, src, base_values, run_id(exp0))
+    return Tuning(name, spec.description, base, fixed, spec, src, base_values, run_id(exp0))
 
 
 #: what Optuna is told for a finished run whose metrics cannot give the objective (it is infeasible too)
