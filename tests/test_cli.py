@@ -33,7 +33,7 @@ def invoke(*args):
 
 
 def run_folders(out: Path) -> list[Path]:
-    return sorted(p.parent for p in out.glob("*/*/run.json"))
+    return sorted(p.parent for p in out.glob("*/*/run.json") if not p.parent.is_symlink())    # not the latest link
 
 
 def assert_bad_input(result, out: Path | None = None, n: int = 1) -> list[str]:
@@ -353,3 +353,33 @@ def test_set_reaches_a_section_the_file_leaves_out(tmp_path):
     rec = json.loads((folder / "run.json").read_text())
     assert rec["nominal_lumped"]["a1"] != rec["lumped"]["a1"]        # m2 l1^2 believed with l1 = 0.42
     assert rec["nominal_lumped"]["a4"] == rec["lumped"]["a4"]
+
+
+def test_latest_link_and_last(tmp_path, monkeypatch):
+    """Each experiment's results folder has a latest link to its newest run; plot and report --last use it."""
+    out = tmp_path / "res"
+    made = []
+    for t_end in (0.3, 0.4):
+        r = invoke("run", HEADLINE, "--out", out, "-q", "--set", f"simulation.t_end={t_end}")
+        assert r.exit_code == 0, r.output
+        made.append(Path(r.stdout.strip()))
+    first, second = made
+    assert sorted(run_folders(out)) == sorted(made)
+    link = out / "headline" / "latest"
+    assert link.is_symlink() and link.resolve() == second.resolve() and not Path(link.readlink()).is_absolute()
+    r = invoke("plot", "--last", out, "-o", tmp_path / "f")
+    assert r.exit_code == 0 and len(r.stdout.split()) == 4, r.output
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "results").symlink_to(out)
+    r = invoke("report", "--last", "-o", tmp_path / "r.html")
+    assert r.exit_code == 0, r.output
+    assert second.name in (tmp_path / "r.html").read_text() and first.name not in (tmp_path / "r.html").read_text()
+    # a user's own file called latest is never replaced
+    (out / "other").mkdir()
+    (out / "other" / "latest").write_text("mine")
+    from nfexp.runs.folder import new_run_folder
+
+    new_run_folder(out, "other")
+    assert (out / "other" / "latest").read_text() == "mine"
+    r = invoke("plot", "--last", tmp_path / "nowhere")
+    assert r.exit_code == 2 and r.stderr.startswith("error: --last: no run found"), r.output

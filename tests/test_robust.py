@@ -30,7 +30,7 @@ def _strict_json(path: Path) -> dict:
 
 
 def _folder(out: Path) -> Path:
-    (f,) = [p.parent for p in out.glob("*/*/run.json")]
+    (f,) = [p.parent for p in out.glob("*/*/run.json") if not p.parent.is_symlink()]     # not the latest link
     return f
 
 

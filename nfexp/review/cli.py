@@ -110,22 +110,39 @@ def screenshot_cmd(path: str = typer.Argument(..., metavar="RUN_DIR|RRD", help="
         raise _fail(err)
 
 
-def plot_cmd(paths: List[str] = typer.Argument(..., metavar="RUN_DIR...|SWEEP_DIR|STUDY_DIR",
-                                               help="one run, several runs (overlaid), one sweep or one study"),
+def _last(paths, last: bool) -> list:
+    """``--last``: the latest run of the places given (experiment or results folders; default results)."""
+    from .folders import latest_run
+
+    if not last:
+        if not paths:
+            raise _fail(ReviewError("give a folder, or --last for the latest run"))
+        return paths
+    try:
+        return [str(latest_run([Path(p) for p in paths or []]))]
+    except ReviewError as err:
+        raise _fail(err)
+
+
+def plot_cmd(paths: Optional[List[str]] = typer.Argument(None, metavar="RUN_DIR...|SWEEP_DIR|STUDY_DIR",
+                                                         help="one run, several runs (overlaid), one sweep or one "
+                                                              "study; with --last: where to look"),
              out: Optional[str] = typer.Option(None, "-o", "--out", metavar="DIR",
                                                help="output folder (default: FOLDER/figures for one folder, "
                                                     "./figures for several)"),
              fmt: str = typer.Option("png", "--format", metavar="png|pdf|svg", help="file format"),
              metrics: Optional[str] = typer.Option(None, "--metrics", metavar="M1,M2,...",
                                                    help="sweep or study: the metrics to draw (default: force error, "
-                                                        "tip error and effort for a sweep, the ratio tables' for a study)")):
+                                                        "tip error and effort for a sweep, the ratio tables' for a study)"),
+             last: bool = typer.Option(False, "--last", help="the latest run (of the results folders given; "
+                                                             "default ./results), so no run id is needed")):
     """Draw the paper's figures (runs), metric plots and heat maps (sweeps), ratios to the baseline (studies)."""
     from .figures import FORMATS, figures_for, save_figures
     from .folders import kind_of
 
     if fmt not in FORMATS:
         raise _fail(ReviewError(f"--format {fmt}: one of {', '.join(FORMATS)}"))
-    ps = _check_paths(paths)
+    ps = _check_paths(_last(paths, last))
     chosen = [m.strip() for m in metrics.split(",") if m.strip()] if metrics is not None else None
     if chosen is not None and (not chosen or all(kind_of(p) == "run" for p in ps)):
         raise _fail(ReviewError(f"--metrics {metrics}: give metric names, for a sweep or a study folder"))
@@ -140,13 +157,15 @@ def plot_cmd(paths: List[str] = typer.Argument(..., metavar="RUN_DIR...|SWEEP_DI
         raise _fail(ReviewError(f"{dest}: cannot write ({ex.strerror or ex})"))
 
 
-def report_cmd(path: str = typer.Argument(..., metavar="RUN_DIR|SWEEP_DIR|STUDY_DIR"),
+def report_cmd(path: Optional[str] = typer.Argument(None, metavar="RUN_DIR|SWEEP_DIR|STUDY_DIR"),
                out: Optional[str] = typer.Option(None, "-o", "--out", metavar="FILE.html",
-                                                 help="default: FOLDER/report.html")):
+                                                 help="default: FOLDER/report.html"),
+               last: bool = typer.Option(False, "--last", help="the latest run (of the results folder given; "
+                                                               "default ./results)")):
     """Write one self-contained HTML page: metrics, configuration and figures."""
     from .report import write_report
 
-    (p,) = _check_paths([path])
+    (p,) = _check_paths(_last([path] if path else [], last))
     try:
         typer.echo(str(write_report(p, out)))
     except ReviewError as err:

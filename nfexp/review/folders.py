@@ -97,6 +97,26 @@ def kind_of(path: Path) -> str:
                       f"or study folder (no study.parquet)")
 
 
+def latest_run(places: list[Path]) -> Path:
+    """The most recent run under the given places (default ``results``): a place is an experiment's
+    results folder (its ``latest`` link) or a results folder holding several (each one's ``latest``);
+    the newest by the record's start time (the folder's time when it has none)."""
+    found = []
+    for place in places or [Path("results")]:
+        place = Path(place)
+        links = [place / "latest"] if (place / "latest").exists() else sorted(place.glob("*/latest"))
+        found += [q.resolve() for q in links if (q / "config.resolved.yaml").exists()]
+    if not found:
+        where = ", ".join(str(p) for p in places) or "results"
+        raise ReviewError(f"--last: no run found in {where} (no latest link to a run folder; nfexp run makes one)")
+
+    def started(q: Path):
+        rec = _read_json(q / "run.json") if (q / "run.json").exists() else {}
+        return (str(rec.get("started_utc") or ""), q.stat().st_mtime)
+
+    return max(found, key=started)
+
+
 # ----------------------------------------------------------------------------- runs
 
 

@@ -75,10 +75,32 @@ def new_run_folder(base: Path, name: str, run_id: str | None = None) -> Path:
         folder = parent / rid
         try:
             folder.mkdir()
-            return folder
         except FileExistsError:
             continue
+        point_latest(parent, rid)
+        return folder
     raise RuntimeError(f"could not create a new run folder under {parent}")
+
+
+LATEST = "latest"
+
+
+def point_latest(parent: Path, rid: str) -> None:
+    """Make ``parent/latest`` a relative symlink to the run ``rid`` (atomically: a new link renamed
+    over the old one).  A ``latest`` that is not a symlink (a user's file or folder) is left alone,
+    and a filesystem without symlinks gets none; the run goes on either way."""
+    link = parent / LATEST
+    if link.exists() and not link.is_symlink():
+        return
+    tmp = parent / f".{LATEST}-{secrets.token_hex(4)}"
+    try:
+        tmp.symlink_to(rid, target_is_directory=True)
+        tmp.replace(link)
+    except OSError:
+        try:
+            tmp.unlink()
+        except OSError:
+            pass
 
 
 def _named_a(a) -> dict:
