@@ -130,18 +130,28 @@ def _report_end(outcome, folder: Path, quiet: bool) -> None:
         typer.echo(escape(f"stopped: {outcome.reason}; resume to run the rest"), err=True)
 
 
-def _print_best(table, metric: str, columns: list[str], top: int, title: str) -> None:
+def _print_best(table, metric: str, columns: list[str], top: int, title: str, metrics=None, info=None) -> None:
     from rich.console import Console
 
-    from .sweep import best
-    from .tables import frame_cells, rich_table
+    from .tables import best_table, rich_table
 
-    b = best(table, metric, columns, top)
-    if not len(b):
+    header, rows, right = best_table(table, metric, columns, top, metrics, info)
+    if not rows:
         return
-    cols = list(b.columns)
-    Console().print(rich_table(title, cols, frame_cells(b, cols), right=set(range(len(cols))) - {cols.index("status")}
-                               - ({cols.index("run_id")} if "run_id" in cols else set())))
+    Console().print(rich_table(title, header, rows, right=right))
+
+
+def _metrics_option(metrics: Optional[str]) -> Optional[list]:
+    """``--metrics a,b``: the metrics of the table, each one of nfexp's (exit 2 otherwise)."""
+    from .spec import METRICS
+
+    if metrics is None:
+        return None
+    chosen = [m.strip() for m in metrics.split(",") if m.strip()]
+    bad = [m for m in chosen if m not in METRICS]
+    if not chosen or bad:
+        raise _bad([f"--metrics {metrics}: give metric names, each one of {', '.join(METRICS)}"])
+    return chosen
 
 
 def _on_event(quiet: bool):
@@ -163,7 +173,7 @@ def _options(jobs, dask, dask_files, fail_fast, force, stale_after):
                    stale_after=stale_after)
 
 
-def _status_cmd(folder: str, rank: Optional[str], top: int) -> None:
+def _status_cmd(folder: str, rank: Optional[str], top: int, metrics=None) -> None:
     from .sweep import status
 
     try:
@@ -183,7 +193,7 @@ def _status_cmd(folder: str, rank: Optional[str], top: int) -> None:
             if isinstance(a, (str, dict))] or \
         [c for c in ("scenario", "controller", "trial") if c in tab.columns]
     if len(tab) and metric in tab.columns:
-        _print_best(tab, metric, cols, top, f"best {min(top, len(tab))} by {metric}")
+        _print_best(tab, metric, cols, top, f"best {min(top, len(tab))} by {metric}", metrics, info)
     elif len(tab):
         typer.echo(escape(f"no column {metric} in the table"))
 
@@ -194,6 +204,9 @@ def sweep_cmd(
         param: Optional[List[str]] = typer.Option(None, "-p", "--param", metavar="PATH=VALUES",
                                                   help="a grid axis: values a,b,c (YAML) or linspace(a,b,n), "
                                                        "logspace(a,b,n), geomspace(a,b,n), range(a,b[,step]); repeatable"),
+        zip_: Optional[List[str]] = typer.Option(None, "-z", "--zip", metavar="PATH=VALUES",
+                                                 help="quick form: the -z lists are one zip axis, advanced together "
+                                                      "(equal lengths; values as -p); repeatable"),
         repeats: Optional[int] = typer.Option(None, "--repeats", metavar="N",
                                               help="quick form: N repeats with seeds derived from the base seed"),
         set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
@@ -209,6 +222,9 @@ def sweep_cmd(
         rank: Optional[str] = typer.Option(None, "--rank", metavar="METRIC", help="rank the best runs by this metric "
                                            "(default: the file's rank, force_err_rms_pct)"),
         top: int = typer.Option(10, "--top", min=0, metavar="N", help="rows of the table of best runs"),
+        metrics: Optional[str] = typer.Option(None, "--metrics", metavar="M1,M2,...",
+                                              help="the metrics of the table besides the rank (default: force error, "
+                                                   "tip error, effort)"),
         status_dir: Optional[str] = typer.Option(None, "--status", metavar="DIR",
                                                  help="show the progress and best runs of the study in DIR (it may run elsewhere)"),
         stale_after: float = typer.Option(3600.0, "--stale-after", metavar="SECONDS", min=0.0,
@@ -222,10 +238,11 @@ def sweep_cmd(
     from .sweep import default_folder, from_definition, load_quick, run_sweep
 
     if status_dir is not None:
-        if file or param or resume:
+        if file or param or zip_ or resume:
             raise _bad(["--status DIR: give no sweep file, -p or --resume with it"])
-        _status_cmd(status_dir, rank, top)
+        _status_cmd(status_dir, rank, top, _metrics_option(metrics))
         return
+    shown = _metrics_option(metrics)
     if rank is not None and rank not in METRICS:
         raise _bad([f"--rank {rank!r}: one of {', '.join(METRICS)}"])
     opts = _options(jobs, dask, dask_files, fail_fast, force, stale_after)
@@ -245,8 +262,8 @@ def sweep_cmd(
                 raise _bad(["give a sweep file, or a base experiment with -p PATH=VALUES (or --status DIR, --resume DIR)"])
             checking = _Checking(_show_progress(quiet))
             try:
-                if param or repeats is not None:
-                    sw = load_quick(Path(file), param or [], repeats, set_ or [], progress=checking)
+                if param or zip_ or repeats is not None:
+                    sw = load_quick(Path(file), param or [], repeats, set_ or [], progress=checking, zips=zip_ or [])
                 else:
                     sw = _load_sweep_or_explain(Path(file), set_ or [], progress=checking)
             finally:
@@ -265,7 +282,7 @@ def sweep_cmd(
         from .store import StudyFolder
 
         _print_best(StudyFolder(folder, "sweep").read_table(), metric, sw.label_columns, top,
-                    f"best {min(top, outcome.counts.finished)} by {metric}")
+                    f"best {min(top, outcome.counts.finished)} by {metric}", shown)
     raise typer.Exit(_exit_code(outcome, signals))
 
 
@@ -363,7 +380,11 @@ def disturb_cmd(
 
 
 def tune_cmd(
-        file: Optional[str] = typer.Argument(None, metavar="TUNE.yaml", help="a tuning file"),
+        file: Optional[str] = typer.Argument(None, metavar="TUNE.yaml|EXPERIMENT.yaml",
+                                             help="a tuning file, or with -p a base experiment"),
+        param: Optional[List[str]] = typer.Option(None, "-p", "--param", metavar="PATH=FORM",
+                                                  help="quick form: a searched parameter, FORM one of uniform(a,b), "
+                                                       "loguniform(a,b), int(a,b), choice(a,b,...); repeatable"),
         trials: Optional[int] = typer.Option(None, "--trials", metavar="N", min=1,
                                              help="finished trials to reach (default: the file's)"),
         set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
@@ -377,23 +398,27 @@ def tune_cmd(
         stale_after: float = typer.Option(3600.0, "--stale-after", metavar="SECONDS", min=0.0,
                                           help="a run another host says is running is taken as killed after this long"),
         top: int = typer.Option(10, "--top", min=0, metavar="N", help="rows of the table of best trials"),
+        metrics: Optional[str] = typer.Option(None, "--metrics", metavar="M1,M2,...",
+                                              help="the metrics of the table besides the objective (default: force "
+                                                   "error, tip error, effort)"),
         dry_run: bool = typer.Option(False, "--dry-run", help="check the file (each parameter at both ends); run nothing"),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="print only the study folder")):
     """Search gains and rates with Optuna (TPE, persistent in the folder's optuna.db): every trial
     an ordinary run; best.yaml is the best feasible trial as a ready experiment."""
     from ..config import ConfigError
-    from .tune import load_tune, run_tune
+    from .tune import load_quick_tune, load_tune, run_tune
 
     if status_dir is not None:
-        if file:
+        if file or param:
             raise _bad(["--status DIR: give no tuning file with it"])
-        _status_cmd(status_dir, "objective", top)
+        _status_cmd(status_dir, "objective", top, _metrics_option(metrics))
         return
+    shown = _metrics_option(metrics)
     if file is None:
         raise _bad(["give a tuning file (or --status DIR)"])
     opts = _options(jobs, dask, dask_files, False, force, stale_after)
     try:
-        tn = load_tune(Path(file), set_ or [], trials)
+        tn = load_quick_tune(Path(file), param, set_ or [], trials) if param else load_tune(Path(file), set_ or [], trials)
     except ConfigError as err:
         raise _bad([str(p) for p in err.problems])
     from json import loads
@@ -415,8 +440,9 @@ def tune_cmd(
             typer.echo(escape(f"best: trial {best['trial']}, objective {best['objective']:.6g} "
                               f"({', '.join(f'{c} = {best[c]!r}' for c in tn.columns)}); {folder / 'best.yaml'}"))
         if top:
-            _print_best(StudyFolder(folder, "tune").read_table(), "objective", ["trial"] + tn.columns, top,
-                        f"best {min(top, len(rows))} trials")
+            store = StudyFolder(folder, "tune")
+            _print_best(store.read_table(), "objective", tn.columns, top, f"best {min(top, len(rows))} trials", shown,
+                        store.info() or {})
     raise typer.Exit(_exit_code(outcome, signals))
 
 
