@@ -257,7 +257,7 @@ static void controller_force(double lam_meas, const double *P, double *y)
     double gain = P[PC_K_z] * (y[CO_W_norm] + P[PC_W_max]) / (n_ls + P[PC_eps]);
     double ur1 = -gain * s;
     double ur2 = -gain * s;
-    double E1, E2, gam;
+    double k;
     y[CO_lam_tilde] = lam_t;
     y[CO_upd1] = upd1;
     y[CO_upd2] = upd2;
@@ -267,16 +267,10 @@ static void controller_force(double lam_meas, const double *P, double *y)
     y[CO_ur2] = ur2;
     y[CO_u1] = y[CO_uc1] + upd1 - uf1 - ur1;
     y[CO_u2] = y[CO_uc2] + upd2 - uf2 - ur2;
-    E1 = s;
-    E2 = s;
-    gam = P[PC_gamma];
-    if (gam != 0.0) {
-        double k = gam * (1.0 + P[PC_K_F]) * lam_t / P[PC_K_D_mean];
-        E1 -= k * J1;
-        E2 -= k * J2;
-    }
-    y[CO_E1] = E1;
-    y[CO_E2] = E2;
+    /* no branch here: kappa_F is decided once, in the calculated parameters */
+    k = P[PC_kappa_F] * lam_t;
+    y[CO_E1] = s - k * J1;
+    y[CO_E2] = s - k * J2;
 }
 
 /* the outputs y from the inputs, parameters and state (nfexp.models.controller.controller_outputs) */
@@ -327,12 +321,17 @@ NFEXP_API void nfexp_controller_derivative(const double *z, const double *P, con
     }
 }
 
-/* delta, sin, cos, theta offset (eq. 2.7, nominal geometry) and the mean K_D */
+/* delta, sin, cos, theta offset (eq. 2.7, nominal geometry), the mean K_D and kappa_F
+ * (the force-augmented law's one decision: 0 when gamma = 0 or k_D <= 0) */
 NFEXP_API void nfexp_controller_calculated_parameters(double *P)
 {
+    double k_D, gam;
     elbow_geometry(P[PC_l1], P[PC_l2], P[PC_R], P[PC_elbow],
                    &P[PC_delta], &P[PC_sin_delta], &P[PC_cos_delta], &P[PC_theta_offset]);
-    P[PC_K_D_mean] = 0.5 * (P[PC_K_D1] + P[PC_K_D2]);
+    k_D = 0.5 * (P[PC_K_D1] + P[PC_K_D2]);
+    P[PC_K_D_mean] = k_D;
+    gam = P[PC_gamma];
+    P[PC_kappa_F] = (gam != 0.0 && k_D > 0.0) ? gam * (1.0 + P[PC_K_F]) / k_D : 0.0;
 }
 
 /* ------------------------------------------------------------------ the model behind the FMU */

@@ -201,6 +201,8 @@ CONTROLLER_PARAMS = Layout("ControllerParam", [
     _p("Lambda", "1/s", "Lambda in s = de + Lambda e (eq. 3.1)", "controller.gains.Lambda"),
     _p("K_F", "", "force gain K_F (eq. 3.5)", "controller.gains.K_F"),
     _p("K_D_mean", "N m s/rad", "mean of the K_D entries (force-augmented law)", causality="calculatedParameter"),
+    _p("kappa_F", "rad/N m s", "force-augmented learning gain gamma (1 + K_F) / k_D; 0 when gamma = 0 or k_D <= 0 "
+       "(the one place this is decided)", causality="calculatedParameter"),
     _p("F_W", "", "conclusion adaptation gain (eq. 4.8)", "controller.adaptation.F_W"),
     _p("F_c", "", "centre adaptation gain (eq. 4.9)", "controller.adaptation.F_c"),
     _p("F_r", "", "width adaptation gain (eq. 4.9)", "controller.adaptation.F_r"),

@@ -134,10 +134,10 @@ def controller_force(lam_meas, P, y):
 
     u = f_hat + K_D L s - J^T (lam_d + K_F lam_tilde) - sigma, lam_tilde = lam_d - lam_meas,
     sigma = -K_z (||W|| + W_max) L s / (||L s|| + eps) (eq. 4.10, our choice of D and Y);
-    E = L s - gamma (1 + K_F) J^T lam_tilde / k_D (gamma = 0: the paper's law, E = L s;
-    k_D the mean K_D entry): in quasi-steady state E ~ (P_L f_err + gamma P_J f_err) / k_D, so
-    the normal part of the model error is learnt too.  (With K_D = 0 the force term is left out;
-    the config refuses that for a learning rule base.)
+    E = L s - kappa_F J^T lam_tilde with kappa_F = gamma (1 + K_F) / k_D (gamma = 0: the paper's law,
+    E = L s; k_D the mean K_D entry): in quasi-steady state E ~ (P_L f_err + gamma P_J f_err) / k_D, so
+    the normal part of the model error is learnt too.  (With K_D = 0, kappa_F = 0 and the force term
+    is left out; the config refuses that for a learning rule base.)
     """
     s = y[CO.s]
     lam_d = y[CO.lam_d]
@@ -162,15 +162,11 @@ def controller_force(lam_meas, P, y):
     y[CO.ur2] = ur2
     y[CO.u1] = y[CO.uc1] + upd1 - uf1 - ur1
     y[CO.u2] = y[CO.uc2] + upd2 - uf2 - ur2
-    E1 = s
-    E2 = s
-    gam = P[PC.gamma]
-    if gam != 0.0 and P[PC.K_D_mean] > 0.0:
-        k = gam * (1.0 + P[PC.K_F]) * lam_t / P[PC.K_D_mean]
-        E1 -= k * J1
-        E2 -= k * J2
-    y[CO.E1] = E1
-    y[CO.E2] = E2
+    # no branch here: kappa_F (gamma (1 + K_F) / k_D, or 0) is decided once, in the calculated
+    # parameters, so C and Python cannot take different ways
+    k = P[PC.kappa_F] * lam_t
+    y[CO.E1] = s - k * J1
+    y[CO.E2] = s - k * J2
 
 
 @jit
@@ -245,11 +241,16 @@ def controller_derivative(z, P, NF, Rw, y, dz):
 def controller_calculated_parameters(P):
     """Fill the calculatedParameter slots of a controller block from its parameters.
 
-    delta, sin delta, cos delta, theta_offset (eq. 2.7, the nominal geometry) and the mean K_D.
+    delta, sin delta, cos delta, theta_offset (eq. 2.7, the nominal geometry), the mean K_D k_D and
+    the force-augmented learning gain kappa_F = gamma (1 + K_F) / k_D of :func:`controller_force`
+    (0 when gamma = 0 or k_D <= 0: the law's one decision, made here, once per parameter set).
     """
     d, sd, cd, off = elbow_geometry(P[PC.l1], P[PC.l2], P[PC.R], P[PC.elbow])
     P[PC.delta] = d
     P[PC.sin_delta] = sd
     P[PC.cos_delta] = cd
     P[PC.theta_offset] = off
-    P[PC.K_D_mean] = 0.5 * (P[PC.K_D1] + P[PC.K_D2])
+    k_D = 0.5 * (P[PC.K_D1] + P[PC.K_D2])
+    P[PC.K_D_mean] = k_D
+    gam = P[PC.gamma]
+    P[PC.kappa_F] = gam * (1.0 + P[PC.K_F]) / k_D if (gam != 0.0 and k_D > 0.0) else 0.0
