@@ -1,0 +1,338 @@
+"""Differential tests: the C twins (fmu/*.c) against the Python models on random valid experiments.
+
+A Hypothesis strategy draws experiments from the schema around ``headline-cosim`` (compensator
+type, gains with zeros, adaptation gains and switches, force-augmented gain, robust term, path and
+force references, disturbances, the plant's geometry and masses, payloads and parameter changes,
+dt, controller_dt = m dt and the delay) and checks, *bit for bit*:
+
+* the controller's functions (calculated parameters, outputs, derivative, workspace) through
+  ctypes, at random points near the constraint and a perturbed rule base;
+* the plant's functions (calculated parameters, segment, the KKT solve with a lam feedthrough D,
+  the outputs, one RK4 step with time-varying disturbance torques);
+* a short co-simulation (our controller and plant FMUs, or one of them against the master's Python
+  side) against ``nfexp run`` sampled, every signal and rule-base column equal.
+
+Budget: a small fixed one in the default suite (``derandomize``: the same examples every run, a
+few seconds); ``CI=true`` or ``NFEXP_DIFF_EXAMPLES=N`` asks for more (CI: 200 per test; the env
+var: N per test, drawn afresh each run).  Any mismatch that is found is printed by Hypothesis as
+the experiment (YAML) and the point that shows it.
+"""
+from __future__ import annotations
+
+import copy
+import ctypes
+import os
+
+import numpy as np
+import pytest
+import yaml
+
+from conftest import EXPERIMENTS
+
+hyp = pytest.importorskip("hypothesis", reason="pip install hypothesis (the test extra)")
+from hypothesis import HealthCheck, example, given, settings, strategies as st  # noqa: E402
+
+_ENV_N = os.environ.get("NFEXP_DIFF_EXAMPLES")
+_CI = os.environ.get("CI", "").lower() == "true"
+
+
+def _budget(default: int) -> settings:
+    n = int(_ENV_N) if _ENV_N else (200 if _CI else default)
+    return settings(max_examples=n, deadline=None, derandomize=not (_ENV_N or _CI), database=None,
+                    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
+                                           HealthCheck.function_scoped_fixture, HealthCheck.data_too_large])
+
+
+BASE = yaml.safe_load((EXPERIMENTS / "headline-cosim.yaml").read_text())
+
+# ----------------------------------------------------------------------------- the generator
+
+
+def _gain(lo, hi, zero=True):
+    """A gain: often exactly 0 (a switch in disguise), else uniform in [lo, hi]."""
+    g = st.floats(lo, hi, allow_nan=False, allow_infinity=False)
+    return st.one_of(st.just(0.0), g) if zero else g
+
+
+_K_D = st.one_of(st.just([0.0, 0.0]), st.tuples(_gain(0.5, 30.0), _gain(0.5, 30.0)).map(list),
+                 st.floats(0.5, 30.0).map(lambda k: [k, k]))
+
+
+@st.composite
+def _disturbance(draw, segments: bool, held: bool):
+    """One event; ``held``: only what a co-simulation can carry unchanged (see the cosim test)."""
+    kinds = (["torque_step", "force_noise"] if held else ["torque_step", "torque_sine", "torque_noise", "force_noise"]
+             ) + (["payload", "parameter_change"] if segments else [])
+    kind = draw(st.sampled_from(kinds))
+    t0 = draw(st.sampled_from([0.0, 0.01, 0.0375, 0.05]))
+    win = {"t_start": t0, "t_end": draw(st.sampled_from([None, t0 + 0.04]))}
+    if held and kind == "torque_step":
+        win = {"t_start": 0.0, "t_end": None}
+    j = draw(st.sampled_from([1, 2]))
+    if kind == "torque_step":
+        return {"type": kind, "joint": j, "amplitude": draw(st.floats(-1.0, 1.0)), **win}
+    if kind == "torque_sine":
+        return {"type": kind, "joint": j, "amplitude": draw(st.floats(-1.0, 1.0)),
+                "frequency": draw(st.floats(0.5, 60.0)), "phase": draw(st.floats(-3.0, 3.0)), **win}
+    if kind == "torque_noise":
+        return {"type": kind, "joint": j, "rms": draw(st.floats(0.0, 0.5)),
+                "bandwidth": draw(st.sampled_from([5.0, 20.0, 150.0, 1e6])), **win}
+    if kind == "force_noise":
+        return {"type": kind, "rms": draw(st.floats(0.0, 2.0)), "unit": draw(st.sampled_from(["lambda", "N"])),
+                "bandwidth": draw(st.sampled_from([30.0, 100.0, 1e6])), **win}
+    if kind == "payload":
+        return {"type": kind, "t": draw(st.sampled_from([0.0, 0.02, 0.05])), "mass": draw(st.floats(0.01, 0.5))}
+    return {"type": kind, "t": draw(st.sampled_from([0.0, 0.03])),
+            "scale": {a: draw(st.floats(0.5, 1.5)) for a in draw(st.sets(st.sampled_from(
+                ["a1", "a2", "a3", "a4", "a5", "a6", "a7"]), min_size=1, max_size=3))}}
+
+
+@st.composite
+def experiments(draw, segments: bool = True, held: bool = False, t_end: float = 0.1):
+    """A valid experiment (as a dict) of the headline-cosim rule-base structure (6 subsystems, 54 rules:
+    the FMUs built once serve every example); ``segments``: payloads and parameter changes too;
+    ``held``: only disturbance torques constant over the run (the plant FMU holds tau_d over a step)."""
+    e = copy.deepcopy(BASE)
+    e["name"] = "drawn"
+    e["seed"] = draw(st.integers(0, 2**31))
+    c = e["controller"]
+    c["compensator"] = {"type": draw(st.sampled_from(["none", "exact", "neuro_fuzzy"])),
+                        "initial_weights": draw(st.sampled_from(["zeros", "fit"]))}
+    c["gains"] = {"K_D": draw(_K_D), "Lambda": draw(_gain(0.5, 10.0, zero=False)), "K_F": draw(_gain(0.1, 1.2))}
+    c["adaptation"] = {"F_W": draw(_gain(0.01, 30.0)), "F_c": draw(_gain(0.01, 2.0)), "F_r": draw(_gain(0.01, 0.2)),
+                       "k": draw(_gain(0.001, 0.1)), "force_gain": draw(_gain(0.5, 40.0)),
+                       "weights": draw(st.booleans()), "centres": draw(st.booleans()),
+                       "widths": draw(st.booleans())}
+    c["robust"] = {"K_z": draw(_gain(0.01, 0.5)), "W_max": draw(st.floats(0.0, 3.0)),
+                   "eps": draw(st.floats(1e-3, 0.1))}
+    if draw(st.booleans()):
+        c["model"] = {"scale": {"a1": draw(st.floats(0.7, 1.3)), "a6": draw(st.floats(0.7, 1.3))}}
+    pl = e["plant"]
+    pl.update(l1=draw(st.floats(0.3, 0.5)), l2=draw(st.floats(0.25, 0.35)), m1=draw(st.floats(0.5, 2.0)),
+              m2=draw(st.floats(0.3, 1.5)), b1=draw(_gain(0.05, 0.5)), b2=draw(_gain(0.05, 0.5)))
+    e["constraint"] = {"type": "circle", "radius": draw(st.floats(0.45, 0.6)),
+                       "elbow": draw(st.sampled_from(["down", "up"]))}
+    motion = draw(st.sampled_from(["point_to_point", "periodic"]))
+    path = {"start_deg": draw(st.floats(20.0, 60.0)), "end_deg": draw(st.floats(70.0, 130.0)),
+            "profile": draw(st.sampled_from(["quintic", "trapezoidal", "cycloidal"])),
+            "duration": draw(st.sampled_from([0.04, 0.5, 8.0])), "t_start": draw(st.sampled_from([0.0, 0.02])),
+            "accel_fraction": draw(st.floats(0.1, 0.45)), "motion": motion}
+    if motion == "periodic":
+        path["dwell"] = draw(st.sampled_from([0.0, 0.01]))
+    prof = draw(st.sampled_from(["constant", "quintic_ramp", "step", "sine"]))
+    force = {"value": draw(st.floats(0.0, 20.0)), "unit": draw(st.sampled_from(["lambda", "N"])), "profile": prof,
+             "t_start": draw(st.sampled_from([0.0, 0.03])), "rise_time": draw(st.sampled_from([0.05, 1.0]))}
+    if prof == "sine":
+        force.update(amplitude=draw(st.floats(0.0, 5.0)), frequency=draw(st.floats(0.5, 40.0)))
+    e["reference"] = {"path": path, "force": force}
+    e["disturbances"] = draw(st.lists(_disturbance(segments, held), max_size=3))
+    for i, d in enumerate(e["disturbances"]):
+        if d["type"] in ("torque_noise", "force_noise"):
+            d["seed"] = i                          # two noise events of one kind need their own seeds
+    dt = draw(st.sampled_from([1e-3, 5e-4, 2e-3]))
+    every = draw(st.sampled_from([1, 2, 4]))
+    e["simulation"] = {"t_end": t_end, "dt": dt, "integrator": "rk4", "controller": "sampled",
+                       "controller_dt": every * dt, "delay": draw(st.sampled_from([0, 1])),
+                       "baumgarte": {"alpha": draw(st.floats(5.0, 40.0)), "beta": draw(st.floats(5.0, 40.0))},
+                       "initial": {"theta_error": draw(st.floats(-0.05, 0.05)), "dtheta": draw(st.floats(-0.2, 0.2))}}
+    e["output"] = {"dir": "results", "rulebase_every": 1}
+    return e
+
+
+#: the bug of issue 13 §1: no compensator, K_D = 0, gamma > 0 (the C controller divided by k_D = 0)
+BUG = copy.deepcopy(BASE)
+BUG.update(name="bug13", disturbances=[])
+BUG["controller"]["compensator"] = {"type": "none"}
+BUG["controller"]["gains"] = {"K_D": [0.0, 0.0], "Lambda": 5.0, "K_F": 0.7}
+BUG["controller"]["adaptation"]["force_gain"] = 1.0
+BUG["simulation"].update(t_end=0.1, delay=0)
+
+
+def _resolve(e):
+    """The resolved experiment, or None when the schema refuses the draw (then the example is rejected)."""
+    from hypothesis import reject
+
+    from nfexp.build import resolve
+    from nfexp.config import load_experiment
+    from nfexp.config.errors import ConfigError
+
+    try:
+        return resolve(load_experiment(text=yaml.safe_dump(e)))
+    except ConfigError:
+        reject()
+
+
+# ----------------------------------------------------------------------------- the C side
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """Our FMUs (FMI 2) of headline-cosim: controller with delay 0 (feedthrough) and 1 (held), plant;
+    and the loaded shared libraries of the feedthrough controller and the plant."""
+    from nfexp.fmu.export import export_fmu
+
+    from conftest import experiment
+
+    d = tmp_path_factory.mktemp("diff")
+    ft = experiment("headline-cosim", ["simulation.delay=0"])
+    held = experiment("headline-cosim")
+    out = {"feedthrough": export_fmu(ft, "controller", d / "ft.fmu", 2, build_dir=d / "ft").path,
+           "held": export_fmu(held, "controller", d / "held.fmu", 2).path,
+           "plant": export_fmu(ft, "plant", d / "plant.fmu", 2, build_dir=d / "plant").path}
+    dp, lp = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int64)
+    c = ctypes.CDLL(str(d / "ft" / "binaries" / "linux64" / "NFController.so"))
+    c.nfexp_controller_outputs.argtypes = [ctypes.c_double] * 6 + [dp, dp, lp, ctypes.c_int, dp, ctypes.c_int, dp]
+    c.nfexp_controller_derivative.argtypes = [dp, dp, lp, ctypes.c_int, dp, ctypes.c_int, dp, dp]
+    c.nfexp_controller_calculated_parameters.argtypes = [dp]
+    p = ctypes.CDLL(str(d / "plant" / "binaries" / "linux64" / "NFPlant.so"))
+    p.nfexp_plant_solve.argtypes = [dp, dp] + [ctypes.c_double] * 10 + [dp]
+    p.nfexp_plant_outputs.argtypes = [dp, dp] + [ctypes.c_double] * 4 + [dp]
+    p.nfexp_plant_rk4_step.argtypes = [ctypes.c_double, ctypes.c_double, dp, ctypes.c_double, ctypes.c_double, dp,
+                                       dp, dp, ctypes.c_int, dp]
+    p.nfexp_plant_segment.argtypes = [ctypes.c_double, dp, ctypes.c_int, dp]
+    p.nfexp_plant_calculated_parameters.argtypes = [dp]
+    out.update(c=c, p=p)
+    return out
+
+
+def _p(a, t=ctypes.c_double):
+    return a.ctypes.data_as(ctypes.POINTER(t))
+
+
+def _same(a, b, what):
+    """Bit for bit (NaN where NaN); on a mismatch, the first differing positions."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    assert a.shape == b.shape, (what, a.shape, b.shape)
+    ok = (a == b) | (np.isnan(a) & np.isnan(b))
+    bad = np.flatnonzero(~ok)
+    assert bad.size == 0, f"{what}: C and Python differ at {bad[:6].tolist()}: {a.flat[bad[:6]]} vs {b.flat[bad[:6]]}"
+
+
+def _calc_slots(layout):
+    return [i for i, v in enumerate(layout) if v.causality == "calculatedParameter"]
+
+
+# ----------------------------------------------------------------------------- controller and plant functions
+
+
+@_budget(30)
+@given(e=experiments(), point=st.data())
+@example(e=BUG, point=None)
+def test_c_controller_functions_equal_python_bit_for_bit(built, e, point):
+    from nfexp.build import pack
+    from nfexp.layout import CO_N, CONTROLLER_PARAMS, PC
+    from nfexp.models.controller import controller_derivative, controller_outputs
+    from nfexp.sim.loops import workspace
+
+    ctl = pack(_resolve(e)).controller
+    lib = built["c"]
+    # the calculated parameters (the decisions among them): C recomputes them from the parameters
+    Pc = ctl.P.copy()
+    Pc[_calc_slots(CONTROLLER_PARAMS)] = np.nan
+    lib.nfexp_controller_calculated_parameters(_p(Pc))
+    _same(Pc, ctl.P, "calculated parameters")
+    rng = np.random.default_rng(0 if point is None else point.draw(st.integers(0, 2**32 - 1), label="rng"))
+    NR, n_sub = ctl.n_rules, ctl.n_sub
+    NF = np.ascontiguousarray(ctl.NF, dtype=np.int64)
+    for _ in range(3):
+        t = float(rng.uniform(0.0, 10.0))
+        z = ctl.z0.copy()
+        z[:NR] += rng.normal(0.0, 0.5, NR)                       # conclusions W
+        z[NR:3 * NR] += rng.normal(0.0, 0.05, 2 * NR)            # centres
+        z[3 * NR:] *= rng.uniform(0.8, 1.2, 2 * NR)              # widths, kept positive
+        q1 = float(rng.uniform(-1.0, 3.0))
+        q2 = q1 - float(ctl.P[PC.delta]) + float(rng.normal(0.0, 0.01))   # near the constraint (eq. 2.7)
+        args = (t, q1, q2, *rng.normal(0.0, 1.0, 2), float(rng.normal(5.0, 5.0)))
+        _, Rw, y, _, _, _ = workspace(NR, n_sub, 4 + z.size)
+        Rw_c, y_c = Rw.copy(), y.copy()
+        controller_outputs(*args, z, ctl.P, ctl.NF, Rw, y)
+        lib.nfexp_controller_outputs(*args, _p(z), _p(ctl.P), _p(NF, ctypes.c_int64), n_sub, _p(Rw_c), NR, _p(y_c))
+        dz, dz_c = np.zeros_like(z), np.zeros_like(z)
+        controller_derivative(z, ctl.P, ctl.NF, Rw, y, dz)
+        lib.nfexp_controller_derivative(_p(z), _p(ctl.P), _p(NF, ctypes.c_int64), n_sub, _p(Rw_c), NR, _p(y_c), _p(dz_c))
+        _same(y_c[:CO_N + n_sub], y[:CO_N + n_sub], "outputs")
+        _same(dz_c, dz, "derivative")
+        _same(Rw_c, Rw, "workspace")
+        assert np.all(np.isfinite(y[:CO_N + n_sub])), "a valid experiment gave non-finite outputs"
+
+
+@_budget(30)
+@given(e=experiments(), point=st.data())
+def test_c_plant_functions_equal_python_bit_for_bit(built, e, point):
+    from nfexp.build import pack
+    from nfexp.layout import PLANT_OUTPUTS, PLANT_PARAMS
+    from nfexp.models.plant import plant_outputs, plant_rk4_step, plant_segment, plant_solve
+
+    pl = pack(_resolve(e)).plant
+    lib = built["p"]
+    Pc = pl.P.copy()
+    Pc[_calc_slots(PLANT_PARAMS)] = np.nan
+    lib.nfexp_plant_calculated_parameters(_p(Pc))
+    _same(Pc, pl.P, "calculated parameters")
+    SEG = np.ascontiguousarray(pl.SEG)
+    rng = np.random.default_rng(point.draw(st.integers(0, 2**32 - 1), label="rng"))
+    for _ in range(3):
+        t = float(rng.choice([0.0, 0.02, 0.03, 0.05, rng.uniform(0.0, 0.1)]))   # on and between the switches
+        xp = pl.xp0 + rng.normal(0.0, 0.05, 4) * np.array([1.0, 1.0, 10.0, 10.0])
+        u = rng.normal(0.0, 2.0, 2)
+        td = np.ascontiguousarray(rng.normal(0.0, 0.5, (3, 2)))
+        D = rng.normal(0.0, 0.3, 2) * rng.integers(0, 2)
+        a, a_c = np.zeros(7), np.zeros(7)
+        plant_segment(t, SEG, a)
+        lib.nfexp_plant_segment(t, _p(SEG), SEG.shape[0], _p(a_c))
+        _same(a_c, a, "segment")
+        s = np.array(plant_solve(a, pl.P, *xp, *u, *td[0], *D))
+        s_c = np.zeros(4)
+        lib.nfexp_plant_solve(_p(a), _p(pl.P), *xp, *u, *td[0], *D, _p(s_c))
+        _same(s_c, s, "KKT solve")
+        yp, yp_c = np.zeros(len(PLANT_OUTPUTS)), np.zeros(len(PLANT_OUTPUTS))
+        plant_outputs(xp, pl.P, *s, yp)
+        lib.nfexp_plant_outputs(_p(xp), _p(pl.P), *s, _p(yp_c))
+        _same(yp_c, yp, "outputs")
+        dt = float(rng.choice([5e-4, 1e-3, 2e-3]))
+        x1, x1_c = xp.copy(), xp.copy()
+        plant_rk4_step(t, dt, x1, *u, td, pl.P, SEG, a, np.zeros((5, 4)))
+        lib.nfexp_plant_rk4_step(t, dt, _p(x1_c), *u, _p(td), _p(pl.P), _p(SEG), SEG.shape[0], _p(a_c))
+        _same(x1_c, x1, "RK4 step")
+        assert np.all(np.isfinite(x1))
+
+
+# ----------------------------------------------------------------------------- co-simulation = nfexp run sampled
+
+
+@_budget(12)
+@given(e=experiments(segments=False, held=True), sides=st.sampled_from([("fmu", "fmu"), ("fmu", "fmu"), ("fmu", "python"),
+                                                             ("python", "fmu")]),
+       held=st.booleans())
+@example(e=BUG, sides=("fmu", "fmu"), held=False)
+def test_cosim_equals_sampled_run_bit_for_bit(built, tmp_path_factory, e, sides, held):
+    """The FMUs were built from headline-cosim; the master sets every parameter of the drawn
+    experiment (gains, references, disturbances, substeps = controller_dt / dt).  A delay-1 draw runs
+    the held controller (Jacobi) or the feedthrough one (Gauss-Seidel, the master holding u).
+
+    Disturbance torques are drawn constant over the run: the plant FMU holds its input tau_d over a
+    communication step (FMI), while ``nfexp run`` evaluates tau_d at each RK4 stage, so a sine, a
+    noise or a step edge inside the run makes the two differ (this test found it: 5e-7 rad after a
+    1 N m step ends; issue 13 §2's one wiring is where that is to be settled).  Payloads and
+    parameter changes would change the plant FMU's size (its segment table), so they are left to
+    the function test above."""
+    from hypothesis import assume
+
+    from nfexp.fmu.master import cosimulate
+    from nfexp.sim import simulate
+
+    res = _resolve(e)
+    ref = simulate(res)
+    assume(ref.status == "ok")                     # a diverging draw says nothing about the exchange
+    ctl = built["held" if (held and res.simulation.delay == 1) else "feedthrough"]
+    got = cosimulate(res, str(ctl) if sides[0] == "fmu" else "python",
+                     str(built["plant"]) if sides[1] == "fmu" else "python", folder=tmp_path_factory.mktemp("c"))
+    assert got.status == "ok", got.message
+    m = ref.packed.ctrl_every                      # the master logs at its communication points
+    a, b = got.signals, ref.signals.iloc[::m]
+    assert list(a.columns) == list(b.columns) and len(a) == len(b) == int(round(res.simulation.t_end / (m * res.simulation.dt))) + 1
+    for k in a.columns:
+        _same(a[k].to_numpy(), b[k].to_numpy(), f"signal {k}")
+    ra, rb = got.rulebase, ref.rulebase.iloc[::m]
+    assert list(ra.columns) == list(rb.columns) and len(ra) == len(rb)
+    _same(ra.to_numpy(), rb.to_numpy(), "rule base")
