@@ -276,8 +276,14 @@ def test_resolved_round_trip_variants(text):
     _round_trip(load_experiment(text=text))
 
 
-def test_experiments_folder_is_not_empty():
-    assert len(EXPERIMENTS) >= 1
+def test_every_shipped_experiment_is_named_after_its_file_and_documented():
+    """A run goes to results/<name>/, so each file's name is its stem (two files cannot collide),
+    and the README mentions every shipped file (``<stem>.yaml``)."""
+    readme = (ROOT / "README.md").read_text()
+    assert {"headline", "paper", "headline-cosim"} <= {p.stem for p in EXPERIMENTS}
+    for p in EXPERIMENTS:
+        assert yaml.safe_load(p.read_text())["name"] == p.stem, p
+        assert f"{p.stem}.yaml" in readme, f"{p.name} is not mentioned in the README"
 
 
 def test_defaults_are_filled_into_the_resolved_file():
@@ -346,6 +352,25 @@ def test_markdown_rows_are_well_formed():
             assert row.endswith("|") and row.count("|") - row.count("\\|") == 6, row
 
 
-def test_json_schema_is_json():
+def test_json_schema_accepts_the_shipped_files_and_refuses_a_bad_value():
+    """The JSON Schema editors get (nfexp schema) agrees with the loader: every shipped file is
+    valid against it, and values the loader refuses (a negative K_F, an unknown key, a wrong
+    literal) are invalid against it too."""
+    import jsonschema
+
     s = json.loads(json.dumps(Experiment.model_json_schema()))
-    assert s["type"] == "object" and "controller" in s["properties"]
+    check = jsonschema.Draft202012Validator(s)
+    for p in EXPERIMENTS:
+        errs = list(check.iter_errors(yaml.safe_load(p.read_text())))
+        assert not errs, (p.name, [e.message for e in errs][:3])
+    base = yaml.safe_load((ROOT / "experiments" / "headline.yaml").read_text())
+    for path, value in ((("controller", "gains", "K_F"), -1.0), (("plant", "mass_typo"), 1.0),
+                        (("controller", "compensator", "type"), "fuzzy")):
+        bad = json.loads(json.dumps(base))
+        cur = bad
+        for k in path[:-1]:
+            cur = cur[k]
+        cur[path[-1]] = value
+        assert list(check.iter_errors(bad)), path
+        with pytest.raises(ConfigError):
+            load_experiment(text=yaml.safe_dump(bad))

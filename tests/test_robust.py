@@ -271,9 +271,14 @@ def test_every_record_is_strict_json_with_nulls_explained(tmp_path):
 
 
 def test_statuses_are_the_documented_ones(tmp_path):
-    from nfexp.runs.folder import STATUSES as DOCUMENTED
+    """The statuses a run record can hold are those the README's run.json row lists."""
+    import re
 
-    assert set(DOCUMENTED) == STATUSES
+    from nfexp.runs.folder import STATUSES as CODE
+
+    row = next(line for line in (ROOT / "README.md").read_text().splitlines() if line.startswith("| `run.json` |"))
+    documented = set(re.search(r"`status` \(([^)]*)\)", row).group(1).split(" / "))
+    assert set(CODE) == documented == STATUSES
 
 
 def test_progress_bar_on_a_terminal_only(tmp_path):
