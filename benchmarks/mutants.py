@@ -142,14 +142,16 @@ def copy_tree(dest: Path, files: list[str]) -> None:
 
 
 def run_tests(tree: Path, tests, jit: bool, timeout: float) -> tuple[int, float, str]:
-    env = dict(os.environ, PYTHONPATH=str(tree))
+    env = dict(os.environ, PYTHONPATH=str(tree), NFEXP_DIFF_NO_SHRINK="1")
     if not jit:
         env["NFEXP_JIT"] = "0"
     t0 = time.perf_counter()
     try:
-        p = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", *tests],
+        p = subprocess.run([sys.executable, "-m", "pytest", "-x", "-q", "-rf", "-p", "no:cacheprovider", *tests],
                            cwd=tree, env=env, capture_output=True, text=True, timeout=timeout)
-        rc, tail = p.returncode, (p.stdout + p.stderr).strip().splitlines()[-1:]
+        lines = (p.stdout + p.stderr).strip().splitlines()
+        tail = [ln[:160] for ln in lines if ln.startswith(("FAILED", "ERROR"))][:1] or lines[-1:]
+        rc = p.returncode
     except subprocess.TimeoutExpired:
         rc, tail = -1, ["timeout"]
     return rc, time.perf_counter() - t0, " ".join(tail)

@@ -29,16 +29,18 @@ import yaml
 
 from conftest import EXPERIMENTS
 
-hyp = pytest.importorskip("hypothesis", reason="pip install hypothesis (the test extra)")
-from hypothesis import HealthCheck, example, given, settings, strategies as st  # noqa: E402
+from hypothesis import HealthCheck, Phase, example, given, settings, strategies as st  # the test extra
 
 _ENV_N = os.environ.get("NFEXP_DIFF_EXAMPLES")
 _CI = os.environ.get("CI", "").lower() == "true"
 
 
 def _budget(default: int) -> settings:
+    """``NFEXP_DIFF_NO_SHRINK=1`` (benchmarks/mutants.py sets it): report the first failing example
+    as found, without shrinking it (a mutant only needs to be caught)."""
     n = int(_ENV_N) if _ENV_N else (200 if _CI else default)
-    return settings(max_examples=n, deadline=None, derandomize=not (_ENV_N or _CI), database=None,
+    phases = ([Phase.explicit, Phase.generate] if os.environ.get("NFEXP_DIFF_NO_SHRINK") == "1" else list(Phase))
+    return settings(max_examples=n, deadline=None, derandomize=not (_ENV_N or _CI), database=None, phases=phases,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
                                            HealthCheck.function_scoped_fixture, HealthCheck.data_too_large])
 

@@ -86,7 +86,7 @@ PRODUCES = [
     (r"^nfexp cosim experiments/headline\.yaml", ["W/results/headline/*/run.json"], r"run folder"),
     (r"^nfexp rerun ", ["RUN/run.rrd"], None),
     (r"^nfexp view ", [], r"rerun"),
-    (r"^nfexp screenshot .* -o shot\.png$", ["W/shot.png"], None),
+    (r"^nfexp screenshot .* -o shot\.png\b", ["W/shot.png"], None),
     (r"^nfexp plot ", ["RUN/**/*.png|SWEEP/**/*.png|STUDY/**/*.png|W/**/*.png"], None),
     (r"^nfexp report ", ["RUN/**/*.html|SWEEP/**/*.html|STUDY/**/*.html|W/**/*.html"], None),
     (r"^nfexp sweep --status ", [], r"\S"),
