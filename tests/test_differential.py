@@ -236,8 +236,12 @@ def test_c_controller_functions_equal_python_bit_for_bit(built, e, point):
     rng = np.random.default_rng(0 if point is None else point.draw(st.integers(0, 2**32 - 1), label="rng"))
     NR, n_sub = ctl.n_rules, ctl.n_sub
     NF = np.ascontiguousarray(ctl.NF, dtype=np.int64)
-    for _ in range(3):
-        t = float(rng.uniform(0.0, 10.0))
+    P = ctl.P
+    ts, T, dw, fs = P[PC.path_t_start], P[PC.path_duration], P[PC.dwell], P[PC.force_t_start]
+    edges = [ts, ts + T, ts + T + dw, ts + 2.0 * T + dw, ts + 2.0 * T + 2.0 * dw, fs, fs + P[PC.rise_time]]
+    for i in range(4):
+        # a random time, and the references' break points (where a < put for a <= would show)
+        t = float(rng.uniform(0.0, 10.0)) if i % 2 == 0 else float(edges[rng.integers(len(edges))])
         z = ctl.z0.copy()
         z[:NR] += rng.normal(0.0, 0.5, NR)                       # conclusions W
         z[NR:3 * NR] += rng.normal(0.0, 0.05, 2 * NR)            # centres
