@@ -121,7 +121,9 @@ MUTANTS = [
            (D + "test_c_plant_functions_equal_python_bit_for_bit",)),
     Mutant("c-plant-segment-time", "fmu/plant.c", "if (t >= SEG[i * SEGC_N])", "if (t > SEG[i * SEGC_N])",
            (D + "test_c_plant_functions_equal_python_bit_for_bit",)),
-    Mutant("c-path-dwell", "fmu/controller.c", "} else if (tl <= T + dw) {", "} else if (tl < T + dw) {",
+    # (not "tl <= T + dw" -> "tl < T + dw" in path_ref: equivalent, the return move starts with
+    # p(0) = p'(0) = p''(0) = 0, so both branches give phi1, 0, 0 at that instant; measured: survives)
+    Mutant("c-path-period", "fmu/controller.c", "double period = 2.0 * (T + dw);", "double period = 2.0 * T + dw;",
            (D + "test_c_controller_functions_equal_python_bit_for_bit",)),
 ]
 
