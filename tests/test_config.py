@@ -278,12 +278,12 @@ def test_resolved_round_trip_variants(text):
 
 def test_every_shipped_experiment_is_named_after_its_file_and_documented():
     """A run goes to results/<name>/, so each file's name is its stem (two files cannot collide),
-    and the README mentions every shipped file (``<stem>.yaml``)."""
-    readme = (ROOT / "README.md").read_text()
+    and the manual's experiments page mentions every shipped file (``<stem>.yaml``)."""
+    readme = (ROOT / "docs" / "experiments.md").read_text()
     assert {"headline", "paper", "headline-cosim"} <= {p.stem for p in EXPERIMENTS}
     for p in EXPERIMENTS:
         assert yaml.safe_load(p.read_text())["name"] == p.stem, p
-        assert f"{p.stem}.yaml" in readme, f"{p.name} is not mentioned in the README"
+        assert f"{p.stem}.yaml" in readme, f"{p.name} is not mentioned in docs/experiments.md"
 
 
 def test_defaults_are_filled_into_the_resolved_file():

@@ -154,6 +154,7 @@ PRODUCES = [
     (r"^nfexp sweep ", ["W/**/summary.parquet"], None),
     (r"^nfexp tune ", ["W/**/optuna.db", "W/**/best.yaml"], None),
     (r"^nfexp disturb ", ["W/**/study.parquet|W/**/summary.parquet"], None),
+    (r"^nfexp run \S+ .*-q$", ["W/results/*/*/run.json"], r"^results/[^\n]+\n$"),
 ]
 
 

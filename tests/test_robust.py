@@ -271,12 +271,12 @@ def test_every_record_is_strict_json_with_nulls_explained(tmp_path):
 
 
 def test_statuses_are_the_documented_ones(tmp_path):
-    """The statuses a run record can hold are those the README's run.json row lists."""
+    """The statuses a run record can hold are those the manual's run.json row lists (docs/runs.md)."""
     import re
 
     from nfexp.runs.folder import STATUSES as CODE
 
-    row = next(line for line in (ROOT / "README.md").read_text().splitlines() if line.startswith("| `run.json` |"))
+    row = next(line for line in (ROOT / "docs" / "runs.md").read_text().splitlines() if line.startswith("| `run.json` |"))
     documented = set(re.search(r"`status` \(([^)]*)\)", row).group(1).split(" / "))
     assert set(CODE) == documented == STATUSES
 

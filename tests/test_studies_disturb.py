@@ -153,11 +153,11 @@ def test_bad_batteries_exit_2_located(tmp_path):
 
 def test_show_battery_prints_the_default():
     """The file itself, comments kept (the user copies and edits it), with the scenarios and the
-    controllers of the README's disturbance table (rows and columns) and the baseline first."""
+    controllers of the manual's disturbance table (docs/studies.md: rows and columns) and the baseline first."""
     r = invoke("disturb", "--show-battery")
     assert r.exit_code == 0 and r.stdout == DEFAULT_BATTERY.read_text()
     b = yaml.safe_load(r.stdout)
-    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    readme = (Path(__file__).resolve().parents[1] / "docs" / "studies.md").read_text()
     table = readme.split("<!-- disturb-table:start -->")[1].split("<!-- disturb-table:end -->")[0]
     rows = [ln.split("|")[1:-1] for ln in table.splitlines() if ln.startswith("| ") and "---" not in ln]
     head = [c.strip() for c in rows[0]]
