@@ -6,7 +6,7 @@
 #include <math.h>
 
 /* M entries, C q', F(q'), G(q): out = (M11, M12, M22, Cq1, Cq2, F1, F2, G1, G2) */
-static void dynamics_terms(const double *a, double q1, double q2, double dq1, double dq2, double *o)
+static inline void dynamics_terms(const double *a, double q1, double q2, double dq1, double dq2, double *o)
 {
     double c21 = cos(q2 - q1);
     double s21 = sin(q2 - q1);
@@ -22,7 +22,7 @@ static void dynamics_terms(const double *a, double q1, double q2, double dq1, do
 }
 
 /* g1..g6 of eq. 3.7 on the constraint, into g[0..5] */
-static void g_functions(const double *a, double sin_d, double cos_d, double delta,
+static inline void g_functions(const double *a, double sin_d, double cos_d, double delta,
                         double theta, double dtheta, double v, double dv, double *g)
 {
     g[0] = (a[0] + a[1] * cos_d) * dv;

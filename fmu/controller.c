@@ -9,6 +9,7 @@
  * (5 blocks of NR), Rw (RW_N rows of NR), y (CO_N outputs, then one ghat_k per subsystem).
  */
 #include <math.h>
+#include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -19,10 +20,6 @@
 #include "model.h"
 #include "geometry.h"
 #include "arm.h"
-
-#ifndef NFEXP_API
-#define NFEXP_API __attribute__((visibility("default")))
-#endif
 
 /* ------------------------------------------------------------------ reference.py */
 
@@ -378,6 +375,25 @@ Model *model_new(model_log_fn log, void *env)
 
 void model_free(Model *m) { free(m); }
 
+/* the FMU state (fmi2GetFMUstate ...): the struct's bytes, with the log callback left out */
+size_t model_state_size(void) { return sizeof(Model); }
+
+void model_state_get(const Model *m, void *buf)
+{
+    memcpy(buf, m, sizeof *m);
+    memset((char *)buf + offsetof(Model, log), 0, sizeof m->log);
+    memset((char *)buf + offsetof(Model, env), 0, sizeof m->env);
+}
+
+void model_state_set(Model *m, const void *buf)
+{
+    model_log_fn log = m->log;
+    void *env = m->env;
+    memcpy(m, buf, sizeof *m);
+    m->log = log;
+    m->env = env;
+}
+
 double *model_real(Model *m, int kind, int index)
 {
     switch (kind) {
@@ -463,27 +479,47 @@ static int evaluate(Model *m)
     return 0;
 }
 
+/* A sampled controller designed for one period T (CONTROLLER_PERIOD): a step of h = n T runs n
+ * periods, the period j from t + j T with the inputs held at their values of t (each one: the
+ * outputs, eqs. 3.1, 3.5, 4.6, then an Euler step of the rule base, eqs. 4.8-4.9, over T).
+ * Any other h is refused, naming the period. */
 int model_do_step(Model *m, double t, double h)
 {
+    const double T = CONTROLLER_PERIOD;
+    double ratio = h / T;
+    double n = floor(ratio + 0.5);
+    long long j, periods;
     int i;
-    if (t != m->time) {
-        m->time = t;
+    char buf[256];
+    if (!(n >= 1.0) || fabs(ratio - n) > 1e-6 || n > 1e9) {
+        snprintf(buf, sizeof buf, "doStep with communicationStepSize %.17g s: this controller runs at a fixed period "
+                 "of %.17g s (%g Hz); the step must be an integer multiple of it", h, T, 1.0 / T);
+        if (m->log)
+            m->log(m->env, 1, buf);
+        return 1;
+    }
+    periods = (long long)n;
+    for (j = 0; j < periods; j++) {
+        double tj = j == 0 ? t : t + (double)j * T;
+        if (tj != m->time) {
+            m->time = tj;
+            m->stale = 1;
+        }
+        if (evaluate(m))
+            return 1;
+        if (CONTROLLER_DELAY)
+            memcpy(m->yh, m->y, sizeof m->y);
+        nfexp_controller_derivative(m->z, m->P, NF_TABLE, N_SUB, m->Rw, NR_ALLOC, m->y, m->dz);
+        for (i = 0; i < 5 * N_RULES; i++)
+            m->z[i] += T * m->dz[i];
+        for (i = 0; i < 5 * N_RULES; i++) {
+            if (!isfinite(m->z[i])) {
+                report(m, "the rule base diverged (%s) in the step to t = %g s", "non-finite", tj + T);
+                return 1;
+            }
+        }
+        m->time = tj + T;
         m->stale = 1;
     }
-    if (evaluate(m))
-        return 1;
-    if (CONTROLLER_DELAY)
-        memcpy(m->yh, m->y, sizeof m->y);
-    nfexp_controller_derivative(m->z, m->P, NF_TABLE, N_SUB, m->Rw, NR_ALLOC, m->y, m->dz);
-    for (i = 0; i < 5 * N_RULES; i++)
-        m->z[i] += h * m->dz[i];
-    for (i = 0; i < 5 * N_RULES; i++) {
-        if (!isfinite(m->z[i])) {
-            report(m, "the rule base diverged (%s) in the step to t = %g s", "non-finite", t + h);
-            return 1;
-        }
-    }
-    m->time = t + h;
-    m->stale = 1;
     return 0;
 }

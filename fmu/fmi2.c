@@ -5,7 +5,7 @@
  * state over [t, t + h] with the inputs held.  Communication times are computed from a step
  * index (t_base + n h) while the master keeps a constant step, so they carry no summed round-off.
  * A non-finite input, a diverging state or a call in the wrong state returns fmi2Error with a
- * logged message.
+ * logged message.  The FMU state can be read, restored and serialised (a master may roll back).
  */
 #include <math.h>
 #include <stdarg.h>
@@ -220,6 +220,8 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     int refreshed = 0;
     if (!inst) return fmi2Error;
     if (inst->state == ST_ERROR) return fmi2Error;
+    if (inst->state == ST_INSTANTIATED)
+        return fail(inst, "%s: no values before fmi2EnterInitializationMode (FMI 2.0.4, 4.2.4)", "fmi2GetReal");
     for (i = 0; i < nvr; i++) {
         const VarInfo *v;
         double *p;
@@ -247,6 +249,9 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     Instance *inst = (Instance *)c;
     size_t i;
     if (!inst) return fmi2Error;
+    if (inst->state == ST_ERROR) return fmi2Error;
+    if (inst->state == ST_INSTANTIATED)
+        return fail(inst, "%s: no values before fmi2EnterInitializationMode (FMI 2.0.4, 4.2.4)", "fmi2GetInteger");
     for (i = 0; i < nvr; i++) {
         int *p;
         if (vr[i] >= NV || VARS[vr[i]].type != T_INTEGER) {
@@ -360,13 +365,120 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
     return nvr == 0 ? fmi2OK : fail((Instance *)c, "%s: the model has no String variables", "fmi2SetString");
 }
 
-/* FMU state, derivatives: not supported (canGetAndSetFMUstate, providesDirectionalDerivative false) */
-fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; return c ? fail((Instance *)c, "%s not supported", "fmi2GetFMUstate") : fmi2Error; }
-fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s) { (void)s; return c ? fail((Instance *)c, "%s not supported", "fmi2SetFMUstate") : fmi2Error; }
-fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s) { (void)s; return c ? fail((Instance *)c, "%s not supported", "fmi2FreeFMUstate") : fmi2Error; }
-fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n) { (void)s; (void)n; return c ? fail((Instance *)c, "%s not supported", "fmi2SerializedFMUstateSize") : fmi2Error; }
-fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n) { (void)s; (void)b; (void)n; return c ? fail((Instance *)c, "%s not supported", "fmi2SerializeFMUstate") : fmi2Error; }
-fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s) { (void)s; (void)b; (void)n; return c ? fail((Instance *)c, "%s not supported", "fmi2DeSerializeFMUstate") : fmi2Error; }
+/* FMU state (canGetAndSetFMUstate, canSerializeFMUstate): the glue's step bookkeeping and every
+ * byte of the model.  Serialised: a magic number, the size, the instantiation token's hash, then
+ * those bytes, so that a state of another build or model is refused. */
+#define STATE_MAGIC 0x4e465853u   /* "NFXS" */
+
+typedef struct {
+    unsigned magic;
+    unsigned long long size, token;
+    int state;
+    double t_start, t_base, h;
+    long long n;
+} StateHead;
+
+static unsigned long long token_hash(void)
+{
+    const unsigned char *p = (const unsigned char *)INSTANTIATION_TOKEN;
+    unsigned long long x = 1469598103934665603ull;
+    while (*p) { x ^= *p++; x *= 1099511628211ull; }
+    return x;
+}
+
+static size_t state_bytes(void) { return sizeof(StateHead) + model_state_size(); }
+
+static int can_use_state(Instance *inst, const char *fn)
+{
+    if (inst->state == ST_ERROR) {
+        logf_(inst, fmi2Error, "%s: the instance is in the error state", fn);
+        return 0;
+    }
+    return 1;
+}
+
+fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *s)
+{
+    Instance *inst = (Instance *)c;
+    StateHead *head;
+    if (!inst || !s) return fmi2Error;
+    if (!can_use_state(inst, "fmi2GetFMUstate")) return fmi2Error;
+    head = (StateHead *)(*s ? *s : malloc(state_bytes()));
+    if (!head) return fail(inst, "%s: out of memory", "fmi2GetFMUstate");
+    head->magic = STATE_MAGIC;
+    head->size = state_bytes();
+    head->token = token_hash();
+    head->state = (int)inst->state;
+    head->t_start = inst->t_start;
+    head->t_base = inst->t_base;
+    head->h = inst->h;
+    head->n = inst->n;
+    model_state_get(inst->model, head + 1);
+    *s = head;
+    return fmi2OK;
+}
+
+static int state_ok(const StateHead *head)
+{
+    return head && head->magic == STATE_MAGIC && head->size == state_bytes() && head->token == token_hash();
+}
+
+fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate s)
+{
+    Instance *inst = (Instance *)c;
+    const StateHead *head = (const StateHead *)s;
+    if (!inst) return fmi2Error;
+    if (!can_use_state(inst, "fmi2SetFMUstate")) return fmi2Error;
+    if (!state_ok(head)) return fail(inst, "%s: not a state of this FMU", "fmi2SetFMUstate");
+    inst->state = (State)head->state;
+    inst->t_start = head->t_start;
+    inst->t_base = head->t_base;
+    inst->h = head->h;
+    inst->n = head->n;
+    model_state_set(inst->model, head + 1);
+    return fmi2OK;
+}
+
+fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *s)
+{
+    if (!c || !s) return fmi2Error;
+    free(*s);
+    *s = NULL;
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate s, size_t *n)
+{
+    if (!c || !n) return fmi2Error;
+    if (!state_ok((const StateHead *)s)) return fail((Instance *)c, "%s: not a state of this FMU", "fmi2SerializedFMUstateSize");
+    *n = state_bytes();
+    return fmi2OK;
+}
+
+fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate s, fmi2Byte b[], size_t n)
+{
+    if (!c || !b) return fmi2Error;
+    if (!state_ok((const StateHead *)s)) return fail((Instance *)c, "%s: not a state of this FMU", "fmi2SerializeFMUstate");
+    if (n < state_bytes()) return fail((Instance *)c, "%s: the buffer is too small", "fmi2SerializeFMUstate");
+    memcpy(b, s, state_bytes());
+    return fmi2OK;
+}
+
+fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte b[], size_t n, fmi2FMUstate *s)
+{
+    StateHead head;
+    void *copy;
+    if (!c || !b || !s) return fmi2Error;
+    if (n != state_bytes()) return fail((Instance *)c, "%s: the size is not that of a state of this FMU", "fmi2DeSerializeFMUstate");
+    memcpy(&head, b, sizeof head);
+    if (!state_ok(&head)) return fail((Instance *)c, "%s: not a state of this FMU", "fmi2DeSerializeFMUstate");
+    copy = *s ? *s : malloc(n);
+    if (!copy) return fail((Instance *)c, "%s: out of memory", "fmi2DeSerializeFMUstate");
+    memcpy(copy, b, n);
+    *s = copy;
+    return fmi2OK;
+}
+
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference u[], size_t nu, const fmi2ValueReference k[], size_t nk, const fmi2Real dk[], fmi2Real du[])
 { (void)u; (void)nu; (void)k; (void)nk; (void)dk; (void)du; return c ? fail((Instance *)c, "%s not supported", "fmi2GetDirectionalDerivative") : fmi2Error; }
 
@@ -388,15 +500,25 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
         inst->state = ST_ERROR;
         return fmi2Error;
     }
-    /* a master that sums its steps (or converts integer time) passes t_base + n h and h with
-       round-off: keep the index and the step and use the exact t_base + n h; a jump or another
-       step size starts a new base */
-    if (inst->h > 0.0 && fabs(h - inst->h) <= 1e-9 * inst->h)
-        h = inst->h;
-    if (h != inst->h || fabs(t - (inst->t_base + (double)inst->n * h)) > 1e-9 * h) {
-        inst->t_base = t;
-        inst->h = h;
-        inst->n = 0;
+    /* a step starts where the last one ended (FMI 2.0.4, 4.2.2: currentCommunicationPoint is the
+       previous one + its communicationStepSize); a master that sums its steps (or converts integer
+       time) passes it and h with round-off: keep the index and the step and use the exact
+       t_base + n h; another step size starts a new base at the current time */
+    {
+        double now = inst->t_base + (double)inst->n * inst->h;
+        if (fabs(t - now) > 1e-9 * fmax(1.0, fabs(now)) + 1e-6 * h) {
+            logf_(inst, fmi2Error, "fmi2DoStep: currentCommunicationPoint = %.17g s, but the instance is at "
+                  "t = %.17g s (a step starts where the last one ended)", t, now);
+            inst->state = ST_ERROR;
+            return fmi2Error;
+        }
+        if (inst->h > 0.0 && fabs(h - inst->h) <= 1e-9 * inst->h)
+            h = inst->h;
+        if (h != inst->h) {
+            inst->t_base = now;
+            inst->h = h;
+            inst->n = 0;
+        }
     }
     t = inst->t_base + (double)inst->n * h;
     t_next = inst->t_base + (double)(inst->n + 1) * h;

@@ -229,6 +229,8 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
     size_t i;
     int refreshed = 0;
     if (!inst || inst->state == ST_ERROR) return fmi3Error;
+    if (inst->state == ST_INSTANTIATED)
+        return fail(inst, "fmi3GetFloat64: no values before fmi3EnterInitializationMode (FMI 3.0, 4.2.4)");
     if (nValues < nvr) return fail(inst, "fmi3GetFloat64: nValues < nValueReferences");
     for (i = 0; i < nvr; i++) {
         const VarInfo *v;
@@ -298,7 +300,9 @@ fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
 {
     Instance *inst = (Instance *)instance;
     size_t i;
-    if (!inst) return fmi3Error;
+    if (!inst || inst->state == ST_ERROR) return fmi3Error;
+    if (inst->state == ST_INSTANTIATED)
+        return fail(inst, "fmi3GetInt32: no values before fmi3EnterInitializationMode (FMI 3.0, 4.2.4)");
     if (nValues < nvr) return fail(inst, "fmi3GetInt32: nValues < nValueReferences");
     for (i = 0; i < nvr; i++) {
         int *p;
@@ -353,15 +357,26 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 t, fmi3Float64 h, fmi3B
         inst->state = ST_ERROR;
         return fmi3Error;
     }
-    /* a master that sums its steps (or converts integer time) passes t_base + n h and h with
-       round-off: keep the index and the step and use the exact t_base + n h; a jump or another
-       step size starts a new base */
-    if (inst->h > 0.0 && fabs(h - inst->h) <= 1e-9 * inst->h)
-        h = inst->h;
-    if (h != inst->h || fabs(t - (inst->t_base + (double)inst->n * h)) > 1e-9 * h) {
-        inst->t_base = t;
-        inst->h = h;
-        inst->n = 0;
+    /* a step starts where the last one ended (FMI 3.0, 4.2.1: currentCommunicationPoint is the
+       previous one + its communicationStepSize); a master that sums its steps (or converts integer
+       time) passes it and h with round-off: keep the index and the step and use the exact
+       t_base + n h; another step size starts a new base at the current time */
+    {
+        double now = inst->t_base + (double)inst->n * inst->h;
+        if (fabs(t - now) > 1e-9 * fmax(1.0, fabs(now)) + 1e-6 * h) {
+            logf_(inst, fmi3Error, "fmi3DoStep: currentCommunicationPoint = %.17g s, but the instance is at "
+                  "t = %.17g s (a step starts where the last one ended)", t, now);
+            inst->state = ST_ERROR;
+            if (lastSuccessfulTime) *lastSuccessfulTime = now;
+            return fmi3Error;
+        }
+        if (inst->h > 0.0 && fabs(h - inst->h) <= 1e-9 * inst->h)
+            h = inst->h;
+        if (h != inst->h) {
+            inst->t_base = now;
+            inst->h = h;
+            inst->n = 0;
+        }
     }
     t = inst->t_base + (double)inst->n * h;
     t_next = inst->t_base + (double)(inst->n + 1) * h;
@@ -417,6 +432,116 @@ fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference vr[], si
 fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Clock values[])
 { (void)vr; (void)values; if (!instance) return fmi3Error; return nvr == 0 ? fmi3OK : unsupported(instance, "fmi3SetClock"); }
 
+/* ---- FMU state (canGetAndSetFMUState, canSerializeFMUState): the glue's step bookkeeping and
+ * every byte of the model; serialised with a magic number, the size and the token's hash */
+#define STATE_MAGIC 0x4e465853u   /* "NFXS" */
+
+typedef struct {
+    unsigned magic;
+    unsigned long long size, token;
+    int state;
+    double t_start, t_base, h;
+    long long n;
+} StateHead;
+
+static unsigned long long token_hash(void)
+{
+    const unsigned char *p = (const unsigned char *)INSTANTIATION_TOKEN;
+    unsigned long long x = 1469598103934665603ull;
+    while (*p) { x ^= *p++; x *= 1099511628211ull; }
+    return x;
+}
+
+static size_t state_bytes(void) { return sizeof(StateHead) + model_state_size(); }
+
+static int state_ok(const StateHead *head)
+{
+    return head && head->magic == STATE_MAGIC && head->size == state_bytes() && head->token == token_hash();
+}
+
+fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
+{
+    Instance *inst = (Instance *)instance;
+    StateHead *head;
+    if (!inst || !FMUState) return fmi3Error;
+    if (inst->state == ST_ERROR) {
+        logf_(inst, fmi3Error, "%s", "fmi3GetFMUState: the instance is in the error state");
+        return fmi3Error;
+    }
+    head = (StateHead *)(*FMUState ? *FMUState : malloc(state_bytes()));
+    if (!head) return fail(inst, "fmi3GetFMUState: out of memory");
+    head->magic = STATE_MAGIC;
+    head->size = state_bytes();
+    head->token = token_hash();
+    head->state = (int)inst->state;
+    head->t_start = inst->t_start;
+    head->t_base = inst->t_base;
+    head->h = inst->h;
+    head->n = inst->n;
+    model_state_get(inst->model, head + 1);
+    *FMUState = head;
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState)
+{
+    Instance *inst = (Instance *)instance;
+    const StateHead *head = (const StateHead *)FMUState;
+    if (!inst) return fmi3Error;
+    if (inst->state == ST_ERROR) {
+        logf_(inst, fmi3Error, "%s", "fmi3SetFMUState: the instance is in the error state");
+        return fmi3Error;
+    }
+    if (!state_ok(head)) return fail(inst, "fmi3SetFMUState: not a state of this FMU");
+    inst->state = (State)head->state;
+    inst->t_start = head->t_start;
+    inst->t_base = head->t_base;
+    inst->h = head->h;
+    inst->n = head->n;
+    model_state_set(inst->model, head + 1);
+    return fmi3OK;
+}
+
+fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
+{
+    if (!instance || !FMUState) return fmi3Error;
+    free(*FMUState);
+    *FMUState = NULL;
+    return fmi3OK;
+}
+
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size)
+{
+    if (!instance || !size) return fmi3Error;
+    if (!state_ok((const StateHead *)FMUState)) return fail((Instance *)instance, "fmi3SerializedFMUStateSize: not a state of this FMU");
+    *size = state_bytes();
+    return fmi3OK;
+}
+
+fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size)
+{
+    if (!instance || !serializedState) return fmi3Error;
+    if (!state_ok((const StateHead *)FMUState)) return fail((Instance *)instance, "fmi3SerializeFMUState: not a state of this FMU");
+    if (size < state_bytes()) return fail((Instance *)instance, "fmi3SerializeFMUState: the buffer is too small");
+    memcpy(serializedState, FMUState, state_bytes());
+    return fmi3OK;
+}
+
+fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size, fmi3FMUState *FMUState)
+{
+    StateHead head;
+    void *copy;
+    if (!instance || !serializedState || !FMUState) return fmi3Error;
+    if (size != state_bytes()) return fail((Instance *)instance, "fmi3DeserializeFMUState: the size is not that of a state of this FMU");
+    memcpy(&head, serializedState, sizeof head);
+    if (!state_ok(&head)) return fail((Instance *)instance, "fmi3DeserializeFMUState: not a state of this FMU");
+    copy = *FMUState ? *FMUState : malloc(size);
+    if (!copy) return fail((Instance *)instance, "fmi3DeserializeFMUState: out of memory");
+    memcpy(copy, serializedState, size);
+    *FMUState = copy;
+    return fmi3OK;
+}
+
 /* ---- everything else: not supported (the modelDescription says so) */
 fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance, fmi3ValueReference valueReference, size_t *nDependencies)
 { (void)valueReference; (void)nDependencies; return unsupported(instance, "fmi3GetNumberOfVariableDependencies"); }
@@ -425,14 +550,6 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
                                        fmi3DependencyKind dependencyKinds[], size_t nDependencies)
 { (void)dependent; (void)elementIndicesOfDependent; (void)independents; (void)elementIndicesOfIndependents; (void)dependencyKinds; (void)nDependencies;
   return unsupported(instance, "fmi3GetVariableDependencies"); }
-fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState) { (void)FMUState; return unsupported(instance, "fmi3GetFMUState"); }
-fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) { (void)FMUState; return unsupported(instance, "fmi3SetFMUState"); }
-fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState) { (void)FMUState; return unsupported(instance, "fmi3FreeFMUState"); }
-fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size) { (void)FMUState; (void)size; return unsupported(instance, "fmi3SerializedFMUStateSize"); }
-fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size)
-{ (void)FMUState; (void)serializedState; (void)size; return unsupported(instance, "fmi3SerializeFMUState"); }
-fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[], size_t size, fmi3FMUState *FMUState)
-{ (void)FMUState; (void)serializedState; (void)size; return unsupported(instance, "fmi3DeserializeFMUState"); }
 fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[], size_t nUnknowns,
                                         const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
                                         fmi3Float64 sensitivity[], size_t nSensitivity)

@@ -10,7 +10,7 @@
 #endif
 
 /* h(q) (eq. 2.3), J = dh/dq (eq. 2.4) and J'q' of the circle; [m^2], [m^2/rad], [m^2/s^2] */
-static void circle(double q1, double q2, double dq1, double dq2, double l1, double l2, double R,
+static inline void circle(double q1, double q2, double dq1, double dq2, double l1, double l2, double R,
                    double *h, double *J1, double *J2, double *Jdq)
 {
     double d = q1 - q2;
@@ -25,14 +25,14 @@ static void circle(double q1, double q2, double dq1, double dq2, double l1, doub
 }
 
 /* forward kinematics (eq. 2.1): tip position [m] */
-static void tip(double q1, double q2, double l1, double l2, double *x, double *y)
+static inline void tip(double q1, double q2, double l1, double l2, double *x, double *y)
 {
     *x = l1 * cos(q1) + l2 * cos(q2);
     *y = l1 * sin(q1) + l2 * sin(q2);
 }
 
 /* the configuration on the circle (eq. 2.7): delta = q1 - q2, sin, cos, theta offset */
-static void elbow_geometry(double l1, double l2, double R, double elbow,
+static inline void elbow_geometry(double l1, double l2, double R, double elbow,
                            double *delta, double *sdelta, double *cdelta, double *offset)
 {
     double hc = (R * R - l1 * l1 - l2 * l2) / (2.0 * l1 * l2);

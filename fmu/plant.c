@@ -8,6 +8,7 @@
  * PP, SEG rows (t, a1..a7) of the true lumped parameters from t on (payloads, parameter changes).
  */
 #include <math.h>
+#include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -18,10 +19,6 @@
 #include "model.h"
 #include "geometry.h"
 #include "arm.h"
-
-#ifndef NFEXP_API
-#define NFEXP_API __attribute__((visibility("default")))
-#endif
 
 /* the true a1..a7 in force at time t, into a */
 NFEXP_API void nfexp_plant_segment(double t, const double *SEG, int n_seg, double *a)
@@ -159,6 +156,25 @@ Model *model_new(model_log_fn log, void *env)
 }
 
 void model_free(Model *m) { free(m); }
+
+/* the FMU state (fmi2GetFMUstate ...): the struct's bytes, with the log callback left out */
+size_t model_state_size(void) { return sizeof(Model); }
+
+void model_state_get(const Model *m, void *buf)
+{
+    memcpy(buf, m, sizeof *m);
+    memset((char *)buf + offsetof(Model, log), 0, sizeof m->log);
+    memset((char *)buf + offsetof(Model, env), 0, sizeof m->env);
+}
+
+void model_state_set(Model *m, const void *buf)
+{
+    model_log_fn log = m->log;
+    void *env = m->env;
+    memcpy(m, buf, sizeof *m);
+    m->log = log;
+    m->env = env;
+}
 
 double *model_real(Model *m, int kind, int index)
 {

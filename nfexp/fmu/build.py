@@ -2,25 +2,60 @@
 
 ``build_fmu(spec, fmi_version, out, build_dir)`` writes the FMU's folder tree in ``build_dir``
 (modelDescription.xml, sources/ with the C files, the generated headers and, for FMI 3,
-buildDescription.xml; binaries/<platform>/<id>.so), compiles it with the system C compiler
-(``-O2 -ffp-contract=off``, no fast-math: the results must agree with the numba kernels to
-round-off) and zips it to ``out``.  No C compiler -> :class:`FmuBuildError` naming what to install.
+buildDescription.xml; binaries/<platform>/<id>.<so|dll|dylib>), compiles one binary per platform
+of :data:`PLATFORMS` (linux64, win64, darwin64, aarch64-darwin; FMI 3: x86_64-linux, ...) and
+zips it to ``out``.  The host's binary is built by the system C compiler ($CC, cc, gcc, clang), the
+others - and the host's too when the machine has no C compiler - by zig's clang (the ``ziglang``
+package, a dependency: ``zig cc -target x86_64-windows-gnu``).  The flags (:data:`CFLAGS`:
+``-O2 -ffp-contract=off``, no fast-math, C99) make the results agree with the numba kernels to
+round-off.  No compiler at all -> :class:`FmuBuildError` naming what to install.
 """
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import os
 import platform
 import shutil
 import subprocess
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 
 from .cgen import config_header, layout_header
 from .describe import HEADERS, MODEL_SOURCES, build_description, glue, model_description
 from .spec import ModelSpec
 
-CFLAGS = ["-shared", "-fPIC", "-O2", "-ffp-contract=off", "-fno-fast-math", "-std=gnu99", "-Wall"]
+#: compile flags of every binary (``-ffp-contract=off``, no fast-math: the results must agree with
+#: the numba kernels to round-off); only the fmi2* / fmi3* functions are exported (model.h)
+CFLAGS = ["-O2", "-ffp-contract=off", "-fno-fast-math", "-std=c99", "-Wall", "-Wextra", "-pedantic",
+          "-fvisibility=hidden"]
+#: what the sources must also compile cleanly with (a test does)
+STRICT = ["-Werror"]
+
+
+@dataclass(frozen=True)
+class Platform:
+    """One binary of an FMU: its folder under binaries/ (FMI 2, FMI 3), zig's target, the suffix."""
+
+    name: str
+    fmi2: str
+    fmi3: str
+    zig: str
+    suffix: str
+
+    def folder(self, fmi_version: int) -> str:
+        return self.fmi2 if fmi_version == 2 else self.fmi3
+
+
+#: every platform an exported FMU carries (FMI 2.0.4 names linux64, win64, darwin64; aarch64-darwin
+#: for Apple silicon has no FMI 2 name, so it takes the FMI 3 one)
+PLATFORMS = {p.name: p for p in (
+    Platform("x86_64-linux", "linux64", "x86_64-linux", "x86_64-linux-gnu", ".so"),
+    Platform("x86_64-windows", "win64", "x86_64-windows", "x86_64-windows-gnu", ".dll"),
+    Platform("x86_64-darwin", "darwin64", "x86_64-darwin", "x86_64-macos", ".dylib"),
+    Platform("aarch64-darwin", "aarch64-darwin", "aarch64-darwin", "aarch64-macos", ".dylib"),
+)}
 
 
 class FmuBuildError(Exception):
@@ -52,24 +87,68 @@ def fmi_headers() -> Path:
     return p
 
 
-def compiler() -> str:
-    """The C compiler: $CC, else cc, gcc or clang on PATH."""
+def zig() -> Path | None:
+    """The zig executable of the ``ziglang`` package (a dependency), or None when it is not installed."""
+    spec = importlib.util.find_spec("ziglang")
+    if spec is None or not spec.origin:
+        return None
+    exe = Path(spec.origin).parent / ("zig.exe" if os.name == "nt" else "zig")
+    return exe if exe.is_file() else None
+
+
+def _system_cc() -> str | None:
     for cand in ([os.environ["CC"]] if os.environ.get("CC") else []) + ["cc", "gcc", "clang"]:
         path = shutil.which(cand)
         if path:
             return path
-    raise FmuBuildError("no C compiler found: install gcc (Debian/Ubuntu: apt-get install gcc) or set CC")
+    return None
+
+
+def compiler() -> str:
+    """The host C compiler: $CC, else cc, gcc or clang on PATH, else zig's (``ziglang``)."""
+    cc = _system_cc()
+    if cc:
+        return cc
+    z = zig()
+    if z is not None:
+        return f"{z} cc"
+    raise FmuBuildError("no C compiler found: install gcc (Debian/Ubuntu: apt-get install gcc) or the ziglang "
+                        "package (pip install ziglang), or set CC")
+
+
+def host_platform() -> Platform:
+    """The platform this machine runs (the binary a master here loads)."""
+    import fmpy
+
+    for p in PLATFORMS.values():
+        if p.fmi3 == fmpy.platform_tuple:
+            return p
+    suffix = {"Darwin": ".dylib", "Windows": ".dll"}.get(platform.system(), ".so")
+    return Platform(fmpy.platform_tuple, fmpy.platform, fmpy.platform_tuple, "native", suffix)
+
+
+def compile_command(plat: Platform) -> list[str]:
+    """The compiler command for ``plat``: the host's system compiler (else zig); zig for the others."""
+    host = host_platform()
+    if plat.name == host.name:
+        cc = _system_cc()
+        if cc:
+            return [cc]
+    z = zig()
+    if z is None:
+        if plat.name == host.name:
+            compiler()   # raises, naming what to install
+        raise FmuBuildError(f"the {plat.name} binary needs the zig cross compiler: pip install ziglang")
+    return [str(z), "cc"] + ([] if plat.zig == "native" else ["-target", plat.zig])
 
 
 def platform_dir(fmi_version: int) -> str:
-    """binaries/<this> of an FMU: linux64 (FMI 2) or x86_64-linux (FMI 3) here."""
-    import fmpy
-
-    return fmpy.platform if fmi_version == 2 else fmpy.platform_tuple
+    """binaries/<this> of an FMU for this machine: linux64 (FMI 2) or x86_64-linux (FMI 3) here."""
+    return host_platform().folder(fmi_version)
 
 
 def shared_suffix() -> str:
-    return {"Darwin": ".dylib", "Windows": ".dll"}.get(platform.system(), ".so")
+    return host_platform().suffix
 
 
 def write_sources(spec: ModelSpec, fmi_version: int, dest: Path) -> list[str]:
@@ -86,30 +165,70 @@ def write_sources(spec: ModelSpec, fmi_version: int, dest: Path) -> list[str]:
     return cfiles
 
 
-def compile_library(sources: Path, cfiles: list[str], out: Path) -> None:
-    """cc -shared ... -o out <cfiles> -lm, against fmpy's FMI headers."""
-    cc = compiler()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    cmd = [cc, *CFLAGS, f"-I{fmi_headers()}", f"-I{sources}", "-o", str(out),
-           *[str(sources / f) for f in cfiles], "-lm"]
+def library_command(sources: Path, cfiles: list[str], out: Path, plat: Platform | None = None,
+                    extra: tuple[str, ...] = ()) -> list[str]:
+    """cc -shared <CFLAGS> ... -o out <cfiles> -lm for ``plat`` (default: this machine), against fmpy's FMI headers."""
+    plat = plat or host_platform()
+    pic = [] if plat.suffix == ".dll" else ["-fPIC"]
+    return [*compile_command(plat), "-shared", *pic, *CFLAGS, *extra, f"-I{fmi_headers()}", f"-I{sources}",
+            "-o", str(out), *[str(Path(sources) / f) for f in cfiles], "-lm"]
+
+
+def _finish(proc: subprocess.Popen, cmd: list[str], out: Path) -> None:
     try:
-        res = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
-    except OSError as ex:
-        raise FmuBuildError(f"cannot run the C compiler {cc}: {ex}") from ex
-    if res.returncode != 0:
-        raise FmuBuildError(f"compiling {out.name} failed:\n{res.stderr.strip()}")
+        _, err = proc.communicate(timeout=900)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.communicate()
+        raise FmuBuildError(f"compiling {out.name} timed out: {' '.join(cmd[:4])}")
+    if proc.returncode != 0:
+        raise FmuBuildError(f"compiling {out.name} ({' '.join(cmd[:4])}) failed:\n{err.strip()}")
 
 
-def build_fmu(spec: ModelSpec, fmi_version: int, out: Path, build_dir: Path) -> Path:
-    """Write, compile and zip the FMU ``out`` (its unzipped tree stays in ``build_dir``)."""
+def compile_libraries(jobs: list[tuple[Path, list[str], Path, Platform | None, tuple[str, ...]]]) -> None:
+    """Compile several libraries at once (sources, cfiles, out, platform, extra flags)."""
+    procs = []
+    try:
+        for sources, cfiles, out, plat, extra in jobs:
+            out.parent.mkdir(parents=True, exist_ok=True)
+            cmd = library_command(sources, cfiles, out, plat, extra)
+            try:
+                procs.append((subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True),
+                              cmd, out))
+            except OSError as ex:
+                raise FmuBuildError(f"cannot run the C compiler {cmd[0]}: {ex}") from ex
+        while procs:
+            _finish(*procs.pop(0))
+    finally:
+        for proc, _, _ in procs:
+            proc.kill()
+            proc.communicate()
+    for _, _, out, _, _ in jobs:   # zig leaves a .pdb and an import .lib beside a Windows DLL
+        if out.suffix == ".dll":
+            for junk in list(out.parent.glob("*.pdb")) + list(out.parent.glob("*.lib")):
+                junk.unlink()
+
+
+def compile_library(sources: Path, cfiles: list[str], out: Path, plat: Platform | None = None,
+                    extra: tuple[str, ...] = ()) -> None:
+    """cc -shared ... -o out <cfiles> -lm, against fmpy's FMI headers."""
+    compile_libraries([(Path(sources), cfiles, Path(out), plat, tuple(extra))])
+
+
+def build_fmu(spec: ModelSpec, fmi_version: int, out: Path, build_dir: Path,
+              platforms: tuple[str, ...] | None = None) -> Path:
+    """Write, compile and zip the FMU ``out`` (its unzipped tree stays in ``build_dir``) with a binary
+    for each of ``platforms`` (names of :data:`PLATFORMS`; default: all of them; "host": this machine's)."""
     out, build_dir = Path(out), Path(build_dir)
+    plats = [host_platform() if p == "host" else PLATFORMS[p] for p in (platforms or tuple(PLATFORMS))]
     if build_dir.exists():
         shutil.rmtree(build_dir)
     build_dir.mkdir(parents=True)
     (build_dir / "modelDescription.xml").write_text(model_description(spec, fmi_version))
     cfiles = write_sources(spec, fmi_version, build_dir / "sources")
-    lib = build_dir / "binaries" / platform_dir(fmi_version) / (spec.identifier + shared_suffix())
-    compile_library(build_dir / "sources", cfiles, lib)
+    compile_libraries([(build_dir / "sources", cfiles,
+                        build_dir / "binaries" / p.folder(fmi_version) / (spec.identifier + p.suffix), p, ())
+                       for p in plats])
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".part")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:

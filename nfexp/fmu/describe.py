@@ -77,14 +77,21 @@ def _var_attrs(v) -> dict:
     return attrs
 
 
+def _variable_step(spec: ModelSpec) -> str:
+    """The controller is a sampled controller with a fixed period (DefaultExperiment stepSize; FMI 3:
+    also fixedInternalStepSize): a doStep of n periods runs n of them, any other length is refused.
+    The plant integrates any step (its RK4 substeps divide it)."""
+    return "false" if spec.model == "controller" else "true"
+
+
 def _md2(spec: ModelSpec) -> str:
     root = ET.Element("fmiModelDescription", fmiVersion="2.0", modelName=spec.identifier, guid=spec.token,
                       description=spec.description, generationTool=f"nfexp {__version__}",
                       variableNamingConvention="structured", numberOfEventIndicators="0")
     cs = ET.SubElement(root, "CoSimulation", modelIdentifier=spec.identifier,
-                       canHandleVariableCommunicationStepSize="true", canInterpolateInputs="false",
+                       canHandleVariableCommunicationStepSize=_variable_step(spec), canInterpolateInputs="false",
                        canBeInstantiatedOnlyOncePerProcess="false", canNotUseMemoryManagementFunctions="true",
-                       canGetAndSetFMUstate="false", canSerializeFMUstate="false",
+                       canGetAndSetFMUstate="true", canSerializeFMUstate="true",
                        providesDirectionalDerivative="false")
     sf = ET.SubElement(cs, "SourceFiles")
     for f in source_files(spec, 2):
@@ -121,9 +128,10 @@ def _md3(spec: ModelSpec) -> str:
     root = ET.Element("fmiModelDescription", fmiVersion="3.0", modelName=spec.identifier,
                       instantiationToken=spec.token, description=spec.description,
                       generationTool=f"nfexp {__version__}", variableNamingConvention="structured")
+    fixed = {"fixedInternalStepSize": _num(spec.experiment["stepSize"])} if spec.model == "controller" else {}
     ET.SubElement(root, "CoSimulation", modelIdentifier=spec.identifier,
-                  canHandleVariableCommunicationStepSize="true", canGetAndSetFMUState="false",
-                  canSerializeFMUState="false", providesDirectionalDerivatives="false",
+                  canHandleVariableCommunicationStepSize=_variable_step(spec), **fixed, canGetAndSetFMUState="true",
+                  canSerializeFMUState="true", providesDirectionalDerivatives="false",
                   providesAdjointDerivatives="false", providesIntermediateUpdate="false",
                   hasEventMode="false", canReturnEarlyAfterIntermediateUpdate="false",
                   providesEvaluateDiscreteStates="false")

@@ -32,14 +32,15 @@ def model_spec(exp, model: str, rename: dict | None = None) -> ModelSpec:
 
 
 def export_fmu(exp, model: str, out, fmi_version: int = 2, rename: dict | None = None,
-               build_dir=None) -> Exported:
+               build_dir=None, platforms: tuple[str, ...] | None = None) -> Exported:
     """Build ``out`` (.fmu) for ``model`` of the experiment; the unzipped tree goes to ``build_dir``
-    (default: a temporary folder, removed afterwards)."""
+    (default: a temporary folder, removed afterwards).  ``platforms``: the binaries it carries
+    (default every one of :data:`nfexp.fmu.build.PLATFORMS`; ``("host",)``: this machine's only)."""
     spec = model_spec(exp, model, rename)
     out = Path(out)
     if build_dir is not None:
-        build_fmu(spec, fmi_version, out, Path(build_dir))
+        build_fmu(spec, fmi_version, out, Path(build_dir), platforms)
     else:
         with tempfile.TemporaryDirectory(prefix="nfexp-fmu-") as tmp:
-            build_fmu(spec, fmi_version, out, Path(tmp) / spec.identifier)
+            build_fmu(spec, fmi_version, out, Path(tmp) / spec.identifier, platforms)
     return Exported(out, spec, fmi_version, sha256(out))

@@ -630,7 +630,9 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
             return None, False
         if choice == "fmu":
             out = where / "fmu" / (("NFController" if which == "controller" else "NFPlant") + ".fmu")
-            export_fmu(res, which, out, fmi_version, build_dir=None if build_dir is None else Path(build_dir) / which)
+            # the master here loads this machine's binary only: no cross builds (nfexp fmu export makes them)
+            export_fmu(res, which, out, fmi_version, build_dir=None if build_dir is None else Path(build_dir) / which,
+                       platforms=("host",))
             return out, True
         if not Path(choice).is_file():
             raise CosimError(f"--{which} {choice}: no such FMU file")
