@@ -44,8 +44,15 @@ def fmus(tmp_path_factory):
 
 
 def _lib(build: Path, fmi: int, ident: str) -> ctypes.CDLL:
-    plat = "linux64" if fmi == 2 else "x86_64-linux"
-    return ctypes.CDLL(str(build / "binaries" / plat / f"{ident}.so"))
+    """The model's C functions (nfexp_controller_*, nfexp_plant_*) from the FMU's sources/, compiled
+    with the FMU's flags and -DNFEXP_EXPORT_HELPERS (the FMU itself exports only fmi2* / fmi3*)."""
+    from nfexp.fmu.build import compile_library
+
+    out = build / "helpers" / f"{ident}-fmi{fmi}.so"
+    if not out.exists():
+        compile_library(build / "sources", ["controller.c" if ident == "NFController" else "plant.c"], out,
+                        extra=("-DNFEXP_EXPORT_HELPERS",))
+    return ctypes.CDLL(str(out))
 
 
 # ----------------------------------------------------------------------------- validators

@@ -167,10 +167,11 @@ def write_sources(spec: ModelSpec, fmi_version: int, dest: Path) -> list[str]:
 
 def library_command(sources: Path, cfiles: list[str], out: Path, plat: Platform | None = None,
                     extra: tuple[str, ...] = ()) -> list[str]:
-    """cc -shared <CFLAGS> ... -o out <cfiles> -lm for ``plat`` (default: this machine), against fmpy's FMI headers."""
+    """cc -shared <CFLAGS> ... -o out <cfiles> -lm for ``plat`` (default: this machine), against fmpy's FMI headers
+    (a system include: warnings of the standard's headers are not ours)."""
     plat = plat or host_platform()
     pic = [] if plat.suffix == ".dll" else ["-fPIC"]
-    return [*compile_command(plat), "-shared", *pic, *CFLAGS, *extra, f"-I{fmi_headers()}", f"-I{sources}",
+    return [*compile_command(plat), "-shared", *pic, *CFLAGS, *extra, "-isystem", str(fmi_headers()), f"-I{sources}",
             "-o", str(out), *[str(Path(sources) / f) for f in cfiles], "-lm"]
 
 
@@ -211,7 +212,8 @@ def compile_libraries(jobs: list[tuple[Path, list[str], Path, Platform | None, t
 
 def compile_library(sources: Path, cfiles: list[str], out: Path, plat: Platform | None = None,
                     extra: tuple[str, ...] = ()) -> None:
-    """cc -shared ... -o out <cfiles> -lm, against fmpy's FMI headers."""
+    """cc -shared ... -o out <cfiles> -lm, against fmpy's FMI headers
+    (a system include: warnings of the standard's headers are not ours)."""
     compile_libraries([(Path(sources), cfiles, Path(out), plat, tuple(extra))])
 
 
