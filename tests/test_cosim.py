@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import time
+import zipfile
 
 import numpy as np
 import pandas as pd
@@ -304,14 +305,24 @@ def test_cli_cosim_bad_fmu_is_bad_input(tmp_path):
     assert not out.exists() or not any(out.rglob("*.parquet"))
 
 
-def test_cli_without_a_c_compiler_says_what_to_install(tmp_path, monkeypatch):
+def test_without_gcc_zig_builds_the_fmu_and_without_either_the_cli_says_what_to_install(tmp_path, monkeypatch):
+    from nfexp.fmu import build
+
     monkeypatch.delenv("CC", raising=False)
     monkeypatch.setenv("PATH", str(tmp_path))
     out = tmp_path / "c.fmu"
+    if build.zig() is not None:      # a machine without cc: zig (the ziglang dependency) builds every binary
+        r = _invoke("fmu", "export", "plant", EXPERIMENTS / "headline.yaml", "-o", out)
+        assert r.exit_code == 0, r.stderr
+        with zipfile.ZipFile(out) as zf:
+            assert "binaries/linux64/NFPlant.so" in zf.namelist() and "binaries/win64/NFPlant.dll" in zf.namelist()
+        out.unlink()
+    monkeypatch.setattr(build, "zig", lambda: None)
     r = _invoke("fmu", "export", "controller", EXPERIMENTS / "headline.yaml", "-o", out)
     assert r.exit_code == 2
     assert r.stderr.strip().splitlines() == ["error: no C compiler found: install gcc (Debian/Ubuntu: "
-                                             "apt-get install gcc) or set CC"]
+                                             "apt-get install gcc) or the ziglang package (pip install ziglang), "
+                                             "or set CC"]
     assert not out.exists()
     r = _invoke("cosim", EXPERIMENTS / "headline.yaml", "--out", tmp_path / "res")
     assert r.exit_code == 2 and "no C compiler" in r.stderr and not (tmp_path / "res").exists()

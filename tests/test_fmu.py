@@ -471,3 +471,202 @@ def test_the_controller_declares_its_timing(tmp_path):
             assert u_after == u_before and u_next != u_before   # held, then the step's result
     assert deps[0]["u1"] == ["dq1", "lam", "q1", "q2"] and deps[0]["theta_d"] == []
     assert all(v == [] for v in deps[1].values())
+
+
+# ----------------------------------------------------------------------------- a fixed-rate controller
+
+
+def _slave(path, ident, name, fmi=2, msgs=None):
+    """An instantiated slave of ``path`` whose log messages go to ``msgs``: (slave, name -> value reference)."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+    from fmpy.fmi3 import FMU3Slave
+
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    msgs = [] if msgs is None else msgs
+    unzip = _UNZIPPED.setdefault(str(path), extract(str(path)))
+    if fmi == 2:
+        s = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=ident, instanceName=name)
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(lambda env, n, st, cat, msg: msgs.append(msg.decode()))
+        s._keep_cb = cb
+        s.instantiate(callbacks=cb)
+    else:
+        s = FMU3Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=ident, instanceName=name)
+        s.instantiate(logMessage=lambda env, st, cat, msg: msgs.append(msg.decode()))
+    return s, vr
+
+
+def _init(s, fmi=2, params=None, vr=None):
+    if fmi == 2:
+        s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    if params:
+        (s.setReal if fmi == 2 else s.setFloat64)([vr[k] for k in params], list(params.values()))
+    s.exitInitializationMode()
+
+
+def _step(s, fmi, t, h):
+    if fmi == 2:
+        return s._functions["fmi2DoStep"](s.component, t, h, 1)
+    return s._functions["fmi3DoStep"](s.component, t, h, 1, ctypes.byref(ctypes.c_bool()), ctypes.byref(ctypes.c_bool()),
+                                      ctypes.byref(ctypes.c_bool()), ctypes.byref(ctypes.c_double()))
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_the_controller_declares_its_period_and_refuses_other_steps(fmus, fmi):
+    from fmpy import read_model_description
+
+    path = fmus[("controller", fmi)][0]
+    md = read_model_description(str(path))
+    assert md.coSimulation.canHandleVariableCommunicationStepSize is False
+    assert float(md.defaultExperiment.stepSize) == 1e-3
+    if fmi == 3:
+        assert float(md.coSimulation.fixedInternalStepSize) == 1e-3
+    assert read_model_description(str(fmus[("plant", fmi)][0])).coSimulation.canHandleVariableCommunicationStepSize
+    msgs = []
+    s, vr = _slave(path, "NFController", "c", fmi, msgs)
+    _init(s, fmi)
+    assert _step(s, fmi, 0.0, 1.5e-3) == 3          # not a multiple of the period: an error status
+    assert any("fixed period of 0.001 s" in m and "integer multiple" in m for m in msgs), msgs
+    s.freeInstance()
+    s, vr = _slave(path, "NFController", "c2", fmi, msgs)
+    _init(s, fmi)
+    assert _step(s, fmi, 0.0, 2e-3) == 0 and _step(s, fmi, 2e-3, 1e-3) == 0 and _step(s, fmi, 3e-3, 3e-3) == 0
+    s.freeInstance()
+
+
+def test_a_2ms_master_against_the_1ms_controller_is_a_1khz_controller_with_a_2ms_exchange(fmus):
+    """Master step 2 ms: the controller runs two 1 ms periods per step on the inputs of the step's
+    start, the plant two 1 ms RK4 steps under the u read at the step's start.  Checked against the
+    same schedule written here with the Python models (nfexp.models), 1 s."""
+    from nfexp.build import pack
+    from nfexp.fmu.spec import initial_exchange
+    from nfexp.layout import CO
+    from nfexp.models.controller import controller_derivative, controller_outputs
+    from nfexp.models.plant import plant_rk4_step, plant_segment, plant_solve
+    from nfexp.sim.loops import workspace
+
+    H, T, N = 2e-3, 1e-3, 500
+    c, vc = _slave(fmus[("controller", 2)][0], "NFController", "c")
+    p, vp = _slave(fmus[("plant", 2)][0], "NFPlant", "p")
+    _init(c)
+    p.setupExperiment(startTime=0.0)
+    p.enterInitializationMode()
+    p.setInteger([vp["substeps"]], [2])         # RK4 at 1 ms inside the 2 ms step, as `nfexp run` integrates
+    p.exitInitializationMode()
+    io = [vp[n] for n in ("q1", "q2", "dq1", "dq2", "lam")]
+    ci = [vc[n] for n in ("q1", "q2", "dq1", "dq2", "lam")]
+    got = []
+    for k in range(N + 1):
+        x = p.getReal(io)
+        c.setReal(ci, x)
+        u = c.getReal([vc["u1"], vc["u2"]])
+        p.setReal([vp["u1"], vp["u2"]], u)
+        got.append([*u, p.getReal([vp["lam"]])[0], x[0]])
+        if k == N:
+            break
+        c.doStep(k * H, H)
+        p.doStep(k * H, H)
+    got = np.array(got)
+    # the same schedule with the Python models
+    pk = pack(experiment("headline", ["simulation.controller=sampled"]))
+    ctl, pl = pk.controller, pk.plant
+    st = initial_exchange(pk)
+    a, Rw, y, _, _, _ = workspace(ctl.n_rules, ctl.n_sub, 4 + ctl.z0.size)
+    z, dz, xp = ctl.z0.copy(), np.zeros(ctl.z0.size), pl.xp0.copy()
+    u = np.array([st["u1"], st["u2"]])
+    td, work = np.zeros((3, 2)), np.zeros((5, 4))
+    want = []
+    for k in range(N + 1):
+        t = k * H
+        plant_segment(t, pl.SEG, a)
+        lam = plant_solve(a, pl.P, *xp, *u, 0.0, 0.0, 0.0, 0.0)[2]
+        x = (*xp, lam)
+        controller_outputs(t, *x, z, ctl.P, ctl.NF, Rw, y)
+        u = np.array([y[CO.u1], y[CO.u2]])
+        lam_u = plant_solve(a, pl.P, *xp, *u, 0.0, 0.0, 0.0, 0.0)[2]
+        want.append([*u, lam_u, xp[0]])
+        if k == N:
+            break
+        for j in range(2):                       # two controller periods on the inputs of t
+            if j:
+                controller_outputs(t + j * T, *x, z, ctl.P, ctl.NF, Rw, y)
+            controller_derivative(z, ctl.P, ctl.NF, Rw, y, dz)
+            z += T * dz
+        for j in range(2):                       # the plant: two 1 ms RK4 steps under u
+            plant_rk4_step(t + j * T, T, xp, *u, td, pl.P, pl.SEG, a, work)
+    want = np.array(want)
+    scale = np.abs(want).max(axis=0)
+    err = (np.abs(got - want).max(axis=0) / scale)
+    assert err.max() <= 1e-9, err
+    lam = got[N // 2:, 2]                       # 0.5 s .. 1 s
+    print(f"2 ms master, 1 ms controller: lam in [{lam.min():.2f}, {lam.max():.2f}] N/m (target 10)")
+    assert np.all(np.isfinite(got))
+
+
+# ----------------------------------------------------------------------------- the state machine (FMI 2.0.4, 3.0)
+
+
+@pytest.mark.parametrize("model,fmi", [("controller", 2), ("plant", 3)])
+def test_a_step_at_the_wrong_communication_point_is_an_error(fmus, model, fmi):
+    """A step starts where the last one ended; before, doStep(5.0, h) right after initialisation at
+    t = 0 returned OK."""
+    msgs = []
+    ident = "NFController" if model == "controller" else "NFPlant"
+    s, vr = _slave(fmus[(model, fmi)][0], ident, "w", fmi, msgs)
+    _init(s, fmi)
+    assert _step(s, fmi, 5.0, 1e-3) == 3
+    assert any("currentCommunicationPoint = 5" in m and "t = 0 s" in m for m in msgs), msgs
+    s.freeInstance()
+    s, vr = _slave(fmus[(model, fmi)][0], ident, "w2", fmi, msgs)
+    _init(s, fmi)
+    assert all(_step(s, fmi, k * 1e-3 + 1e-18, 1e-3) == 0 for k in range(5))   # round-off is not a jump
+    s.freeInstance()
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_outputs_read_before_initialisation_are_an_error(fmus, fmi):
+    """Before, fmi2GetReal right after instantiation returned zeros with status OK."""
+    msgs = []
+    s, vr = _slave(fmus[("plant", fmi)][0], "NFPlant", "b", fmi, msgs)
+    v = (ctypes.c_double * 1)()
+    ref = (ctypes.c_uint32 * 1)(vr["lam"])
+    st = (s._functions["fmi2GetReal"](s.component, ref, 1, v) if fmi == 2 else
+          s._functions["fmi3GetFloat64"](s.component, ref, 1, v, 1))
+    assert st == 3 and any("before fmi%dEnterInitializationMode" % fmi in m for m in msgs), msgs
+    s.freeInstance()
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_the_fmu_state_is_read_restored_and_serialised(fmus, fmi, recorded_inputs):
+    """Before, fmi2GetFMUstate was refused and left the instance in the error state (the next
+    doStep failed).  Now a state taken mid-way, restored (also through its serialised bytes), gives
+    the uninterrupted run bit for bit, and the run goes on after the state was taken."""
+    s, vr = _slave(fmus[("controller", fmi)][0], "NFController", "s", fmi)
+    _init(s, fmi)
+    ins = [vr[n] for n in ("q1", "q2", "dq1", "dq2", "lam")]
+    get = s.getReal if fmi == 2 else s.getFloat64
+    put = s.setReal if fmi == 2 else s.setFloat64
+    h = 1e-3
+
+    def go(k0, k1):
+        out = []
+        for k in range(k0, k1):
+            put(ins, list(recorded_inputs[k]))
+            out.append(get([vr["u1"], vr["W_norm"]]))
+            assert _step(s, fmi, k * h, h) == 0
+        return np.array(out)
+
+    first = go(0, 300)
+    state = s.getFMUstate() if fmi == 2 else s.getFMUState()
+    rest = go(300, 600)                                  # the run goes on after the state was taken
+    (s.setFMUstate if fmi == 2 else s.setFMUState)(state)
+    again = go(300, 600)
+    assert np.array_equal(rest, again) and first.shape == (300, 2)
+    ser = s.serializeFMUstate(state) if fmi == 2 else s.serializeFMUState(state)
+    restored = s.deSerializeFMUstate(ser) if fmi == 2 else s.deserializeFMUState(ser)
+    (s.setFMUstate if fmi == 2 else s.setFMUState)(restored)
+    assert np.array_equal(go(300, 600), rest)
+    s.freeInstance()
