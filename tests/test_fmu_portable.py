@@ -362,3 +362,29 @@ def test_both_models_link_into_one_shared_object(built, tmp_path):
         s.exitInitializationMode()
         assert s.getReal([{v.name: v.valueReference for v in md.modelVariables}[name]])[0] == vals[name]
         s.freeInstance()
+
+
+# ----------------------------------------------------------------------------- reproducible exports
+
+
+def test_an_export_is_byte_reproducible(tmp_path):
+    """The same experiment and sources give the same .fmu bytes (every platform's binary, fixed zip
+    time stamps and order) wherever it is built, so the sha256 in run.json identifies the FMU;
+    another parameter value gives another file."""
+    _need("zig", "the ziglang PyPI package (pip install ziglang)")
+    from nfexp.fmu.export import export_fmu
+    from nfexp.fmu.ssp import export_system
+
+    exp = experiment("headline")
+    a = export_fmu(exp, "controller", tmp_path / "a" / "c.fmu", 3, build_dir=tmp_path / "tree-a")
+    b = export_fmu(exp, "controller", tmp_path / "b" / "other-name.fmu", 3, build_dir=tmp_path / "elsewhere" / "t")
+    assert a.sha256 == b.sha256 and a.path.read_bytes() == b.path.read_bytes()
+    with zipfile.ZipFile(a.path) as zf:
+        infos = zf.infolist()
+    assert [i.filename for i in infos] == sorted(i.filename for i in infos)
+    assert {i.date_time for i in infos} == {(1980, 1, 1, 0, 0, 0)} and len(infos) >= 12
+    c = export_fmu(experiment("headline", ["controller.gains.K_F=0.7"]), "controller", tmp_path / "c.fmu", 3)
+    assert c.sha256 != a.sha256
+    s1 = export_system(exp, tmp_path / "s1.ssp")
+    s2 = export_system(exp, tmp_path / "s2" / "s2.ssp")
+    assert s1.read_bytes() == s2.read_bytes()

@@ -139,7 +139,9 @@ def compile_command(plat: Platform) -> list[str]:
         if plat.name == host.name:
             compiler()   # raises, naming what to install
         raise FmuBuildError(f"the {plat.name} binary needs the zig cross compiler: pip install ziglang")
-    return [str(z), "cc"] + ([] if plat.zig == "native" else ["-target", plat.zig])
+    # -g0 -s: no debug information or PDB (zig's default has them, with the build folder's paths
+    # and a fresh GUID), so that an export is byte-reproducible
+    return [str(z), "cc", "-g0", "-s"] + ([] if plat.zig == "native" else ["-target", plat.zig])
 
 
 def platform_dir(fmi_version: int) -> str:
@@ -171,6 +173,8 @@ def library_command(sources: Path, cfiles: list[str], out: Path, plat: Platform 
     (a system include: warnings of the standard's headers are not ours)."""
     plat = plat or host_platform()
     pic = [] if plat.suffix == ".dll" else ["-fPIC"]
+    if plat.suffix == ".dylib":   # the install name, else the output path (a temporary folder)
+        pic.append(f"-Wl,-install_name,@rpath/{Path(out).name}")
     return [*compile_command(plat), "-shared", *pic, *CFLAGS, *extra, "-isystem", str(fmi_headers()), f"-I{sources}",
             "-o", str(out), *[str(Path(sources) / f) for f in cfiles], "-lm"]
 
@@ -233,12 +237,26 @@ def build_fmu(spec: ModelSpec, fmi_version: int, out: Path, build_dir: Path,
                        for p in plats])
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        for p in sorted(build_dir.rglob("*")):
-            if p.is_file():
-                zf.write(p, p.relative_to(build_dir).as_posix())
+    write_zip(tmp, [(p.relative_to(build_dir).as_posix(), p.read_bytes())
+                    for p in sorted(build_dir.rglob("*")) if p.is_file()])
     tmp.replace(out)
     return out
+
+
+#: the time stamp of every zip entry (the zip format's earliest): an export is byte-reproducible
+ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+
+
+def write_zip(path: Path, entries: list[tuple[str, bytes]]) -> None:
+    """A zip of (name, bytes) in name order, with fixed time stamps and permissions, so that the same
+    experiment and sources give the same bytes (and the sha256 in run.json names the FMU)."""
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as zf:
+        for name, data in sorted(entries):
+            info = zipfile.ZipInfo(name, date_time=ZIP_TIME)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            info.create_system = 3
+            zf.writestr(info, data, compresslevel=6)
 
 
 def sha256(path: Path) -> str:

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import tempfile
 import xml.etree.ElementTree as ET
-import zipfile
 from pathlib import Path
 
+from .build import write_zip
 from .export import export_fmu
 from .spec import ModelSpec
 
@@ -87,9 +87,8 @@ def export_system(exp, out, fmi_version: int = 2) -> Path:
         ssd = system_structure(exp.name, c.spec, p.spec)
         out.parent.mkdir(parents=True, exist_ok=True)
         part = out.with_name(out.name + ".part")
-        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("SystemStructure.ssd", ssd)
-            zf.write(c.path, f"resources/{c.spec.identifier}.fmu")
-            zf.write(p.path, f"resources/{p.spec.identifier}.fmu")
+        write_zip(part, [("SystemStructure.ssd", ssd.encode()),
+                         (f"resources/{c.spec.identifier}.fmu", c.path.read_bytes()),
+                         (f"resources/{p.spec.identifier}.fmu", p.path.read_bytes())])
         part.replace(out)
     return out
