@@ -332,6 +332,54 @@ NFEXP_API void nfexp_controller_calculated_parameters(double *P)
     P[PC_K_D_mean] = 0.5 * (P[PC_K_D1] + P[PC_K_D2]);
 }
 
+/* ------------------------------------------------------------------ parameter ranges (at initialisation) */
+
+/* a code held in a Real parameter: an integer in [0, n) */
+static int bad_code(double v, int n) { return !(v >= 0.0 && v < (double)n && v == floor(v)); }
+
+/* the arm's geometry (eqs. 2.3, 2.7): positive lengths, a circle the tip can reach with the elbow
+ * bent (|l1 - l2| < R < l1 + l2, else J = 0 at the start), a branch of +1 or -1; 0 ok, else the message */
+static int bad_geometry(double l1, double l2, double R, double elbow, char *buf, size_t n)
+{
+    if (!(l1 > 0.0) || !(l2 > 0.0)) {
+        snprintf(buf, n, "link lengths l1 = %g m, l2 = %g m: both must be positive", l1, l2);
+        return 1;
+    }
+    if (!(R > fabs(l1 - l2) && R < l1 + l2)) {
+        snprintf(buf, n, "R = %g m is out of reach: with l1 = %g m and l2 = %g m the tip reaches radii in "
+                 "(%g, %g) m", R, l1, l2, fabs(l1 - l2), l1 + l2);
+        return 1;
+    }
+    if (elbow != 1.0 && elbow != -1.0) {
+        snprintf(buf, n, "elbow = %g: the branch is +1 (down) or -1 (up)", elbow);
+        return 1;
+    }
+    return 0;
+}
+
+/* lumped parameters a1..a7 (eq. 2.5): M positive definite for every q (a1 > 0, a3 > 0,
+ * a1 a3 > a2^2), friction b1 = a4, b2 = a5 not negative; 0 ok */
+static int bad_lumped(const double *a, const char *which, char *buf, size_t n)
+{
+    int j;
+    for (j = 0; j < 7; j++) {
+        if (!isfinite(a[j])) {
+            snprintf(buf, n, "%s: a%d = %g is not finite", which, j + 1, a[j]);
+            return 1;
+        }
+    }
+    if (!(a[0] > 0.0) || !(a[2] > 0.0) || !(a[0] * a[2] > a[1] * a[1])) {
+        snprintf(buf, n, "%s: a1 = %g, a2 = %g, a3 = %g kg m^2 give no positive definite inertia matrix (a mass or "
+                 "length not positive): needs a1 > 0, a3 > 0, a1 a3 > a2^2", which, a[0], a[1], a[2]);
+        return 1;
+    }
+    if (a[3] < 0.0 || a[4] < 0.0) {
+        snprintf(buf, n, "%s: friction a4 = %g, a5 = %g N m s/rad must not be negative", which, a[3], a[4]);
+        return 1;
+    }
+    return 0;
+}
+
 /* ------------------------------------------------------------------ the model behind the FMU */
 
 #define NZ (5 * NR_ALLOC)
@@ -418,9 +466,39 @@ void model_parameters_changed(Model *m)
 
 void model_inputs_changed(Model *m) { m->stale = 1; }
 
+/* the parameters a master may have set, before the first step: each out of range is refused with
+ * its name, value and range (before, an unreachable R was clamped and the arm tracked another circle) */
+static int check_parameters(Model *m)
+{
+    static const struct { int slot, n; const char *name; } codes[] = {
+        {PC_compensator, COMPENSATOR_N, "compensator"}, {PC_path_profile, PATHPROFILE_N, "path_profile"},
+        {PC_path_motion, PATHMOTION_N, "path_motion"}, {PC_force_profile, FORCEPROFILE_N, "force_profile"},
+        {PC_constraint, CONSTRAINT_N, "constraint"}};
+    char buf[320];
+    size_t i;
+    if (bad_geometry(m->P[PC_l1], m->P[PC_l2], m->P[PC_R], m->P[PC_elbow], buf, sizeof buf) ||
+        bad_lumped(m->P + PC_a1, "the nominal model", buf, sizeof buf)) {
+        if (m->log)
+            m->log(m->env, 1, buf);
+        return 1;
+    }
+    for (i = 0; i < sizeof codes / sizeof codes[0]; i++) {
+        if (bad_code(m->P[codes[i].slot], codes[i].n)) {
+            snprintf(buf, sizeof buf, "%s = %g is not one of its codes (0 .. %d)", codes[i].name, m->P[codes[i].slot],
+                     codes[i].n - 1);
+            if (m->log)
+                m->log(m->env, 1, buf);
+            return 1;
+        }
+    }
+    return 0;
+}
+
 int model_initialize(Model *m, double t0)
 {
     int i;
+    if (check_parameters(m))
+        return 1;
     for (i = 0; i < 5 * N_RULES; i++) {
         if (!isfinite(m->z0[i])) {
             report(m, "initial rule base (%s): an entry is %g", "init.*", m->z0[i]);
