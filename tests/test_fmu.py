@@ -695,3 +695,17 @@ def test_parameters_out_of_range_are_refused_at_initialisation(fmus, model, fmi,
     st = s._functions[f"fmi{fmi}ExitInitializationMode"](s.component)
     assert st == 3 and any(words in m for m in msgs), msgs
     s.freeInstance()
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_the_description_carries_the_ranges_of_the_codes(fmus, fmi):
+    from fmpy import read_model_description
+
+    from nfexp.layout import COMPENSATORS, FORCE_PROFILES
+
+    v = {x.name: x for x in read_model_description(str(fmus[("controller", fmi)][0])).modelVariables}
+    assert (float(v["compensator"].min), float(v["compensator"].max)) == (0.0, len(COMPENSATORS.names) - 1)
+    assert (float(v["force_profile"].min), float(v["force_profile"].max)) == (0.0, len(FORCE_PROFILES.names) - 1)
+    assert (float(v["elbow"].min), float(v["elbow"].max)) == (-1.0, 1.0) and v["K_F"].min is None
+    p = {x.name: x for x in read_model_description(str(fmus[("plant", fmi)][0])).modelVariables}
+    assert (float(p["elbow"].min), float(p["elbow"].max)) == (-1.0, 1.0)

@@ -109,6 +109,8 @@ def _md2(spec: ModelSpec) -> str:
         ta = {}
         if v.type == "Real" and v.unit:
             ta["unit"] = v.unit
+        if v.range is not None:
+            ta["min"], ta["max"] = _num(v.range[0]), _num(v.range[1])
         if v.start is not None:
             ta["start"] = _num(v.start) if v.type == "Real" else str(int(v.start))
         ET.SubElement(sv, v.type, ta)
@@ -144,6 +146,8 @@ def _md3(spec: ModelSpec) -> str:
             attrs["start"] = _num(v.start) if v.type == "Real" else str(int(v.start))
         if v.type == "Real" and v.unit:
             attrs["unit"] = v.unit
+        if v.range is not None:
+            attrs["min"], attrs["max"] = _num(v.range[0]), _num(v.range[1])
         ET.SubElement(mv, "Float64" if v.type == "Real" else "Int32", attrs)
     ms = ET.SubElement(root, "ModelStructure")
     index_of = lambda var: var.vr  # noqa: E731 - FMI 3 lists value references

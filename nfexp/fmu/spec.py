@@ -84,6 +84,7 @@ class FmuVar:
     description: str = ""
     depends: tuple[str, ...] | None = None   # outputs: the inputs they depend on directly
     ours: str = ""             # our (layout) name, when renamed
+    range: tuple[float, float] | None = None   # min, max in the description (codes, the elbow branch)
 
     @property
     def initial(self) -> str | None:
@@ -127,6 +128,24 @@ class _Builder:
         dep = None if depends is None else tuple(self.rename.get(d, d) for d in depends)
         self.vars.append(FmuVar(fmi_name, len(self.vars), type_, causality, variability, kind, int(index),
                                 None if start is None else float(start), unit, description, dep, name))
+
+
+def _code_ranges() -> dict[str, tuple[float, float]]:
+    """min and max of the parameters that hold a code (or the elbow branch): what the FMU accepts at
+    initialisation (fmu/*.c, check_parameters), written into the description."""
+    from .. import layout as L
+
+    return {"compensator": (0, len(L.COMPENSATORS.names) - 1), "path_profile": (0, len(L.PATH_PROFILES.names) - 1),
+            "path_motion": (0, len(L.PATH_MOTIONS.names) - 1), "force_profile": (0, len(L.FORCE_PROFILES.names) - 1),
+            "constraint": (0, len(L.CONSTRAINTS.names) - 1), "elbow": (-1, 1)}
+
+
+def _with_ranges(vars_: list[FmuVar]) -> list[FmuVar]:
+    ranges = _code_ranges()
+    for v in vars_:
+        if v.causality == "parameter" and v.ours in ranges:
+            v.range = ranges[v.ours]
+    return vars_
 
 
 def noise_table(pk: Packed, n_steps: int) -> np.ndarray:
@@ -222,7 +241,8 @@ def controller_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarr
               "outputs evaluated from the current inputs, state and time when read (u depends directly on lam)")
     spec = ModelSpec("controller", CONTROLLER_ID,
                      f"nfexp neuro-fuzzy hybrid position/force controller of experiment {exp.name!r} "
-                     f"(eqs. 3.1, 3.5, 4.2-4.10); references generated inside; {timing}", b.vars, sizes, ctl.NF.copy(),
+                     f"(eqs. 3.1, 3.5, 4.2-4.10); references generated inside; {timing}", _with_ranges(b.vars), sizes,
+                     ctl.NF.copy(),
                      experiment=_experiment(exp, pk))
     spec.token = _token(spec.identifier, spec.vars, sizes, spec.nf)
     return spec
@@ -282,6 +302,7 @@ def plant_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarray | 
     sizes = {"N_SEG": nseg}
     spec = ModelSpec("plant", PLANT_ID,
                      f"nfexp constrained two-link arm of experiment {exp.name!r} (eqs. 2.1-2.6; KKT with "
-                     "Baumgarte stabilisation, RK4)", b.vars, sizes, None, experiment=_experiment(exp, pk))
+                     "Baumgarte stabilisation, RK4)", _with_ranges(b.vars), sizes, None,
+                     experiment=_experiment(exp, pk))
     spec.token = _token(spec.identifier, spec.vars, sizes, None)
     return spec
