@@ -602,7 +602,8 @@ def test_a_2ms_master_against_the_1ms_controller_is_a_1khz_controller_with_a_2ms
     err = (np.abs(got - want).max(axis=0) / scale)
     assert err.max() <= 1e-9, err
     lam = got[N // 2:, 2]                       # 0.5 s .. 1 s
-    print(f"2 ms master, 1 ms controller: lam in [{lam.min():.2f}, {lam.max():.2f}] N/m (target 10)")
+    print(f"2 ms master, 1 ms controller: lam in [{lam.min():.2f}, {lam.max():.2f}] N/m (target 10); "
+          f"FMUs against the Python schedule: max relative difference {err.max():.1e}")
     assert np.all(np.isfinite(got))
 
 
