@@ -30,7 +30,7 @@ SAMPLED0 = ["simulation.controller=sampled", "simulation.delay=0"]
 
 def _need(tool: str, package: str):
     """The path of ``tool`` (an executable, or "zig" for the ziglang package's); skip naming the
-    package that brings it when it is missing, but fail when CI=true (the lead's conftest.need)."""
+    package that brings it when it is missing, but fail when CI=true (conftest.need)."""
     if tool == "zig":
         from nfexp.fmu.build import zig
 
@@ -40,10 +40,9 @@ def _need(tool: str, package: str):
     else:
         found = shutil.which(tool)
     if found is None:
-        msg = f"{tool} is missing: install {package}"
-        if os.environ.get("CI") == "true":
-            pytest.fail(msg)
-        pytest.skip(msg)
+        from conftest import need
+
+        need(lambda: False, f"install {package}", name=tool)
     return str(found)
 
 
