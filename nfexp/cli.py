@@ -46,19 +46,9 @@ def _prepare(file: str, sets: list[str]):
 
 def writable_base(base: str) -> str | None:
     """Why runs cannot be written under ``base`` (None if they can); creates nothing."""
-    if base == "":
-        return "an empty path"
-    p = Path(base)
-    probe = p
-    while not probe.exists():
-        if probe.parent == probe:
-            return "no existing parent folder"
-        probe = probe.parent
-    if not probe.is_dir():
-        return f"{probe} is not a folder" if probe != p else "not a folder"
-    if not os.access(probe, os.W_OK | os.X_OK):
-        return f"{probe} is not writable"
-    return None
+    from .runs.files import base_problem
+
+    return base_problem(base)
 
 
 def _cost_table(est: dict, free: int | None) -> str:

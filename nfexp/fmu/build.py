@@ -16,6 +16,7 @@ import subprocess
 import zipfile
 from pathlib import Path
 
+from ..runs.files import check_output
 from .cgen import config_header, layout_header
 from .describe import HEADERS, MODEL_SOURCES, build_description, glue, model_description
 from .spec import ModelSpec
@@ -100,24 +101,92 @@ def compile_library(sources: Path, cfiles: list[str], out: Path) -> None:
         raise FmuBuildError(f"compiling {out.name} failed:\n{res.stderr.strip()}")
 
 
-def build_fmu(spec: ModelSpec, fmi_version: int, out: Path, build_dir: Path) -> Path:
-    """Write, compile and zip the FMU ``out`` (its unzipped tree stays in ``build_dir``)."""
-    out, build_dir = Path(out), Path(build_dir)
+#: the file that marks a build folder as nfexp's own (only such a folder is ever emptied)
+MARKER = ".nfexp-fmu-build"
+
+
+def build_dir_problem(build_dir: Path, out: Path | None = None) -> str | None:
+    """Why ``build_dir`` cannot hold an FMU's tree, or None.  A folder that exists must be empty or
+    carry :data:`MARKER` (nfexp made it: its contents are replaced); any other folder is the user's
+    and is never emptied.  ``out`` must not lie inside it (it would be zipped into the FMU and
+    deleted by the next build)."""
+    bd = Path(build_dir)
+    if str(build_dir) == "":
+        return "an empty path (give a folder)"
+    if bd.is_symlink():
+        return "a symbolic link (give a real folder)"
+    if bd.exists():
+        if not bd.is_dir():
+            return "exists and is not a folder"
+        try:
+            entries = [e.name for e in os.scandir(bd)]
+        except OSError as ex:
+            return f"cannot be read ({ex.strerror or ex})"
+        if entries and MARKER not in entries:
+            return (f"a folder that nfexp did not make and is not empty ({len(entries)} entries); "
+                    f"give a new or empty folder (nothing in it was touched)")
+    if out is not None:
+        o, b = Path(os.path.abspath(out)), Path(os.path.abspath(bd))
+        if o == b or b in o.parents:
+            return f"holds the output {out} (give -o outside the build folder)"
+    return None
+
+
+def _fresh_build_dir(build_dir: Path, out: Path, where: str) -> None:
+    why = build_dir_problem(build_dir, out)
+    if why:
+        raise FmuBuildError(f"{where}: {why}")
     if build_dir.exists():
-        shutil.rmtree(build_dir)
-    build_dir.mkdir(parents=True)
-    (build_dir / "modelDescription.xml").write_text(model_description(spec, fmi_version))
-    cfiles = write_sources(spec, fmi_version, build_dir / "sources")
+        for e in os.scandir(build_dir):           # ours (the marker): empty it
+            if e.is_dir(follow_symlinks=False):
+                shutil.rmtree(e.path)
+            else:
+                os.unlink(e.path)
+    build_dir.mkdir(parents=True, exist_ok=True)
+    (build_dir / MARKER).write_text("made by nfexp fmu export; emptied by the next build into this folder\n")
+
+
+def build_fmu(spec: ModelSpec, fmi_version: int, out: Path, build_dir: Path, where: str | None = None) -> Path:
+    """Write, compile and zip the FMU ``out`` (its unzipped tree stays in ``build_dir``).
+
+    ``build_dir`` is created, or must be empty or a folder an earlier build made (see
+    :func:`build_dir_problem`); ``out`` must be absent or a regular file (a device is never replaced).
+    Problems with the build folder raise :class:`FmuBuildError` naming ``where`` (default
+    ``--build-dir <build_dir>``), problems with ``out`` an ``OSError``.
+    """
+    out, build_dir = Path(out), Path(build_dir)
+    where = where or f"--build-dir {build_dir}"
+    check_output(out)
+    try:
+        _fresh_build_dir(build_dir, out, where)
+        (build_dir / "modelDescription.xml").write_text(model_description(spec, fmi_version))
+        cfiles = write_sources(spec, fmi_version, build_dir / "sources")
+    except OSError as ex:
+        raise FmuBuildError(f"{where}: cannot write ({ex.strerror or ex})") from ex
     lib = build_dir / "binaries" / platform_dir(fmi_version) / (spec.identifier + shared_suffix())
     compile_library(build_dir / "sources", cfiles, lib)
     out.parent.mkdir(parents=True, exist_ok=True)
+    if not lib.is_file() or lib.stat().st_size == 0:
+        raise FmuBuildError(f"the C compiler {compiler()} wrote no shared library {lib.name} (is CC a compiler?)")
     tmp = out.with_name(out.name + ".part")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
-        for p in sorted(build_dir.rglob("*")):
-            if p.is_file():
-                zf.write(p, p.relative_to(build_dir).as_posix())
-    tmp.replace(out)
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+            for p in sorted(build_dir.rglob("*")):
+                if p.is_file() and p.name != MARKER:
+                    zf.write(p, p.relative_to(build_dir).as_posix())
+        check_output(out)
+        tmp.replace(out)
+    except BaseException:
+        _unlink(tmp)
+        raise
     return out
+
+
+def _unlink(p: Path) -> None:
+    try:
+        os.unlink(p)
+    except OSError:
+        pass
 
 
 def sha256(path: Path) -> str:

@@ -49,11 +49,25 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
            build_dir: Optional[str] = typer.Option(None, "--build-dir", metavar="DIR",
                                                    help="keep the unzipped FMU tree (generated header, XML) here")):
     """Build a native C FMI co-simulation FMU of the experiment's controller or plant, or the loop as SSP."""
-    from .build import FmuBuildError, compiler
+    from ..runs.files import output_problem
+    from .build import FmuBuildError, build_dir_problem, compiler
 
+    problems = []
     if model not in ("controller", "plant", "system"):
-        raise _err(f"MODEL {model!r}: use controller, plant or system")
-    _fmi(fmi)
+        problems.append(f"MODEL {model!r}: use controller, plant or system")
+    if fmi not in (2, 3):
+        problems.append(f"--fmi {fmi}: use 2 or 3")
+    why = output_problem(out)
+    if why:
+        problems.append(f"-o {out}: {why}")
+    if build_dir is not None:
+        why = build_dir_problem(Path(build_dir), Path(out) if out else None)
+        if why:
+            problems.append(f"--build-dir {build_dir}: {why}")
+    if problems:
+        for p in problems:
+            typer.echo(f"error: {p}", err=True)
+        raise typer.Exit(2)
     exp = _load(file, set_)
     try:
         compiler()
@@ -101,7 +115,14 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
             compiler()
     except (CosimError, FmuBuildError) as ex:
         raise _err(str(ex))
-    base = Path(out if out is not None else exp.output.dir)
+    from ..runs.files import base_problem
+
+    where = out if out is not None else exp.output.dir
+    why = base_problem(where)
+    if why:
+        blame = f"--out {out!r}" if out is not None else f"{file}: output.dir = {exp.output.dir!r}"
+        raise _err(f"{blame}: cannot write runs there ({why})")
+    base = Path(where)
     try:
         base.mkdir(parents=True, exist_ok=True)
     except OSError as ex:

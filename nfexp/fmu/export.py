@@ -41,5 +41,5 @@ def export_fmu(exp, model: str, out, fmi_version: int = 2, rename: dict | None =
         build_fmu(spec, fmi_version, out, Path(build_dir))
     else:
         with tempfile.TemporaryDirectory(prefix="nfexp-fmu-") as tmp:
-            build_fmu(spec, fmi_version, out, Path(tmp) / spec.identifier)
+            build_fmu(spec, fmi_version, out, Path(tmp) / spec.identifier, where=f"the temporary folder {tmp}")
     return Exported(out, spec, fmi_version, sha256(out))

@@ -13,6 +13,7 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
+from ..runs.files import check_output
 from .export import export_fmu
 from .spec import ModelSpec
 
@@ -81,15 +82,21 @@ def system_structure(name: str, cspec: ModelSpec, pspec: ModelSpec) -> str:
 def export_system(exp, out, fmi_version: int = 2) -> Path:
     """Build both FMUs and write the SSP archive ``out``."""
     out = Path(out)
+    check_output(out)
     with tempfile.TemporaryDirectory(prefix="nfexp-ssp-") as tmp:
         c = export_fmu(exp, "controller", Path(tmp) / "NFController.fmu", fmi_version)
         p = export_fmu(exp, "plant", Path(tmp) / "NFPlant.fmu", fmi_version)
         ssd = system_structure(exp.name, c.spec, p.spec)
         out.parent.mkdir(parents=True, exist_ok=True)
         part = out.with_name(out.name + ".part")
-        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
-            zf.writestr("SystemStructure.ssd", ssd)
-            zf.write(c.path, f"resources/{c.spec.identifier}.fmu")
-            zf.write(p.path, f"resources/{p.spec.identifier}.fmu")
-        part.replace(out)
+        try:
+            with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as zf:
+                zf.writestr("SystemStructure.ssd", ssd)
+                zf.write(c.path, f"resources/{c.spec.identifier}.fmu")
+                zf.write(p.path, f"resources/{p.spec.identifier}.fmu")
+            check_output(out)
+            part.replace(out)
+        except BaseException:
+            part.unlink(missing_ok=True)
+            raise
     return out

@@ -295,20 +295,44 @@ class TableFolder:
         return main + [c for c in cols if c not in main]
 
     def run_paths(self) -> list[Path]:
-        """Run folders of the table's rows (relative paths taken from this folder), existing ones only."""
+        """Run folders of the table's rows, existing ones only.  A path read from the table is resolved
+        inside this folder (a relative one from here, never from the current folder; an absolute one
+        that leaves the folder falls back to its last part here); one that still leaves the folder
+        (``..``, a symbolic link out) is refused with :class:`ReviewError`."""
         col = next((c for c in ("run_dir", "run_folder", "folder", "run", "path") if c in self.table.columns), None)
-        out = []
+        root = self.path.resolve()
+        tname = (SWEEP_FILES if self.kind == "sweep" else STUDY_FILES)[1]
+        out, problems = [], []
         if col is not None:
             for v in self.table[col]:
-                if isinstance(v, str) and v:
-                    p = Path(v)
-                    for cand in (p, self.path / p, self.path / p.name):
-                        if (cand / "timeseries.parquet").exists():
-                            out.append(cand)
-                            break
+                if not (isinstance(v, str) and v):
+                    continue
+                p = Path(v)
+                cands = [p, self.path / p.name] if p.is_absolute() else [self.path / p]
+                inside = [c for c in cands if _within(c, root)]
+                if not inside:
+                    problems.append(f"{self.path / tname}: {col} {v!r} leaves the folder {self.path} (refused)")
+                    continue
+                for cand in inside:
+                    if (cand / "timeseries.parquet").exists():
+                        out.append(cand)
+                        break
+        if problems:
+            raise ReviewError(problems[:5] + ([f"{self.path / tname}: ... and {len(problems) - 5} more"]
+                                              if len(problems) > 5 else []))
         if not out:
-            out = sorted(q.parent for q in self.path.rglob("timeseries.parquet"))
+            out = sorted(q.parent for q in self.path.rglob("timeseries.parquet")
+                         if _within(q.parent, root))
         return out
+
+
+def _within(path: Path, root: Path) -> bool:
+    """``path`` (symbolic links resolved) is ``root`` or inside it."""
+    try:
+        rp = Path(path).resolve()
+    except (OSError, RuntimeError):
+        return False
+    return rp == root or root in rp.parents
 
 
 def _numeric(col) -> bool:

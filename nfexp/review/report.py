@@ -17,6 +17,7 @@ import math
 from datetime import datetime, timezone
 from pathlib import Path
 
+from ..runs.files import output_problem, write_text
 from ..version import __version__
 from .figures import run_figures, study_figures, sweep_figures
 from .folders import METRIC_UNITS, ReviewError, RunFolder, TableFolder, kind_of
@@ -157,8 +158,16 @@ def table_report(tf: TableFolder) -> str:
 
 
 def write_report(path: str | Path, out: str | Path | None = None) -> Path:
-    """Write the report of a run, sweep or study folder to ``out`` (default ``<folder>/report.html``)."""
+    """Write the report of a run, sweep or study folder to ``out`` (default ``<folder>/report.html``).
+
+    ``out`` must be absent or a regular file (a device or a folder is never replaced: ReviewError);
+    the page appears complete or not at all (no ``.partial`` file is left behind on a failure).
+    """
     p = Path(path)
+    dest = Path(out) if out is not None else p / REPORT
+    why = output_problem(out if out is not None else dest)
+    if why:
+        raise ReviewError(f"-o {out}: {why}" if out is not None else f"{dest}: {why}")
     kind = kind_of(p)
     if kind == "run":
         text = run_report(RunFolder(p))
@@ -166,8 +175,5 @@ def write_report(path: str | Path, out: str | Path | None = None) -> Path:
         text = table_report(TableFolder.read(p))
     else:
         raise ReviewError(f"{p}: a report needs a run, sweep or study folder")
-    dest = Path(out) if out is not None else p / REPORT
-    tmp = dest.with_name(dest.name + ".partial")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(dest)
+    write_text(dest, text)
     return dest

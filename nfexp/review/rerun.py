@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..runs.files import output_problem
 from .entities import (APP_ID, ARM_ENTITIES, PLANE, SUMMARY, TIMELINE, mf_entity, rule_columns,
                        rule_entity, signal_entity, signal_label, signal_unit)
 from .folders import RunFolder, ReviewError
@@ -80,6 +81,9 @@ def write_recording(folder: str | Path, path: str | Path | None = None) -> Path:
     subs = run.subsystems()
     l1, l2, R = run.geometry()
     out = Path(path) if path is not None else run.path / RRD
+    why = output_problem(out)
+    if why:
+        raise ReviewError(f"-o {path}: {why}" if path is not None else f"{out}: {why}")
     tmp = out.with_name(out.name + ".partial")
     bp = default_blueprint(run.n_sub, len(sizes), 1.15 * (l1 + l2))
 
@@ -95,10 +99,20 @@ def write_recording(folder: str | Path, path: str | Path | None = None) -> Path:
         if rb is not None and len(rb):
             _rulebase(rec, rb, sizes, subs)
         rec.flush()
-    finally:
+    except BaseException:
         rec.disconnect()
+        _unlink(tmp)
+        raise
+    rec.disconnect()
     os.replace(tmp, out)
     return out
+
+
+def _unlink(p: Path) -> None:
+    try:
+        os.unlink(p)
+    except OSError:
+        pass
 
 
 def _summary(rec, run: RunFolder) -> None:

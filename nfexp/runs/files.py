@@ -6,14 +6,85 @@ under a final name.  JSON is written strictly (no NaN or Infinity: non-finite nu
 """
 from __future__ import annotations
 
+import errno
 import json
 import math
 import os
+import stat
 from pathlib import Path
 
 import numpy as np
 
 PARTIAL = ".partial"
+
+
+def output_problem(path) -> str | None:
+    """Why ``path`` cannot be a file that nfexp writes under a temporary name and renames into
+    place, or None.  The target must be absent or a regular file: renaming onto a device, a fifo,
+    a socket or a folder would replace (destroy) it.  Also refused: an empty path, a name that is
+    not a file name, a name or path too long for the system (with the temporary suffix)."""
+    text = str(path)
+    if text == "":
+        return "an empty path (give a file name)"
+    p = Path(text)
+    if p.name in ("", ".", "..") or text.endswith(os.sep):
+        return "not a file name"
+    if len(os.fsencode(p.name)) + len(PARTIAL) > 255:
+        return f"the file name is too long ({len(os.fsencode(p.name))} bytes; at most {255 - len(PARTIAL)})"
+    if len(os.fsencode(os.path.abspath(text))) + len(PARTIAL) >= 4096:
+        return "the path is too long (4096 bytes at most)"
+    try:
+        st = os.stat(p)
+    except FileNotFoundError:
+        if os.path.islink(p):
+            return "a dangling symbolic link (not replaced)"
+        return None
+    except OSError as ex:
+        return f"cannot be checked ({ex.strerror or ex})"
+    if stat.S_ISDIR(st.st_mode):
+        return "is a folder (give a file name)"
+    if not stat.S_ISREG(st.st_mode):
+        return "not a regular file (a device, fifo or socket is never replaced)"
+    return None
+
+
+#: room left under a results folder for ``<name>/<run id>/<file>.partial`` (name <= 100 characters)
+RUN_PATH_ROOM = 200
+
+
+def base_problem(base) -> str | None:
+    """Why runs cannot be written under the results folder ``base`` (None if they can); creates
+    nothing.  Refused: an empty path, a folder name over 255 bytes, a path that leaves no room for
+    the run's files within 4096 bytes, a path under a file, a folder that is not writable."""
+    text = str(base)
+    if text == "":
+        return "an empty path"
+    p = Path(text)
+    long = [part for part in p.parts if len(os.fsencode(part)) > 255]
+    if long:
+        return f"a folder name is too long ({len(os.fsencode(long[0]))} bytes; at most 255)"
+    if len(os.fsencode(os.path.abspath(text))) + RUN_PATH_ROOM >= 4096:
+        return f"the path is too long (at most {4096 - RUN_PATH_ROOM} bytes, for the run's files under it)"
+    probe = p
+    try:
+        while not probe.exists():
+            if probe.parent == probe:
+                return "no existing parent folder"
+            probe = probe.parent
+    except OSError as ex:
+        return f"{probe} cannot be checked ({ex.strerror or ex})"
+    if not probe.is_dir():
+        return f"{probe} is not a folder" if probe != p else "not a folder"
+    if not os.access(probe, os.W_OK | os.X_OK):
+        return f"{probe} is not writable"
+    return None
+
+
+def check_output(path) -> None:
+    """Raise ``OSError`` (EINVAL) naming the problem when :func:`output_problem` finds one."""
+    why = output_problem(path)
+    if why:
+        raise OSError(errno.EINVAL, why, str(path))
 
 
 def fsync_dir(folder: Path) -> None:

@@ -1,0 +1,218 @@
+"""Issue 14: hostile inputs -- nothing lost, nothing destroyed, nothing half-said.
+
+Grouped by the issue's sections.  Each case failed on the main of the issue (the docstring says
+how); the commands run as a user runs them (a subprocess), and the check is on the file system
+(what is left, what is gone) and on the one ``error:`` line.  No device is ever used as a target
+(a fifo shows the same defect without risking ``/dev/*`` when the tests run as root).
+"""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import stat
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import EXPERIMENTS, ROOT
+
+HEADLINE = EXPERIMENTS / "headline.yaml"
+SHORT = ["--set", "simulation.t_end=0.01"]
+
+
+def cli(*args, cwd=ROOT, env=None, timeout=300):
+    e = dict(os.environ, PYTHONPATH=str(ROOT))
+    e.update(env or {})
+    return subprocess.run([sys.executable, "-m", "nfexp.cli", *map(str, args)], cwd=cwd, capture_output=True,
+                          text=True, timeout=timeout, env=e)
+
+
+def one_error(p, *fragments, code=2):
+    """Exit ``code``, exactly one ``error:`` line holding every fragment, no traceback."""
+    assert p.returncode == code, (p.returncode, p.stdout[-1000:], p.stderr[-2000:])
+    assert "Traceback" not in p.stderr, p.stderr[-2000:]
+    lines = p.stderr.splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), lines
+    for f in fragments:
+        assert f in lines[0], (f, lines[0])
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def a_run(tmp_path_factory) -> Path:
+    """One short real run folder (made by ``nfexp run``)."""
+    base = tmp_path_factory.mktemp("runs")
+    p = cli("run", HEADLINE, "--out", base, "-q", *SHORT)
+    assert p.returncode == 0, p.stderr
+    return Path(p.stdout.strip())
+
+
+def _sweep_folder(where: Path, run_dirs: dict[str, str]) -> Path:
+    """A minimal sweep folder: sweep.json and summary.parquet with one axis and the given run_dir
+    values (row label -> run_dir)."""
+    import pandas as pd
+
+    where.mkdir(parents=True)
+    (where / "sweep.json").write_text(json.dumps({"name": "s", "axes": ["plant.m1"]}))
+    df = pd.DataFrame({"plant.m1": [1.0 + i for i in range(len(run_dirs))], "e_rms": [0.1] * len(run_dirs),
+                       "status": ["ok"] * len(run_dirs), "run_dir": list(run_dirs.values())})
+    df.to_parquet(where / "summary.parquet")
+    return where
+
+
+# ============================================================================ 1. never destroy what is not ours
+
+
+def test_export_never_empties_a_users_build_dir(tmp_path):
+    """Was: ``shutil.rmtree(build_dir)`` -- thesis.tex and notes.txt deleted, exit 0."""
+    mine = tmp_path / "mywork"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("\\documentclass{article}")
+    (mine / "notes.txt").write_text("notes")
+    p = cli("fmu", "export", "plant", HEADLINE, "-o", tmp_path / "p.fmu", "--build-dir", mine)
+    one_error(p, f"--build-dir {mine}", "did not make")
+    assert sorted(os.listdir(mine)) == ["notes.txt", "thesis.tex"]
+    assert (mine / "thesis.tex").read_text() == "\\documentclass{article}"
+    assert not (tmp_path / "p.fmu").exists()
+
+
+def test_export_reuses_its_own_build_dir_and_marker_stays_out_of_the_fmu(tmp_path):
+    """A folder nfexp made is emptied and rebuilt by the next export; the FMU holds no marker."""
+    import zipfile
+
+    bd = tmp_path / "bd"
+    for _ in range(2):
+        p = cli("fmu", "export", "plant", HEADLINE, "-o", tmp_path / "p.fmu", "--build-dir", bd)
+        assert p.returncode == 0, p.stderr
+    assert (bd / "modelDescription.xml").is_file()
+    names = zipfile.ZipFile(tmp_path / "p.fmu").namelist()
+    assert "modelDescription.xml" in names and not any(".nfexp" in n or n.endswith(".part") for n in names)
+
+
+@pytest.mark.parametrize("verb", ["fmu-export", "report"])
+def test_an_output_onto_a_fifo_never_replaces_it(tmp_path, a_run, verb):
+    """Was: exit 0 and the fifo (as root once /dev/full) became a regular file."""
+    target = tmp_path / "target"
+    os.mkfifo(target)
+    if verb == "report":
+        p = cli("report", a_run, "-o", target)
+    else:
+        p = cli("fmu", "export", "plant", HEADLINE, "-o", target)
+    one_error(p, f"-o {target}", "not a regular file")
+    assert stat.S_ISFIFO(os.lstat(target).st_mode)
+    assert sorted(os.listdir(tmp_path)) == ["target"]
+
+
+def test_a_relative_run_dir_is_read_inside_the_study_folder(tmp_path, a_run, monkeypatch):
+    """Was: the run_dir 'runs/r1' was looked up in the current folder first (a decoy was reported)."""
+    from nfexp.review.folders import TableFolder
+
+    sweep = _sweep_folder(tmp_path / "sweep", {"a": "runs/r1"})
+    shutil.copytree(a_run, sweep / "runs" / "r1")
+    decoy = tmp_path / "cwd" / "runs" / "r1"
+    shutil.copytree(a_run, decoy)
+    monkeypatch.chdir(tmp_path / "cwd")
+    assert TableFolder.read(sweep).run_paths() == [sweep / "runs" / "r1"]
+
+
+@pytest.mark.parametrize("how", ["dotdot", "absolute", "symlink"])
+def test_rerun_never_writes_outside_a_crafted_study(tmp_path, a_run, how):
+    """Was: ``nfexp rerun SWEEP`` wrote run.rrd into the folder the summary pointed at, outside."""
+    outside = tmp_path / "outside"
+    shutil.copytree(a_run, outside)
+    sweep_path = tmp_path / "sweep"
+    if how == "dotdot":
+        sweep = _sweep_folder(sweep_path, {"a": "../outside"})
+    elif how == "absolute":
+        sweep = _sweep_folder(sweep_path, {"a": str(outside)})
+    else:
+        sweep = _sweep_folder(sweep_path, {"a": "link"})
+        (sweep / "link").symlink_to(outside)
+    p = cli("rerun", sweep)
+    if how == "absolute":          # an absolute path falls back to its last part inside: not there
+        assert p.returncode in (0, 2), p.stderr
+    else:
+        one_error(p, "leaves the folder")
+    assert not (outside / "run.rrd").exists()
+    assert not any(outside.glob("*.partial"))
+
+
+# ============================================================================ 7. one line, never a traceback
+
+
+@pytest.mark.parametrize("verb", ["fmu-export", "report"])
+def test_an_empty_output_path_is_one_line(tmp_path, a_run, verb):
+    """Was: a traceback "PosixPath('.') has an empty name"."""
+    p = cli("report", a_run, "-o", "") if verb == "report" else cli("fmu", "export", "plant", HEADLINE, "-o", "")
+    one_error(p, "-o ", "empty path")
+
+
+def test_report_onto_a_folder_leaves_no_partial(tmp_path, a_run):
+    """Was: exit 2 and EXISTING_DIR.partial left behind."""
+    d = tmp_path / "existing"
+    d.mkdir()
+    p = cli("report", a_run, "-o", d)
+    one_error(p, f"-o {d}", "is a folder")
+    assert sorted(os.listdir(tmp_path)) == ["existing"] and not any(d.iterdir())
+
+
+def test_export_onto_a_folder_leaves_no_part(tmp_path):
+    """Was: an export to a folder path left ``<folder>.part``."""
+    d = tmp_path / "existing"
+    d.mkdir()
+    p = cli("fmu", "export", "plant", HEADLINE, "-o", d)
+    one_error(p, f"-o {d}", "is a folder")
+    assert sorted(os.listdir(tmp_path)) == ["existing"]
+
+
+def test_output_inside_the_build_dir_is_refused(tmp_path):
+    """Was: ``-o BD/x.fmu --build-dir BD`` zipped its own .part file into the FMU."""
+    bd = tmp_path / "bd"
+    p = cli("fmu", "export", "plant", HEADLINE, "-o", bd / "x.fmu", "--build-dir", bd)
+    one_error(p, f"--build-dir {bd}", "holds the output")
+    assert not bd.exists()
+
+
+def test_a_build_dir_problem_names_build_dir(tmp_path):
+    """Was: a --build-dir that cannot be made was blamed on -o."""
+    f = tmp_path / "afile"
+    f.write_text("mine")
+    p = cli("fmu", "export", "plant", HEADLINE, "-o", tmp_path / "p.fmu", "--build-dir", f)
+    line = one_error(p, f"--build-dir {f}", "not a folder")
+    assert not line.startswith("error: -o ")
+    assert f.read_text() == "mine" and not (tmp_path / "p.fmu").exists()
+
+
+@pytest.mark.parametrize("verb", ["fmu-export", "report"])
+def test_a_very_long_output_name_is_one_line(tmp_path, a_run, verb):
+    """Was: ENAMETOOLONG as a traceback (report) or a half-done build (export)."""
+    target = tmp_path / ("x" * 5000)
+    p = cli("report", a_run, "-o", target) if verb == "report" else cli("fmu", "export", "plant", HEADLINE, "-o", target)
+    one_error(p, "too long")
+    assert os.listdir(tmp_path) == []
+
+
+def test_a_compiler_that_writes_nothing_makes_no_fmu(tmp_path):
+    """Was: ``CC=/bin/echo`` exit 0 with an FMU that has no binary."""
+    p = cli("fmu", "export", "plant", HEADLINE, "-o", tmp_path / "p.fmu", env={"CC": "/bin/echo"})
+    one_error(p, "no shared library")
+    assert os.listdir(tmp_path) == []
+
+
+@pytest.mark.parametrize("verb", ["run", "cosim"])
+@pytest.mark.parametrize("how", ["long-name", "long-path", "empty"])
+def test_an_unusable_results_folder_is_one_line(tmp_path, verb, how):
+    """Was: ``run --out`` of 5000 characters a traceback (ENAMETOOLONG); ``cosim --out ''`` wrote
+    into the current folder."""
+    out = {"long-name": str(tmp_path / ("x" * 5000)), "long-path": str(tmp_path / "/".join(["y" * 200] * 25)),
+           "empty": ""}[how]
+    cwd = tmp_path / "cwd"
+    cwd.mkdir()
+    extra = ["--controller", "python", "--plant", "python"] if verb == "cosim" else []
+    p = cli(verb, EXPERIMENTS / "headline-cosim.yaml" if verb == "cosim" else HEADLINE, "--out", out, *SHORT,
+            *extra, cwd=cwd)
+    one_error(p, "--out", "cannot write runs there")
+    assert sorted(os.listdir(tmp_path)) == ["cwd"] and os.listdir(cwd) == []
