@@ -106,6 +106,16 @@ def test_an_output_onto_a_fifo_never_replaces_it(tmp_path, a_run, verb):
     assert sorted(os.listdir(tmp_path)) == ["target"]
 
 
+def test_a_screenshot_onto_a_fifo_is_refused_before_anything(tmp_path, a_run):
+    """Was: the target was unlinked before the viewer saved (as root, a device would go); without a
+    Vulkan driver the refusal used to come only as exit 1 'no Vulkan driver'."""
+    target = tmp_path / "shot.png"
+    os.mkfifo(target)
+    p = cli("screenshot", a_run, "-o", target)
+    one_error(p, f"-o {target}", "not a regular file")
+    assert stat.S_ISFIFO(os.lstat(target).st_mode)
+
+
 def test_a_relative_run_dir_is_read_inside_the_study_folder(tmp_path, a_run, monkeypatch):
     """Was: the run_dir 'runs/r1' was looked up in the current folder first (a decoy was reported)."""
     from nfexp.review.folders import TableFolder

@@ -93,8 +93,12 @@ def screenshot_cmd(path: str = typer.Argument(..., metavar="RUN_DIR|RRD", help="
                    at: Optional[float] = typer.Option(None, "--at", metavar="T",
                                                       help="time cursor [s] (default: the end of the run)")):
     """Render the viewer's default layout headless to a PNG (needs a Vulkan driver)."""
+    from ..runs.files import output_problem
     from .viewer import recordings, screenshot
 
+    why = output_problem(out)
+    if why:                    # before the recording is made: nothing written for a bad -o
+        raise _fail(ReviewError(f"-o {out}: {why}"))
     try:
         w, h = (int(v) for v in size.lower().split("x"))
         if not (200 <= w <= 8000 and 200 <= h <= 8000):

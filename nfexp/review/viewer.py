@@ -100,7 +100,13 @@ def screenshot(rrd: str | Path, out: str | Path, size: tuple[int, int] = (1600, 
     Starts the viewer headless on a free local port, opens the file, waits until it has loaded
     (and ``wait`` seconds more for the views to settle), puts the time cursor at ``time_s``
     (default: the end of the recording), saves the screenshot and stops the viewer.
+    ``out`` must be absent or a regular file (it is replaced; a device never is).
     """
+    from ..runs.files import output_problem
+
+    why = output_problem(out)
+    if why:
+        raise ReviewError(f"-o {out}: {why}")
     if not vulkan_drivers():
         raise ToolMissing(f"no Vulkan driver found (looked in {', '.join(ICD_DIRS)}): {INSTALL_VULKAN}")
     from rerun.experimental import ViewerClient
