@@ -155,10 +155,11 @@ class _progress:
 def _summary(name: str, r) -> None:
     from rich.console import Console
     from rich.table import Table
+    from rich.text import Text
 
     m = r.metrics
     con = Console()
-    tab = Table(title=f"{name}: {r.status}", show_header=True)
+    tab = Table(title=Text(f"{name}: {r.status}"), show_header=True)      # Text: outside text, no markup
     tab.add_column("metric")
     tab.add_column("value", justify="right")
     tab.add_column("unit")
@@ -171,8 +172,8 @@ def _summary(name: str, r) -> None:
         tab.add_row(key, "-" if v is None else f"{v * scale:.4g}", unit)
     con.print(tab)
     if r.status != "ok":
-        con.print(f"[bold red]{r.status}[/]: {r.message}")
-    con.print(f"run folder: {r.folder}")
+        con.print(Text.assemble((str(r.status), "bold red"), f": {r.message}"))
+    con.print(Text(f"run folder: {r.folder}"))
 
 
 @app.command()
@@ -231,6 +232,32 @@ def main() -> None:
     except KeyboardInterrupt:      # Ctrl-C before a run started (or while importing): nothing written
         typer.echo("interrupted", err=True)
         sys.exit(130)
+    except OSError as ex:
+        if not _stdout_failed(ex):
+            raise
+        _silence_stdout()
+        print(f"error: cannot write to the standard output ({ex.strerror or ex})", file=sys.stderr)
+        sys.exit(1)
+
+
+def _stdout_failed(ex: OSError) -> bool:
+    """``ex`` was raised writing the standard output (a full disk, /dev/full, a closed pipe)."""
+    tb = ex.__traceback__
+    while tb is not None:
+        code = tb.tb_frame.f_code
+        if code.co_name == "echo" and "click" in code.co_filename and not tb.tb_frame.f_locals.get("err"):
+            return True
+        tb = tb.tb_next
+    return False
+
+
+def _silence_stdout() -> None:
+    """Point the standard output at /dev/null so that the final flush at exit raises nothing."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":

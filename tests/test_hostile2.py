@@ -226,3 +226,104 @@ def test_an_unusable_results_folder_is_one_line(tmp_path, verb, how):
             *extra, cwd=cwd)
     one_error(p, "--out", "cannot write runs there")
     assert sorted(os.listdir(tmp_path)) == ["cwd"] and os.listdir(cwd) == []
+
+
+def test_a_huge_range_axis_is_one_line(tmp_path):
+    """Was: ``-p 'seed=range(0,1e19)'`` an OverflowError traceback (len(range) past 2**63)."""
+    p = cli("sweep", HEADLINE, "-p", "seed=range(0,1e19)", "--dry-run", "--out", tmp_path / "s")
+    one_error(p, "-p seed=range(0,1e19)", "10000000000000000000 values")
+    assert not (tmp_path / "s").exists()
+
+
+def test_a_descending_range_counts_right():
+    """The arithmetic count agrees with Python's range (independent: len(range()) where it works)."""
+    from nfexp.studies.spec import values_expression
+
+    for a, b, step in [(10, 0, -3), (0, 10, 3), (0, 0, 1), (5, 0, 1), (0, 7, 7), (-4, 9, 2)]:
+        assert values_expression(f"range({a},{b},{step})") == list(range(a, b, step))
+
+
+def test_too_many_repeats_is_one_line(tmp_path):
+    """Was: ``--repeats 100001`` a pydantic ValidationError traceback."""
+    p = cli("sweep", HEADLINE, "--repeats", "100001", "--dry-run", "--out", tmp_path / "s")
+    one_error(p, "--repeats 100001", "at most 100,000")
+    assert not (tmp_path / "s").exists()
+
+
+@pytest.fixture(scope="module")
+def a_sweep(tmp_path_factory) -> Path:
+    base = tmp_path_factory.mktemp("sweeps")
+    p = cli("sweep", HEADLINE, "-p", "seed=1,2", *SHORT, "--out", base / "s", "-j", "1", "-q")
+    assert p.returncode == 0, p.stderr
+    return base / "s"
+
+
+def test_status_of_a_truncated_summary_is_one_line_with_the_way_out(tmp_path, a_sweep):
+    """Was: ``sweep --status`` on a truncated summary.parquet an ArrowInvalid traceback."""
+    s = tmp_path / "s"
+    shutil.copytree(a_sweep, s)
+    f = s / "summary.parquet"
+    os.truncate(f, f.stat().st_size // 2)
+    p = cli("sweep", "--status", s)
+    one_error(p, f"{f}: not a readable Parquet file", f"--resume {s}")
+    p = cli("sweep", "--resume", s, "-q")                 # the way out works: the table is written again
+    assert p.returncode == 0, p.stderr
+    import pandas as pd
+
+    assert len(pd.read_parquet(f)) == 2
+
+
+def test_a_deeply_nested_resolved_config_is_one_line(tmp_path, a_run):
+    """Was: a config.resolved.yaml of 20 000 nested brackets a RecursionError traceback."""
+    r = tmp_path / "r"
+    shutil.copytree(a_run, r)
+    (r / "config.resolved.yaml").write_text("name: " + "[" * 20000 + "]" * 20000 + "\n")
+    p = cli("report", r, "-o", tmp_path / "r.html")
+    one_error(p, "config.resolved.yaml", "nested too deeply")
+    assert not (tmp_path / "r.html").exists() and not list(tmp_path.glob("*.partial"))
+
+
+def test_a_diverged_time_series_plots_without_an_error_or_warnings(tmp_path, a_run):
+    """Was: an infinite angle in ``plot``: "math domain error" (math.cos), numpy RuntimeWarnings with
+    source lines on stderr before it."""
+    import numpy as np
+    import pandas as pd
+
+    r = tmp_path / "r"
+    shutil.copytree(a_run, r)
+    df = pd.read_parquet(r / "timeseries.parquet")
+    df.loc[:, [c for c in df.columns if c != "t"]] = np.inf
+    df.iloc[len(df) // 2:, 1:] = np.nan
+    df.to_parquet(r / "timeseries.parquet")
+    p = cli("plot", r, "-o", tmp_path / "fig")
+    assert p.returncode == 0 and p.stderr == "", p.stderr[-2000:]
+    assert (tmp_path / "fig" / "arm_path.png").stat().st_size > 0
+
+
+@pytest.mark.parametrize("args", [["validate", HEADLINE], ["schema"]])
+def test_stdout_on_a_full_device_is_one_line(args):
+    """Was: stdout on /dev/full an OSError traceback (and 'Exception ignored' at exit)."""
+    with open("/dev/full", "w") as full:              # opened for writing only: nothing is replaced
+        e = dict(os.environ, PYTHONPATH=str(ROOT))
+        p = subprocess.run([sys.executable, "-m", "nfexp.cli", *map(str, args)], cwd=ROOT, stdout=full,
+                           stderr=subprocess.PIPE, text=True, timeout=120, env=e)
+    one_error(p, "cannot write to the standard output", "No space left", code=1)
+
+
+def test_outside_text_is_never_read_as_markup(capsys):
+    """Was: a message holding ``[/]`` (an FMU's GUID) raised MarkupError; "[errno 28]" was silently
+    dropped from the summary."""
+    from types import SimpleNamespace
+
+    from nfexp.cli import _summary
+    from nfexp.studies.tables import rich_table
+    from rich.console import Console
+
+    msg = "write failed ([errno 28] No space left on device); GUID [/] [bold]x"
+    _summary("n[/]", SimpleNamespace(status="failed", message=msg, folder="/r/[red]f", metrics={}))
+    out = capsys.readouterr().out
+    assert msg in out and "n[/]" in out and "/r/[red]f" in out
+    con = Console(record=True, width=200)
+    con.print(rich_table("t[/]", ["status", "message"], [["failed", msg]]))
+    text = con.export_text()
+    assert msg in text and "t[/]" in text

@@ -59,6 +59,19 @@ def _colors(plt, n):
 # ----------------------------------------------------------------------------- runs
 
 
+def _quiet(fn):
+    """Draw with numpy's floating-point warnings off: a diverged run's NaN and inf are drawn as gaps,
+    not reported as RuntimeWarnings with source lines on stderr."""
+    import functools
+
+    @functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        with np.errstate(all="ignore"):
+            return fn(*args, **kwargs)
+    return wrapper
+
+
+@_quiet
 def run_figures(runs: list[RunFolder]) -> dict:
     """Figures of one run, or of several overlaid: ``{name: matplotlib Figure}``.
 
@@ -215,7 +228,7 @@ def _arm_path(plt, runs, n_poses: int = 6):
         x, y = sig["x"].to_numpy(), sig["y"].to_numpy()
         q1 = sig["q1"].to_numpy()
         for m, k in enumerate(np.linspace(0, len(sig) - 1, n_poses).round().astype(int) if len(sig) else []):
-            ex, ey = l1 * math.cos(q1[k]), l1 * math.sin(q1[k])
+            ex, ey = l1 * np.cos(q1[k]), l1 * np.sin(q1[k])      # NaN or inf (a diverged run) draws nothing
             ln, = ax.plot([0, ex, x[k]], [0, ey, y[k]], "-o", color=cols[i], markersize=2.5, linewidth=1.2,
                           alpha=0.25 + 0.75 * (m + 1) / n_poses)
             ln.set_gid(f"{run.run_id}:pose@{float(sig['t'].iloc[k]):.6g}")
@@ -275,6 +288,7 @@ def _grid(plt, n, ncols=3, w=7.0, h_row=2.0):
     return fig, list(axs.flat[:n])
 
 
+@_quiet
 def sweep_figures(sweep: TableFolder) -> dict:
     """``sweep_<axis>`` for each swept parameter (every metric against it; one line per value of the
     other axes) and, for a 2-D grid, ``heatmap`` (one panel per metric)."""
@@ -361,6 +375,7 @@ def _heatmaps(plt, sweep, axes, metrics):
     return fig
 
 
+@_quiet
 def study_figures(study: TableFolder) -> dict:
     """``study_bars``: one panel per metric, bars grouped by scenario, one bar per controller."""
     tab = study.table

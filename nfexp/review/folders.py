@@ -128,6 +128,8 @@ class RunFolder:
             cfg = yaml.safe_load(f.read_text())
         except (OSError, yaml.YAMLError) as ex:
             raise ReviewError(f"{f}: not readable YAML ({ex})".replace("\n", " "))
+        except RecursionError:
+            raise ReviewError(f"{f}: not readable YAML (nested too deeply: not a file nfexp wrote)") from None
         if not isinstance(cfg, dict):
             raise ReviewError(f"{f}: expected a mapping, got {type(cfg).__name__}")
         return cfg

@@ -50,8 +50,8 @@ class _Bar:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
         # no refresh thread: the bar is redrawn from the study's own loop (workers are forked)
-        self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                            TextColumn("{task.fields[counts]}"), TimeElapsedColumn(), TextColumn("ETA"),
+        self.bar = Progress(TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(),
+                            TextColumn("{task.fields[counts]}", markup=False), TimeElapsedColumn(), TextColumn("ETA"),
                             TimeRemainingColumn(), console=Console(stderr=True), auto_refresh=False, transient=False)
         self.bar.__enter__()
         self.task = None
@@ -164,11 +164,12 @@ def _options(jobs, dask, dask_files, fail_fast, force, stale_after):
 
 
 def _status_cmd(folder: str, rank: Optional[str], top: int) -> None:
+    from .store import DamagedFile
     from .sweep import status
 
     try:
         st = status(Path(folder))
-    except FileNotFoundError as ex:
+    except (FileNotFoundError, DamagedFile) as ex:
         raise _bad([str(ex)])
     info = st["info"]
     running = ("being run now" if st["busy"] else "not running now") + (

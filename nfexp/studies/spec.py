@@ -244,7 +244,8 @@ def values_expression(text: str) -> list:
         a, b, step = int(nums[0]), int(nums[1]), int(nums[2]) if len(nums) == 3 else 1
         if step == 0:
             raise ValueError("range: step must not be 0")
-        n = len(range(a, b, step))
+        # the count by arithmetic: len(range()) overflows past 2**63 values
+        n = max(0, (b - a + step - 1) // step) if step > 0 else max(0, (a - b - step - 1) // -step)
         if n > MAX_RUNS:
             raise ValueError(f"range: {n} values (more than {MAX_RUNS})")
         return list(range(a, b, step))

@@ -47,6 +47,10 @@ def now_utc() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
 
 
+class DamagedFile(ValueError):
+    """A study folder's file cannot be read (truncated, foreign); the message says the way out."""
+
+
 def _read_json(p: Path) -> dict | None:
     try:
         obj = json.loads(p.read_text())
@@ -242,7 +246,13 @@ class StudyFolder:
 
         if not self.table_path.exists():
             return pd.DataFrame()
-        return pd.read_parquet(self.table_path)
+        try:
+            return pd.read_parquet(self.table_path)
+        except Exception as ex:  # noqa: BLE001 - pyarrow raises several types for a damaged file
+            why = f"{type(ex).__name__}: {ex}".replace("\n", " ")
+            how = (f"nfexp sweep --resume {self.path}" if self.kind == "sweep" else "the same command again")
+            raise DamagedFile(f"{self.table_path}: not a readable Parquet file ({why}); the run folders are kept: "
+                              f"resume with {how} to write it again from them") from None
 
 
 def result_from_attempt(att: Attempt, store: StudyFolder) -> dict:

@@ -20,7 +20,7 @@ from ..config.errors import ConfigError, ConfigProblem, MISSING
 from ..config.yamlread import Surprise, parse_value
 from .expand import Column, expand
 from .plan import Base, Blame, Note, RunSpec, build_runs, check_overlaps, line_of, parse_set_key, read_spec
-from .spec import PATH_RE, GridAxis, RepeatsAxis, SweepSpec, split_values, values_expression
+from .spec import MAX_RUNS, PATH_RE, GridAxis, RepeatsAxis, SweepSpec, split_values, values_expression
 
 
 @dataclass
@@ -206,6 +206,8 @@ def load_quick(base_file: Path, params: list[str], repeats: int | None = None, e
     if repeats is not None:
         if repeats < 1:
             problems.append(Note("--repeats", "must be at least 1", repeats))
+        elif repeats > MAX_RUNS:
+            problems.append(Note("--repeats", f"at most {MAX_RUNS:,} runs", repeats))
         else:
             axes.append(RepeatsAxis(type="repeats", n=repeats))
     try:

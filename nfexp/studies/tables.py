@@ -24,13 +24,15 @@ def fmt(v, digits: int = 4) -> str:
 
 def rich_table(title: str, header: list[str], rows: list[list[str]], right: set | None = None):
     from rich.table import Table
+    from rich.text import Text
 
+    # every string as Text: names, labels and messages come from outside and are never read as markup
     right = right if right is not None else set(range(1, len(header)))
-    t = Table(title=title, show_header=True, header_style="bold")
+    t = Table(title=Text(str(title)), show_header=True, header_style="bold")
     for i, h in enumerate(header):
-        t.add_column(h, justify="right" if i in right else "left")
+        t.add_column(Text(str(h)), justify="right" if i in right else "left")
     for r in rows:
-        t.add_row(*r)
+        t.add_row(*(Text(str(c)) for c in r))
     return t
 
 
