@@ -327,3 +327,63 @@ def test_outside_text_is_never_read_as_markup(capsys):
     con.print(rich_table("t[/]", ["status", "message"], [["failed", msg]]))
     text = con.export_text()
     assert msg in text and "t[/]" in text
+
+
+class _FullFile:
+    """A file whose writes fail with ENOSPC after a few bytes (a disk that fills up meanwhile)."""
+
+    def __init__(self, f):
+        self._f = f
+
+    def write(self, data):
+        self._f.write(data[:8])
+        raise OSError(28, "No space left on device")
+
+    def __getattr__(self, name):
+        return getattr(self._f, name)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self._f.close()
+        return False
+
+
+def _disk_fills_for(monkeypatch, *suffixes):
+    """Writes to files named ``*<suffix>`` fail with ENOSPC (``open`` and ``io.open`` both)."""
+    import builtins
+    import io
+
+    real = builtins.open
+
+    def fake(file, mode="r", *args, **kwargs):
+        f = real(file, mode, *args, **kwargs)
+        if any(c in mode for c in "wax") and str(file).endswith(suffixes):
+            return _FullFile(f)
+        return f
+
+    monkeypatch.setattr(builtins, "open", fake)
+    monkeypatch.setattr(io, "open", fake)
+
+
+def test_a_report_on_a_full_disk_leaves_nothing(tmp_path, a_run, monkeypatch):
+    """Was: a report on a full disk left ``r.html.partial``."""
+    from nfexp.review.report import write_report
+
+    _disk_fills_for(monkeypatch, ".partial")
+    with pytest.raises(OSError):
+        write_report(a_run, tmp_path / "r.html")
+    assert os.listdir(tmp_path) == []
+
+
+def test_an_export_on_a_full_disk_leaves_no_part(tmp_path, monkeypatch):
+    """Was: an export onto a full disk left ``p.fmu.part``."""
+    from nfexp.config import load_experiment
+    from nfexp.fmu.export import export_fmu
+
+    exp = load_experiment(HEADLINE)
+    _disk_fills_for(monkeypatch, ".part")
+    with pytest.raises(OSError):
+        export_fmu(exp, "plant", tmp_path / "p.fmu")
+    assert os.listdir(tmp_path) == []
