@@ -198,6 +198,10 @@ def schema(markdown: bool = typer.Option(False, "--markdown", help="the config r
            tune: bool = typer.Option(False, "--tune", help="the JSON Schema of tuning files (nfexp tune)"),
            battery: bool = typer.Option(False, "--battery", help="the JSON Schema of scenario/controller files (nfexp disturb)")):
     """Print the experiment JSON Schema (for editors) or the Markdown reference."""
+    given = [f for f, on in (("--markdown", markdown), ("--sweep", sweep), ("--tune", tune), ("--battery", battery)) if on]
+    if len(given) > 1:
+        typer.echo(f"error: {' '.join(given)}: give one of them (each prints one schema)", err=True)
+        raise typer.Exit(2)
     if sweep or tune or battery:
         from .studies.spec import schema_of
 

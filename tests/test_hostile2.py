@@ -387,3 +387,79 @@ def test_an_export_on_a_full_disk_leaves_no_part(tmp_path, monkeypatch):
     with pytest.raises(OSError):
         export_fmu(exp, "plant", tmp_path / "p.fmu")
     assert os.listdir(tmp_path) == []
+
+
+def test_a_battery_files_item_problems_name_the_file(tmp_path):
+    """Was: an item of a battery that the loader could not parse was labelled ``--set``."""
+    bat = tmp_path / "bat.yaml"
+    bat.write_text("scenarios:\n  a:\n    - plant.m1\n  b:\n    - \"plant.m2=[1\"\n")
+    p = cli("disturb", HEADLINE, "--scenarios", bat, "--dry-run", "--out", tmp_path / "st")
+    assert p.returncode == 2 and "Traceback" not in p.stderr
+    lines = p.stderr.splitlines()
+    assert len(lines) == 2, lines
+    assert all(ln.startswith(f"error: {bat}:") and "--set" not in ln for ln in lines), lines
+    assert "(scenarios.a)" in lines[0] and "(scenarios.b)" in lines[1]
+
+
+# ============================================================================ 6. validation before the run
+
+
+@pytest.mark.parametrize("sets,fragment", [
+    (["simulation.controller=sampled", "simulation.controller_dt=1e300"], "simulation.controller_dt"),
+    (["simulation.t_end=1e-10"], "shorter than one step"),
+    (["plant.йm1=5"], "not a valid path"),
+])
+def test_validate_finds_it_before_the_run(sets, fragment):
+    """Was: controller_dt 1e300 validated and the run failed in numba (raw ESC codes in run.json);
+    t_end 1e-10 a 0-step run reported ok; ``plant.йm1`` silently set plant.m1."""
+    args = [a for s in sets for a in ("--set", s)]
+    p = cli("validate", HEADLINE, *args)
+    one_error(p, fragment)
+
+
+def test_an_ascii_path_still_sets():
+    """The ASCII-only path keeps every path of the README working (independent: the value lands)."""
+    from nfexp.config import load_experiment
+
+    exp = load_experiment(HEADLINE, sets=["plant.m1=5", "controller.gains.K_D[1]=7"])
+    assert exp.plant.m1 == 5 and exp.controller.gains.K_D[1] == 7
+
+
+def test_a_run_message_has_no_terminal_escapes():
+    """An error text with colour sequences (numba's) is stored plain in run.json."""
+    from nfexp.runs.folder import _plain
+
+    assert _plain("\x1b[1m\x1b[31mInt value is too large\x1b[0m\nline 2") == "Int value is too large line 2"
+    assert "\x1b" not in _plain("\x1b]0;title\x07")
+
+
+def test_a_battery_baseline_that_is_no_controller_is_refused(tmp_path):
+    """Was: ``baseline: nosuch`` silently ignored, exit 0."""
+    bat = tmp_path / "bat.yaml"
+    bat.write_text("baseline: nosuch\nscenarios:\n  none: {}\ncontrollers:\n  pd: {controller: {compensator: {type: none}}}\n")
+    p = cli("disturb", HEADLINE, "--scenarios", bat, "--dry-run", "--out", tmp_path / "st")
+    one_error(p, f"{bat}:1: baseline", "nosuch", "no such controller")
+    assert not (tmp_path / "st").exists()
+
+
+TUNE = EXPERIMENTS / "sweeps" / "tune-sampled.yaml"
+
+
+def test_tune_trials_over_the_cap_is_refused(tmp_path):
+    """Was: ``tune --trials 1000000000000 --dry-run`` accepted (the file format caps trials at 100 000)."""
+    p = cli("tune", TUNE, "--trials", "1000000000000", "--dry-run", "--out", tmp_path / "t")
+    one_error(p, "--trials 1000000000000", "100,000")
+
+
+def test_a_tuning_objective_no_trial_can_have_is_refused(tmp_path):
+    """Was: the force error with t_end before force_from: every trial null, exit 0, no best.yaml."""
+    p = cli("tune", TUNE, "--set", "simulation.t_end=1", "--dry-run", "--out", tmp_path / "t")
+    one_error(p, "objective.force_err_rms_pct", "never defined")
+    assert not (tmp_path / "t").exists()
+
+
+def test_schema_refuses_two_schemas_at_once():
+    """Was: ``schema --sweep --tune`` printed only one."""
+    p = cli("schema", "--sweep", "--tune")
+    one_error(p, "--sweep --tune")
+    assert p.stdout == ""

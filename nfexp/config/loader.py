@@ -192,11 +192,12 @@ def parse_set(items: list[str]) -> tuple[list[tuple[tuple, Any, str]], list[Conf
             continue
         key, raw = item.split("=", 1)
         key = key.strip()
-        if not re.fullmatch(r"[A-Za-z_][\w]*(\.[\w]+|\[\d+\])*", key):
+        # ASCII only: \w and \d would take any letter or digit (plant.йm1 read as plant.m1)
+        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z0-9_]+|\[[0-9]+\])*", key):
             probs.append(ConfigProblem(key, raw, "not a valid path (use a.b.c or a.b[0])", source="--set"))
             continue
         parts: list[Any] = []
-        for tok in re.findall(r"[A-Za-z_]\w*|\d+", key):
+        for tok in re.findall(r"[A-Za-z_][A-Za-z0-9_]*|[0-9]+", key):
             parts.append(int(tok) if tok.isdigit() else tok)
         try:
             val = parse_value(raw)

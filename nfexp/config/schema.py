@@ -690,6 +690,9 @@ class Experiment(Strict):
         n = s.t_end / s.dt
         if not n <= MAX_STEPS + 0.5:  # (also catches an overflow to inf)
             errs.append(PathError(("simulation", "dt"), s.dt, f"more than 1e10 steps (t_end / dt = {n:.3g})"))
+        elif round(n) < 1:
+            errs.append(PathError(("simulation", "t_end"), s.t_end, f"shorter than one step dt = {s.dt:g} s (nothing "
+                                                                     f"would be simulated)"))
         elif abs(n - round(n)) > 1e-6 * max(1.0, n):
             errs.append(PathError(("simulation", "t_end"), s.t_end, f"must be a whole number of steps dt = {s.dt:g} s"))
         if s.controller_dt is not None:
@@ -700,6 +703,9 @@ class Experiment(Strict):
                 if m < 1 - 1e-9 or abs(m - round(m)) > 1e-6:
                     errs.append(PathError(("simulation", "controller_dt"), s.controller_dt,
                                           f"must be a whole multiple of dt = {s.dt:g} s"))
+                elif s.controller_dt > s.t_end * (1 + 1e-9):      # (also bounds the steps per period)
+                    errs.append(PathError(("simulation", "controller_dt"), s.controller_dt,
+                                          f"longer than the run (t_end = {s.t_end:g} s): at most t_end"))
         if s.delay != 0 and s.controller != "sampled":
             errs.append(PathError(("simulation", "delay"), s.delay, "only used with controller: sampled"))
         if s.integrator == "solve_ivp" and s.controller == "sampled":

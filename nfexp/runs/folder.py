@@ -195,7 +195,7 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
         rows = "the rows up to there are kept" if kept and ts is not None else "the tables could not be completed"
         record.update(status="interrupted" if interrupted else "failed",
                       message=(f"aborted at once (a second interrupt); {rows}"
-                               if interrupted else f"{type(ex).__name__}: {ex}; {rows}"),
+                               if interrupted else f"{type(ex).__name__}: {_plain(str(ex))}; {rows}"),
                       t_stop=sim.t_stop if sim is not None else 0.0)
         record.update(extra or {})
         record["wall_s"] = time.perf_counter() - t_wall
@@ -215,6 +215,16 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
     record["finished_utc"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
     write_json(folder / "run.json", record)
     return Run(folder, record["status"], record["message"], metrics, record)
+
+
+def _plain(text: str) -> str:
+    """An error's text for run.json: terminal colour sequences dropped (numba's errors carry them),
+    other control characters as visible escapes, one line."""
+    import re
+
+    from ..config.errors import escape
+
+    return escape(re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", text).replace("\n", " "))
 
 
 def _write_record_even_if_full(folder: Path, record: dict) -> None:

@@ -101,6 +101,7 @@ def load_study(base_file: Path, scenarios: str | None = None, controllers: str |
     where = {(sec, n): (str(DEFAULT_BATTERY), line_of(dlines, (sec, n)))
              for sec, d in (("scenarios", scen), ("controllers", ctrl)) for n in d}
     baseline, description = default.baseline, default.description
+    baseline_at = None                   # (file, line) when a given battery file names the baseline
     sources = {"scenarios": "default", "controllers": "default"}
 
     def take(spec, lines, arg, sec):
@@ -121,13 +122,17 @@ def load_study(base_file: Path, scenarios: str | None = None, controllers: str |
                 ctrl = take(spec, lines, arg, "controllers")
         else:
             ctrl = take(spec, lines, arg, "controllers")
-        baseline = spec.baseline or baseline
+        if spec.baseline:
+            baseline, baseline_at = spec.baseline, (arg, line_of(lines, ("baseline",)))
         description = spec.description or description
     if scenarios is not None and not _is_file(scenarios):
         scen = _select(scen, scenarios, "scenario", "--scenarios")
+    if baseline_at is not None and baseline not in ctrl:   # a file named it: a misspelt name is not replaced
+        raise ConfigError([ConfigProblem("baseline", baseline, f"no such controller (known: {', '.join(ctrl)})",
+                                         baseline_at[1], baseline_at[0])])
     if controllers is not None and not _is_file(controllers):
         ctrl = _select(ctrl, controllers, "controller", "--controllers")
-    if baseline not in ctrl:
+    if baseline not in ctrl:              # not among the controllers selected: the first is the baseline
         baseline = next(iter(ctrl))
     base = Base.read(Path(base_file), str(base_file))
     hint = _not_an_experiment(base.text)

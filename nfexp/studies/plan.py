@@ -109,6 +109,10 @@ class Base:
             b = blames.get(key)
             if b is not None:
                 return ConfigProblem(p.path, p.value, p.reason + (f" ({b.note})" if b.note else ""), b.line, b.source)
+        elif p.source == "--set":          # an item the loader could not parse: its path is the key as typed
+            b = blames.get(str(p.path))
+            if b is not None:
+                return ConfigProblem(p.path, p.value, p.reason + (f" ({b.note})" if b.note else ""), b.line, b.source)
         return p
 
 

@@ -32,7 +32,7 @@ from ..config.schema import Strict
 #: the most runs one sweep may expand to
 MAX_RUNS = 100_000
 #: a config path as ``--set`` takes it
-PATH_RE = r"^[A-Za-z_]\w*(\.\w+|\[\d+\])*$"
+PATH_RE = r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z0-9_]+|\[[0-9]+\])*$"      # ASCII only (no other letters)
 #: a name that is also a folder name and an experiment name
 NAME_RE = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
 #: the metrics a run's metrics.json holds (the ones a sweep can rank by or a tuning minimise)

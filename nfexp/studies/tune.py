@@ -24,10 +24,10 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..config.errors import ConfigError, ConfigProblem
+from ..config.errors import MISSING, ConfigError, ConfigProblem
 from .expand import set_item
-from .plan import Base, Blame, RunSpec, check_overlaps, line_of, loop_mode, parse_set_key, read_spec, run_id
-from .spec import TuneSpec
+from .plan import Base, Blame, Note, RunSpec, check_overlaps, line_of, loop_mode, parse_set_key, read_spec, run_id
+from .spec import MAX_RUNS, TuneSpec
 
 
 @dataclass
@@ -61,7 +61,7 @@ def _lookup(d, path: str):
     import re
 
     cur = d
-    for tok in re.findall(r"[A-Za-z_]\w*|\d+", path):
+    for tok in re.findall(r"[A-Za-z_][A-Za-z0-9_]*|[0-9]+", path):
         try:
             cur = cur[int(tok)] if tok.isdigit() else cur[tok]
         except (KeyError, IndexError, TypeError):
@@ -79,6 +79,8 @@ def load_tune(path: Path, extra_sets: list[str] | None = None, trials: int | Non
         raise ConfigError(r.problems)
     spec: TuneSpec = r.spec
     if trials is not None:
+        if not 1 <= trials <= MAX_RUNS:
+            raise ConfigError([Note("--trials", f"from 1 to {MAX_RUNS:,} (the study file's bound)", trials)])
         spec = spec.model_copy(update={"trials": trials})
     base_path = path.parent / spec.base if not Path(spec.base).is_absolute() else Path(spec.base)
     try:
@@ -102,6 +104,7 @@ def load_tune(path: Path, extra_sets: list[str] | None = None, trials: int | Non
         raise ConfigError(problems)
     exp0, _ = base.prepare(fixed, blames)
     d0 = exp0.model_dump(mode="json")
+    problems += _never_defined(spec, exp0, src, r.lines)
     for i, p in enumerate(spec.params):
         b = Blame(src, line_of(r.lines, ("params", i)), f"params[{i}]")
         ends = p.choices if p.choices is not None else (
@@ -116,6 +119,27 @@ def load_tune(path: Path, extra_sets: list[str] | None = None, trials: int | Non
         raise ConfigError(list({str(p): p for p in problems}.values()))
     base_values = {p.column: _lookup(d0, p.paths[0]) for p in spec.params}
     return Tuning(spec.name or path.stem, spec.description, base, fixed, spec, src, base_values, run_id(exp0))
+
+
+def _never_defined(spec: TuneSpec, exp0, src: str, lines: dict) -> list:
+    """Objective or limit metrics that no trial can have: the force error when the base's
+    ``metrics.force_from`` is after its ``t_end`` (no sample in the force window), unless a
+    parameter moves one of them."""
+    searched = {q for p in spec.params for q in p.paths}
+    if searched & {"simulation.t_end", "metrics.force_from"}:
+        return []
+    t_end, force_from = exp0.simulation.t_end, exp0.metrics.force_from
+    if force_from <= t_end + 1e-12:
+        return []
+    out = []
+    for sec, d in (("objective", spec.objective), ("limits", spec.limits)):
+        for m in d:
+            if m.startswith("force_err"):
+                out.append(ConfigProblem(f"{sec}.{m}", MISSING, f"never defined: metrics.force_from = {force_from:g} s "
+                                         f"is after simulation.t_end = {t_end:g} s, so no trial has a force error "
+                                         f"(lower force_from or raise t_end)", line_of(lines, (sec, m)) or
+                                         line_of(lines, (sec,)), src))
+    return out
 
 
 #: what Optuna is told for a finished run whose metrics cannot give the objective (it is infeasible too)
