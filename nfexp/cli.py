@@ -2,8 +2,9 @@
 
 Exit codes: 0 done; 1 the run failed or diverged (what was computed is kept and run.json says so);
 2 bad input (one line per problem on stderr, naming the file and line or the --set, the config
-path, the value and the reason; nothing is written); 130 / 143 the run was interrupted by SIGINT /
-SIGTERM (the rows so far are kept, run.json says "interrupted").
+path, the value and the reason; nothing is written); 130 / 143 / 129 the run was interrupted by SIGINT /
+SIGTERM / SIGHUP (a closed terminal or ssh session is treated as SIGTERM; the rows so far are kept,
+run.json says "interrupted").
 """
 from __future__ import annotations
 
@@ -72,8 +73,9 @@ def run(file: str = typer.Argument(..., metavar="FILE", help="experiment YAML fi
         rerun: bool = typer.Option(False, "--rerun", help="also write run.rrd, the Rerun recording (output.rerun)")):
     """Simulate an experiment; write results/<name>/<run-id>/ and print a summary.
 
-    Ctrl-C or SIGTERM stops the run at its next chunk (within about 0.2 s), keeps every row so far
-    and marks it interrupted (exit 130 / 143); a second Ctrl-C aborts at once.
+    Ctrl-C, SIGTERM or SIGHUP stops the run at its next chunk (within about 0.2 s), keeps every row so far
+    and marks it interrupted (exit 130 / 143 / 129); a second Ctrl-C aborts at once (but never
+    during the final write of the files).
     """
     from .review import run_to_folder          # runs' own, with the run.rrd hook registered
     from .runs.folder import estimate, free_bytes

@@ -98,7 +98,8 @@ def test_memory_is_bounded_by_the_chunk(tmp_path):
     grown_mib = 400 / 1e-3 * (54 + 271 / 10) * 8 / 2 ** 20        # ~247 MiB more rows, if they were kept
     print(f"peak RSS: {peak[200]:.0f} MiB (200 s), {peak[600]:.0f} MiB (600 s); the rows grew by {grown_mib:.0f} MiB")
     assert peak[600] - peak[200] < 0.1 * grown_mib
-    assert pq.read_metadata(_folder(tmp_path / "600") / "timeseries.parquet").num_rows == 600 / 1e-3 + 1
+    # (a table of several full row groups is a Parquet dataset folder: read it as pandas and pyarrow do)
+    assert pq.read_table(_folder(tmp_path / "600") / "timeseries.parquet", columns=["t"]).num_rows == 600 / 1e-3 + 1
 
 
 # ----------------------------------------------------------------------------- interruption
@@ -110,8 +111,8 @@ def test_signal_stops_at_the_next_chunk_and_keeps_the_rows(tmp_path, sig, code):
     p = _cli("run", HEADLINE, "--out", out, "-q", "--set", "simulation.t_end=2000")
     folder = None
     deadline = time.time() + 120
-    while time.time() < deadline:                # wait until the run is under way (past start-up)
-        runs = list(out.glob("*/*/timeseries.parquet.partial"))
+    while time.time() < deadline:                # wait until the run is under way (its first row group written)
+        runs = list(out.glob("*/*/timeseries.parquet.parts"))
         if runs:
             folder = runs[0].parent
             break
@@ -141,7 +142,7 @@ def test_sigkill_leaves_no_broken_file_under_a_final_name(tmp_path):
     out = tmp_path / "out"
     p = _cli("run", HEADLINE, "--out", out, "-q", "--set", "simulation.t_end=2000")
     deadline = time.time() + 120
-    while time.time() < deadline and not list(out.glob("*/*/timeseries.parquet.partial")):
+    while time.time() < deadline and not list(out.glob("*/*/timeseries.parquet.parts/part-*.parquet")):
         time.sleep(0.05)
     time.sleep(0.7)
     p.kill()
@@ -151,6 +152,10 @@ def test_sigkill_leaves_no_broken_file_under_a_final_name(tmp_path):
     assert not (folder / "timeseries.parquet").exists()       # never completed: no final name
     rec = _strict_json(folder / "run.json")
     assert rec["status"] == "running" and rec["pid"] == p.pid and rec["host"]   # stale, and says whose
+    # the complete row groups are readable parts: consecutive steps from t = 0 (issue 14)
+    ts = pd.read_parquet(folder / "timeseries.parquet.parts")
+    assert len(ts) > 0
+    np.testing.assert_allclose(ts["t"].to_numpy(), np.arange(len(ts)) * 1e-3, atol=1e-9)
 
 
 # ----------------------------------------------------------------------------- a full disk
@@ -204,7 +209,11 @@ def test_full_disk_simulated(tmp_path, monkeypatch):
     rec = _strict_json(run.folder / "run.json")
     assert rec["status"] == "failed"
     _assert_final_files_read(run.folder)
-    assert not (run.folder / "timeseries.parquet").exists() and not list(run.folder.glob("*.partial"))
+    assert not list(run.folder.glob("*.partial"))
+    # the two row groups written before the disk filled are kept (issue 14): a folder of complete parts
+    ts = pd.read_parquet(run.folder / "timeseries.parquet")
+    np.testing.assert_allclose(ts["t"].to_numpy(), np.arange(len(ts)) * 1e-3, atol=1e-9)
+    assert (run.folder / "timeseries.parquet").is_dir() and len(ts) > 0 and "rows kept" in run.message
 
 
 # ----------------------------------------------------------------------------- divergence and solvers

@@ -2,7 +2,7 @@
 
 Exit codes as ``nfexp run``: 0 done, 1 the co-simulation failed or diverged (what was computed is
 kept), 2 bad input or no C compiler (one ``error:`` line each, nothing written), 130 / 143
-interrupted by SIGINT / SIGTERM between chunks (the rows so far are kept).
+/ 129 interrupted by SIGINT / SIGTERM / SIGHUP between chunks (the rows so far are kept).
 """
 from __future__ import annotations
 

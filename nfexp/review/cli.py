@@ -26,10 +26,15 @@ def _fail(err: ReviewError) -> typer.Exit:
 def _check_paths(paths: list[str]) -> list[Path]:
     from .folders import kind_of
 
+    from .folders import RunFolder
+
     problems = []
     for p in paths:
         try:
-            kind_of(Path(p))
+            if kind_of(Path(p)) == "run":
+                stale = RunFolder(Path(p)).stale        # a killed run: said once, then read as it is
+                if stale:
+                    typer.echo(f"warning: {stale}", err=True)
         except ReviewError as err:
             problems += err.problems
     if problems:

@@ -87,7 +87,8 @@ def kind_of(path: Path) -> str:
         raise ReviewError(f"{p}: no such file or folder")
     if not p.is_dir():
         raise ReviewError(f"{p}: not a run, sweep or study folder, nor an .rrd file")
-    if (p / "timeseries.parquet").exists() or (p / "config.resolved.yaml").exists():
+    if (p / "timeseries.parquet").exists() or (p / "config.resolved.yaml").exists() \
+            or (p / "timeseries.parquet.parts").is_dir():
         return "run"
     if (p / "summary.parquet").exists() or (p / "sweep.json").exists():
         return "sweep"
@@ -110,11 +111,30 @@ class RunFolder:
 
     def __post_init__(self):
         self.path = Path(self.path)
-        missing = [f for f in RUN_FILES if not (self.path / f).exists()]
+        missing = [f for f in RUN_FILES if not self.file(f).exists()]
         if missing:
             raise ReviewError([f"{self.path / f}: missing (not a complete run folder)" for f in missing])
         if not self.label:
             self.label = self.name
+
+    def file(self, name: str) -> Path:
+        """``name`` in the folder, or, when only its parts are there (a run killed before it joined
+        them: ``<name>.parts``, complete Parquet parts), that folder."""
+        f = self.path / name
+        parts = self.path / (name + ".parts")
+        return parts if not f.exists() and parts.is_dir() else f
+
+    @property
+    def stale(self) -> str | None:
+        """What to tell about a run whose record says running but whose process is gone, or None."""
+        from ..runs.folder import stale_reason
+
+        why = stale_reason(self.record)
+        if why is None:
+            return None
+        f = self.file("timeseries.parquet")
+        return (f"{self.path}: {why}; " + (f"the rows written before are read from {f.name}" if f.exists()
+                                            else "no rows were written"))
 
     @property
     def run_id(self) -> str:
@@ -152,17 +172,17 @@ class RunFolder:
 
     @cached_property
     def signals(self):
-        df = _read_parquet(self.path / "timeseries.parquet")
+        df = _read_parquet(self.file("timeseries.parquet"))
         missing = [n for n in SIGNAL_TABLE.names if n not in df.columns]
         if missing:
-            raise ReviewError(f"{self.path / 'timeseries.parquet'}: not an nfexp signal table "
+            raise ReviewError(f"{self.file('timeseries.parquet')}: not an nfexp signal table "
                               f"(missing columns {', '.join(missing[:6])}{' ...' if len(missing) > 6 else ''})")
         return df
 
     @cached_property
     def rulebase(self):
         """The rule-base table, or None when the run has none (no file, or no rules)."""
-        f = self.path / "rulebase.parquet"
+        f = self.file("rulebase.parquet")
         if not f.exists():
             return None
         df = _read_parquet(f)

@@ -10,6 +10,7 @@ import errno
 import json
 import math
 import os
+import shutil
 import stat
 from pathlib import Path
 
@@ -162,15 +163,37 @@ def _unlink(p: Path) -> None:
         pass
 
 
-class ParquetStream:
-    """Rows of float64 columns streamed to ``<path>.partial`` in row groups; :meth:`close` renames.
+#: a row group is also written when its oldest buffered row is this old (wall time): after a
+#: SIGKILL the rows up to the last few seconds are on disk, whatever the run's speed
+FLUSH_SECONDS = 5.0
 
-    Memory is bounded by ``group_bytes`` (a row group is written when that much is buffered: 16 MB
-    is 38 000 rows of the 54-column signal table, 7 700 of the 271-column rule base).  A row group
-    is encoded and written by one background thread while the caller goes on (the compiled loops
-    release the GIL, so the two overlap); at most one group is in flight, and an error in it is
-    raised at the next write or at close.  If writing fails (a full disk), :meth:`abandon` deletes
-    the partial file; a file under the final name is always a complete, readable Parquet file.
+PARTS = ".parts"
+
+#: a table of several parts up to this size is joined into one file at the end (at most about half a
+#: second of work); a larger one stays a folder of its parts (joining would write it all again)
+JOIN_BYTES = 16 * 2 ** 20
+
+
+class ParquetStream:
+    """Rows of float64 columns streamed to ``path`` in row groups, each committed as it is written.
+
+    Memory is bounded by ``group_bytes`` whatever the table's width (a row group is written when
+    that much is buffered: 16 MB is 38 000 rows of the 54-column signal table, 7 700 of the
+    271-column rule base, 21 rows of a 99 001-column one), or when its oldest row is
+    :data:`FLUSH_SECONDS` old.  Each row group is written by one background thread while the
+    caller goes on (the compiled loops release the GIL, so the two overlap) as a complete Parquet
+    file ``<path>.parts/part-NNNNN.parquet`` (temporary name, fsync, rename): whatever happens to
+    the process, the rows of every finished part are readable (``pandas.read_parquet`` of the
+    folder).  At most one group is in flight; an error in it is raised at the next write or close.
+
+    :meth:`close` gives the final name: one part is renamed to ``path`` (a file); several parts of
+    at most :data:`JOIN_BYTES` in all are joined into one file (copied into ``<path>.partial``,
+    checked, fsynced, renamed); a larger table keeps its parts: the folder is renamed to ``path``,
+    a Parquet dataset (joining would write every row a second time: 2x the writing cost, measured).
+    Either way what is under the final name is complete.  If that cannot be done (a full disk, a second interrupt),
+    :meth:`abandon` keeps what was written: the parts folder is renamed to ``path`` -- a Parquet
+    dataset of the complete parts, which ``pandas.read_parquet(path)`` and ``pyarrow.parquet.read_table``
+    read as the file would be; only rows never completely written are lost.
     """
 
     def __init__(self, path: Path, columns: list[str], group_bytes: int = 16 * 2 ** 20):
@@ -178,31 +201,37 @@ class ParquetStream:
 
         self.path = Path(path)
         self.tmp = self.path.with_name(self.path.name + PARTIAL)
+        self.parts = self.path.with_name(self.path.name + PARTS)
         self.columns = list(columns)
         self.schema = pa.schema([(c, pa.float64()) for c in self.columns])
-        self.group_rows = max(256, int(group_bytes) // (8 * max(1, len(self.columns))))
+        self.group_rows = max(1, int(group_bytes) // (8 * max(1, len(self.columns))))
         self._buf: list[np.ndarray] = []
         self._n_buf = 0
+        self._t_buf = 0.0              # wall time of the oldest buffered row
         self.rows = 0
-        self._writer = None
-        self.broken = False            # a write failed: the partial file is never finished
+        self.written = 0               # rows in finished parts
+        self.n_parts = 0
+        self.broken = False            # a write failed: the stream is never joined into one file
+        self.closed = False            # joined: the final file is complete
         self._pool = None
         self._pending = None
 
-    def _open(self):
-        import pyarrow.parquet as pq
-
-        if self._writer is None:
-            self._writer = pq.ParquetWriter(self.tmp, self.schema)
-        return self._writer
-
     def write(self, rows: np.ndarray) -> None:
-        if rows.shape[0] == 0:
-            return
-        self._buf.append(np.ascontiguousarray(rows))
-        self._n_buf += rows.shape[0]
-        self.rows += rows.shape[0]
-        if self._n_buf >= self.group_rows:
+        import time
+
+        n = rows.shape[0]
+        i = 0
+        while i < n:                     # row groups bounded by bytes, whatever the chunk's size
+            if not self._buf:
+                self._t_buf = time.monotonic()
+            take = min(n - i, self.group_rows - self._n_buf)
+            self._buf.append(np.ascontiguousarray(rows[i:i + take]))
+            self._n_buf += take
+            self.rows += take
+            i += take
+            if self._n_buf >= self.group_rows:
+                self.flush()
+        if self._buf and time.monotonic() - self._t_buf >= FLUSH_SECONDS:
             self.flush()
 
     def _wait(self) -> None:
@@ -215,27 +244,44 @@ class ParquetStream:
                 self.broken = True
                 raise
 
-    def _write_group(self, columns: np.ndarray) -> None:
+    def _write_part(self, columns: np.ndarray, k: int) -> None:
         import pyarrow as pa
+        import pyarrow.parquet as pq
 
-        self._writer.write_table(pa.Table.from_arrays([pa.array(c) for c in columns], schema=self.schema))
+        final = self.parts / f"part-{k:05d}.parquet"
+        tmp = self.parts / f".part-{k:05d}.parquet{PARTIAL}"      # hidden: a dataset reader skips it
+        try:
+            table = pa.Table.from_arrays([pa.array(c) for c in columns], schema=self.schema)
+            # no dictionary (float samples do not repeat) and statistics of t only: a row group of a
+            # wide table costs per column (about 60 us each), whatever its rows
+            pq.write_table(table, tmp, use_dictionary=False, write_statistics=["t"] if "t" in self.columns else False)
+            del table
+            finish(tmp, final)
+        except BaseException:
+            _unlink(tmp)
+            raise
+        finally:
+            pa.default_memory_pool().release_unused()     # memory stays bounded by the groups in flight
+        self.written += columns.shape[1]
 
     def flush(self) -> None:
         if self.broken:
-            raise OSError(f"{self.tmp.name}: an earlier write failed")
+            raise OSError(f"{self.parts.name}: an earlier write failed")
         self._wait()
         try:
-            self._open()
             if not self._buf:
                 return
             block = np.concatenate(self._buf) if len(self._buf) > 1 else self._buf[0]
             self._buf, self._n_buf = [], 0
             columns = np.ascontiguousarray(block.T)          # one contiguous array a column: no copy in arrow
+            if self.n_parts == 0:
+                self.parts.mkdir(exist_ok=True)
             if self._pool is None:
                 from concurrent.futures import ThreadPoolExecutor
 
                 self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="parquet")
-            self._pending = self._pool.submit(self._write_group, columns)
+            self._pending = self._pool.submit(self._write_part, columns, self.n_parts)
+            self.n_parts += 1
         except BaseException:
             self.broken = True
             raise
@@ -246,36 +292,84 @@ class ParquetStream:
             self._pool = None
 
     def close(self) -> Path:
-        """Write what is left, close, check the footer, fsync, rename to the final name; returns it."""
+        """Write what is left, join the parts into one file under the final name; returns it."""
         import pyarrow.parquet as pq
 
+        if self.closed:
+            return self.path
         try:
+            if self.rows == 0:
+                self.parts.mkdir(exist_ok=True)
+                self._write_part(np.empty((len(self.columns), 0)), 0)       # an empty table, with its columns
+                self.n_parts = 1
             self.flush()
             self._wait()
         finally:
             self._shutdown()
+        names = [self.parts / f"part-{k:05d}.parquet" for k in range(self.n_parts)]
+        if len(names) > 1 and self.rows * 8 * len(self.columns) > JOIN_BYTES:
+            try:                          # a large table stays the dataset of its parts: no second copy
+                os.replace(self.parts, self.path)
+                fsync_dir(self.path.parent)
+            except BaseException:
+                self.broken = True
+                raise
+            self.closed = True
+            return self.path
         try:
-            self._writer.close()
-            self._writer = None
+            if len(names) == 1:
+                os.replace(names[0], self.tmp)
+            else:
+                import pyarrow as pa
+
+                with pq.ParquetWriter(self.tmp, self.schema, use_dictionary=False,
+                                      write_statistics=["t"] if "t" in self.columns else False) as w:
+                    held, n_held = [], 0             # small (time-flushed) parts joined into full row groups
+                    for n in names:
+                        f = pq.ParquetFile(n)
+                        for g in range(f.num_row_groups):
+                            t = f.read_row_group(g)
+                            held.append(t)
+                            n_held += t.num_rows
+                            if n_held >= self.group_rows:
+                                w.write_table(pa.concat_tables(held))
+                                held, n_held = [], 0
+                    if held:
+                        w.write_table(pa.concat_tables(held))
             if pq.read_metadata(self.tmp).num_rows != self.rows:
                 raise OSError(f"{self.tmp.name}: the file does not hold the rows written")
+            finish(self.tmp, self.path)
         except BaseException:
             self.broken = True
+            if len(names) == 1 and self.tmp.exists() and not names[0].exists():
+                os.replace(self.tmp, names[0])          # put the only part back: abandon keeps it
             raise
-        finish(self.tmp, self.path)
+        self.closed = True
+        shutil.rmtree(self.parts, ignore_errors=True)
         return self.path
 
-    def abandon(self) -> None:
-        """Give up: close if possible and remove the partial file."""
+    def abandon(self) -> int:
+        """Give up joining: keep every complete part as the dataset folder ``path`` (rows never
+        completely written are lost); remove temporary files.  Nothing written is deleted.
+        Returns the rows kept under ``path``."""
         try:
             self._wait()
         except BaseException:  # noqa: BLE001 - it failed: that is why we give up
             pass
         self._shutdown()
-        try:
-            if self._writer is not None:
-                self._writer.close()
-        except Exception:  # noqa: BLE001 - the writer may be broken (a full disk)
-            pass
-        self._writer = None
+        if self.closed or self.path.exists():
+            return self.rows if self.closed else 0          # already joined: the final file is complete
         _unlink(self.tmp)
+        if not self.parts.is_dir():
+            return 0
+        for p in self.parts.glob(".part-*"):
+            _unlink(p)
+        if any(self.parts.glob("part-*.parquet")):
+            os.replace(self.parts, self.path)
+            fsync_dir(self.path.parent)
+            return self.written
+        try:
+            self.parts.rmdir()
+        except OSError:
+            pass
+        return 0

@@ -36,6 +36,7 @@ from ..layout import LIMITS
 from ..sim.engine import Simulation
 from ..version import __version__
 from .files import ParquetStream, jsonable, write_json, write_text
+from .stop import protected
 from .metrics import MetricsAccumulator
 from .provenance import git_commit, package_versions
 
@@ -154,6 +155,7 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
         ts = ParquetStream(folder / "timeseries.parquet", sim.columns)
         rb = ParquetStream(folder / "rulebase.parquet", sim.rb_columns)
         acc = MetricsAccumulator(res.metrics.last_window, res.metrics.force_from)
+        cap = chunk_steps_cap(len(sim.columns), res.output.every, len(sim.rb_columns), res.output.rulebase_every)
         status, message = None, ""
         while not sim.done:
             why = stop() if stop is not None else None
@@ -162,45 +164,39 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
                 message = (f"interrupted ({why}) at t = {sim.t_stop:.6g} s of {res.simulation.t_end:g} s; "
                            f"the rows up to there are kept")
                 break
-            chunk = sim.advance(sim.steps_for(chunk_seconds))
+            chunk = sim.advance(min(sim.steps_for(chunk_seconds), cap))
             ts.write(chunk.signals)
             rb.write(chunk.rulebase)
             acc.update(chunk.signals)
             if progress is not None:
                 progress(sim)
-        if status is None:
-            status, message = sim.status, sim.reason
-        ts.close()
-        rb.close()
-        metrics = acc.result()
-        metrics.update(wall_s=sim.wall_s, steps=max(sim.last_step, 0),
-                       realtime_factor=(metrics.get("sim_s") or 0.0) / sim.wall_s if sim.wall_s > 0 else None)
-        write_json(folder / "metrics.json", metrics)
-        record.update(status=status, message=message, t_stop=sim.t_stop, rows=ts.rows, rulebase_rows=rb.rows,
-                      kernel_wall_s=sim.wall_s, n_rules=int(sim.pk.controller.n_rules),
-                      n_states=int(sim.x.shape[0]), lumped=_named_a(res.plant.lumped()),
-                      nominal_lumped=_named_a(res.controller.model.lumped()))
-        if status == "diverged":
-            record["diverged_on"] = sim.diverged_on
+        with protected():            # a second Ctrl-C from here on does not abort the final write
+            if status is None:
+                status, message = sim.status, sim.reason
+            ts.close()
+            rb.close()
+            metrics = acc.result()
+            metrics.update(wall_s=sim.wall_s, steps=max(sim.last_step, 0),
+                           realtime_factor=(metrics.get("sim_s") or 0.0) / sim.wall_s if sim.wall_s > 0 else None)
+            write_json(folder / "metrics.json", metrics)
+            record.update(status=status, message=message, t_stop=sim.t_stop, rows=ts.rows, rulebase_rows=rb.rows,
+                          kernel_wall_s=sim.wall_s, n_rules=int(sim.pk.controller.n_rules),
+                          n_states=int(sim.x.shape[0]), lumped=_named_a(res.plant.lumped()),
+                          nominal_lumped=_named_a(res.controller.model.lumped()))
+            if status == "diverged":
+                record["diverged_on"] = sim.diverged_on
     except BaseException as ex:  # noqa: BLE001 - a failed run keeps its record (and its rows) and says why
-        kept = True
-        for stream in (ts, rb):
-            if stream is not None:
-                try:
-                    stream.close()          # what was computed, as a complete file
-                except BaseException:       # noqa: BLE001 - e.g. the disk is full: nothing half-written stays
-                    stream.abandon()
-                    kept = False
-        interrupted = isinstance(ex, KeyboardInterrupt)
-        rows = "the rows up to there are kept" if kept and ts is not None else "the tables could not be completed"
-        record.update(status="interrupted" if interrupted else "failed",
-                      message=(f"aborted at once (a second interrupt); {rows}"
-                               if interrupted else f"{type(ex).__name__}: {_plain(str(ex))}; {rows}"),
-                      t_stop=sim.t_stop if sim is not None else 0.0)
-        record.update(extra or {})
-        record["wall_s"] = time.perf_counter() - t_wall
-        record["finished_utc"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
-        _write_record_even_if_full(folder, record)
+        with protected():
+            rows = _keep_rows(ts, rb)
+            interrupted = isinstance(ex, KeyboardInterrupt)
+            record.update(status="interrupted" if interrupted else "failed",
+                          message=(f"aborted at once (a second interrupt); {rows}"
+                                   if interrupted else f"{type(ex).__name__}: {_plain(str(ex))}; {rows}"),
+                          t_stop=sim.t_stop if sim is not None else 0.0)
+            record.update(extra or {})
+            record["wall_s"] = time.perf_counter() - t_wall
+            record["finished_utc"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
+            _write_record_even_if_full(folder, record)
         if interrupted:
             raise
         return Run(folder, "failed", record["message"], {}, record)
@@ -213,8 +209,70 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
     record.update(extra or {})
     record["wall_s"] = time.perf_counter() - t_wall
     record["finished_utc"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
-    write_json(folder / "run.json", record)
+    with protected():
+        write_json(folder / "run.json", record)
     return Run(folder, record["status"], record["message"], metrics, record)
+
+
+#: a chunk's rows are bounded by bytes too (a wide rule base logged every step: 99 001 columns)
+CHUNK_BYTES = 32 * 2 ** 20
+
+
+def chunk_steps_cap(n_cols: int, every: int, rb_cols: int, rb_every: int) -> int:
+    """The most steps a chunk may take so that neither table's rows of it exceed CHUNK_BYTES."""
+    def cap(cols, ev):
+        return max(1, CHUNK_BYTES // (8 * max(1, cols))) * max(1, int(ev))
+    return max(1, min(cap(n_cols, every), cap(rb_cols, rb_every)))
+
+
+def _keep_rows(ts, rb) -> str:
+    """Finish each stream as a complete file if possible, else keep its complete parts (a folder of
+    the same name); what the message says about the rows."""
+    kept = []
+    for stream in (ts, rb):
+        if stream is None:
+            continue
+        try:
+            stream.close()              # what was computed, as one complete file
+            kept.append((stream, stream.rows, True))
+        except BaseException:           # noqa: BLE001 - e.g. the disk is full: keep the complete parts
+            kept.append((stream, stream.abandon(), False))
+    if ts is None:
+        return "the tables could not be completed"
+    if all(whole for _, _, whole in kept):
+        return "the rows up to there are kept"
+    parts = [f"{s.path.name}: {n} of {s.rows} rows kept" + (" (a folder of complete parts)" if not whole and n else "")
+             for s, n, whole in kept]
+    return "; ".join(parts)
+
+
+def stale_reason(record: dict) -> str | None:
+    """Why a record that says ``running`` is stale (its process, on this host, is gone or is another
+    process now: the run was killed, e.g. SIGKILL or a power cut), or None (finished, alive, or
+    another host's: that cannot be told from here)."""
+    if record.get("status") != "running":
+        return None
+    host, pid = record.get("host"), record.get("pid")
+    if host != platform.node() or not isinstance(pid, int) or pid <= 0:
+        return None
+    gone = f"run.json says running, but its process (pid {pid} on {host}) is gone: the run was killed"
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return gone
+    except OSError:
+        return None
+    try:                                    # the pid may have been reused since: compare start times
+        started = datetime.fromisoformat(str(record.get("started_utc"))).timestamp()
+        ticks = os.sysconf("SC_CLK_TCK")
+        stat = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        btime = next(int(ln.split()[1]) for ln in Path("/proc/stat").read_text().splitlines()
+                     if ln.startswith("btime"))
+        if btime + int(stat[19]) / ticks > started + 5:
+            return gone
+    except (OSError, ValueError, IndexError, StopIteration):
+        pass
+    return None
 
 
 def _plain(text: str) -> str:

@@ -216,7 +216,7 @@ class DaskPool:
 # ----------------------------------------------------------------------------- stop on signals
 
 
-#: SIGINT / SIGTERM ask the campaign to stop (finished runs kept, the rest not started); a second
+#: SIGINT / SIGTERM / SIGHUP ask the campaign to stop (finished runs kept, the rest not started); a second
 #: SIGINT aborts at once: the same flag as a single run's
 Signals = StopFlag
 

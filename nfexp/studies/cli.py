@@ -7,7 +7,7 @@ Each is a thin layer over :mod:`nfexp.studies`.  Exit codes:
   run, or a worker process died (the finished runs are kept: resume to run the rest);
 * 2 - bad input: one ``error:`` line per problem (file and line, the config path, the value, the
   reason), nothing run, nothing written; also a folder that holds another study;
-* 130 / 143 - stopped by SIGINT / SIGTERM: the finished runs are in the table, the running ones
+* 130 / 143 / 129 - stopped by SIGINT / SIGTERM / SIGHUP: the finished runs are in the table, the running ones
   stopped at their next chunk (their run.json says interrupted), the rest not started.
 """
 from __future__ import annotations

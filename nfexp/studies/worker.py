@@ -94,6 +94,8 @@ def init_local(event, parent: int) -> None:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if hasattr(signal, "SIGHUP"):       # a closed terminal hangs up the whole group: the parent stops the runs
+        signal.signal(signal.SIGHUP, signal.SIG_IGN)
     _LOCAL["event"], _LOCAL["parent"] = event, parent
     threading.Thread(target=_orphan_watch, args=(parent,), daemon=True, name="nfexp-parent-watch").start()
 
