@@ -463,3 +463,150 @@ def test_schema_refuses_two_schemas_at_once():
     p = cli("schema", "--sweep", "--tune")
     one_error(p, "--sweep --tune")
     assert p.stdout == ""
+
+
+# ============================================================================ 2. never lose what a run wrote
+
+LONG = ["--set", "simulation.t_end=3000", "--set", "output.every=10", "--set", "output.rulebase_every=1000"]
+
+
+def _start_long_run(out: Path):
+    """A long run in the background; returns (process, its folder) once its first rows are on disk."""
+    import time
+
+    e = dict(os.environ, PYTHONPATH=str(ROOT))
+    p = subprocess.Popen([sys.executable, "-m", "nfexp.cli", "run", HEADLINE, "--out", out, "-q", *LONG], cwd=ROOT,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=e)
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        found = list(out.glob("*/*/timeseries.parquet.parts/part-*.parquet"))
+        if found:
+            return p, found[0].parent.parent
+        if p.poll() is not None:
+            break
+        time.sleep(0.1)
+    p.kill()
+    pytest.fail(f"the run wrote no rows in time: {p.communicate()[1][-2000:]}")
+
+
+def _consecutive(ts, dt=1e-2):
+    import numpy as np
+
+    assert len(ts) > 0
+    np.testing.assert_allclose(ts["t"].to_numpy(), np.arange(len(ts)) * dt, atol=1e-9)
+
+
+def test_sighup_stops_a_run_as_sigterm_and_keeps_the_rows(tmp_path):
+    """Was: SIGHUP (a closed terminal) killed the run: no timeseries.parquet, run.json 'running'."""
+    import signal
+
+    import pandas as pd
+
+    p, folder = _start_long_run(tmp_path / "out")
+    p.send_signal(signal.SIGHUP)
+    _, err = p.communicate(timeout=120)
+    assert p.returncode == 129, err[-2000:]
+    rec = json.loads((folder / "run.json").read_text())
+    assert rec["status"] == "interrupted" and "SIGHUP" in rec["message"]
+    ts = pd.read_parquet(folder / "timeseries.parquet")
+    _consecutive(ts)
+    assert len(ts) == rec["rows"]
+
+
+def test_after_sigkill_the_written_rows_are_readable_and_the_stale_run_is_said(tmp_path):
+    """Was: after SIGKILL no rows at all (16 MB buffered, the partial file without a footer), and a
+    later command did not say the run was dead."""
+    import pandas as pd
+
+    p, folder = _start_long_run(tmp_path / "out")
+    p.kill()
+    p.communicate(timeout=60)
+    ts = pd.read_parquet(folder / "timeseries.parquet.parts")
+    _consecutive(ts)
+    q = cli("plot", folder, "-o", tmp_path / "fig")
+    assert q.returncode == 0, q.stderr[-2000:]
+    (line,) = q.stderr.splitlines()
+    assert line.startswith("warning: ") and f"pid {p.pid}" in line and "killed" in line
+    assert (tmp_path / "fig" / "fig5_control.png").stat().st_size > 0
+
+
+def test_a_second_ctrl_c_during_the_final_write_deletes_nothing(tmp_path, monkeypatch):
+    """Was: a second SIGINT while the tables were being finished deleted the whole timeseries.parquet."""
+    import signal
+
+    import pandas as pd
+
+    from nfexp.build import prepare
+    from nfexp.runs import files, run_to_folder
+    from nfexp.runs.stop import StopFlag
+
+    real = files.ParquetStream.close
+
+    def close(self):
+        os.kill(os.getpid(), signal.SIGINT)       # the second Ctrl-C, at the start of the final write
+        return real(self)
+
+    monkeypatch.setattr(files.ParquetStream, "close", close)
+    exp, _ = prepare(HEADLINE, sets=["simulation.t_end=100"])
+    chunks = [0]
+
+    def progress(sim):
+        chunks[0] += 1
+        if chunks[0] == 5:
+            os.kill(os.getpid(), signal.SIGINT)   # the first Ctrl-C: stop at the next chunk
+
+    with StopFlag() as stop:
+        try:
+            r = run_to_folder(exp, tmp_path, stop=stop, progress=progress)
+        except KeyboardInterrupt:
+            pytest.fail("the second Ctrl-C aborted the final write")
+    assert r.status == "interrupted", r.message
+    ts = pd.read_parquet(r.folder / "timeseries.parquet")
+    _consecutive(ts, 1e-3)
+    assert len(ts) == r.record["rows"] > 0
+    assert not list(r.folder.glob("*.partial")) and not list(r.folder.glob("*.parts"))
+
+
+def test_a_failed_final_write_keeps_the_complete_parts(tmp_path, monkeypatch):
+    """A failure while the parts are joined (a full disk at the very end) keeps every row already on
+    disk, as a folder of complete parts that pandas reads as the file."""
+    import pandas as pd
+
+    from nfexp.build import prepare
+    from nfexp.runs import files, run_to_folder
+
+    real = files.finish
+
+    def finish(tmp, final):
+        if Path(final).name == "timeseries.parquet":            # the joined file's rename, at the very end
+            raise OSError(28, "No space left on device")
+        return real(tmp, final)
+
+    monkeypatch.setattr(files, "JOIN_BYTES", 2 ** 40)             # join the parts, then fail
+    monkeypatch.setattr(files, "finish", finish)
+    exp, _ = prepare(HEADLINE, sets=["simulation.t_end=60"])
+    r = run_to_folder(exp, tmp_path)
+    assert r.status == "failed" and "No space left" in r.message and "rows kept" in r.message
+    ts = pd.read_parquet(r.folder / "timeseries.parquet")
+    assert (r.folder / "timeseries.parquet").is_dir()
+    _consecutive(ts, 1e-3)
+
+
+def test_row_groups_are_bounded_by_bytes_whatever_the_width(tmp_path):
+    """Was: at least 256 rows a row group: ~200 MB groups for a 99 001-column rule base."""
+    import numpy as np
+    import pyarrow.parquet as pq
+
+    from nfexp.runs.files import ParquetStream
+
+    cols = [f"c{i}" for i in range(20000)]
+    s = ParquetStream(tmp_path / "w.parquet", cols, group_bytes=2 ** 20)
+    x = np.arange(300 * len(cols), dtype=float).reshape(300, len(cols))
+    s.write(x[:150])
+    s.write(x[150:])
+    out = s.close()
+    f = pq.ParquetFile(out) if out.is_file() else None
+    groups = ([f.metadata.row_group(i).num_rows for i in range(f.num_row_groups)] if f is not None else
+              [pq.ParquetFile(q).metadata.num_rows for q in sorted(out.glob("part-*.parquet"))])
+    assert max(groups) * len(cols) * 8 <= 2 ** 20 and sum(groups) == 300
+    np.testing.assert_array_equal(pq.read_table(out).to_pandas().to_numpy(), x)
