@@ -610,3 +610,15 @@ def test_row_groups_are_bounded_by_bytes_whatever_the_width(tmp_path):
               [pq.ParquetFile(q).metadata.num_rows for q in sorted(out.glob("part-*.parquet"))])
     assert max(groups) * len(cols) * 8 <= 2 ** 20 and sum(groups) == 300
     np.testing.assert_array_equal(pq.read_table(out).to_pandas().to_numpy(), x)
+
+
+def test_a_disk_full_at_the_start_leaves_nothing(tmp_path, monkeypatch):
+    """Was: exit 1 and an empty run folder with no run.json (the disk full before the first file)."""
+    from nfexp.build import prepare
+    from nfexp.runs import run_to_folder
+
+    exp, _ = prepare(HEADLINE, sets=["simulation.t_end=0.01"])
+    _disk_fills_for(monkeypatch, ".partial")
+    with pytest.raises(OSError):
+        run_to_folder(exp, tmp_path / "base")
+    assert os.listdir(tmp_path) == []

@@ -130,8 +130,14 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
     started = datetime.now(timezone.utc)
     t_wall = time.perf_counter()
     res = resolve(exp)
-    folder = new_run_folder(Path(base if base is not None else res.output.dir), res.name, run_id)
-    write_text(folder / "config.resolved.yaml", dump_yaml(res))
+    base_dir = Path(base if base is not None else res.output.dir)
+    made = [d for d in (base_dir / res.name, base_dir) if not d.exists()]      # ours to remove again
+    folder = new_run_folder(base_dir, res.name, run_id)
+    try:
+        write_text(folder / "config.resolved.yaml", dump_yaml(res))
+    except BaseException:          # cannot even start (a full disk, a path too long): leave nothing
+        _remove_new(folder, made)
+        raise
     record = {
         "status": "running",
         "message": "",
@@ -147,7 +153,11 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
         "jit": os.environ.get("NFEXP_JIT", "1") != "0",
         "limits": {v.name: float(getattr(res.simulation.limits, v.name)) for v in LIMITS},
     }
-    write_json(folder / "run.json", record)
+    try:
+        write_json(folder / "run.json", record)
+    except BaseException:
+        _remove_new(folder, made)
+        raise
     sim = ts = rb = None
     metrics: dict = {}
     try:
@@ -244,6 +254,21 @@ def _keep_rows(ts, rb) -> str:
     parts = [f"{s.path.name}: {n} of {s.rows} rows kept" + (" (a folder of complete parts)" if not whole and n else "")
              for s, n, whole in kept]
     return "; ".join(parts)
+
+
+def _remove_new(folder: Path, made: list[Path]) -> None:
+    """Remove a run folder that could not be started (only the files this run wrote) and the parent
+    folders this run created, when they are empty."""
+    for name in ("config.resolved.yaml", "config.resolved.yaml.partial", "run.json", "run.json.partial"):
+        try:
+            (folder / name).unlink()
+        except OSError:
+            pass
+    for d in [folder] + made:
+        try:
+            d.rmdir()
+        except OSError:
+            break
 
 
 def stale_reason(record: dict) -> str | None:
