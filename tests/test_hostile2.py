@@ -622,3 +622,69 @@ def test_a_disk_full_at_the_start_leaves_nothing(tmp_path, monkeypatch):
     with pytest.raises(OSError):
         run_to_folder(exp, tmp_path / "base")
     assert os.listdir(tmp_path) == []
+
+
+# ============================================================================ 4. FMU archives checked first
+
+COSIM = EXPERIMENTS / "headline-cosim.yaml"
+
+
+@pytest.fixture(scope="module")
+def plant_fmu(tmp_path_factory) -> Path:
+    d = tmp_path_factory.mktemp("fmu")
+    p = cli("fmu", "export", "plant", COSIM, "-o", d / "plant.fmu")
+    assert p.returncode == 0, p.stderr
+    return d / "plant.fmu"
+
+
+def _crafted(src: Path, dest: Path, edit) -> Path:
+    """A copy of the FMU ``src`` with its entries passed through ``edit(name, data) -> [(name, data)]``."""
+    import zipfile
+
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as zout:
+        for i in zin.infolist():
+            for name, data in edit(i.filename, zin.read(i)):
+                zout.writestr(name, data)
+    return dest
+
+
+def _vr_too_big(name, data):
+    if name == "modelDescription.xml":
+        data = data.replace(b'valueReference="11"', b'valueReference="4294967307"', 1)
+    return [(name, data)]
+
+
+CRAFTED = {
+    "absolute-entry": (lambda n, d: [(n, d)] + ([("/tmp/nfexp-evil.txt", b"x")] if n == "modelDescription.xml" else []),
+                       "leaves the extraction folder"),
+    "no-binaries": (lambda n, d: [] if n.startswith("binaries/") else [(n, d)], "no binaries"),
+    "win64-only": (lambda n, d: [(n.replace("linux64", "win64").replace(".so", ".dll"), d)] if n.startswith("binaries/")
+                   else [(n, d)], "win64"),
+    "garbage-so": (lambda n, d: [(n, b"not a library" * 10)] if n.endswith(".so") else [(n, d)],
+                   "not a shared library"),
+    "zip-bomb": (lambda n, d: [(n, d)] + ([("resources/zeros.bin", bytes(64 * 2 ** 20))] if n == "modelDescription.xml"
+                                          else []), "compressed"),
+    "value-reference": (_vr_too_big, "4294967307"),
+}
+
+
+@pytest.mark.parametrize("case", list(CRAFTED) + ["bare-xml", "plant-as-controller"])
+def test_a_bad_fmu_is_refused_before_anything_runs(tmp_path, plant_fmu, case):
+    """Was: exit 1 and a failed run folder (or a value reference of 2**32 + 11 silently read as 11)."""
+    import zipfile
+
+    if case == "bare-xml":
+        fmu = tmp_path / "modelDescription.xml"
+        fmu.write_bytes(zipfile.ZipFile(plant_fmu).read("modelDescription.xml"))
+        sides, fragment = ["--plant", fmu, "--controller", "python"], "not an FMU archive"
+    elif case == "plant-as-controller":
+        sides, fragment = ["--controller", plant_fmu, "--plant", "python"], "must take it as an input"
+    else:
+        edit, fragment = CRAFTED[case]
+        fmu = _crafted(plant_fmu, tmp_path / "bad.fmu", edit)
+        sides = ["--plant", fmu, "--controller", "python"]
+    out = tmp_path / "out"
+    p = cli("cosim", COSIM, *sides, "--out", out, *SHORT)
+    one_error(p, fragment)
+    assert not out.exists()
+    assert not Path("/tmp/nfexp-evil.txt").exists()

@@ -230,16 +230,20 @@ class FmuSide(_Side):
             raise CosimError(f"{self.path}: no variable for {', '.join(missing)} (map it in the cosim: section)")
         self.feedthrough = self._feedthrough(names.get("u1", "u1"))
         self.unzip = extract(str(self.path))
-        cls = None
-        if self.fmi == 2:
-            from fmpy.fmi2 import FMU2Slave as cls
-        elif self.fmi == 3:
-            from fmpy.fmi3 import FMU3Slave as cls
-        else:
-            raise CosimError(f"{self.path}: FMI {self.md.fmiVersion} is not supported (2.0 or 3.0)")
-        self.slave = cls(guid=self.md.guid, unzipDirectory=self.unzip,
-                         modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance)
-        self._instantiate()
+        try:
+            cls = None
+            if self.fmi == 2:
+                from fmpy.fmi2 import FMU2Slave as cls
+            elif self.fmi == 3:
+                from fmpy.fmi3 import FMU3Slave as cls
+            else:
+                raise CosimError(f"{self.path}: FMI {self.md.fmiVersion} is not supported (2.0 or 3.0)")
+            self.slave = cls(guid=self.md.guid, unzipDirectory=self.unzip,
+                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=instance)
+            self._instantiate()
+        except BaseException:          # the unzipped FMU never outlives a failure
+            shutil.rmtree(self.unzip, ignore_errors=True)
+            raise
         self.read, self.write = list(read), list(write)
         self.out_vr, self.out_buf, self.out = self._buffer(read)
         self.in_vr, self.in_buf, self.inp = self._buffer(write)
@@ -544,6 +548,100 @@ def _start_values(spec: ModelSpec, m, ours: bool, names: dict) -> dict:
     return init
 
 
+#: bounds of an FMU archive read by the master (a zip bomb or a flood of entries is refused)
+MAX_ENTRIES = 10_000
+MAX_UNZIPPED = 512 * 2 ** 20
+MAX_RATIO = 200
+
+
+def check_archive(p: Path, src: str) -> None:
+    """Check an FMU archive before anything runs: a zip whose entries stay inside the extraction
+    folder (no absolute path, no ``..``, no link), at most :data:`MAX_ENTRIES` entries and
+    :data:`MAX_UNZIPPED` bytes unzipped, no entry compressed more than :data:`MAX_RATIO`:1, room
+    in the temporary folder, a modelDescription.xml.  :class:`CosimError` names the problem."""
+    import os
+    import stat
+    import zipfile
+
+    try:
+        zf = zipfile.ZipFile(p)
+    except (zipfile.BadZipFile, OSError) as ex:
+        raise CosimError(f"{src}: not an FMU archive (a zip file: {ex})") from None
+    with zf:
+        infos = zf.infolist()
+        if len(infos) > MAX_ENTRIES:
+            raise CosimError(f"{src}: {len(infos)} entries (at most {MAX_ENTRIES})")
+        total = 0
+        for i in infos:
+            name = i.filename
+            parts = name.replace("\\", "/").split("/")
+            if name.startswith(("/", "\\")) or (len(name) > 1 and name[1] == ":") or ".." in parts:
+                raise CosimError(f"{src}: the entry {name!r} leaves the extraction folder")
+            if stat.S_ISLNK(i.external_attr >> 16):
+                raise CosimError(f"{src}: the entry {name!r} is a symbolic link (not followed)")
+            if i.file_size > 2 ** 20 and i.file_size > MAX_RATIO * max(1, i.compress_size):
+                raise CosimError(f"{src}: the entry {name!r} is compressed {i.file_size // max(1, i.compress_size)}:1 "
+                                 f"(at most {MAX_RATIO}:1)")
+            total += i.file_size
+        if total > MAX_UNZIPPED:
+            raise CosimError(f"{src}: {total / 2 ** 20:.0f} MiB unzipped (at most {MAX_UNZIPPED // 2 ** 20} MiB)")
+        try:
+            free = shutil.disk_usage(tempfile.gettempdir()).free
+        except OSError:
+            free = None
+        if free is not None and total > free:
+            raise CosimError(f"{src}: needs {total / 2 ** 20:.0f} MiB unzipped, {free / 2 ** 20:.0f} MiB free in "
+                             f"{tempfile.gettempdir()}")
+        names = {i.filename for i in infos}
+        if "modelDescription.xml" not in names:
+            raise CosimError(f"{src}: no modelDescription.xml in the archive")
+        os.fspath(p)
+
+
+def check_binary(p: Path, src: str, md) -> None:
+    """The FMU has a binary for this platform (binaries/<platform>/<modelIdentifier>.so), and it is
+    a shared library of this system (not a garbage file)."""
+    import zipfile
+
+    import fmpy
+
+    fmi = int(str(md.fmiVersion).split(".")[0])
+    plat = fmpy.platform if fmi == 2 else fmpy.platform_tuple
+    ident = md.coSimulation.modelIdentifier
+    entry = f"binaries/{plat}/{ident}{fmpy.sharedLibraryExtension}"
+    with zipfile.ZipFile(p) as zf:
+        names = zf.namelist()
+        if entry not in names:
+            have = sorted({n.split("/")[1] for n in names if n.startswith("binaries/") and n.count("/") >= 2})
+            raise CosimError(f"{src}: no binary for this platform ({entry}; the FMU has "
+                             f"{', '.join(have) if have else 'no binaries'})")
+        with zf.open(entry) as f:
+            head = f.read(4)
+    magic = {".so": b"\x7fELF", ".dylib": None, ".dll": b"MZ"}.get(fmpy.sharedLibraryExtension)
+    if magic is not None and not head.startswith(magic):
+        raise CosimError(f"{src}: {entry} is not a shared library of this system")
+
+
+def check_variables(md, src: str, which: str, mapping: dict, write: list[str], read: list[str]) -> None:
+    """Value references in range (FMI: 32-bit unsigned) and causality: what the master writes is an
+    input of the FMU, what it reads an output (a plant given as the controller is refused here)."""
+    for v in md.modelVariables:
+        vr = v.valueReference
+        if not isinstance(vr, int) or not 0 <= vr < 2 ** 32:
+            raise CosimError(f"{src}: variable {v.name!r} has valueReference {vr} (outside 0 .. 4294967295)")
+    by = {v.name: v for v in md.modelVariables}
+    for ours, want in [(o, "input") for o in write] + [(o, "output") for o in read]:
+        theirs = mapping.get(ours, ours)
+        v = by.get(theirs)
+        if v is None:
+            continue
+        cz = str(getattr(v, "causality", "") or "")
+        ok = cz == want or (want == "output" and cz in ("output", "local"))
+        if not ok:
+            raise CosimError(f"{src}: {theirs!r} is {cz or 'without causality'} in the FMU but the {which} must take "
+                             f"it as {'an' if want == 'input' else 'an'} {want} ({ours})")
+
+
 def check_sides(res, controller=None, plant=None) -> bool:
     """Check the two choices before anything is written: FMU files exist and are readable, mapped
     names exist.  Returns whether an FMU of ours must be built (a C compiler is needed)."""
@@ -563,12 +661,14 @@ def check_sides(res, controller=None, plant=None) -> bool:
         p = Path(choice)
         if not p.is_file():
             raise CosimError(f"{src}: no such FMU file")
+        check_archive(p, src)
         try:
             md = read_model_description(str(p), validate=False)
         except Exception as ex:  # noqa: BLE001 - any unreadable file is bad input
             raise CosimError(f"{src}: not a readable FMU ({ex})") from None
         if md.coSimulation is None:
             raise CosimError(f"{src}: the FMU has no co-simulation interface")
+        check_binary(p, src, md)
         names = {v.name for v in md.modelVariables}
         mapping = dict(m.variables)
         if which == "controller" and int(res.simulation.delay) == 0:
@@ -587,6 +687,8 @@ def check_sides(res, controller=None, plant=None) -> bool:
                 raise CosimError(f"cosim.{which}.variables: {ours!r} is not mapped to a variable of {p.name}")
             if theirs not in names:
                 raise CosimError(f"cosim.{which}.variables.{ours} = {theirs!r}: {p.name} has no such variable")
+        sensed, acted = ["q1", "q2", "dq1", "dq2", "lam"], ["u1", "u2"]
+        check_variables(md, src, which, mapping, *((sensed, acted) if which == "controller" else (acted, sensed)))
         for theirs in list(m.parameters.values()) + list(m.values):
             if theirs not in names:
                 raise CosimError(f"cosim.{which}: {p.name} has no parameter {theirs!r}")
