@@ -688,3 +688,43 @@ def test_a_bad_fmu_is_refused_before_anything_runs(tmp_path, plant_fmu, case):
     one_error(p, fragment)
     assert not out.exists()
     assert not Path("/tmp/nfexp-evil.txt").exists()
+
+
+# ============================================================================ 5. clusters that fail fast
+
+
+@pytest.mark.parametrize("what", ["nothing", "http"])
+def test_an_address_that_is_no_dask_scheduler_fails_fast(tmp_path, what):
+    """Was: nothing listening reported after 22 s; an HTTP server there: the error printed, then the
+    sweep never exited (a 3 EiB 'frame' read from "HTTP/1.1")."""
+    import socket
+    import time
+
+    srv = None
+    sk = socket.socket()
+    sk.bind(("127.0.0.1", 0))
+    port = sk.getsockname()[1]
+    if what == "nothing":
+        sk.close()
+    else:
+        sk.close()
+        srv = subprocess.Popen([sys.executable, "-m", "http.server", str(port), "--bind", "127.0.0.1"],
+                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        deadline = time.time() + 20
+        while time.time() < deadline:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                time.sleep(0.1)
+    try:
+        t0 = time.time()
+        p = cli("sweep", HEADLINE, "-p", "seed=1,2", *SHORT, "--out", tmp_path / "s", "--dask",
+                f"tcp://127.0.0.1:{port}", timeout=60)
+        took = time.time() - t0
+    finally:
+        if srv is not None:
+            srv.kill()
+            srv.wait()
+    one_error(p, f"no Dask scheduler at tcp://127.0.0.1:{port}")
+    assert took < 15 and not (tmp_path / "s").exists()

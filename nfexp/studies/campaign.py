@@ -117,6 +117,43 @@ class LocalPool:
         return {"kind": "local", "jobs": self.jobs}
 
 
+def dask_problem(address: str, timeout: float = 3.0) -> str | None:
+    """Why ``address`` is not a Dask scheduler, found in a few seconds (None if it answers as one,
+    or for a scheme other than tcp://, which is left to distributed).  A scheduler sends its
+    handshake as soon as it accepts a connection: an 8-byte little-endian frame length.  Nothing
+    listening, nothing sent (an HTTP server waits for a request) or a length no handshake has
+    (a server speaking another protocol) are refused here, before distributed would wait 20 s or
+    read "HTTP/1.1" as a 3 EiB frame."""
+    import re
+    import socket
+    import struct
+
+    m = re.fullmatch(r"(?:tcp://)?\[?([^\]/]+?)\]?:(\d+)/?", address.strip())
+    if address == "local" or "://" in address and not address.startswith("tcp://"):
+        return None
+    if m is None:
+        return f"no Dask scheduler at {address} (expected tcp://HOST:PORT)"
+    host, port = m.group(1), int(m.group(2))
+    if not 0 < port < 65536:
+        return f"no Dask scheduler at {address} (port {port} is out of range)"
+    try:
+        with socket.create_connection((host, port), timeout=timeout) as sk:
+            sk.settimeout(timeout)
+            head = b""
+            while len(head) < 8:
+                got = sk.recv(8 - len(head))
+                if not got:
+                    break
+                head += got
+    except socket.timeout:
+        return f"no Dask scheduler at {address} (something listens there but says nothing within {timeout:g} s)"
+    except OSError as ex:
+        return f"no Dask scheduler at {address} ({ex.strerror or ex})"
+    if len(head) < 8 or not 0 < struct.unpack("<Q", head)[0] < 2 ** 26:
+        return f"no Dask scheduler at {address} (something answers there, but not as a Dask scheduler)"
+    return None
+
+
 class DaskPool:
     """Runs as Dask tasks: an existing scheduler's address, or ``local`` for a LocalCluster."""
 

@@ -159,6 +159,12 @@ def _options(jobs, dask, dask_files, fail_fast, force, stale_after):
         raise _bad([f"--dask-files {dask_files!r}: one of shared, return"])
     if jobs is not None and jobs < 1:
         raise _bad([f"--jobs {jobs}: must be at least 1"])
+    if dask is not None:
+        from .campaign import dask_problem
+
+        why = dask_problem(dask)            # within seconds, before anything is written
+        if why:
+            raise _bad([f"--dask {dask}: {why}"])
     return Options(jobs=jobs, dask=dask, dask_files=dask_files, fail_fast=fail_fast, force=force,
                    stale_after=stale_after)
 
