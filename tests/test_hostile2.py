@@ -728,3 +728,29 @@ def test_an_address_that_is_no_dask_scheduler_fails_fast(tmp_path, what):
             srv.wait()
     one_error(p, f"no Dask scheduler at tcp://127.0.0.1:{port}")
     assert took < 15 and not (tmp_path / "s").exists()
+
+
+# ============================================================================ 3. studies that recover
+
+
+def test_a_damaged_sweep_json_is_reported_and_force_starts_over(tmp_path, a_sweep):
+    """Was: a damaged sweep.json made the folder unusable: re-running the file and --force refused."""
+    s = tmp_path / "s"
+    shutil.copytree(a_sweep, s)
+    (s / "sweep.json").write_text('{"broken')
+    args = ["sweep", HEADLINE, "-p", "seed=1,2", *SHORT, "--out", s, "-j", "1", "-q"]
+    one_error(cli(*args), f"{s / 'sweep.json'}: damaged", "--force starts over")
+    p = cli(*args, "--force")
+    assert p.returncode == 0, p.stderr
+    assert json.loads((s / "sweep.json").read_text())["state"] == "complete"
+
+
+def test_force_still_refuses_a_folder_holding_other_things(tmp_path):
+    """--force starts over only in a folder of nfexp's: a damaged sweep.json beside a user's file is refused."""
+    s = tmp_path / "s"
+    s.mkdir()
+    (s / "sweep.json").write_text('{"broken')
+    (s / "thesis.tex").write_text("mine")
+    p = cli("sweep", HEADLINE, "-p", "seed=1,2", *SHORT, "--out", s, "-q", "--force")
+    one_error(p, "not a sweep folder")
+    assert (s / "thesis.tex").read_text() == "mine"

@@ -88,6 +88,7 @@ def open_folder(store: StudyFolder, definition_hash: str, force: bool, what: str
         raise Refused(f"{store.path}: cannot write the {what} there ({why})")
     existing = store.info()
     other = store.other_content()
+    damaged = False
     if store.path.exists() and not store.path.is_dir():
         raise Refused(f"{store.path}: not a folder")
     if existing is not None:
@@ -99,6 +100,12 @@ def open_folder(store: StudyFolder, definition_hash: str, force: bool, what: str
             raise Refused(f"{store.path}: holds another {what} ({existing.get('name', '?')}, {n_old} runs, created "
                           f"{existing.get('created_utc', '?')}) whose definition differs from this one: "
                           f"use --force to start over, or --out for another folder")
+    elif store.info_path.exists() and not [o for o in other if o not in OWN_FILES + ("runs", "figures")]:
+        # ours, but its description is damaged (truncated, not JSON): only --force can start over
+        damaged = True
+        if not force:
+            raise Refused(f"{store.info_path}: damaged (not readable JSON), so the {what} cannot be resumed: "
+                          f"--force starts over in this folder (its runs are deleted), or give another folder (--out)")
     elif other:
         raise Refused(f"{store.path}: exists and is not a {what} folder (it holds {', '.join(other[:5])}"
                       f"{' ...' if len(other) > 5 else ''}): give an empty or new folder (--out)")
@@ -106,7 +113,7 @@ def open_folder(store: StudyFolder, definition_hash: str, force: bool, what: str
         store.lock()
     except Busy as ex:
         raise Refused(str(ex)) from None
-    if force and existing is not None:
+    if force and (existing is not None or damaged):
         for name in OWN_FILES:
             p = store.path / name
             if p.exists():
