@@ -754,3 +754,36 @@ def test_force_still_refuses_a_folder_holding_other_things(tmp_path):
     p = cli("sweep", HEADLINE, "-p", "seed=1,2", *SHORT, "--out", s, "-q", "--force")
     one_error(p, "not a sweep folder")
     assert (s / "thesis.tex").read_text() == "mine"
+
+
+def test_a_resume_retries_a_run_that_failed_for_lack_of_disk_space(tmp_path, a_sweep):
+    """Was: a run that failed on a full disk was final: a resume after freeing space did not retry it."""
+    import pandas as pd
+
+    s = tmp_path / "s"
+    shutil.copytree(a_sweep, s)
+    recs = sorted(s.glob("runs/*/*/run.json"))
+    assert len(recs) == 2
+    rec = json.loads(recs[0].read_text())
+    rec.update(status="failed", message="OSError: [Errno 28] No space left on device; the tables could not be completed")
+    recs[0].write_text(json.dumps(rec))
+    p = cli("sweep", "--resume", s, "-q")
+    assert p.returncode == 0, p.stderr
+    t = pd.read_parquet(s / "summary.parquet")
+    assert sorted(t["status"]) == ["ok", "ok"]
+    assert len(list(s.glob("runs/*/*/run.json"))) == 3         # the failed attempt is kept beside the retry
+
+
+def test_a_resume_does_not_retry_a_run_that_failed_for_its_input(tmp_path, a_sweep):
+    """Only failures of the surroundings are retried: another failure stays final."""
+    import pandas as pd
+
+    s = tmp_path / "s"
+    shutil.copytree(a_sweep, s)
+    recs = sorted(s.glob("runs/*/*/run.json"))
+    rec = json.loads(recs[0].read_text())
+    rec.update(status="failed", message="ValueError: something in the model")
+    recs[0].write_text(json.dumps(rec))
+    p = cli("sweep", "--resume", s, "-q")
+    assert p.returncode == 1, p.stderr
+    assert sorted(pd.read_parquet(s / "summary.parquet")["status"]) == ["failed", "ok"]

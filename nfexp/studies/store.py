@@ -113,9 +113,24 @@ class Attempt:
         return str((self.record or {}).get("status", "incomplete"))
 
 
+#: what a failed run's message says when it failed for its surroundings, not for its input (a resume
+#: retries these: a full disk, memory, a killed worker)
+ENVIRONMENTAL = ("No space left on device", "[Errno 28]", "Disk quota exceeded", "[Errno 122]", "MemoryError",
+                 "Cannot allocate memory", "[Errno 12]", "KilledWorker", "worker died", "BrokenProcessPool")
+
+
+def environmental(record: dict | None) -> bool:
+    """A failed run's record that blames its surroundings (see :data:`ENVIRONMENTAL`)."""
+    rec = record or {}
+    return rec.get("status") == "failed" and any(w in str(rec.get("message", "")) for w in ENVIRONMENTAL)
+
+
 def state_of(att: Attempt, stale_after: float = STALE_AFTER) -> str:
-    """finished | live | stale | interrupted | incomplete (a folder without its record)."""
+    """finished | live | stale | interrupted | retry (failed for its surroundings: a full disk,
+    memory, a killed worker) | incomplete (a folder without its record)."""
     st = att.status
+    if st == "failed" and environmental(att.record):
+        return "retry"
     if st in FINISHED:
         return "finished"
     if st == "interrupted":
