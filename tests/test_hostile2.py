@@ -787,3 +787,34 @@ def test_a_resume_does_not_retry_a_run_that_failed_for_its_input(tmp_path, a_swe
     p = cli("sweep", "--resume", s, "-q")
     assert p.returncode == 1, p.stderr
     assert sorted(pd.read_parquet(s / "summary.parquet")["status"]) == ["failed", "ok"]
+
+
+def test_an_interrupted_cosimulation_removes_the_unzipped_fmu(tmp_path, plant_fmu, monkeypatch):
+    """Was: the unzipped FMU stayed in $TMPDIR after SIGINT/SIGTERM of a co-simulation."""
+    import tempfile
+
+    from nfexp.build import prepare
+    from nfexp.fmu.master import CosimSimulation
+    from nfexp.runs import run_to_folder
+
+    tmpdir = tmp_path / "tmpdir"
+    tmpdir.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(tmpdir))
+    exp, _ = prepare(COSIM, sets=["simulation.t_end=100"])
+    asked = [0]
+
+    def stop():
+        asked[0] += 1
+        return "SIGTERM" if asked[0] > 1 else None      # after the first chunk
+
+    seen = []
+
+    def simulation(res, folder):
+        sim = CosimSimulation(res, "python", str(plant_fmu), None, folder=folder, record={})
+        seen.extend(os.listdir(tmpdir))
+        return sim
+
+    r = run_to_folder(exp, tmp_path / "out", simulation=simulation, stop=stop)
+    assert r.status == "interrupted", r.message
+    assert seen, "the FMU was not unzipped into the temporary folder"
+    assert os.listdir(tmpdir) == []

@@ -181,6 +181,7 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
             if progress is not None:
                 progress(sim)
         with protected():            # a second Ctrl-C from here on does not abort the final write
+            _close(sim)                  # a co-simulation's FMUs freed and unzipped copies removed
             if status is None:
                 status, message = sim.status, sim.reason
             ts.close()
@@ -197,6 +198,7 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
                 record["diverged_on"] = sim.diverged_on
     except BaseException as ex:  # noqa: BLE001 - a failed run keeps its record (and its rows) and says why
         with protected():
+            _close(sim)
             rows = _keep_rows(ts, rb)
             interrupted = isinstance(ex, KeyboardInterrupt)
             record.update(status="interrupted" if interrupted else "failed",
@@ -254,6 +256,17 @@ def _keep_rows(ts, rb) -> str:
     parts = [f"{s.path.name}: {n} of {s.rows} rows kept" + (" (a folder of complete parts)" if not whole and n else "")
              for s, n, whole in kept]
     return "; ".join(parts)
+
+
+def _close(sim) -> None:
+    """Release what a simulation holds (the co-simulation master's FMUs and their unzipped copies),
+    also when it stopped early (interrupted, failed); the numba loop holds nothing."""
+    closer = getattr(sim, "close", None)
+    if closer is not None:
+        try:
+            closer()
+        except Exception:  # noqa: BLE001 - releasing must not hide why the run ended
+            pass
 
 
 def _remove_new(folder: Path, made: list[Path]) -> None:
