@@ -12,6 +12,7 @@ import tempfile
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+from ..runs.files import check_output
 from .build import write_zip
 from .export import export_fmu
 from .spec import ModelSpec
@@ -81,14 +82,20 @@ def system_structure(name: str, cspec: ModelSpec, pspec: ModelSpec) -> str:
 def export_system(exp, out, fmi_version: int = 2) -> Path:
     """Build both FMUs and write the SSP archive ``out``."""
     out = Path(out)
+    check_output(out)
     with tempfile.TemporaryDirectory(prefix="nfexp-ssp-") as tmp:
         c = export_fmu(exp, "controller", Path(tmp) / "NFController.fmu", fmi_version)
         p = export_fmu(exp, "plant", Path(tmp) / "NFPlant.fmu", fmi_version)
         ssd = system_structure(exp.name, c.spec, p.spec)
         out.parent.mkdir(parents=True, exist_ok=True)
         part = out.with_name(out.name + ".part")
-        write_zip(part, [("SystemStructure.ssd", ssd.encode()),
-                         (f"resources/{c.spec.identifier}.fmu", c.path.read_bytes()),
-                         (f"resources/{p.spec.identifier}.fmu", p.path.read_bytes())])
-        part.replace(out)
+        try:
+            write_zip(part, [("SystemStructure.ssd", ssd.encode()),
+                             (f"resources/{c.spec.identifier}.fmu", c.path.read_bytes()),
+                             (f"resources/{p.spec.identifier}.fmu", p.path.read_bytes())])
+            check_output(out)
+            part.replace(out)
+        except BaseException:
+            part.unlink(missing_ok=True)
+            raise
     return out

@@ -80,7 +80,8 @@ def kind_of(path: Path) -> str:
         raise ReviewError(f"{p}: no such file or folder")
     if not p.is_dir():
         raise ReviewError(f"{p}: not a run, sweep or study folder, nor an .rrd file")
-    if (p / "timeseries.parquet").exists() or (p / "config.resolved.yaml").exists():
+    if (p / "timeseries.parquet").exists() or (p / "config.resolved.yaml").exists() \
+            or (p / "timeseries.parquet.parts").is_dir():
         return "run"
     if (p / "summary.parquet").exists() or (p / "sweep.json").exists():
         return "sweep"
@@ -123,11 +124,30 @@ class RunFolder:
 
     def __post_init__(self):
         self.path = Path(self.path)
-        missing = [f for f in RUN_FILES if not (self.path / f).exists()]
+        missing = [f for f in RUN_FILES if not self.file(f).exists()]
         if missing:
             raise ReviewError([f"{self.path / f}: missing (not a complete run folder)" for f in missing])
         if not self.label:
             self.label = self.name
+
+    def file(self, name: str) -> Path:
+        """``name`` in the folder, or, when only its parts are there (a run killed before it joined
+        them: ``<name>.parts``, complete Parquet parts), that folder."""
+        f = self.path / name
+        parts = self.path / (name + ".parts")
+        return parts if not f.exists() and parts.is_dir() else f
+
+    @property
+    def stale(self) -> str | None:
+        """What to tell about a run whose record says running but whose process is gone, or None."""
+        from ..runs.folder import stale_reason
+
+        why = stale_reason(self.record)
+        if why is None:
+            return None
+        f = self.file("timeseries.parquet")
+        return (f"{self.path}: {why}; " + (f"the rows written before are read from {f.name}" if f.exists()
+                                            else "no rows were written"))
 
     @property
     def run_id(self) -> str:
@@ -141,6 +161,8 @@ class RunFolder:
             cfg = yaml.safe_load(f.read_text())
         except (OSError, yaml.YAMLError) as ex:
             raise ReviewError(f"{f}: not readable YAML ({ex})".replace("\n", " "))
+        except RecursionError:
+            raise ReviewError(f"{f}: not readable YAML (nested too deeply: not a file nfexp wrote)") from None
         if not isinstance(cfg, dict):
             raise ReviewError(f"{f}: expected a mapping, got {type(cfg).__name__}")
         return cfg
@@ -163,17 +185,17 @@ class RunFolder:
 
     @cached_property
     def signals(self):
-        df = _read_parquet(self.path / "timeseries.parquet")
+        df = _read_parquet(self.file("timeseries.parquet"))
         missing = [n for n in SIGNAL_TABLE.names if n not in df.columns]
         if missing:
-            raise ReviewError(f"{self.path / 'timeseries.parquet'}: not an nfexp signal table "
+            raise ReviewError(f"{self.file('timeseries.parquet')}: not an nfexp signal table "
                               f"(missing columns {', '.join(missing[:6])}{' ...' if len(missing) > 6 else ''})")
         return df
 
     @cached_property
     def rulebase(self):
         """The rule-base table, or None when the run has none (no file, or no rules)."""
-        f = self.path / "rulebase.parquet"
+        f = self.file("rulebase.parquet")
         if not f.exists():
             return None
         df = _read_parquet(f)
@@ -308,20 +330,44 @@ class TableFolder:
         return main + [c for c in cols if c not in main]
 
     def run_paths(self) -> list[Path]:
-        """Run folders of the table's rows (relative paths taken from this folder), existing ones only."""
+        """Run folders of the table's rows, existing ones only.  A path read from the table is resolved
+        inside this folder (a relative one from here, never from the current folder; an absolute one
+        that leaves the folder falls back to its last part here); one that still leaves the folder
+        (``..``, a symbolic link out) is refused with :class:`ReviewError`."""
         col = next((c for c in ("run_dir", "run_folder", "folder", "run", "path") if c in self.table.columns), None)
-        out = []
+        root = self.path.resolve()
+        tname = (SWEEP_FILES if self.kind == "sweep" else STUDY_FILES)[1]
+        out, problems = [], []
         if col is not None:
             for v in self.table[col]:
-                if isinstance(v, str) and v:
-                    p = Path(v)
-                    for cand in (p, self.path / p, self.path / p.name):
-                        if (cand / "timeseries.parquet").exists():
-                            out.append(cand)
-                            break
+                if not (isinstance(v, str) and v):
+                    continue
+                p = Path(v)
+                cands = [p, self.path / p.name] if p.is_absolute() else [self.path / p]
+                inside = [c for c in cands if _within(c, root)]
+                if not inside:
+                    problems.append(f"{self.path / tname}: {col} {v!r} leaves the folder {self.path} (refused)")
+                    continue
+                for cand in inside:
+                    if (cand / "timeseries.parquet").exists():
+                        out.append(cand)
+                        break
+        if problems:
+            raise ReviewError(problems[:5] + ([f"{self.path / tname}: ... and {len(problems) - 5} more"]
+                                              if len(problems) > 5 else []))
         if not out:
-            out = sorted(q.parent for q in self.path.rglob("timeseries.parquet"))
+            out = sorted(q.parent for q in self.path.rglob("timeseries.parquet")
+                         if _within(q.parent, root))
         return out
+
+
+def _within(path: Path, root: Path) -> bool:
+    """``path`` (symbolic links resolved) is ``root`` or inside it."""
+    try:
+        rp = Path(path).resolve()
+    except (OSError, RuntimeError):
+        return False
+    return rp == root or root in rp.parents
 
 
 def _numeric(col) -> bool:

@@ -32,7 +32,7 @@ from ..config.schema import Strict
 #: the most runs one sweep may expand to
 MAX_RUNS = 100_000
 #: a config path as ``--set`` takes it
-PATH_RE = r"^[A-Za-z_]\w*(\.\w+|\[\d+\])*$"
+PATH_RE = r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z0-9_]+|\[[0-9]+\])*$"      # ASCII only (no other letters)
 #: a name that is also a folder name and an experiment name
 NAME_RE = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
 #: the metrics a run's metrics.json holds (the ones a sweep can rank by or a tuning minimise)
@@ -244,7 +244,8 @@ def values_expression(text: str) -> list:
         a, b, step = int(nums[0]), int(nums[1]), int(nums[2]) if len(nums) == 3 else 1
         if step == 0:
             raise ValueError("range: step must not be 0")
-        n = len(range(a, b, step))
+        # the count by arithmetic: len(range()) overflows past 2**63 values
+        n = max(0, (b - a + step - 1) // step) if step > 0 else max(0, (a - b - step - 1) // -step)
         if n > MAX_RUNS:
             raise ValueError(f"range: {n} values (more than {MAX_RUNS})")
         return list(range(a, b, step))
