@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import copy
 import ctypes
+from pathlib import Path
 import os
 
 import numpy as np
@@ -178,15 +179,25 @@ def built(tmp_path_factory):
     d = tmp_path_factory.mktemp("diff")
     ft = experiment("headline-cosim", ["simulation.delay=0"])
     held = experiment("headline-cosim")
-    out = {"feedthrough": export_fmu(ft, "controller", d / "ft.fmu", 2, build_dir=d / "ft").path,
-           "held": export_fmu(held, "controller", d / "held.fmu", 2).path,
-           "plant": export_fmu(ft, "plant", d / "plant.fmu", 2, build_dir=d / "plant").path}
+    host = ("host",)          # this machine's binary only: the master loads nothing else
+    out = {"feedthrough": export_fmu(ft, "controller", d / "ft.fmu", 2, build_dir=d / "ft", platforms=host).path,
+           "held": export_fmu(held, "controller", d / "held.fmu", 2, platforms=host).path,
+           "plant": export_fmu(ft, "plant", d / "plant.fmu", 2, build_dir=d / "plant", platforms=host).path}
     dp, lp = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int64)
-    c = ctypes.CDLL(str(d / "ft" / "binaries" / "linux64" / "NFController.so"))
+    from nfexp.fmu.build import compile_library
+
+    def helpers(build: Path, cfile: str) -> ctypes.CDLL:
+        """The model's nfexp_* functions from the FMU's own sources, with the FMU's flags (the FMU
+        itself exports only fmi2*)."""
+        lib = build / "helpers" / (cfile.replace(".c", ".so"))
+        compile_library(build / "sources", [cfile], lib, extra=("-DNFEXP_EXPORT_HELPERS",))
+        return ctypes.CDLL(str(lib))
+
+    c = helpers(d / "ft", "controller.c")
     c.nfexp_controller_outputs.argtypes = [ctypes.c_double] * 6 + [dp, dp, lp, ctypes.c_int, dp, ctypes.c_int, dp]
     c.nfexp_controller_derivative.argtypes = [dp, dp, lp, ctypes.c_int, dp, ctypes.c_int, dp, dp]
     c.nfexp_controller_calculated_parameters.argtypes = [dp]
-    p = ctypes.CDLL(str(d / "plant" / "binaries" / "linux64" / "NFPlant.so"))
+    p = helpers(d / "plant", "plant.c")
     p.nfexp_plant_solve.argtypes = [dp, dp] + [ctypes.c_double] * 10 + [dp]
     p.nfexp_plant_outputs.argtypes = [dp, dp] + [ctypes.c_double] * 4 + [dp]
     p.nfexp_plant_rk4_step.argtypes = [ctypes.c_double, ctypes.c_double, dp, ctypes.c_double, ctypes.c_double, dp,
@@ -306,6 +317,25 @@ def test_c_plant_functions_equal_python_bit_for_bit(built, e, point):
 # ----------------------------------------------------------------------------- co-simulation = nfexp run sampled
 
 
+def _controller_fmu(built, res, held: bool, tmp_path_factory) -> Path:
+    """The controller FMU for the drawn rates: the FMU runs a fixed period (controller_dt, compiled
+    in and declared), so one is built per (dt, controller_dt, held) from headline-cosim, once."""
+    from nfexp.fmu.export import export_fmu
+
+    from conftest import experiment
+
+    sim = res.simulation
+    key = (sim.dt, sim.controller_dt, held)
+    cache = built.setdefault("controllers", {})
+    if key not in cache:
+        exp = experiment("headline-cosim", [f"simulation.delay={1 if held else 0}", f"simulation.dt={sim.dt!r}",
+                                            f"simulation.controller_dt={sim.controller_dt!r}"])
+        d = tmp_path_factory.mktemp("ctl")
+        cache[key] = export_fmu(exp, "controller", d / "c.fmu", 2, platforms=("host",)).path
+    return cache[key]
+
+
+
 @_budget(12)
 @given(e=experiments(segments=False, held=True), sides=st.sampled_from([("fmu", "fmu"), ("fmu", "fmu"), ("fmu", "python"),
                                                              ("python", "fmu")]),
@@ -330,7 +360,7 @@ def test_cosim_equals_sampled_run_bit_for_bit(built, tmp_path_factory, e, sides,
     res = _resolve(e)
     ref = simulate(res)
     assume(ref.status == "ok")                     # a diverging draw says nothing about the exchange
-    ctl = built["held" if (held and res.simulation.delay == 1) else "feedthrough"]
+    ctl = _controller_fmu(built, res, held and res.simulation.delay == 1, tmp_path_factory)
     got = cosimulate(res, str(ctl) if sides[0] == "fmu" else "python",
                      str(built["plant"]) if sides[1] == "fmu" else "python", folder=tmp_path_factory.mktemp("c"))
     assert got.status == "ok", got.message
