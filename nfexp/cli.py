@@ -74,14 +74,10 @@ def _bad_input(err) -> typer.Exit:
 
 
 def _prepare(file: str, sets: list[str]):
-    """The resolved experiment and its blocks, or exit 2 with every problem."""
-    from .build import prepare
-    from .config import ConfigError
+    """The resolved experiment and its blocks, or exit 2 with every problem (the front door)."""
+    from .runs import frontdoor
 
-    try:
-        return prepare(file, sets=sets, on_read=compile_notice)
-    except ConfigError as err:
-        raise _bad_input(err)
+    return frontdoor.prepare(file, sets)
 
 
 def _plain_models() -> None:
@@ -101,32 +97,11 @@ def _plain_models() -> None:
             os.environ["NFEXP_JIT"] = old
 
 
-def compile_notice(exp) -> None:
-    """One line on stderr when the kernels this experiment needs are not compiled yet (the first
-    run after an install or an upgrade), so the wait that follows is not a blank terminal."""
-    from .sim.loops import cold_kernels
-
-    if cold_kernels(exp):
-        typer.echo("compiling the simulation kernels once (about 15 s); later runs start at once", err=True)
-
-
 def writable_base(base: str) -> str | None:
     """Why runs cannot be written under ``base`` (None if they can); creates nothing."""
     from .runs.files import base_problem
 
     return base_problem(base)
-
-
-def _cost_table(est: dict, free: int | None) -> str:
-    mb = est["disk_bytes"] / 1e6
-    lines = [f"steps            {est['steps']:,}",
-             f"signal table     {est['rows']:,} rows x {est['columns']} columns",
-             f"rule-base table  {est['rulebase_rows']:,} rows x {est['rulebase_columns']} columns",
-             f"disk             about {mb:,.1f} MB (uncompressed float64; Parquet is usually smaller)",
-             f"time             about {est['seconds']:,.1f} s on the reference 2-core machine"]
-    if free is not None and est["disk_bytes"] > free:
-        lines.append(f"warning          only {free / 1e6:,.1f} MB free where it would be written")
-    return "\n".join(lines)
 
 
 @app.command()
@@ -142,106 +117,25 @@ def run(file: str = typer.Argument(..., metavar="FILE", help="experiment YAML fi
     and marks it interrupted (exit 130 / 143 / 129); a second Ctrl-C aborts at once (but never
     during the final write of the files).
     """
-    from .review import run_to_folder          # runs' own, with the run.rrd step (review.after_hooks)
-    from .runs.folder import estimate, free_bytes
-    from .runs.stop import StopFlag
+    from .fmu.scheme import force_loop_warnings
+    from .review import after_hooks
+    from .runs import frontdoor
 
     # every problem is reported before anything is written
-    exp, _ = _prepare(file, (set_ or []) + (["output.rerun=true"] if rerun else []))
-    from .fmu.scheme import force_loop_warnings
-
+    exp, _ = frontdoor.prepare(file, (set_ or []) + (["output.rerun=true"] if rerun else []))
     for w in force_loop_warnings(exp):
-        typer.echo(f"warning: {w}", err=True)
-    where = out if out is not None else exp.output.dir
-    why = writable_base(where)
-    if why:
-        blame = f"--out {out!r}" if out is not None else f"{file}: output.dir = {exp.output.dir!r}"
-        typer.echo(escape(f"error: {blame}: cannot write runs there ({why})"), err=True)
-        raise typer.Exit(2)
-    est = estimate(exp)
+        frontdoor.warn(w)
+    base = frontdoor.results_base(exp, out, file, create=not dry_run)
     if dry_run:
-        typer.echo(_cost_table(est, free_bytes(Path(where))))
-        raise typer.Exit(0)
-    try:
-        Path(where).mkdir(parents=True, exist_ok=True)
-    except OSError as ex:
-        blame = f"--out {out!r}" if out is not None else f"{file}: output.dir = {exp.output.dir!r}"
-        typer.echo(escape(f"error: {blame}: cannot write runs there ({ex.strerror})"), err=True)
-        raise typer.Exit(2)
-    free = free_bytes(Path(where))
-    if free is not None and est["disk_bytes"] > free and not quiet:
-        typer.echo(f"warning: the run may need about {est['disk_bytes'] / 1e6:,.0f} MB; "
-                   f"{free / 1e6:,.0f} MB are free under {where}", err=True)
-    show = not quiet and sys.stderr.isatty() and est["seconds"] > 2.0
-    with StopFlag() as stop, _progress(show, exp.simulation.t_end) as progress:
-        try:
-            r = run_to_folder(exp, Path(where), command=_COMMAND, stop=stop, progress=progress)
-        except KeyboardInterrupt:
-            typer.echo("interrupted: aborted at once (a second Ctrl-C)", err=True)
-            raise typer.Exit(130)
-        except OSError as ex:
-            typer.echo(escape(f"error: cannot write the run under {where} ({ex})"), err=True)
-            raise typer.Exit(1)
-    if r.status == "interrupted":
-        typer.echo(escape(f"interrupted: {r.message}; run folder: {r.folder}"), err=True)
-        raise typer.Exit(128 + (stop.signum or signal.SIGINT))
-    if quiet:
-        typer.echo(str(r.folder))
-    else:
-        _summary(exp.name, r)
-    raise typer.Exit(0 if r.status == "ok" else 1)
-
-
-class _progress:
-    """A rich progress bar on stderr (simulated time against t_end), or nothing."""
-
-    def __init__(self, show: bool, t_end: float):
-        self.show, self.t_end = show, t_end
-        self.bar = None
-
-    def __enter__(self):
-        if not self.show:
-            return None
-        from rich.console import Console
-        from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-        self.bar = Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.fields[t]}"),
-                            TimeRemainingColumn(), console=Console(stderr=True), transient=True)
-        self.bar.__enter__()
-        self.task = self.bar.add_task("simulating", total=self.t_end, t="")
-
-        def update(sim):
-            self.bar.update(self.task, completed=sim.t_stop, t=f"{sim.t_stop:.4g} / {self.t_end:g} s")
-        return update
-
-    def __exit__(self, *exc):
-        if self.bar is not None:
-            self.bar.__exit__(*exc)
-        return False
+        raise frontdoor.dry_run(exp, base)
+    raise frontdoor.execute(exp, base, quiet=quiet, after=after_hooks())
 
 
 def _summary(name: str, r) -> None:
-    from rich.console import Console
-    from rich.table import Table
-    from rich.text import Text
+    """The run summary (:func:`nfexp.runs.frontdoor.summary`)."""
+    from .runs.frontdoor import summary
 
-    m = r.metrics
-    con = Console()
-    tab = Table(title=Text(f"{name}: {r.status}"), show_header=True)      # Text: outside text, no markup
-    tab.add_column("metric")
-    tab.add_column("value", justify="right")
-    tab.add_column("unit")
-    rows = [("e_rms", 1e3, "mrad"), ("e_max", 1e3, "mrad"), ("e_rms_last", 1e3, "mrad"),
-            ("e_max_last", 1e3, "mrad"), ("force_err_rms_pct", 1, "%"), ("force_err_max_pct", 1, "%"),
-            ("h_max", 1, "m^2"), ("effort_rms", 1, "N m"), ("sim_s", 1, "s"), ("wall_s", 1, "s"),
-            ("realtime_factor", 1, "x")]
-    for key, scale, unit in rows:
-        v = m.get(key)
-        tab.add_row(key, "-" if v is None else f"{v * scale:.4g}", unit)
-    con.print(tab)
-    if r.status != "ok":
-        con.print(Text.assemble((str(r.status), "bold red"), f": {r.message}"))
-    con.print(Text(f"run folder: {r.folder}"))
+    summary(name, r)
 
 
 @app.command()
@@ -258,7 +152,9 @@ def validate(file: str = typer.Argument(..., metavar="FILE", help="experiment YA
         typer.echo(dump_yaml(exp), nl=False)
     else:
         typer.echo(escape(f"ok: {file} ({exp.name})"))
-        typer.echo(_cost_table(estimate(exp), None))
+        from .runs.frontdoor import cost_table
+
+        typer.echo(cost_table(estimate(exp), None))
 
 
 @app.command()
@@ -288,26 +184,17 @@ from .review.cli import register as _register_review  # noqa: E402  (rerun, view
 _register_review(app)
 from .fmu.cli import register as _register_fmu  # noqa: E402  (fmu export, cosim)
 
-def _stop_flag(*a, **kw):
-    from .runs.stop import StopFlag
-
-    return StopFlag(*a, **kw)
-
-
-_register_fmu(app, summary=lambda name, r: _summary(name, r), command=lambda: _COMMAND, stop=_stop_flag)
+_register_fmu(app)
 
 from .studies.cli import register as _register_studies  # noqa: E402  (sweep, tune, disturb)
 
 _register_studies(app)
 
-_COMMAND: list[str] | None = None
-"""The command line the user typed, when run as the ``nfexp`` program (recorded in run.json)."""
-
-
 def main() -> None:
     """The ``nfexp`` program: records the command line, then runs the app."""
-    global _COMMAND
-    _COMMAND = ["nfexp", *sys.argv[1:]]
+    from .runs import frontdoor     # light: imports nothing until a command runs
+
+    frontdoor.COMMAND = ["nfexp", *sys.argv[1:]]
     try:
         app()
     except KeyboardInterrupt:      # Ctrl-C before a run started (or while importing): nothing written

@@ -138,7 +138,7 @@ def test_the_graph_is_read_for_real():
     """The walk sees function-local and relative imports (so the checks above can fail)."""
     g = graph()
     assert "nfexp.models.controller" in g["nfexp.sim.loops"]
-    assert {"nfexp.build.prepare", "nfexp.runs.folder"} <= g["nfexp.cli"]   # imported inside commands
+    assert {"nfexp.runs.frontdoor", "nfexp.runs.folder"} <= g["nfexp.cli"]   # imported inside commands
     assert "nfexp.layout" in g["nfexp.models.fuzzy"]
     assert layer_of("nfexp.models.plant") == 1 and layer_of("nfexp") == len(LAYERS) - 1
     assert "numba" in third_party_imports(PKG / "jit.py")

@@ -23,15 +23,11 @@ def _err(msg: str) -> typer.Exit:
 
 
 def _load(file: str, sets):
-    from ..build import resolve
-    from ..config import ConfigError, load_experiment
+    """The resolved experiment, checked as ``nfexp run`` checks it (the front door), or exit 2."""
+    from ..runs import frontdoor
 
-    try:
-        return resolve(load_experiment(file, sets=sets or []))
-    except ConfigError as err:
-        for p in err.problems:
-            typer.echo(f"error: {p}", err=True)
-        raise typer.Exit(2)
+    exp, _ = frontdoor.prepare(file, sets or [])
+    return exp
 
 
 def _fmi(v: int) -> int:
@@ -47,7 +43,9 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
            fmi: int = typer.Option(2, "--fmi", metavar="2|3", help="FMI version"),
            set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
            build_dir: Optional[str] = typer.Option(None, "--build-dir", metavar="DIR",
-                                                   help="keep the unzipped FMU tree (generated header, XML) here")):
+                                                   help="keep the unzipped FMU tree (generated header, XML) here"),
+           dry_run: bool = typer.Option(False, "--dry-run", help="check the experiment and the places as the "
+                                                                 "export would; build nothing")):
     """Build a native C FMI co-simulation FMU of the experiment's controller or plant, or the loop as SSP."""
     from ..runs.files import output_problem
     from .build import FmuBuildError, build_dir_problem, compiler
@@ -69,6 +67,9 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
             typer.echo(f"error: {p}", err=True)
         raise typer.Exit(2)
     exp = _load(file, set_)
+    if dry_run:
+        typer.echo(f"ok: {file} ({exp.name}): would write {out} ({model}, FMI {fmi})")
+        raise typer.Exit(0)
     try:
         compiler()
         if model == "system":
@@ -97,79 +98,39 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
                                                                                 "(default cosim.fmi)"),
           set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
           out: Optional[str] = typer.Option(None, "--out", metavar="DIR", help="base results folder"),
-          quiet: bool = typer.Option(False, "--quiet", "-q", help="print only the run folder")):
+          quiet: bool = typer.Option(False, "--quiet", "-q", help="print only the run folder"),
+          dry_run: bool = typer.Option(False, "--dry-run", help="check the file, the sides and the results folder "
+                                                                "and print what the run would cost; run nothing")):
     """Co-simulate the controller and the plant (FMUs or Python) with a fixed-step master; write a run folder."""
+    from ..review import after_hooks
+    from ..runs import frontdoor
     from .build import FmuBuildError, compiler
     from .master import CosimError, CosimSimulation, check_sides
     from .scheme import force_loop_warnings
-    from ..review import run_to_folder     # runs.run_to_folder with the output.rerun hook registered
 
     if fmi is not None:
         _fmi(fmi)
     exp = _load(file, set_)
     for w in force_loop_warnings(exp, cosim=True):
-        typer.echo(f"warning: {w}", err=True)
+        frontdoor.warn(w)
     try:
         needs_build = check_sides(exp, controller, plant)
         if needs_build:
             compiler()
     except (CosimError, FmuBuildError) as ex:
         raise _err(str(ex))
-    from ..runs.files import base_problem
-
-    where = out if out is not None else exp.output.dir
-    why = base_problem(where)
-    if why:
-        blame = f"--out {out!r}" if out is not None else f"{file}: output.dir = {exp.output.dir!r}"
-        raise _err(f"{blame}: cannot write runs there ({why})")
-    base = Path(where)
-    try:
-        base.mkdir(parents=True, exist_ok=True)
-    except OSError as ex:
-        raise _err(f"cannot create the results folder {base} ({ex.strerror})")
+    base = frontdoor.results_base(exp, out, file, create=not dry_run)
+    if dry_run:
+        raise frontdoor.dry_run(exp, base)
     extra: dict = {}
 
     def simulation(res, folder):
         return CosimSimulation(res, controller, plant, fmi, folder=folder, record=extra)
 
-    with _HOOKS["stop"]() as stop:
-        try:
-            r = run_to_folder(exp, base, command=_HOOKS["command"](), simulation=simulation, extra=extra,
-                              stop=stop)
-        except KeyboardInterrupt:
-            typer.echo("interrupted: aborted at once (a second Ctrl-C)", err=True)
-            raise typer.Exit(130)
-    if r.status == "interrupted":
-        typer.echo(f"interrupted: {r.message}; run folder: {r.folder}", err=True)
-        raise typer.Exit(128 + (getattr(stop, "signum", None) or 2))
-    if quiet:
-        typer.echo(str(r.folder))
-    else:
-        _HOOKS["summary"](exp.name, r)
-    raise typer.Exit(0 if r.status == "ok" else 1)
+    raise frontdoor.execute(exp, base, quiet=quiet, simulation=simulation, extra=extra, after=after_hooks())
 
 
-class _NoStop:
-    def __enter__(self):
-        return None
-
-    def __exit__(self, *exc):
-        return False
-
-
-_HOOKS = {"command": lambda: None, "summary": lambda name, r: typer.echo(f"{name}: {r.status}: {r.folder}"),
-          "stop": _NoStop}
-
-
-def register(app: typer.Typer, summary=None, command=None, stop=None) -> None:
-    """Add ``fmu`` and ``cosim`` to the nfexp command: ``summary(name, run)`` prints a run, ``command()``
-    gives the command line, ``stop()`` a context manager whose value run_to_folder asks between chunks
-    (nfexp.cli's SIGINT/SIGTERM flag)."""
-    if summary is not None:
-        _HOOKS["summary"] = summary
-    if command is not None:
-        _HOOKS["command"] = command
-    if stop is not None:
-        _HOOKS["stop"] = stop
+def register(app: typer.Typer) -> None:
+    """Add ``fmu`` and ``cosim`` to the nfexp command."""
     app.add_typer(fmu_app, name="fmu")
     app.command("cosim")(cosim)

@@ -316,6 +316,12 @@ def _remove_new(folder: Path, made: list[Path]) -> None:
             (folder / name).unlink()
         except OSError:
             pass
+    link = folder.parent / LATEST                 # the latest link made for this run goes with it
+    try:
+        if link.is_symlink() and Path(os.readlink(link)).name == folder.name:
+            link.unlink()
+    except OSError:
+        pass
     for d in [folder] + made:
         try:
             d.rmdir()
