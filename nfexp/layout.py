@@ -102,6 +102,8 @@ _Q = [
     Var("h", "m^2", "constraint residual h(q) (drift)"),
     Var("phi", "rad", "tip polar angle"),
     Var("F_tip", "N", "tip normal force 2 R lam"),
+    Var("penetration", "m", "penetration of the tip into the surface, R - |tip| (compliant contact; rigid: the drift)"),
+    Var("contact", "", "1 while the surface pushes (lam > 0), else 0"),
     Var("u1", "N m", "applied generalised force 1 = uc1 + upd1 - uf1 - ur1 (eq. 3.5)"),
     Var("u2", "N m", "applied generalised force 2"),
     Var("tau_d1", "N m", "disturbance torque on q1"),
@@ -156,6 +158,8 @@ FORCE_PROFILES = Codes("ForceProfile", ("constant", "quintic_ramp", "step", "sin
 COMPENSATORS = Codes("Compensator", ("none", "exact", "neuro_fuzzy"))
 CONSTRAINTS = Codes("Constraint", ("circle",))
 ELBOWS = Codes("Elbow", ("down", "up"))
+CONTACTS = Codes("Contact", ("rigid", "compliant"))
+CONTACT_LAWS = Codes("ContactLaw", ("linear", "hunt_crossley"))
 TARGETS = Codes("Target", ("g1", "g2", "g3", "g4", "g5", "g6"))
 DISTURBANCE_KINDS = Codes("DisturbanceKind", ("torque_step", "torque_sine", "torque_noise", "force_noise"))
 DISTURBANCE_TARGETS = Codes("DisturbanceTarget", ("joint1", "joint2", "force_sensor"))
@@ -293,6 +297,19 @@ PLANT_PARAMS = Layout("PlantParam", [
     _p("sin_delta", "", "sin(delta)", causality="calculatedParameter"),
     _p("cos_delta", "", "cos(delta) = hc", causality="calculatedParameter"),
     _p("theta_offset", "rad", "q1 - phi on the constraint", causality="calculatedParameter"),
+    # real contact (docs/model.md, "Compliant contact and friction"); the C plant does not read them yet
+    _p("contact", "", "0 rigid (KKT, the paper's), 1 compliant (unconstrained arm, normal force from the penetration)",
+       "constraint.contact", codes=CONTACTS),
+    _p("contact_law", "", "compliant normal force: 0 linear spring-damper, 1 Hunt-Crossley",
+       "constraint.compliant.law", codes=CONTACT_LAWS),
+    _p("stiffness", "N/m", "contact stiffness k (Hunt-Crossley: N/m^n)", "constraint.compliant.stiffness"),
+    _p("damping", "N s/m", "linear law: contact damping c", "constraint.compliant.damping"),
+    _p("dissipation", "s/m", "Hunt-Crossley dissipation alpha", "constraint.compliant.dissipation"),
+    _p("exponent", "", "Hunt-Crossley exponent n", "constraint.compliant.exponent"),
+    _p("substeps", "", "RK4 sub-steps per simulation.dt (stiff contact)", "constraint.compliant.substeps"),
+    _p("mu", "", "Coulomb friction coefficient along the surface", "constraint.friction.mu"),
+    _p("viscous", "N s/m", "viscous friction along the surface (in contact)", "constraint.friction.viscous"),
+    _p("v_stick", "m/s", "sliding speed of the tanh regularisation of Coulomb friction", "constraint.friction.v_stick"),
 ])
 PP = PLANT_PARAMS.index
 
@@ -346,7 +363,7 @@ SC = SAMPLED_CARRY.index
 
 SIGNAL_TABLE = Layout("SignalColumn", [QUANTITIES[n] for n in (
     "t q1 q2 dq1 dq2 ddq1 ddq2 theta dtheta theta_d dtheta_d ddtheta_d e de s v dv lam lam_meas lam_d "
-    "lam_err u1 u2 uc1 uc2 upd1 upd2 uf1 uf2 ur1 ur2 tau_d1 tau_d2 x y h W_norm phi phi_d F_tip E1 E2"
+    "lam_err u1 u2 uc1 uc2 upd1 upd2 uf1 uf2 ur1 ur2 tau_d1 tau_d2 x y h W_norm phi phi_d F_tip E1 E2 penetration contact"
 ).split()])
 SG = SIGNAL_TABLE.index
 SG_N = len(SIGNAL_TABLE)

@@ -14,7 +14,7 @@ from typing import Annotated, Any, Literal, Optional, Union
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from ..layout import (COMPENSATORS, CONSTRAINTS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ELBOWS, FORCE_PROFILES,
+from ..layout import (COMPENSATORS, CONSTRAINTS, CONTACT_LAWS, CONTACTS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ELBOWS, FORCE_PROFILES,
                       PATH_MOTIONS, PATH_PROFILES, PLANT_INPUTS, PLANT_OUTPUTS,
                       SIGNALS, TARGETS)
 from .errors import PathError, PathErrors
@@ -200,6 +200,29 @@ def with_payload(a, mass: float, l1: float, l2: float, g: float) -> list[float]:
 # ----------------------------------------------------------------------------- constraint
 
 
+class CompliantContact(Strict):
+    """The surface as a compliant, one-sided contact (``contact: compliant``): the normal force is a
+    function of the penetration delta = R - |tip| and its rate, never negative (docs/model.md)."""
+
+    law: Literal[CONTACT_LAWS.names] = F("linear", description="linear: F = max(0, k delta + c delta'); "
+                                          "hunt_crossley: F = max(0, k delta^n (1 + 3/2 alpha delta'))")
+    stiffness: float = F(1e5, "N/m", gt=0, description="contact stiffness k (Hunt-Crossley: in N/m^n)")
+    damping: float = F(0.0, "N s/m", ge=0, description="linear law: contact damping c")
+    dissipation: float = F(0.0, "s/m", ge=0, description="Hunt-Crossley dissipation alpha")
+    exponent: float = F(1.5, "", ge=1, le=3, description="Hunt-Crossley exponent n (1.5: Hertz)")
+    substeps: int = F(1, "", ge=1, le=1000, description="RK4 sub-steps per simulation.dt (a stiff contact needs "
+                      "sqrt(k / m) dt / substeps below about 1; docs/model.md)")
+
+
+class Friction(Strict):
+    """Friction along the surface, opposing the tip's sliding velocity v_t: F_t = -(mu F_n tanh(v_t / v_stick)
+    + viscous v_t) while in contact.  A disturbance the controller is not told of."""
+
+    mu: float = F(0.0, "", ge=0, le=10, description="Coulomb coefficient (0: none)")
+    viscous: float = F(0.0, "N s/m", ge=0, description="viscous coefficient, acting while in contact")
+    v_stick: float = F(1e-3, "m/s", gt=0, description="regularisation speed of the Coulomb part (stick-slip width)")
+
+
 class CircleConstraint(Strict):
     """The tip held on a circle of radius R centred at the base (eqs. 2.2-2.3).
 
@@ -211,6 +234,10 @@ class CircleConstraint(Strict):
     radius: float = F(0.5, "m", gt=0, description="R; must satisfy |l1 - l2| < R < l1 + l2")
     elbow: Literal[ELBOWS.names] = F(
         "down", description="branch: down gives q1 - q2 = +acos(hc) as in eq. 2.7, up the other sign")
+    contact: Literal[CONTACTS.names] = F("rigid", description="rigid: the paper's two-sided holonomic constraint "
+                                         "(KKT); compliant: a one-sided elastic surface (constraint.compliant)")
+    compliant: CompliantContact = F(default_factory=CompliantContact, description="the compliant contact's law")
+    friction: Friction = F(default_factory=Friction, description="friction along the surface (both contacts)")
 
 
 Constraint = CircleConstraint

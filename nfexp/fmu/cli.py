@@ -34,6 +34,25 @@ def _load(file: str, sets):
         raise typer.Exit(2)
 
 
+def _refuse_real_contact(exp, what: str) -> None:
+    """The C plant (fmu/plant.c) has the rigid, frictionless contact only: a compliant contact or friction
+    is refused (exit 2, located) until its C mirror exists."""
+    c = exp.constraint
+    probs = []
+    if c.contact != "rigid":
+        probs.append(f"constraint.contact: {c.contact!r}: {what} has the rigid contact only (the compliant "
+                     f"model's C mirror is not written yet); use nfexp run")
+    for f in ("mu", "viscous"):
+        v = getattr(c.friction, f)
+        if v != 0.0:
+            probs.append(f"constraint.friction.{f}: {v:g}: {what} has no friction yet (its C mirror is not "
+                         f"written yet); use nfexp run")
+    if probs:
+        for p in probs:
+            typer.echo(f"error: {p}", err=True)
+        raise typer.Exit(2)
+
+
 def _fmi(v: int) -> int:
     if v not in (2, 3):
         raise _err(f"--fmi {v}: use 2 or 3")
@@ -55,6 +74,8 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
         raise _err(f"MODEL {model!r}: use controller, plant or system")
     _fmi(fmi)
     exp = _load(file, set_)
+    if model != "controller":
+        _refuse_real_contact(exp, "the plant FMU")
     try:
         compiler()
         if model == "system":
@@ -93,6 +114,7 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
     if fmi is not None:
         _fmi(fmi)
     exp = _load(file, set_)
+    _refuse_real_contact(exp, "nfexp cosim")
     for w in force_loop_warnings(exp, cosim=True):
         typer.echo(f"warning: {w}", err=True)
     try:

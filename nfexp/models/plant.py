@@ -23,6 +23,7 @@ import math
 from ..jit import jit
 from ..layout import PO, PP
 from .arm import dynamics_terms
+from .disturbances import disturbance
 from .geometry import circle, elbow_geometry, tip
 
 
@@ -38,23 +39,94 @@ def plant_segment(t, SEG, a):
 
 
 @jit
+def tangent_jacobian(q1, q2, l1, l2):
+    """d s / d q of the tip's arc length along its circle |tip| = r: r d phi / d q (phi the polar angle), and r.
+
+    With the tip p = (x, y) = (l1 cos q1 + l2 cos q2, l1 sin q1 + l2 sin q2) (eq. 2.1),
+    d phi / d q_i = (x d y/d q_i - y d x/d q_i) / r^2, so the tangential generalised force of a
+    force F_t along t = (-y, x) / r is F_t r d phi / d q (in N m); the sliding speed is v_t = T . dq.
+    """
+    x, y = tip(q1, q2, l1, l2)
+    r = math.sqrt(x * x + y * y)
+    T1 = l1 * (x * math.cos(q1) + y * math.sin(q1)) / r
+    T2 = l2 * (x * math.cos(q2) + y * math.sin(q2)) / r
+    return T1, T2, r
+
+
+@jit
+def normal_force(P, pen, dpen):
+    """The compliant surface's normal force F_n >= 0 (N) from the penetration delta = R - r and its rate.
+
+    linear:        F_n = max(0, k delta + c delta')                 (delta > 0, else 0)
+    Hunt-Crossley: F_n = max(0, k delta^n (1 + 3/2 alpha delta'))   (delta > 0, else 0)
+    """
+    if pen <= 0.0:
+        return 0.0
+    if P[PP.contact_law] == 0.0:
+        f = P[PP.stiffness] * pen + P[PP.damping] * dpen
+    else:
+        f = P[PP.stiffness] * pen ** P[PP.exponent] * (1.0 + 1.5 * P[PP.dissipation] * dpen)
+    return f if f > 0.0 else 0.0
+
+
+@jit
 def plant_solve(a, P, q1, q2, dq1, dq2, u1, u2, td1, td2, D1, D2):
-    """Solve the KKT system above for (ddq1, ddq2, lam, h); lam in N/m (lam J^T is in N m)."""
+    """Solve the plant for (ddq1, ddq2, lam, h); lam in N/m (lam J^T is in N m).
+
+    Rigid contact: the KKT system above, with friction F_t = -(mu F_n tanh(v_t / v_stick) +
+    c_v v_t), F_n = 2 r |lam|, along the tip's tangent (the Coulomb part is linear in lam once its
+    sign is known: solved with lam >= 0 assumed, again with lam < 0 if that was wrong).
+    Compliant contact: the arm is free and the surface pushes with F_n(delta, delta') >= 0
+    (:func:`normal_force`) along the outward normal, M q'' = b + F_n dr/dq + F_t T + D lam with
+    dr/dq = J / (2 r) and lam = F_n / (2 R) (what the controller measures, in its unit).
+    """
     M11, M12, M22, Cq1, Cq2, F1, F2, G1, G2 = dynamics_terms(a, q1, q2, dq1, dq2)
     h, J1, J2, Jdq = circle(q1, q2, dq1, dq2, P[PP.l1], P[PP.l2], P[PP.R])
     b1 = u1 - Cq1 - F1 - G1 - td1
     b2 = u2 - Cq2 - F2 - G2 - td2
+    det = M11 * M22 - M12 * M12
+    mu = P[PP.mu]
+    cv = P[PP.viscous]
+    friction = mu > 0.0 or cv > 0.0
+    T1 = T2 = vt = 0.0
+    r = P[PP.R]
+    if friction or P[PP.contact] != 0.0:
+        T1, T2, r = tangent_jacobian(q1, q2, P[PP.l1], P[PP.l2])
+        vt = T1 * dq1 + T2 * dq2
+    if P[PP.contact] != 0.0:
+        R = P[PP.R]
+        pen = R - r
+        dpen = -(J1 * dq1 + J2 * dq2) / (2.0 * r)
+        Fn = normal_force(P, pen, dpen)
+        lam = Fn / (2.0 * R)
+        Ft = 0.0
+        if friction and Fn > 0.0:
+            Ft = -(mu * Fn * math.tanh(vt / P[PP.v_stick]) + cv * vt)
+        Q1 = b1 + Fn * J1 / (2.0 * r) + Ft * T1 + D1 * lam
+        Q2 = b2 + Fn * J2 / (2.0 * r) + Ft * T2 + D2 * lam
+        return (M22 * Q1 - M12 * Q2) / det, (M11 * Q2 - M12 * Q1) / det, lam, h
     al, be = P[PP.alpha], P[PP.beta]
     c = -Jdq - 2.0 * al * (J1 * dq1 + J2 * dq2) - be * be * h
-    det = M11 * M22 - M12 * M12
-    # y = M^-1 b, z = M^-1 (J^T + D)
-    y1 = (M22 * b1 - M12 * b2) / det
-    y2 = (M11 * b2 - M12 * b1) / det
     K1 = J1 + D1
     K2 = J2 + D2
-    z1 = (M22 * K1 - M12 * K2) / det
-    z2 = (M11 * K2 - M12 * K1) / det
-    lam = (c - (J1 * y1 + J2 * y2)) / (J1 * z1 + J2 * z2)
+    if friction:
+        b1 -= cv * vt * T1
+        b2 -= cv * vt * T2
+    # y = M^-1 b, z = M^-1 (J^T + D - friction per unit lam)
+    y1 = (M22 * b1 - M12 * b2) / det
+    y2 = (M11 * b2 - M12 * b1) / det
+    sg = 1.0
+    for _ in range(2):
+        if friction:
+            w = 2.0 * r * mu * math.tanh(vt / P[PP.v_stick]) * sg
+            K1 = J1 + D1 - w * T1
+            K2 = J2 + D2 - w * T2
+        z1 = (M22 * K1 - M12 * K2) / det
+        z2 = (M11 * K2 - M12 * K1) / det
+        lam = (c - (J1 * y1 + J2 * y2)) / (J1 * z1 + J2 * z2)
+        if not friction or mu == 0.0 or lam * sg >= 0.0:
+            break
+        sg = -1.0
     return y1 + lam * z1, y2 + lam * z2, lam, h
 
 
@@ -112,6 +184,22 @@ def plant_rk4_step(t, dt, xp, u1, u2, td, P, SEG, a, work):
     w = dt / 6.0
     for i in range(4):
         xp[i] += w * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+
+@jit
+def plant_step(t, dt, xp, u1, u2, td, P, SEG, a, work, DIST, NOISE, noise_dt, noise_k0):
+    """The plant's step over dt under u held: one RK4 step (td given), or constraint.compliant.substeps
+    RK4 steps of dt / substeps with tau_d at their own stage times (a stiff contact)."""
+    ns = int(P[PP.substeps])
+    if ns <= 1:
+        plant_rk4_step(t, dt, xp, u1, u2, td, P, SEG, a, work)
+        return
+    hs = dt / ns
+    for j in range(ns):
+        tj = t + j * hs
+        for k in range(3):
+            td[k, 0], td[k, 1], _ = disturbance(tj + 0.5 * k * hs, DIST, NOISE, noise_dt, noise_k0)
+        plant_rk4_step(tj, hs, xp, u1, u2, td, P, SEG, a, work)
 
 
 @jit

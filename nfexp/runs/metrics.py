@@ -14,6 +14,10 @@ force_err_rms_pct        100 rms(lam_d - lam) / rms(lam_d) for t >= force_from
 force_err_max_pct        100 max|lam_d - lam| / max|lam_d| for t >= force_from
 h_max                    max |h(q)|, the constraint drift [m^2]
 effort_rms               rms of ||u|| [N m]
+contact_time_s           time the surface pushed (column contact = 1: lam > 0) [s]
+contact_losses           times contact was lost (contact 1 -> 0)
+lam_peak                 the largest contact force lam [N/m] (the impact peak)
+penetration_max          the deepest penetration R - |tip| [m] (compliant contact; rigid: the drift)
 sim_s                    simulated time reached [s];  samples: rows
 A metric that cannot be computed is null, and ``nulls`` says why.
 """
@@ -46,6 +50,16 @@ class MetricsAccumulator:
         self.t_last = math.nan
         self.nonfinite = False
         self._tail: list[np.ndarray] = []      # rows (t, e, tip) of the trailing window
+        # contact metrics (tables written before the contact columns existed have none: null)
+        cols = list(columns) if columns is not None else None
+        self.cidx = {c: (cols.index(c) if cols is not None and c in cols else (int(SG[c]) if cols is None else None))
+                     for c in ("contact", "penetration", "lam")}
+        self.c_time = 0.0
+        self.c_losses = 0
+        self.c_prev = math.nan
+        self.t_prev = math.nan
+        self.lam_peak = -math.inf
+        self.pen_max = -math.inf
 
     def update(self, rows: np.ndarray) -> None:
         if rows.shape[0] == 0:
@@ -66,6 +80,19 @@ class MetricsAccumulator:
         self.h_max = max(self.h_max, float(np.max(np.abs(rows[:, c["h"]]))))
         self.u_sq += float(np.sum(rows[:, c["u1"]] ** 2 + rows[:, c["u2"]] ** 2))
         self.nonfinite |= not np.all(np.isfinite(rows[:, [c[k] for k in _NEEDED]]))
+        ci = self.cidx
+        if ci["contact"] is not None:
+            on = rows[:, ci["contact"]]
+            tt = np.concatenate([[self.t_prev], t]) if math.isfinite(self.t_prev) else t
+            oo = np.concatenate([[self.c_prev], on]) if math.isfinite(self.t_prev) else on
+            self.c_time += float(np.sum(np.diff(tt) * (oo[:-1] > 0.5)))
+            self.c_losses += int(np.sum((oo[:-1] > 0.5) & (oo[1:] <= 0.5)))
+            self.c_prev = float(on[-1])
+            self.t_prev = float(t[-1])
+        if ci["lam"] is not None:
+            self.lam_peak = max(self.lam_peak, float(np.max(rows[:, ci["lam"]])))
+        if ci["penetration"] is not None:
+            self.pen_max = max(self.pen_max, float(np.max(rows[:, ci["penetration"]])))
         self.t_last = float(t[-1])
         tip = rows[:, c["phi_d"]] - rows[:, c["phi"]]
         self._tail.append(np.stack([t, e, tip], axis=1))
@@ -96,6 +123,10 @@ class MetricsAccumulator:
             "effort_rms": rms(self.u_sq, self.n),
             "sim_s": self.t_last,
             "samples": int(self.n),
+            "contact_time_s": self.c_time if self.cidx["contact"] is not None else math.nan,
+            "contact_losses": self.c_losses if self.cidx["contact"] is not None else math.nan,
+            "lam_peak": self.lam_peak,
+            "penetration_max": self.pen_max,
         }
         if self.f_n == 0:
             nulls["force_err_rms_pct"] = nulls["force_err_max_pct"] = f"no samples at t >= force_from = {self.force_from:g} s"

@@ -26,7 +26,7 @@ from ..models.arm import g_functions
 from ..models.controller import (controller_derivative, controller_force, controller_motion,
                                  controller_outputs, force_feedthrough, tracking_signals)
 from ..models.disturbances import disturbance
-from ..models.plant import plant_outputs, plant_rk4_step, plant_segment, plant_solve
+from ..models.plant import plant_outputs, plant_segment, plant_solve, plant_step
 
 _NEURO_FUZZY = COMPENSATORS.code.neuro_fuzzy
 # DIVERGENCE codes as plain ints (a variable that holds several IntEnum members does not type in numba)
@@ -78,6 +78,9 @@ def log_row(out, t, yp, yc, lam_meas, td1, td2, NF, Pp, a):
     out[SG.lam_err] = yc[CO.lam_d] - yp[PO.lam]
     out[SG.tau_d1] = td1
     out[SG.tau_d2] = td2
+    R = Pp[PP.R]
+    out[SG.penetration] = R - math.sqrt(max(yp[PO.h] + R * R, 0.0))
+    out[SG.contact] = 1.0 if yp[PO.lam] > 0.0 else 0.0
     phi_d = yc[CO.phi_d]
     dphi = yp[PO.phi] - phi_d
     out[SG.phi] = phi_d + dphi - 2.0 * math.pi * math.floor(dphi / (2.0 * math.pi) + 0.5)
@@ -191,18 +194,25 @@ def run_continuous(x, n0, n1, n_steps, dt, every, rb_every, LIM, Pc, NF, Pp, SEG
             return row, rrow, code, n
         if n == n_steps:
             return row, rrow, code, n_steps + 1
-        h2 = 0.5 * dt
-        for i in range(ni):
-            xt[i] = x[i] + h2 * k1[i]
-        rhs_continuous(t + h2, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k2, log, -1)
-        for i in range(ni):
-            xt[i] = x[i] + h2 * k2[i]
-        rhs_continuous(t + h2, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k3, log, -1)
-        for i in range(ni):
-            xt[i] = x[i] + dt * k3[i]
-        rhs_continuous(t + dt, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k4, log, -1)
-        for i in range(ni):
-            x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        # constraint.compliant.substeps RK4 steps of dt / ns (one, dt, unless the contact is stiff)
+        ns = int(Pp[PP.substeps])
+        hs = dt / ns if ns > 1 else dt
+        for j in range(ns):
+            tj = t + j * hs
+            if j > 0:
+                rhs_continuous(tj, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k1, log, -1)
+            h2 = 0.5 * hs
+            for i in range(ni):
+                xt[i] = x[i] + h2 * k1[i]
+            rhs_continuous(tj + h2, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k2, log, -1)
+            for i in range(ni):
+                xt[i] = x[i] + h2 * k2[i]
+            rhs_continuous(tj + h2, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k3, log, -1)
+            for i in range(ni):
+                xt[i] = x[i] + hs * k3[i]
+            rhs_continuous(tj + hs, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k4, log, -1)
+            for i in range(ni):
+                x[i] += hs / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return row, rrow, _OK, n_end
 
 
@@ -301,7 +311,7 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
             return row, rrow, code, n_steps + 1
         for k in range(3):
             td[k, 0], td[k, 1], _ = disturbance(t + 0.5 * k * dt, DIST, NOISE, noise_dt, noise_k0)
-        plant_rk4_step(t, dt, xp, u1, u2, td, Pp, SEG, a, work)
+        plant_step(t, dt, xp, u1, u2, td, Pp, SEG, a, work, DIST, NOISE, noise_dt, noise_k0)
     carry[SC.u1] = u1
     carry[SC.u2] = u2
     carry[SC.lam_meas] = lam_meas
