@@ -48,6 +48,8 @@ disturbances:
 
 #: field -> (base: experiment name or YAML text, extra sets for the base, the change)
 H = "headline"
+#: a compliant contact pressed from the start (the ramped force lets the arm fall off the surface)
+CC = ["constraint.contact=compliant", "reference.force.profile=constant", "constraint.compliant.damping=50"]
 EXACT = "controller.compensator.type=exact"
 F = {
     "name": (H, [], "name=other"),
@@ -68,6 +70,17 @@ F = {
     "plant.payload": (H, [], "plant.payload=0.3"),
     "constraint.radius": (H, [], "constraint.radius=0.55"),
     "constraint.elbow": (H, [], "constraint.elbow=up"),
+    "constraint.contact": (H, [], "constraint.contact=compliant"),
+    **{f"constraint.compliant.{k}": (H, CC + pre, f"constraint.compliant.{k}={v}") for k, pre, v in
+       (("law", [], "hunt_crossley"), ("stiffness", [], "3e4"), ("damping", [], "20"),
+        ("dissipation", ["constraint.compliant.law=hunt_crossley", "constraint.compliant.stiffness=3e6"], "5"),
+        ("exponent", ["constraint.compliant.law=hunt_crossley", "constraint.compliant.stiffness=3e6",
+                      "constraint.compliant.dissipation=5"], "1.2"),
+        ("substeps", ["constraint.compliant.stiffness=1e6"], "3"))},
+    "constraint.friction.mu": (H, ["simulation.initial.dtheta=0.3"], "constraint.friction.mu=0.2"),
+    "constraint.friction.viscous": (H, ["simulation.initial.dtheta=0.3"], "constraint.friction.viscous=1"),
+    "constraint.friction.v_stick": (H, ["simulation.initial.dtheta=0.3", "constraint.friction.mu=0.2"],
+                                    "constraint.friction.v_stick=0.05"),
     "reference.path.start_deg": (H, [], "reference.path.start_deg=40"),
     "reference.path.end_deg": (H, [], "reference.path.end_deg=100"),
     "reference.path.start_rad": (H, ["reference.path.start_deg=null", "reference.path.start_rad=0.5"],
