@@ -102,7 +102,7 @@ _Q = [
     Var("h", "m^2", "constraint residual h(q) (drift)"),
     Var("phi", "rad", "tip polar angle"),
     Var("F_tip", "N", "tip normal force 2 R lam"),
-    Var("penetration", "m", "penetration of the tip into the surface, R - |tip| (compliant contact; rigid: the drift)"),
+    Var("penetration", "m", "penetration of the tip into the surface, R - r (r: the tip's distance from the base; rigid contact: the drift)"),
     Var("contact", "", "1 while the surface pushes (lam > 0), else 0"),
     Var("u1", "N m", "applied generalised force 1 = uc1 + upd1 - uf1 - ur1 (eq. 3.5)"),
     Var("u2", "N m", "applied generalised force 2"),
