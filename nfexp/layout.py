@@ -310,6 +310,8 @@ PLANT_PARAMS = Layout("PlantParam", [
     _p("mu", "", "Coulomb friction coefficient along the surface", "constraint.friction.mu"),
     _p("viscous", "N s/m", "viscous friction along the surface (in contact)", "constraint.friction.viscous"),
     _p("v_stick", "m/s", "sliding speed of the tanh regularisation of Coulomb friction", "constraint.friction.v_stick"),
+    _p("sensor_bandwidth", "Hz", "force sensor: first-order low-pass bandwidth (0: ideal; sampled loop only)",
+       "constraint.sensor_bandwidth"),
 ])
 PP = PLANT_PARAMS.index
 
@@ -356,6 +358,7 @@ SAMPLED_CARRY = Layout("SampledCarry", [
     Var("u1", "N m", "control held since the last tick"),
     Var("u2", "N m", "control held since the last tick"),
     Var("lam_meas", "N/m", "force measured at the last tick"),
+    Var("lam_sensor", "N/m", "the force sensor's low-pass output now (constraint.sensor_bandwidth > 0)"),
 ])
 SC = SAMPLED_CARRY.index
 

@@ -194,6 +194,10 @@ def test_stiff_contact_converges_by_step_halving():
     ("constraint.friction.viscous=-1", "constraint.friction.viscous"),
     ("constraint.friction.v_stick=0", "constraint.friction.v_stick"),
     ("constraint.compliant.substeps=0", "constraint.compliant.substeps"),
+    ("constraint.sensor_bandwidth=-5", "constraint.sensor_bandwidth"),
+    # above the Nyquist frequency of a 1 kHz sampled controller; and the continuous loop has no sensor model
+    ("simulation.controller=sampled\nconstraint.sensor_bandwidth=600", "Nyquist"),
+    ("constraint.sensor_bandwidth=50", "needs simulation.controller: sampled"),
 ])
 def test_bad_contact_input_is_located(setting, message, tmp_path):
     from typer.testing import CliRunner
@@ -201,7 +205,8 @@ def test_bad_contact_input_is_located(setting, message, tmp_path):
     from nfexp.cli import app
     from conftest import EXPERIMENTS
 
-    res = CliRunner().invoke(app, ["validate", str(EXPERIMENTS / "headline.yaml"), "--set", setting])
+    sets = [a for s_ in setting.split("\n") for a in ("--set", s_)]
+    res = CliRunner().invoke(app, ["validate", str(EXPERIMENTS / "headline.yaml"), *sets])
     assert res.exit_code == 2
     lines = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
     assert len(lines) == 1 and message in lines[0] and "Traceback" not in res.output
@@ -209,7 +214,9 @@ def test_bad_contact_input_is_located(setting, message, tmp_path):
 
 @pytest.mark.parametrize("argv", [["cosim"], ["fmu", "export", "plant"]])
 @pytest.mark.parametrize("setting,path", [("constraint.contact=compliant", "constraint.contact"),
-                                          ("constraint.friction.mu=0.2", "constraint.friction.mu")])
+                                          ("constraint.friction.mu=0.2", "constraint.friction.mu"),
+                                          ("simulation.controller=sampled\nconstraint.sensor_bandwidth=50",
+                                           "constraint.sensor_bandwidth")])
 def test_fmus_refuse_real_contact_until_the_c_mirror_exists(argv, setting, path, tmp_path):
     from typer.testing import CliRunner
 
@@ -217,7 +224,28 @@ def test_fmus_refuse_real_contact_until_the_c_mirror_exists(argv, setting, path,
     from conftest import EXPERIMENTS
 
     extra = ["-o", str(tmp_path / "p.fmu")] if argv[0] == "fmu" else ["--out", str(tmp_path / "res")]
-    res = CliRunner().invoke(app, [*argv, str(EXPERIMENTS / "headline.yaml"), "--set", setting, *extra])
+    sets = [a for s_ in setting.split("\n") for a in ("--set", s_)]
+    res = CliRunner().invoke(app, [*argv, str(EXPERIMENTS / "headline.yaml"), *sets, *extra])
     assert res.exit_code == 2, res.output
     assert f"error: {path}" in res.output
     assert not any(tmp_path.iterdir())
+
+
+def test_force_sensor_is_a_first_order_low_pass():
+    """constraint.sensor_bandwidth: the force measured at each tick is the true lam through
+    y' = 2 pi f_b (lam - y) (exact for lam held over a plant step; scipy's lfilter here), started settled."""
+    from scipy.signal import lfilter, lfiltic
+
+    fb, dt = 40.0, 2e-4
+    sets = COMPLIANT + ["constraint.compliant.stiffness=1e4", "constraint.compliant.damping=80",
+                        "simulation.controller=sampled", f"simulation.dt={dt}", "simulation.controller_dt=0.001",
+                        f"constraint.sensor_bandwidth={fb}", "simulation.t_end=0.3"]
+    s = run("headline", sets).signals
+    lam = s["lam"].to_numpy()
+    a = np.exp(-2 * np.pi * fb * dt)
+    y = lfilter([0.0, 1 - a], [1.0, -a], lam, zi=lfiltic([0.0, 1 - a], [1.0, -a], [lam[0]], [lam[0]]))[0]
+    tick = np.arange(len(lam)) % 5 == 0
+    np.testing.assert_allclose(s["lam_meas"].to_numpy()[tick], y[tick], rtol=1e-10, atol=1e-10)
+    assert np.abs(y - lam).max() > 0.05 * 10          # it does lag the true force
+    ideal = run("headline", sets[:-2] + ["simulation.t_end=0.3"]).signals
+    np.testing.assert_allclose(ideal["lam_meas"].to_numpy()[tick], ideal["lam"].to_numpy()[tick], atol=1e-12)

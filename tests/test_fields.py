@@ -77,6 +77,7 @@ F = {
         ("exponent", ["constraint.compliant.law=hunt_crossley", "constraint.compliant.stiffness=3e6",
                       "constraint.compliant.dissipation=5"], "1.2"),
         ("substeps", ["constraint.compliant.stiffness=1e6"], "3"))},
+    "constraint.sensor_bandwidth": (H, ["simulation.controller=sampled"], "constraint.sensor_bandwidth=100"),
     "constraint.friction.mu": (H, ["simulation.initial.dtheta=0.3"], "constraint.friction.mu=0.2"),
     "constraint.friction.viscous": (H, ["simulation.initial.dtheta=0.3"], "constraint.friction.viscous=1"),
     "constraint.friction.v_stick": (H, ["simulation.initial.dtheta=0.3", "constraint.friction.mu=0.2"],

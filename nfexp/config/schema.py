@@ -238,6 +238,9 @@ class CircleConstraint(Strict):
                                          "(KKT); compliant: a one-sided elastic surface (constraint.compliant)")
     compliant: CompliantContact = F(default_factory=CompliantContact, description="the compliant contact's law")
     friction: Friction = F(default_factory=Friction, description="friction along the surface (both contacts)")
+    sensor_bandwidth: float = F(0.0, "Hz", ge=0, description="force sensor: a first-order low-pass of this bandwidth "
+                                "before the sensor noise (0: ideal); simulation.controller: sampled only, below the "
+                                "controller's Nyquist frequency")
 
 
 Constraint = CircleConstraint
@@ -719,6 +722,17 @@ class Experiment(Strict):
             errs.append(PathError(("simulation", "dt"), s.dt, f"more than 1e10 steps (t_end / dt = {n:.3g})"))
         elif abs(n - round(n)) > 1e-6 * max(1.0, n):
             errs.append(PathError(("simulation", "t_end"), s.t_end, f"must be a whole number of steps dt = {s.dt:g} s"))
+        fb = c.sensor_bandwidth
+        if fb > 0:
+            if s.controller != "sampled":
+                errs.append(PathError(("constraint", "sensor_bandwidth"), fb, "the force-sensor model needs "
+                                      "simulation.controller: sampled", (("simulation", "controller"),)))
+            else:
+                T = s.controller_dt if s.controller_dt is not None else s.dt
+                if fb >= 0.5 / T:
+                    errs.append(PathError(("constraint", "sensor_bandwidth"), fb,
+                                          f"above the Nyquist frequency of the sampled controller ({0.5 / T:g} Hz at "
+                                          f"controller_dt = {T:g} s)", (("simulation",),)))
         if s.controller_dt is not None:
             if s.controller != "sampled":
                 errs.append(PathError(("simulation", "controller_dt"), s.controller_dt, "only used with controller: sampled"))

@@ -47,6 +47,9 @@ def _refuse_real_contact(exp, what: str) -> None:
         if v != 0.0:
             probs.append(f"constraint.friction.{f}: {v:g}: {what} has no friction yet (its C mirror is not "
                          f"written yet); use nfexp run")
+    if c.sensor_bandwidth > 0:
+        probs.append(f"constraint.sensor_bandwidth: {c.sensor_bandwidth:g}: {what} has no force-sensor model yet; "
+                     f"use nfexp run")
     if probs:
         for p in probs:
             typer.echo(f"error: {p}", err=True)

@@ -253,6 +253,14 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
         carry[SC.u1] = yc[CO.u1]
         carry[SC.u2] = yc[CO.u2]
         carry[SC.lam_meas] = 0.0
+        # the force sensor starts settled on the force at t = 0
+        plant_segment(0.0, SEG, a)
+        td1, td2, _ = disturbance(0.0, DIST, NOISE, noise_dt, noise_k0)
+        carry[SC.lam_sensor] = plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], carry[SC.u1], carry[SC.u2],
+                                           td1, td2, 0.0, 0.0)[2]
+    fb = Pp[PP.sensor_bandwidth]
+    a_s = math.exp(-2.0 * math.pi * fb * dt)       # first-order low-pass, exact for lam held over a step
+    lam_s = carry[SC.lam_sensor]
     u1 = carry[SC.u1]
     u2 = carry[SC.u2]
     lam_meas = carry[SC.lam_meas]
@@ -268,7 +276,7 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
             td1, td2, noise = disturbance(t, DIST, NOISE, noise_dt, noise_k0)
             plant_segment(t, SEG, a)
             lam_prev = plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], u1, u2, td1, td2, 0.0, 0.0)[2]
-            lam_now = lam_prev + noise
+            lam_now = (lam_s if fb > 0.0 else lam_prev) + noise
             if delay == 0:
                 lam_meas = lam_now
                 controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_meas, z, Pc, NF, Rw, yc)
@@ -307,14 +315,19 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
         if code != _OK:
             return row, rrow, code, n
         if n == n_steps:
-            carry[SC.u1], carry[SC.u2], carry[SC.lam_meas] = u1, u2, lam_meas
+            carry[SC.u1], carry[SC.u2], carry[SC.lam_meas], carry[SC.lam_sensor] = u1, u2, lam_meas, lam_s
             return row, rrow, code, n_steps + 1
         for k in range(3):
             td[k, 0], td[k, 1], _ = disturbance(t + 0.5 * k * dt, DIST, NOISE, noise_dt, noise_k0)
+        if fb > 0.0:   # the sensor sees lam at the step's start under the u applied over it
+            plant_segment(t, SEG, a)
+            lam_s = a_s * lam_s + (1.0 - a_s) * plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], u1, u2,
+                                                            td[0, 0], td[0, 1], 0.0, 0.0)[2]
         plant_step(t, dt, xp, u1, u2, td, Pp, SEG, a, work, DIST, NOISE, noise_dt, noise_k0)
     carry[SC.u1] = u1
     carry[SC.u2] = u2
     carry[SC.lam_meas] = lam_meas
+    carry[SC.lam_sensor] = lam_s
     return row, rrow, code, n_end
 
 
