@@ -249,3 +249,34 @@ def test_force_sensor_is_a_first_order_low_pass():
     assert np.abs(y - lam).max() > 0.05 * 10          # it does lag the true force
     ideal = run("headline", sets[:-2] + ["simulation.t_end=0.3"]).signals
     np.testing.assert_allclose(ideal["lam_meas"].to_numpy()[tick], ideal["lam"].to_numpy()[tick], atol=1e-12)
+
+
+def test_a_gap_starts_the_tip_off_the_surface_at_rest():
+    """simulation.initial.gap: |tip| = R + gap at the reference's start angle, at rest, no force."""
+    sets = COMPLIANT + ["simulation.initial.gap=0.005", "simulation.t_end=0.002"]
+    exp = experiment("headline", sets)
+    s = run("headline", sets).signals
+    p = _arm.phys_of(exp)
+    x, y = _arm.tip(p, s["q1"].to_numpy()[:1], s["q2"].to_numpy()[:1])
+    assert np.hypot(x, y)[0] == pytest.approx(p["R"] + 0.005, abs=1e-12)
+    assert np.arctan2(y, x)[0] == pytest.approx(np.deg2rad(exp.reference.path.start_deg), abs=1e-12)
+    assert s["dq1"].iloc[0] == 0 and s["dq2"].iloc[0] == 0
+    assert s["lam"].iloc[0] == 0 and s["contact"].iloc[0] == 0
+    assert s["penetration"].iloc[0] == pytest.approx(-0.005, abs=1e-12)
+
+
+@pytest.mark.parametrize("sets,message", [
+    (["simulation.initial.gap=0.01"], "a rigid contact cannot start off the surface"),
+    (["constraint.contact=compliant", "simulation.initial.gap=0.25"], "beyond reach"),
+])
+def test_a_gap_the_arm_cannot_start_from_is_located(sets, message):
+    from typer.testing import CliRunner
+
+    from nfexp.cli import app
+    from conftest import EXPERIMENTS
+
+    res = CliRunner().invoke(app, ["validate", str(EXPERIMENTS / "headline.yaml"),
+                                   *[a for s_ in sets for a in ("--set", s_)]])
+    assert res.exit_code == 2
+    lines = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
+    assert len(lines) == 1 and "simulation.initial.gap" in lines[0] and message in lines[0]

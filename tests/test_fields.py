@@ -165,6 +165,7 @@ F = {
     "simulation.initial.theta_error": (H, [], "simulation.initial.theta_error=0.02"),
     "simulation.initial.dtheta": (H, [], "simulation.initial.dtheta=0.1"),
     "simulation.initial.constraint_offset": (H, [], "simulation.initial.constraint_offset=0.02"),
+    "simulation.initial.gap": (H, CC, "simulation.initial.gap=0.002"),
     "simulation.limits.speed": (H, [], "simulation.limits.speed=0.5"),
     "simulation.limits.force": (H, [], "simulation.limits.force=5"),
     "simulation.limits.control": (H, [], "simulation.limits.control=2"),

@@ -17,6 +17,7 @@ from ..layout import (CONTROLLER_PARAMS, DISTURBANCE_KINDS, DISTURBANCE_TARGETS,
                       NF as NFC, PC, PLANT_PARAMS, PLANT_SEGMENTS, PP, SIGNALS, SUBSYSTEM_TABLE, TARGETS)
 from ..models.controller import controller_calculated_parameters
 from ..models.disturbances import NoiseStream
+from ..models.geometry import elbow_geometry
 from ..models.plant import plant_calculated_parameters
 from ..models.reference import path_ref
 from .rulebase import initial_rule_base
@@ -159,7 +160,11 @@ def pack_plant(exp: Experiment, Pc: np.ndarray) -> PlantBlocks:
     ini = exp.simulation.initial
     phi0, _, _ = path_ref(0.0, Pc)
     theta0 = phi0 + P[PP.theta_offset] + ini.theta_error
-    xp0 = np.array([theta0, theta0 - (P[PP.delta] + ini.constraint_offset), ini.dtheta, ini.dtheta])
+    delta = P[PP.delta]
+    if ini.gap > 0:   # off the surface: the same polar angle at |tip| = R + gap (eq. 2.7 on that circle)
+        delta, _, _, off = elbow_geometry(P[PP.l1], P[PP.l2], exp.constraint.radius + ini.gap, P[PP.elbow])
+        theta0 = phi0 + off + ini.theta_error
+    xp0 = np.array([theta0, theta0 - (delta + ini.constraint_offset), ini.dtheta, ini.dtheta])
     return PlantBlocks(P, plant_segments(exp), xp0)
 
 

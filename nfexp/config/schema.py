@@ -576,6 +576,8 @@ class Initial(Strict):
     theta_error: float = F(0.0, "rad", description="start this far along the constraint from the reference's start "
                            "(theta(0) - theta_d(0) when the controller's model is the plant's)")
     dtheta: float = F(0.0, "rad/s", description="initial velocity along the constraint")
+    gap: float = F(0.0, "m", ge=0, le=1, description="start this far off the surface (|tip| = R + gap at the "
+                   "reference's start angle, at rest); constraint.contact: compliant only")
     constraint_offset: float = F(0.0, "rad", ge=-0.5, le=0.5, description="start off the constraint: q1 - q2 = delta + "
                                  "this at t = 0, so h(0) != 0; the Baumgarte terms pull the tip back")
 
@@ -722,6 +724,15 @@ class Experiment(Strict):
             errs.append(PathError(("simulation", "dt"), s.dt, f"more than 1e10 steps (t_end / dt = {n:.3g})"))
         elif abs(n - round(n)) > 1e-6 * max(1.0, n):
             errs.append(PathError(("simulation", "t_end"), s.t_end, f"must be a whole number of steps dt = {s.dt:g} s"))
+        gap = s.initial.gap
+        if gap > 0:
+            if c.contact != "compliant":
+                errs.append(PathError(("simulation", "initial", "gap"), gap, "a rigid contact cannot start off the "
+                                      "surface: use constraint.contact: compliant", (("constraint", "contact"),)))
+            elif not c.radius + gap < p.l1 + p.l2:
+                errs.append(PathError(("simulation", "initial", "gap"), gap,
+                                      f"beyond reach: R + gap = {c.radius + gap:g} m must be below l1 + l2 = "
+                                      f"{p.l1 + p.l2:g} m", geo))
         fb = c.sensor_bandwidth
         if fb > 0:
             if s.controller != "sampled":
