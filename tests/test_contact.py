@@ -280,3 +280,24 @@ def test_a_gap_the_arm_cannot_start_from_is_located(sets, message):
     assert res.exit_code == 2
     lines = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
     assert len(lines) == 1 and "simulation.initial.gap" in lines[0] and message in lines[0]
+
+
+@pytest.mark.parametrize("mode", [["simulation.controller=continuous"],
+                                  ["simulation.controller=sampled", "simulation.dt=0.0005", "simulation.controller_dt=0.001",
+                                   "constraint.sensor_bandwidth=60"]])
+def test_a_chunked_contact_run_equals_one_chunk(mode):
+    """Sub-steps, the sensor state and the noise carry over the chunks of a compliant run."""
+    from nfexp.sim.engine import Simulation
+
+    sets = COMPLIANT + mode + ["simulation.t_end=0.3", "constraint.compliant.stiffness=1e6",
+                               "constraint.compliant.damping=300", "constraint.compliant.substeps=3",
+                               "constraint.friction.mu=0.2", "disturbances=[{type: force_noise, rms: 0.3}]"]
+    exp = experiment("headline", sets)
+    one = Simulation(exp)
+    a = one.advance(10 ** 6)
+    many = Simulation(exp)
+    parts = [many.advance(n).signals for n in (1, 2, 3, 50, 7)]
+    while not many.done:
+        parts.append(many.advance(97).signals)
+    assert one.status == many.status
+    np.testing.assert_array_equal(a.signals, np.concatenate(parts))
