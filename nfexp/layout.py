@@ -104,6 +104,7 @@ _Q = [
     Var("F_tip", "N", "tip normal force 2 R lam"),
     Var("penetration", "m", "penetration of the tip into the surface, R - r (r: the tip's distance from the base; rigid contact: the drift)"),
     Var("contact", "", "1 while the surface pushes (lam > 0), else 0"),
+    Var("phase", "", "the controller's phase: 0 approach, 1 contact, 2 lost (detected from the measured force)"),
     Var("u1", "N m", "applied generalised force 1 = uc1 + upd1 - uf1 - ur1 (eq. 3.5)"),
     Var("u2", "N m", "applied generalised force 2"),
     Var("tau_d1", "N m", "disturbance torque on q1"),
@@ -237,6 +238,20 @@ CONTROLLER_PARAMS = Layout("ControllerParam", [
     _p("compensator", "", "0 none, 1 exact (nominal model, eq. 3.4), 2 neuro-fuzzy (eq. 4.6)",
        "controller.compensator.type", codes=COMPENSATORS),
     _p("constraint", "", "constraint surface: 0 circle", "constraint.type", codes=CONSTRAINTS),
+    # the approach phase (nfexp.sim.loops; the C controller has none yet)
+    _p("approach", "", "1: start in the approach phase (simulation.initial.gap > 0), 0: in contact"),
+    _p("approach_speed", "m/s", "approach speed", "controller.approach.speed"),
+    _p("approach_K", "N/m", "radial position gain of the approach law", "controller.approach.stiffness"),
+    _p("approach_D", "N s/m", "radial velocity gain of the approach law", "controller.approach.damping"),
+    _p("contact_threshold", "N/m", "contact detection threshold on the measured lam", "controller.approach.threshold"),
+    _p("contact_debounce", "s", "contact detection debounce time", "controller.approach.debounce"),
+    _p("blend", "s", "bumpless transfer time constant", "controller.approach.blend"),
+    # the approach phase's own state (set and kept by the loops, reset at t = 0)
+    _p("ap_phase", "", "phase now: 0 approach, 1 contact, 2 lost", causality="local"),
+    _p("ap_timer", "s", "how long the detection has seen the pending change", causality="local"),
+    _p("ap_ell", "N/m", "force-term offset at the transfer (approach law minus hybrid law)", causality="local"),
+    _p("ap_t_contact", "s", "time contact was detected", causality="local"),
+    _p("ap_r0", "m", "the tip's distance from the base at t = 0 (the controller's geometry)", causality="local"),
 ])
 PC = CONTROLLER_PARAMS.index
 
@@ -366,7 +381,7 @@ SC = SAMPLED_CARRY.index
 
 SIGNAL_TABLE = Layout("SignalColumn", [QUANTITIES[n] for n in (
     "t q1 q2 dq1 dq2 ddq1 ddq2 theta dtheta theta_d dtheta_d ddtheta_d e de s v dv lam lam_meas lam_d "
-    "lam_err u1 u2 uc1 uc2 upd1 upd2 uf1 uf2 ur1 ur2 tau_d1 tau_d2 x y h W_norm phi phi_d F_tip E1 E2 penetration contact"
+    "lam_err u1 u2 uc1 uc2 upd1 upd2 uf1 uf2 ur1 ur2 tau_d1 tau_d2 x y h W_norm phi phi_d F_tip E1 E2 penetration contact phase"
 ).split()])
 SG = SIGNAL_TABLE.index
 SG_N = len(SIGNAL_TABLE)

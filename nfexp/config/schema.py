@@ -408,6 +408,21 @@ class Robust(Strict):
     eps: float = F(0.01, "rad/s", gt=0, description="boundary layer of the normalisation")
 
 
+class Approach(Strict):
+    """The approach phase of a run that starts off the surface (simulation.initial.gap > 0): radial
+    position control towards the surface at a set speed until contact is detected from the measured
+    force, then the hybrid law with a bumpless transfer (docs/model.md)."""
+
+    speed: float = F(0.02, "m/s", gt=0, le=1, description="approach speed of the tip towards the surface")
+    stiffness: float = F(2000.0, "N/m", gt=0, description="radial position gain of the approach law")
+    damping: float = F(60.0, "N s/m", ge=0, description="radial velocity gain of the approach law")
+    threshold: float = F(1.0, "N/m", gt=0, description="contact is detected when the measured lam stays at or above "
+                         "this for the debounce time (and lost when it stays below)")
+    debounce: float = F(0.003, "s", ge=0, description="debounce time of the contact detection")
+    blend: float = F(0.05, "s", gt=0, description="time constant of the bumpless transfer: the approach law's force "
+                     "term decays into the hybrid law's as exp(-(t - t_contact) / blend)")
+
+
 class NominalModel(Strict):
     """What the controller believes the arm is: its own physical data and geometry.
 
@@ -489,6 +504,7 @@ class Controller(Strict):
     compensator: Compensator = F(default_factory=Compensator, description="the compensatory control u_C = f_hat")
     adaptation: Adaptation = F(default_factory=Adaptation, description="online learning of the rule base")
     robust: Robust = F(default_factory=Robust, description="robust term")
+    approach: Approach = F(default_factory=Approach, description="the approach phase (simulation.initial.gap > 0)")
 
 
 # ----------------------------------------------------------------------------- disturbances
@@ -729,6 +745,10 @@ class Experiment(Strict):
             if c.contact != "compliant":
                 errs.append(PathError(("simulation", "initial", "gap"), gap, "a rigid contact cannot start off the "
                                       "surface: use constraint.contact: compliant", (("constraint", "contact"),)))
+            elif s.integrator != "rk4":
+                errs.append(PathError(("simulation", "initial", "gap"), gap, "the approach phase needs "
+                                      "simulation.integrator: rk4 (its contact detection acts between steps)",
+                                      (("simulation", "integrator"),)))
             elif not c.radius + gap < p.l1 + p.l2:
                 errs.append(PathError(("simulation", "initial", "gap"), gap,
                                       f"beyond reach: R + gap = {c.radius + gap:g} m must be below l1 + l2 = "

@@ -197,6 +197,8 @@ def controller_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarr
         b.add(f"ghat_{k + 1}", "Real", "output", "continuous", "OUTPUT", CO_N + k, None, GHAT_DOC[0],
               GHAT_DOC[1].replace("k (", f"{k + 1} ("), deps(f"ghat_{k + 1}"))
     for i, v in enumerate(CONTROLLER_PARAMS):
+        if v.causality == "local":      # the loops' own state (the approach phase): not an FMU variable
+            continue
         calc = v.causality == "calculatedParameter"
         var = "tunable" if (v.name in CONTROLLER_TUNABLE or calc) else "fixed"
         b.add(v.name, "Real", v.causality, var, "PARAM", i, None if calc else ctl.P[i], v.unit, v.description)

@@ -34,7 +34,7 @@ GROUPS: dict[str, str] = {}
 for _group, _names in (
         ("joint", "q1 q2 dq1 dq2 ddq1 ddq2 theta dtheta theta_d dtheta_d ddtheta_d v dv"),
         ("error", "e de s"),
-        ("force", "lam lam_meas lam_d lam_err F_tip penetration contact"),
+        ("force", "lam lam_meas lam_d lam_err F_tip penetration contact phase"),
         ("control", "u1 u2 uc1 uc2 upd1 upd2 uf1 uf2 ur1 ur2"),
         ("disturbance", "tau_d1 tau_d2"),
         ("tip", "x y phi phi_d h"),

@@ -37,6 +37,85 @@ _PO_SRC = np.array([p for _, p in SIG_FROM_PO], dtype=np.int64)
 _PO_DST = np.array([s for s, _ in SIG_FROM_PO], dtype=np.int64)
 N_CO = len(CONTROLLER_OUTPUTS)
 N_PO = len(PLANT_OUTPUTS)
+_APPROACH, _CONTACT, _LOST = 0.0, 1.0, 2.0
+
+
+@jit
+def approach_lam(t, q1, q2, dq1, dq2, Pc, yc):
+    """The approach law's force term in lam units: a radial spring-damper towards r_d(t) = r0 - v t,
+
+    lam_a = (K_a (r - r_d) + D_a (r' + v)) / (2 r),   u = ... - J_c^T lam_a   (pushes inward for r > r_d)
+
+    with r, r' = J_c q' / (2 r) from the controller's nominal geometry (our law; docs/model.md)."""
+    l1, l2 = Pc[PC.l1], Pc[PC.l2]
+    r = math.sqrt(l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * math.cos(q1 - q2))
+    dr = (yc[CO.J1] * dq1 + yc[CO.J2] * dq2) / (2.0 * r)
+    v = Pc[PC.approach_speed]
+    rd = Pc[PC.ap_r0] - v * t
+    return (Pc[PC.approach_K] * (r - rd) + Pc[PC.approach_D] * (dr + v)) / (2.0 * r)
+
+
+@jit
+def approach_law(t, q1, q2, dq1, dq2, Pc, yc):
+    """The approach phase on top of the controller's outputs (nothing when it has none).
+
+    Approach: the force part J_c^T lam_f of eq. 3.5 is the approach law's (:func:`approach_lam`) and the
+    learning signal is L s (no force error to learn from off the surface). After contact: the hybrid
+    law plus J_c^T ell exp(-(t - t_c) / blend), ell the difference at the transfer (bumpless)."""
+    if Pc[PC.approach] == 0.0:
+        return
+    lam_h = yc[CO.lam_d] + Pc[PC.K_F] * yc[CO.lam_tilde]
+    if Pc[PC.ap_phase] == _APPROACH:
+        lam_new = approach_lam(t, q1, q2, dq1, dq2, Pc, yc)
+        yc[CO.E1] = yc[CO.s]
+        yc[CO.E2] = yc[CO.s]
+    else:
+        lam_new = lam_h + Pc[PC.ap_ell] * math.exp(-(t - Pc[PC.ap_t_contact]) / Pc[PC.blend])
+    d = lam_new - lam_h
+    yc[CO.uf1] += yc[CO.J1] * d
+    yc[CO.uf2] += yc[CO.J2] * d
+    yc[CO.u1] -= yc[CO.J1] * d
+    yc[CO.u2] -= yc[CO.J2] * d
+
+
+@jit
+def approach_start(xp, Pc):
+    """Reset the approach state at t = 0 (the phase: approach when the run starts off the surface)."""
+    if Pc[PC.approach] == 0.0:
+        return
+    l1, l2 = Pc[PC.l1], Pc[PC.l2]
+    Pc[PC.ap_phase] = _APPROACH
+    Pc[PC.ap_timer] = 0.0
+    Pc[PC.ap_ell] = 0.0
+    Pc[PC.ap_t_contact] = 0.0
+    Pc[PC.ap_r0] = math.sqrt(l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * math.cos(xp[0] - xp[1]))
+
+
+@jit
+def approach_detect(t, h, xp, Pc, yc):
+    """Contact detection from the measured force (threshold, debounce) after a step of length h; returns
+    True when contact was just detected out of the approach (the law changed: re-evaluate)."""
+    if Pc[PC.approach] == 0.0:
+        return False
+    ph = Pc[PC.ap_phase]
+    lam_meas = yc[CO.lam_d] - yc[CO.lam_tilde]
+    above = lam_meas >= Pc[PC.contact_threshold]
+    pending = above if ph != _CONTACT else not above
+    if not pending:
+        Pc[PC.ap_timer] = 0.0
+        return False
+    if Pc[PC.ap_timer] + 1e-12 < Pc[PC.contact_debounce]:
+        Pc[PC.ap_timer] += h
+        return False
+    Pc[PC.ap_timer] = 0.0
+    if ph == _APPROACH:
+        lam_h = yc[CO.lam_d] + Pc[PC.K_F] * yc[CO.lam_tilde]
+        Pc[PC.ap_ell] = approach_lam(t, xp[0], xp[1], xp[2], xp[3], Pc, yc) - lam_h
+        Pc[PC.ap_t_contact] = t
+        Pc[PC.ap_phase] = _CONTACT
+        return True
+    Pc[PC.ap_phase] = _CONTACT if above else _LOST
+    return False
 
 
 @jit
@@ -54,10 +133,14 @@ def closed_loop(t, xp, z, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, R
     td1, td2, noise = disturbance(t, DIST, NOISE, noise_dt, noise_k0)
     controller_motion(t, xp[0], xp[1], xp[2], xp[3], z, Pc, NF, Rw, yc)
     controller_force(noise, Pc, yc)
+    approach_law(t, xp[0], xp[1], xp[2], xp[3], Pc, yc)
     D1, D2 = force_feedthrough(Pc, yc)
+    if Pc[PC.approach] != 0.0 and Pc[PC.ap_phase] == _APPROACH:   # the approach law does not read lam
+        D1 = D2 = 0.0
     plant_segment(t, SEG, a)
     ddq1, ddq2, lam, h = plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], yc[CO.u1], yc[CO.u2], td1, td2, D1, D2)
     controller_force(lam + noise, Pc, yc)
+    approach_law(t, xp[0], xp[1], xp[2], xp[3], Pc, yc)
     controller_derivative(z, Pc, NF, Rw, yc, dz)
     return ddq1, ddq2, lam, h, td1, td2, noise
 
@@ -81,6 +164,7 @@ def log_row(out, t, yp, yc, lam_meas, td1, td2, NF, Pp, a):
     R = Pp[PP.R]
     out[SG.penetration] = R - math.sqrt(max(yp[PO.h] + R * R, 0.0))
     out[SG.contact] = 1.0 if yp[PO.lam] > 0.0 else 0.0
+    out[SG.phase] = _CONTACT
     phi_d = yc[CO.phi_d]
     dphi = yp[PO.phi] - phi_d
     out[SG.phi] = phi_d + dphi - 2.0 * math.pi * math.floor(dphi / (2.0 * math.pi) + 0.5)
@@ -137,6 +221,7 @@ def rhs_continuous(t, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw
     if row >= 0:
         plant_outputs(xp, Pp, ddq1, ddq2, lam, h, yp)
         log_row(log[row], t, yp, yc, lam + noise, td1, td2, NF, Pp, a)
+        log[row, SG.phase] = Pc[PC.ap_phase] if Pc[PC.approach] != 0.0 else _CONTACT
     return lam
 
 
@@ -177,6 +262,8 @@ def run_continuous(x, n0, n1, n_steps, dt, every, rb_every, LIM, Pc, NF, Pp, SEG
     for i in range(ni, nx):
         xt[i] = x[i]
     noise_k0 = 2.0 * n0
+    if n0 == 0:
+        approach_start(x, Pc)
     row = 0
     rrow = 0
     n_end = min(n1, n_steps + 1)
@@ -200,6 +287,8 @@ def run_continuous(x, n0, n1, n_steps, dt, every, rb_every, LIM, Pc, NF, Pp, SEG
         for j in range(ns):
             tj = t + j * hs
             if j > 0:
+                rhs_continuous(tj, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k1, log, -1)
+            if approach_detect(tj, hs, x, Pc, yc):       # the law changed at tj: its derivative again
                 rhs_continuous(tj, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k1, log, -1)
             h2 = 0.5 * hs
             for i in range(ni):
@@ -249,6 +338,7 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
     ym = X[11, :1]             # delay 1: the force measured at the previous tick (logged as lam_meas)
     noise_k0 = 2.0 * n0
     if n0 == 0:
+        approach_start(xp, Pc)
         closed_loop(0.0, xp, z, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, dz)
         carry[SC.u1] = yc[CO.u1]
         carry[SC.u2] = yc[CO.u2]
@@ -280,15 +370,24 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
             if delay == 0:
                 lam_meas = lam_now
                 controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_meas, z, Pc, NF, Rw, yc)
+                approach_law(t, xp[0], xp[1], xp[2], xp[3], Pc, yc)
+                if approach_detect(t, T, xp, Pc, yc):
+                    controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_meas, z, Pc, NF, Rw, yc)
+                    approach_law(t, xp[0], xp[1], xp[2], xp[3], Pc, yc)
                 controller_derivative(z, Pc, NF, Rw, yc, dz)
             else:  # apply what was computed at the previous tick (at t_0: the first outputs)
                 if n == 0:
                     controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_now, z, Pc, NF, Rw, yd)
+                    approach_law(t, xp[0], xp[1], xp[2], xp[3], Pc, yd)
                     ym[0] = lam_now
                 for i in range(yc.shape[0]):
                     yc[i] = yd[i]
                 lam_meas = ym[0]
                 controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_now, z, Pc, NF, Rw, yd)
+                approach_law(t, xp[0], xp[1], xp[2], xp[3], Pc, yd)
+                if approach_detect(t, T, xp, Pc, yd):
+                    controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_now, z, Pc, NF, Rw, yd)
+                    approach_law(t, xp[0], xp[1], xp[2], xp[3], Pc, yd)
                 controller_derivative(z, Pc, NF, Rw, yd, dz)
                 ym[0] = lam_now
             u1 = yc[CO.u1]
@@ -303,6 +402,7 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
                 ylog[i] = yc[i]
             tracking_signals(t, xp[0], xp[2], Pc, ylog)
             log_row(log[row], t, yp, ylog, lam_meas, td1, td2, NF, Pp, a)
+            log[row, SG.phase] = Pc[PC.ap_phase] if Pc[PC.approach] != 0.0 else _CONTACT
             row += 1
         if n % rb_every == 0:
             log_rulebase(rb[rrow], t, z)
