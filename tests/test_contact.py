@@ -301,3 +301,82 @@ def test_a_chunked_contact_run_equals_one_chunk(mode):
         parts.append(many.advance(97).signals)
     assert one.status == many.status
     np.testing.assert_array_equal(a.signals, np.concatenate(parts))
+
+
+# ----------------------------------------------------------------------------- approach and impact (§2)
+
+
+def test_contact_approach_meets_the_issue_goals():
+    """experiments/contact-approach.yaml (5 mm gap, 20 mm/s): contact within 1 s, impact peak <= 3 lam_d,
+    |lam - lam_d| <= 5 % lam_d from 0.5 s after contact on, force error RMS <= 1 % over the rest, no loss;
+    the tip approaches at the set speed (its distance from the base by the independent kinematics)."""
+    exp = experiment("contact-approach")
+    s = run("contact-approach").signals
+    t, lam, lam_d, ph = (s[c].to_numpy() for c in ("t", "lam", "lam_d", "phase"))
+    assert ph[0] == 0 and ph[-1] == 1 and not (ph == 2).any()
+    tc = t[np.argmax(ph == 1)]
+    assert tc < 1.0
+    assert lam.max() <= 3 * 10.0
+    rest = t >= tc + 0.5
+    assert np.abs(lam[rest] - lam_d[rest]).max() <= 0.05 * 10.0
+    assert 100 * np.sqrt(np.mean((lam_d[rest] - lam[rest]) ** 2)) / 10.0 <= 1.0
+    p = _arm.phys_of(exp)
+    x, y = _arm.tip(p, s["q1"].to_numpy(), s["q2"].to_numpy())
+    r = np.hypot(x, y)
+    touch = t[np.argmax(lam > 0)]
+    w = (t > touch - 0.15) & (t < touch - 0.02)             # the approach, past its start-up transient
+    speed = -np.polyfit(t[w], r[w], 1)[0]
+    assert speed == pytest.approx(exp.controller.approach.speed, rel=0.1)
+
+
+def test_the_transfer_is_bumpless():
+    """At the instant contact is detected the control is continuous: the hybrid law plus the transfer's
+    offset gives the approach law's u at the same time and state (kernels called directly)."""
+    from nfexp.build import pack
+    from nfexp.layout import CO, PC
+    from nfexp.sim.loops import approach_detect, approach_start, closed_loop, workspace
+
+    exp = experiment("contact-approach", ["controller.approach.debounce=0"])
+    pk = pack(exp)
+    Pc, Pp, NF = pk.controller.P.copy(), pk.plant.P, pk.controller.NF
+    a, Rw, yc, yp, _, X = workspace(pk.controller.n_rules, pk.controller.n_sub, 4 + pk.controller.z0.shape[0])
+    xp = pk.plant.xp0.copy()
+    approach_start(xp, Pc)
+    # a state pressed into the surface (so the measured force is above the threshold), moving
+    xp[1] -= 0.03
+    xp[2:] = [0.05, -0.1]
+    z = pk.controller.z0.copy()
+    dz = np.zeros_like(z)
+    NOISE = np.zeros((0, 3))
+    t = 0.3
+    closed_loop(t, xp, z, Pc, NF, Pp, pk.plant.SEG, pk.disturbances.DIST, NOISE, pk.disturbances.noise_dt, 0.0,
+                a, Rw, yc, dz)
+    u_a = yc[CO.u1], yc[CO.u2]
+    assert Pc[PC.ap_phase] == 0 and yc[CO.lam_d] - yc[CO.lam_tilde] > Pc[PC.contact_threshold]
+    assert approach_detect(t, 1e-3, xp, Pc, yc)
+    assert Pc[PC.ap_phase] == 1
+    closed_loop(t, xp, z, Pc, NF, Pp, pk.plant.SEG, pk.disturbances.DIST, NOISE, pk.disturbances.noise_dt, 0.0,
+                a, Rw, yc, dz)
+    assert yc[CO.u1] == pytest.approx(u_a[0], abs=1e-12) and yc[CO.u2] == pytest.approx(u_a[1], abs=1e-12)
+    # without the offset the hybrid law would jump (what the transfer removes)
+    Pc[PC.ap_ell] = 0.0
+    closed_loop(t, xp, z, Pc, NF, Pp, pk.plant.SEG, pk.disturbances.DIST, NOISE, pk.disturbances.noise_dt, 0.0,
+                a, Rw, yc, dz)
+    assert abs(yc[CO.u1] - u_a[0]) > 0.5
+
+
+@pytest.mark.parametrize("sets,path,message", [
+    (["controller.approach.speed=0"], "controller.approach.speed", "greater than 0"),
+    (["simulation.integrator=solve_ivp"], "simulation.initial.gap", "needs simulation.integrator: rk4"),
+])
+def test_bad_approach_input_is_located(sets, path, message):
+    from typer.testing import CliRunner
+
+    from nfexp.cli import app
+    from conftest import EXPERIMENTS
+
+    res = CliRunner().invoke(app, ["validate", str(EXPERIMENTS / "contact-approach.yaml"),
+                                   *[a for s_ in sets for a in ("--set", s_)]])
+    assert res.exit_code == 2
+    lines = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
+    assert len(lines) == 1 and path in lines[0] and message in lines[0], lines

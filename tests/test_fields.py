@@ -77,6 +77,9 @@ F = {
         ("exponent", ["constraint.compliant.law=hunt_crossley", "constraint.compliant.stiffness=3e6",
                       "constraint.compliant.dissipation=5"], "1.2"),
         ("substeps", ["constraint.compliant.stiffness=1e6"], "3"))},
+    **{f"controller.approach.{k}": (H, CC + ["simulation.initial.gap=0.002"], f"controller.approach.{k}={v}")
+       for k, v in (("speed", 0.03), ("stiffness", 3000), ("damping", 30), ("threshold", 6), ("debounce", 0.01),
+                    ("blend", 0.1))},
     "constraint.sensor_bandwidth": (H, ["simulation.controller=sampled"], "constraint.sensor_bandwidth=100"),
     "constraint.friction.mu": (H, ["simulation.initial.dtheta=0.3"], "constraint.friction.mu=0.2"),
     "constraint.friction.viscous": (H, ["simulation.initial.dtheta=0.3"], "constraint.friction.viscous=1"),
