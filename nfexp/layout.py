@@ -321,7 +321,7 @@ PLANT_PARAMS = Layout("PlantParam", [
     _p("damping", "N s/m", "linear law: contact damping c", "constraint.compliant.damping"),
     _p("dissipation", "s/m", "Hunt-Crossley dissipation alpha", "constraint.compliant.dissipation"),
     _p("exponent", "", "Hunt-Crossley exponent n", "constraint.compliant.exponent"),
-    _p("substeps", "", "RK4 sub-steps per simulation.dt (stiff contact)", "constraint.compliant.substeps"),
+    _p("contact_substeps", "", "RK4 sub-steps per simulation.dt (stiff contact)", "constraint.compliant.substeps"),
     _p("mu", "", "Coulomb friction coefficient along the surface", "constraint.friction.mu"),
     _p("viscous", "N s/m", "viscous friction along the surface (in contact)", "constraint.friction.viscous"),
     _p("v_stick", "m/s", "sliding speed of the tanh regularisation of Coulomb friction", "constraint.friction.v_stick"),

@@ -190,7 +190,7 @@ def plant_rk4_step(t, dt, xp, u1, u2, td, P, SEG, a, work):
 def plant_step(t, dt, xp, u1, u2, td, P, SEG, a, work, DIST, NOISE, noise_dt, noise_k0):
     """The plant's step over dt under u held: one RK4 step (td given), or constraint.compliant.substeps
     RK4 steps of dt / substeps with tau_d at their own stage times (a stiff contact)."""
-    ns = int(P[PP.substeps])
+    ns = int(P[PP.contact_substeps])
     if ns <= 1:
         plant_rk4_step(t, dt, xp, u1, u2, td, P, SEG, a, work)
         return

@@ -282,7 +282,7 @@ def run_continuous(x, n0, n1, n_steps, dt, every, rb_every, LIM, Pc, NF, Pp, SEG
         if n == n_steps:
             return row, rrow, code, n_steps + 1
         # constraint.compliant.substeps RK4 steps of dt / ns (one, dt, unless the contact is stiff)
-        ns = int(Pp[PP.substeps])
+        ns = int(Pp[PP.contact_substeps])
         hs = dt / ns if ns > 1 else dt
         for j in range(ns):
             tj = t + j * hs
