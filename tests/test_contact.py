@@ -380,3 +380,15 @@ def test_bad_approach_input_is_located(sets, path, message):
     assert res.exit_code == 2
     lines = [ln for ln in res.output.splitlines() if ln.startswith("error:")]
     assert len(lines) == 1 and path in lines[0] and message in lines[0], lines
+
+
+def test_the_controller_fmu_refuses_an_approach(tmp_path):
+    from typer.testing import CliRunner
+
+    from nfexp.cli import app
+    from conftest import EXPERIMENTS
+
+    res = CliRunner().invoke(app, ["fmu", "export", "controller", str(EXPERIMENTS / "contact-approach.yaml"),
+                                   "-o", str(tmp_path / "c.fmu")])
+    assert res.exit_code == 2 and "error: simulation.initial.gap" in res.output
+    assert not any(tmp_path.iterdir())

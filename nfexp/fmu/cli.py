@@ -79,6 +79,9 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
     exp = _load(file, set_)
     if model != "controller":
         _refuse_real_contact(exp, "the plant FMU")
+    elif exp.simulation.initial.gap > 0:
+        raise _err(f"simulation.initial.gap: {exp.simulation.initial.gap:g}: the controller FMU has no approach phase "
+                   f"yet (its C mirror is not written); use nfexp run")
     try:
         compiler()
         if model == "system":
