@@ -102,6 +102,9 @@ _Q = [
     Var("h", "m^2", "constraint residual h(q) (drift)"),
     Var("phi", "rad", "tip polar angle"),
     Var("F_tip", "N", "tip normal force 2 R lam"),
+    Var("penetration", "m", "penetration of the tip into the surface, R - r (r: the tip's distance from the base; rigid contact: the drift)"),
+    Var("contact", "", "1 while the surface pushes (lam > 0), else 0"),
+    Var("phase", "", "the controller's phase: 0 approach, 1 contact, 2 lost (detected from the measured force)"),
     Var("u1", "N m", "applied generalised force 1 = uc1 + upd1 - uf1 - ur1 (eq. 3.5)"),
     Var("u2", "N m", "applied generalised force 2"),
     Var("tau_d1", "N m", "disturbance torque on q1"),
@@ -156,6 +159,8 @@ FORCE_PROFILES = Codes("ForceProfile", ("constant", "quintic_ramp", "step", "sin
 COMPENSATORS = Codes("Compensator", ("none", "exact", "neuro_fuzzy"))
 CONSTRAINTS = Codes("Constraint", ("circle",))
 ELBOWS = Codes("Elbow", ("down", "up"))
+CONTACTS = Codes("Contact", ("rigid", "compliant"))
+CONTACT_LAWS = Codes("ContactLaw", ("linear", "hunt_crossley"))
 TARGETS = Codes("Target", ("g1", "g2", "g3", "g4", "g5", "g6"))
 DISTURBANCE_KINDS = Codes("DisturbanceKind", ("torque_step", "torque_sine", "torque_noise", "force_noise"))
 DISTURBANCE_TARGETS = Codes("DisturbanceTarget", ("joint1", "joint2", "force_sensor"))
@@ -233,6 +238,20 @@ CONTROLLER_PARAMS = Layout("ControllerParam", [
     _p("compensator", "", "0 none, 1 exact (nominal model, eq. 3.4), 2 neuro-fuzzy (eq. 4.6)",
        "controller.compensator.type", codes=COMPENSATORS),
     _p("constraint", "", "constraint surface: 0 circle", "constraint.type", codes=CONSTRAINTS),
+    # the approach phase (nfexp.sim.loops; the C controller has none yet)
+    _p("approach", "", "1: start in the approach phase (simulation.initial.gap > 0), 0: in contact"),
+    _p("approach_speed", "m/s", "approach speed", "controller.approach.speed"),
+    _p("approach_K", "N/m", "radial position gain of the approach law", "controller.approach.stiffness"),
+    _p("approach_D", "N s/m", "radial velocity gain of the approach law", "controller.approach.damping"),
+    _p("contact_threshold", "N/m", "contact detection threshold on the measured lam", "controller.approach.threshold"),
+    _p("contact_debounce", "s", "contact detection debounce time", "controller.approach.debounce"),
+    _p("blend", "s", "bumpless transfer time constant", "controller.approach.blend"),
+    # the approach phase's own state (set and kept by the loops, reset at t = 0)
+    _p("ap_phase", "", "phase now: 0 approach, 1 contact, 2 lost", causality="local"),
+    _p("ap_timer", "s", "how long the detection has seen the pending change", causality="local"),
+    _p("ap_ell", "N/m", "force-term offset at the transfer (approach law minus hybrid law)", causality="local"),
+    _p("ap_t_contact", "s", "time contact was detected", causality="local"),
+    _p("ap_r0", "m", "the tip's distance from the base at t = 0 (the controller's geometry)", causality="local"),
 ])
 PC = CONTROLLER_PARAMS.index
 
@@ -293,6 +312,21 @@ PLANT_PARAMS = Layout("PlantParam", [
     _p("sin_delta", "", "sin(delta)", causality="calculatedParameter"),
     _p("cos_delta", "", "cos(delta) = hc", causality="calculatedParameter"),
     _p("theta_offset", "rad", "q1 - phi on the constraint", causality="calculatedParameter"),
+    # real contact (docs/model.md, "Compliant contact and friction"); the C plant does not read them yet
+    _p("contact", "", "0 rigid (KKT, the paper's), 1 compliant (unconstrained arm, normal force from the penetration)",
+       "constraint.contact", codes=CONTACTS),
+    _p("contact_law", "", "compliant normal force: 0 linear spring-damper, 1 Hunt-Crossley",
+       "constraint.compliant.law", codes=CONTACT_LAWS),
+    _p("stiffness", "N/m", "contact stiffness k (Hunt-Crossley: N/m^n)", "constraint.compliant.stiffness"),
+    _p("damping", "N s/m", "linear law: contact damping c", "constraint.compliant.damping"),
+    _p("dissipation", "s/m", "Hunt-Crossley dissipation alpha", "constraint.compliant.dissipation"),
+    _p("exponent", "", "Hunt-Crossley exponent n", "constraint.compliant.exponent"),
+    _p("contact_substeps", "", "RK4 sub-steps per simulation.dt (stiff contact)", "constraint.compliant.substeps"),
+    _p("mu", "", "Coulomb friction coefficient along the surface", "constraint.friction.mu"),
+    _p("viscous", "N s/m", "viscous friction along the surface (in contact)", "constraint.friction.viscous"),
+    _p("v_stick", "m/s", "sliding speed of the tanh regularisation of Coulomb friction", "constraint.friction.v_stick"),
+    _p("sensor_bandwidth", "Hz", "force sensor: first-order low-pass bandwidth (0: ideal; sampled loop only)",
+       "constraint.sensor_bandwidth"),
 ])
 PP = PLANT_PARAMS.index
 
@@ -339,6 +373,7 @@ SAMPLED_CARRY = Layout("SampledCarry", [
     Var("u1", "N m", "control held since the last tick"),
     Var("u2", "N m", "control held since the last tick"),
     Var("lam_meas", "N/m", "force measured at the last tick"),
+    Var("lam_sensor", "N/m", "the force sensor's low-pass output now (constraint.sensor_bandwidth > 0)"),
 ])
 SC = SAMPLED_CARRY.index
 
@@ -346,7 +381,7 @@ SC = SAMPLED_CARRY.index
 
 SIGNAL_TABLE = Layout("SignalColumn", [QUANTITIES[n] for n in (
     "t q1 q2 dq1 dq2 ddq1 ddq2 theta dtheta theta_d dtheta_d ddtheta_d e de s v dv lam lam_meas lam_d "
-    "lam_err u1 u2 uc1 uc2 upd1 upd2 uf1 uf2 ur1 ur2 tau_d1 tau_d2 x y h W_norm phi phi_d F_tip E1 E2"
+    "lam_err u1 u2 uc1 uc2 upd1 upd2 uf1 uf2 ur1 ur2 tau_d1 tau_d2 x y h W_norm phi phi_d F_tip E1 E2 penetration contact phase"
 ).split()])
 SG = SIGNAL_TABLE.index
 SG_N = len(SIGNAL_TABLE)

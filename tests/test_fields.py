@@ -48,6 +48,8 @@ disturbances:
 
 #: field -> (base: experiment name or YAML text, extra sets for the base, the change)
 H = "headline"
+#: a compliant contact pressed from the start (the ramped force lets the arm fall off the surface)
+CC = ["constraint.contact=compliant", "reference.force.profile=constant", "constraint.compliant.damping=50"]
 EXACT = "controller.compensator.type=exact"
 F = {
     "name": (H, [], "name=other"),
@@ -68,6 +70,21 @@ F = {
     "plant.payload": (H, [], "plant.payload=0.3"),
     "constraint.radius": (H, [], "constraint.radius=0.55"),
     "constraint.elbow": (H, [], "constraint.elbow=up"),
+    "constraint.contact": (H, [], "constraint.contact=compliant"),
+    **{f"constraint.compliant.{k}": (H, CC + pre, f"constraint.compliant.{k}={v}") for k, pre, v in
+       (("law", [], "hunt_crossley"), ("stiffness", [], "3e4"), ("damping", [], "20"),
+        ("dissipation", ["constraint.compliant.law=hunt_crossley", "constraint.compliant.stiffness=3e6"], "5"),
+        ("exponent", ["constraint.compliant.law=hunt_crossley", "constraint.compliant.stiffness=3e6",
+                      "constraint.compliant.dissipation=5"], "1.2"),
+        ("substeps", ["constraint.compliant.stiffness=1e6"], "3"))},
+    **{f"controller.approach.{k}": (H, CC + ["simulation.initial.gap=0.002"], f"controller.approach.{k}={v}")
+       for k, v in (("speed", 0.03), ("stiffness", 3000), ("damping", 30), ("threshold", 6), ("debounce", 0.01),
+                    ("blend", 0.1))},
+    "constraint.sensor_bandwidth": (H, ["simulation.controller=sampled"], "constraint.sensor_bandwidth=100"),
+    "constraint.friction.mu": (H, ["simulation.initial.dtheta=0.3"], "constraint.friction.mu=0.2"),
+    "constraint.friction.viscous": (H, ["simulation.initial.dtheta=0.3"], "constraint.friction.viscous=1"),
+    "constraint.friction.v_stick": (H, ["simulation.initial.dtheta=0.3", "constraint.friction.mu=0.2"],
+                                    "constraint.friction.v_stick=0.05"),
     "reference.path.start_deg": (H, [], "reference.path.start_deg=40"),
     "reference.path.end_deg": (H, [], "reference.path.end_deg=100"),
     "reference.path.start_rad": (H, ["reference.path.start_deg=null", "reference.path.start_rad=0.5"],
@@ -151,6 +168,7 @@ F = {
     "simulation.initial.theta_error": (H, [], "simulation.initial.theta_error=0.02"),
     "simulation.initial.dtheta": (H, [], "simulation.initial.dtheta=0.1"),
     "simulation.initial.constraint_offset": (H, [], "simulation.initial.constraint_offset=0.02"),
+    "simulation.initial.gap": (H, CC, "simulation.initial.gap=0.002"),
     "simulation.limits.speed": (H, [], "simulation.limits.speed=0.5"),
     "simulation.limits.force": (H, [], "simulation.limits.force=5"),
     "simulation.limits.control": (H, [], "simulation.limits.control=2"),

@@ -14,7 +14,7 @@ from typing import Annotated, Any, Literal, Optional, Union
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from ..layout import (COMPENSATORS, CONSTRAINTS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ELBOWS, FORCE_PROFILES,
+from ..layout import (COMPENSATORS, CONSTRAINTS, CONTACT_LAWS, CONTACTS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ELBOWS, FORCE_PROFILES,
                       PATH_MOTIONS, PATH_PROFILES, PLANT_INPUTS, PLANT_OUTPUTS,
                       SIGNALS, TARGETS)
 from .errors import PathError, PathErrors
@@ -200,6 +200,29 @@ def with_payload(a, mass: float, l1: float, l2: float, g: float) -> list[float]:
 # ----------------------------------------------------------------------------- constraint
 
 
+class CompliantContact(Strict):
+    """The surface as a compliant, one-sided contact (``contact: compliant``): the normal force is a
+    function of the penetration delta = R - |tip| and its rate, never negative (docs/model.md)."""
+
+    law: Literal[CONTACT_LAWS.names] = F("linear", description="linear: F = max(0, k delta + c delta'); "
+                                          "hunt_crossley: F = max(0, k delta^n (1 + 3/2 alpha delta'))")
+    stiffness: float = F(1e5, "N/m", gt=0, description="contact stiffness k (Hunt-Crossley: in N/m^n)")
+    damping: float = F(0.0, "N s/m", ge=0, description="linear law: contact damping c")
+    dissipation: float = F(0.0, "s/m", ge=0, description="Hunt-Crossley dissipation alpha")
+    exponent: float = F(1.5, "", ge=1, le=3, description="Hunt-Crossley exponent n (1.5: Hertz)")
+    substeps: int = F(1, "", ge=1, le=1000, description="RK4 sub-steps per simulation.dt (a stiff contact needs "
+                      "sqrt(k / m) dt / substeps below about 1; docs/model.md)")
+
+
+class Friction(Strict):
+    """Friction along the surface, opposing the tip's sliding velocity v_t: F_t = -(mu F_n tanh(v_t / v_stick)
+    + viscous v_t) while in contact.  A disturbance the controller is not told of."""
+
+    mu: float = F(0.0, "", ge=0, le=10, description="Coulomb coefficient (0: none)")
+    viscous: float = F(0.0, "N s/m", ge=0, description="viscous coefficient, acting while in contact")
+    v_stick: float = F(1e-3, "m/s", gt=0, description="regularisation speed of the Coulomb part (stick-slip width)")
+
+
 class CircleConstraint(Strict):
     """The tip held on a circle of radius R centred at the base (eqs. 2.2-2.3).
 
@@ -211,6 +234,13 @@ class CircleConstraint(Strict):
     radius: float = F(0.5, "m", gt=0, description="R; must satisfy |l1 - l2| < R < l1 + l2")
     elbow: Literal[ELBOWS.names] = F(
         "down", description="branch: down gives q1 - q2 = +acos(hc) as in eq. 2.7, up the other sign")
+    contact: Literal[CONTACTS.names] = F("rigid", description="rigid: the paper's two-sided holonomic constraint "
+                                         "(KKT); compliant: a one-sided elastic surface (constraint.compliant)")
+    compliant: CompliantContact = F(default_factory=CompliantContact, description="the compliant contact's law")
+    friction: Friction = F(default_factory=Friction, description="friction along the surface (both contacts)")
+    sensor_bandwidth: float = F(0.0, "Hz", ge=0, description="force sensor: a first-order low-pass of this bandwidth "
+                                "before the sensor noise (0: ideal); simulation.controller: sampled only, below the "
+                                "controller's Nyquist frequency")
 
 
 Constraint = CircleConstraint
@@ -378,6 +408,21 @@ class Robust(Strict):
     eps: float = F(0.01, "rad/s", gt=0, description="boundary layer of the normalisation")
 
 
+class Approach(Strict):
+    """The approach phase of a run that starts off the surface (simulation.initial.gap > 0): radial
+    position control towards the surface at a set speed until contact is detected from the measured
+    force, then the hybrid law with a bumpless transfer (docs/model.md)."""
+
+    speed: float = F(0.02, "m/s", gt=0, le=1, description="approach speed of the tip towards the surface")
+    stiffness: float = F(2000.0, "N/m", gt=0, description="radial position gain of the approach law")
+    damping: float = F(60.0, "N s/m", ge=0, description="radial velocity gain of the approach law")
+    threshold: float = F(1.0, "N/m", gt=0, description="contact is detected when the measured lam stays at or above "
+                         "this for the debounce time (and lost when it stays below)")
+    debounce: float = F(0.003, "s", ge=0, description="debounce time of the contact detection")
+    blend: float = F(0.05, "s", gt=0, description="time constant of the bumpless transfer: the approach law's force "
+                     "term decays into the hybrid law's as exp(-(t - t_contact) / blend)")
+
+
 class NominalModel(Strict):
     """What the controller believes the arm is: its own physical data and geometry.
 
@@ -459,6 +504,7 @@ class Controller(Strict):
     compensator: Compensator = F(default_factory=Compensator, description="the compensatory control u_C = f_hat")
     adaptation: Adaptation = F(default_factory=Adaptation, description="online learning of the rule base")
     robust: Robust = F(default_factory=Robust, description="robust term")
+    approach: Approach = F(default_factory=Approach, description="the approach phase (simulation.initial.gap > 0)")
 
 
 # ----------------------------------------------------------------------------- disturbances
@@ -546,6 +592,8 @@ class Initial(Strict):
     theta_error: float = F(0.0, "rad", description="start this far along the constraint from the reference's start "
                            "(theta(0) - theta_d(0) when the controller's model is the plant's)")
     dtheta: float = F(0.0, "rad/s", description="initial velocity along the constraint")
+    gap: float = F(0.0, "m", ge=0, le=1, description="start this far off the surface (|tip| = R + gap at the "
+                   "reference's start angle, at rest); constraint.contact: compliant only")
     constraint_offset: float = F(0.0, "rad", ge=-0.5, le=0.5, description="start off the constraint: q1 - q2 = delta + "
                                  "this at t = 0, so h(0) != 0; the Baumgarte terms pull the tip back")
 
@@ -695,6 +743,30 @@ class Experiment(Strict):
                                                                      f"would be simulated)"))
         elif abs(n - round(n)) > 1e-6 * max(1.0, n):
             errs.append(PathError(("simulation", "t_end"), s.t_end, f"must be a whole number of steps dt = {s.dt:g} s"))
+        gap = s.initial.gap
+        if gap > 0:
+            if c.contact != "compliant":
+                errs.append(PathError(("simulation", "initial", "gap"), gap, "a rigid contact cannot start off the "
+                                      "surface: use constraint.contact: compliant", (("constraint", "contact"),)))
+            elif s.integrator != "rk4":
+                errs.append(PathError(("simulation", "initial", "gap"), gap, "the approach phase needs "
+                                      "simulation.integrator: rk4 (its contact detection acts between steps)",
+                                      (("simulation", "integrator"),)))
+            elif not c.radius + gap < p.l1 + p.l2:
+                errs.append(PathError(("simulation", "initial", "gap"), gap,
+                                      f"beyond reach: R + gap = {c.radius + gap:g} m must be below l1 + l2 = "
+                                      f"{p.l1 + p.l2:g} m", geo))
+        fb = c.sensor_bandwidth
+        if fb > 0:
+            if s.controller != "sampled":
+                errs.append(PathError(("constraint", "sensor_bandwidth"), fb, "the force-sensor model needs "
+                                      "simulation.controller: sampled", (("simulation", "controller"),)))
+            else:
+                T = s.controller_dt if s.controller_dt is not None else s.dt
+                if fb >= 0.5 / T:
+                    errs.append(PathError(("constraint", "sensor_bandwidth"), fb,
+                                          f"above the Nyquist frequency of the sampled controller ({0.5 / T:g} Hz at "
+                                          f"controller_dt = {T:g} s)", (("simulation",),)))
         if s.controller_dt is not None:
             if s.controller != "sampled":
                 errs.append(PathError(("simulation", "controller_dt"), s.controller_dt, "only used with controller: sampled"))

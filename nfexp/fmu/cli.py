@@ -30,6 +30,28 @@ def _load(file: str, sets):
     return exp
 
 
+def _refuse_real_contact(exp, what: str) -> None:
+    """The C plant (fmu/plant.c) has the rigid, frictionless contact only: a compliant contact or friction
+    is refused (exit 2, located) until its C mirror exists."""
+    c = exp.constraint
+    probs = []
+    if c.contact != "rigid":
+        probs.append(f"constraint.contact: {c.contact!r}: {what} has the rigid contact only (the compliant "
+                     f"model's C mirror is not written yet); use nfexp run")
+    for f in ("mu", "viscous"):
+        v = getattr(c.friction, f)
+        if v != 0.0:
+            probs.append(f"constraint.friction.{f}: {v:g}: {what} has no friction yet (its C mirror is not "
+                         f"written yet); use nfexp run")
+    if c.sensor_bandwidth > 0:
+        probs.append(f"constraint.sensor_bandwidth: {c.sensor_bandwidth:g}: {what} has no force-sensor model yet; "
+                     f"use nfexp run")
+    if probs:
+        for p in probs:
+            typer.echo(f"error: {p}", err=True)
+        raise typer.Exit(2)
+
+
 def _fmi(v: int) -> int:
     if v not in (2, 3):
         raise _err(f"--fmi {v}: use 2 or 3")
@@ -67,6 +89,11 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
             typer.echo(f"error: {p}", err=True)
         raise typer.Exit(2)
     exp = _load(file, set_)
+    if model != "controller":
+        _refuse_real_contact(exp, "the plant FMU")
+    elif exp.simulation.initial.gap > 0:
+        raise _err(f"simulation.initial.gap: {exp.simulation.initial.gap:g}: the controller FMU has no approach phase "
+                   f"yet (its C mirror is not written); use nfexp run")
     if dry_run:
         typer.echo(f"ok: {file} ({exp.name}): would write {out} ({model}, FMI {fmi})")
         raise typer.Exit(0)
@@ -111,6 +138,7 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
     if fmi is not None:
         _fmi(fmi)
     exp = _load(file, set_)
+    _refuse_real_contact(exp, "nfexp cosim")
     for w in force_loop_warnings(exp, cosim=True):
         frontdoor.warn(w)
     try:
