@@ -23,9 +23,11 @@ SHORT = ["simulation.t_end=0.6", "reference.path.duration=1.0", "reference.force
 
 @pytest.fixture(autouse=True, scope="session")
 def _rerun_home(tmp_path_factory):
-    """The rerun viewer writes analytics settings under XDG_* / HOME: keep them in a temp folder."""
+    """The rerun viewer writes analytics settings under XDG_CONFIG_HOME / XDG_DATA_HOME: keep them in a
+    temp folder.  XDG_CACHE_HOME stays: zig keeps its compiled MinGW and macOS C runtimes there (a
+    fresh cache costs minutes on the first Windows build of every FMU export a test makes)."""
     home = tmp_path_factory.mktemp("xdg")
-    old = {k: os.environ.get(k) for k in ("XDG_CONFIG_HOME", "XDG_DATA_HOME", "XDG_CACHE_HOME")}
+    old = {k: os.environ.get(k) for k in ("XDG_CONFIG_HOME", "XDG_DATA_HOME")}
     for k in old:
         os.environ[k] = str(home / k.lower())
     yield
