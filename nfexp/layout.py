@@ -132,7 +132,7 @@ _Q = [
     Var("ur2", "N m", "robust term sigma, 2 (subtracted)"),
     Var("E1", "rad/s", "learning signal, component 1 (L s, or force-augmented)"),
     Var("E2", "rad/s", "learning signal, component 2"),
-    Var("W_norm", "N m", "norm of all conclusions W"),
+    Var("W_norm", "N m", "norm of all conclusions W (rbf: of its weights; regressor: ||a_hat||, mixed units)"),
     Var("J1", "m^2/rad", "the controller's constraint Jacobian dh/dq1 (its nominal geometry, eq. 2.4)"),
     Var("J2", "m^2/rad", "the controller's constraint Jacobian dh/dq2"),
 ]
@@ -153,7 +153,7 @@ def _pick(names, causality: str = "local", **described) -> list[Var]:
 PATH_PROFILES = Codes("PathProfile", ("quintic", "trapezoidal", "cycloidal"))
 PATH_MOTIONS = Codes("PathMotion", ("point_to_point", "periodic"))
 FORCE_PROFILES = Codes("ForceProfile", ("constant", "quintic_ramp", "step", "sine"))
-COMPENSATORS = Codes("Compensator", ("none", "exact", "neuro_fuzzy"))
+COMPENSATORS = Codes("Compensator", ("none", "exact", "neuro_fuzzy", "regressor", "rbf"))
 CONSTRAINTS = Codes("Constraint", ("circle",))
 ELBOWS = Codes("Elbow", ("down", "up"))
 TARGETS = Codes("Target", ("g1", "g2", "g3", "g4", "g5", "g6"))
@@ -175,7 +175,8 @@ CONTROLLER_OUTPUTS = Layout("ControllerOutput", list(TRACKING) + _pick(
     "phi_d lam_d lam_tilde u1 u2 uc1 uc2 upd1 upd2 uf1 uf2 ur1 ur2 E1 E2 W_norm J1 J2", "output"))
 CO = CONTROLLER_OUTPUTS.index
 CO_N = len(CONTROLLER_OUTPUTS)
-GHAT_DOC = ("N m", "output of neuro-fuzzy subsystem k (k = 1..n_sub; exact compensator: its g_k)")
+GHAT_DOC = ("N m", "output of neuro-fuzzy subsystem k (k = 1..n_sub; exact compensator: its g_k; rbf: its network; "
+            "regressor: the g_k term group of Y a_hat)")
 
 
 def _p(name, unit, description, source="", causality="parameter", codes=None):
@@ -230,8 +231,19 @@ CONTROLLER_PARAMS = Layout("ControllerParam", [
     _p("rise_time", "s", "quintic ramp rise time", "reference.force.rise_time"),
     _p("force_amplitude", "N/m", "sine amplitude, in lambda units"),
     _p("force_frequency", "Hz", "sine frequency", "reference.force.frequency"),
-    _p("compensator", "", "0 none, 1 exact (nominal model, eq. 3.4), 2 neuro-fuzzy (eq. 4.6)",
+    _p("compensator", "", "0 none, 1 exact (nominal model, eq. 3.4), 2 neuro-fuzzy (eq. 4.6), 3 regressor "
+       "(Slotine-Li, f_hat = Y a_hat), 4 rbf (Gaussian RBF network, fixed centres and widths)",
        "controller.compensator.type", codes=COMPENSATORS),
+    _p("normalise", "", "rbf: 1 normalises each subsystem's basis phi_j / sum phi (fuzzy basis functions), 0 not",
+       "controller.compensator.normalise"),
+    _p("sigma_a", "", "regressor: sigma-modification gain (leak of a_hat towards the nominal a)",
+       "controller.regressor.sigma"),
+    *[_p(f"a_lo{i + 1}", _A_UNITS[i], f"regressor: lower bound of a_hat{i + 1} (projection; -DBL_MAX = none)")
+      for i in range(7)],
+    *[_p(f"a_hi{i + 1}", _A_UNITS[i], f"regressor: upper bound of a_hat{i + 1} (projection; DBL_MAX = none)")
+      for i in range(7)],
+    *[_p(f"Gamma{i + 1}{j + 1}", "", f"regressor: adaptation gain matrix Gamma, row {i + 1}, column {j + 1} (SI units of "
+         f"a{i + 1} a{j + 1} per N m rad/s s)") for i in range(7) for j in range(7)],
     _p("constraint", "", "constraint surface: 0 circle", "constraint.type", codes=CONSTRAINTS),
 ])
 PC = CONTROLLER_PARAMS.index
@@ -251,7 +263,7 @@ NF = SUBSYSTEM_TABLE.index
 #: the controller's state z: five blocks of NR values each (struct of arrays, so the per-rule loops
 #: vectorise): conclusion w_j, centres c_j1, c_j2 and widths r_j1, r_j2 of rule j (eqs. 4.2-4.5)
 RULE_STATE = Layout("RuleStateBlock", [
-    Var("W", "N m", "conclusion w_j of rule j (eq. 4.2)", "state"),
+    Var("W", "N m", "conclusion w_j of rule j (eq. 4.2); rbf: weight j; regressor: slots 1..7 hold a_hat1..7", "state"),
     Var("c1", "input 1 unit", "centre c_j1 of rule j's MF on input 1 (eq. 4.4)", "state"),
     Var("c2", "input 2 unit", "centre c_j2 on input 2", "state"),
     Var("r1", "1/input 1 unit", "width r_j1 of rule j's MF on input 1 (eq. 4.4)", "state"),

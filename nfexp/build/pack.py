@@ -102,8 +102,25 @@ def controller_params(exp: Experiment) -> np.ndarray:
     to_lam = 1.0 / (2.0 * exp.constraint.radius) if fo.unit == "N" else 1.0
     P[PC.lam_d_value] = fo.value * to_lam
     P[PC.force_amplitude] = fo.amplitude * to_lam
+    rg = exp.controller.regressor
+    P[PC.Gamma11:PC.Gamma77 + 1] = np.asarray(rg.gamma_matrix(), dtype=float).ravel()
+    big = np.finfo(float).max
+    for i in range(7):
+        lo, hi = rg.bounds.get(f"a{i + 1}", (-big, big))
+        P[PC.a_lo1 + i], P[PC.a_hi1 + i] = lo, hi
+    P[PC.normalise] = float(exp.controller.compensator.normalise)
     controller_calculated_parameters(P)
     return P
+
+
+def initial_estimate(exp: Experiment, P: np.ndarray) -> np.ndarray:
+    """a_hat(0) of the regressor law: zeros, the nominal a1..a7 (P) or as given."""
+    ini = exp.controller.regressor.initial
+    if ini == "zeros":
+        return np.zeros(7)
+    if ini == "nominal":
+        return P[PC.a1:PC.a7 + 1].copy()
+    return np.array(ini, dtype=float)
 
 
 def controller_structure(exp: Experiment) -> np.ndarray:
@@ -127,8 +144,11 @@ def pack_controller(exp: Experiment) -> ControllerBlocks:
     P = controller_params(exp)
     NF = controller_structure(exp)
     W0, C0, R0 = initial_rule_base(exp, NF, P)
-    if exp.controller.compensator.type != "neuro_fuzzy":
+    comp = exp.controller.compensator.type
+    if comp not in ("neuro_fuzzy", "rbf"):
         W0[:] = 0.0
+    if comp == "regressor":
+        W0[:7] = initial_estimate(exp, P)
     return ControllerBlocks(P, NF, np.concatenate([W0, C0[:, 0], C0[:, 1], R0[:, 0], R0[:, 1]]))
 
 

@@ -350,7 +350,11 @@ class FitOptions(Strict):
 
 class Compensator(Strict):
     type: Literal[COMPENSATORS.names] = F(
-        "neuro_fuzzy", description="none: PD + force control; exact: nominal model f (eq. 3.4, computed torque); neuro_fuzzy: the paper")
+        "neuro_fuzzy", description="none: PD + force control; exact: nominal model f (eq. 3.4, computed torque); neuro_fuzzy: the paper; "
+        "regressor: Slotine-Li adaptive control f_hat = Y a_hat (controller.regressor); rbf: a Gaussian RBF network on the "
+        "subsystems' inputs and grids, centres and widths held, weights adapted")
+    normalise: bool = F(False, description="rbf only: normalise each subsystem's basis, phi_j / sum phi (fuzzy basis "
+                        "functions); false: the plain Gaussian RBF network")
     subsystems: Optional[list[Subsystem]] = F(None, description="rule base; null = the paper's g1..g6 (eq. 3.7), 3 MFs per input")
     initial_weights: Literal["zeros", "fit", "explicit"] = F(
         "zeros", description="zeros; fit: ridge least squares to the nominal g_k (offline pretraining); explicit: each subsystem's weights")
@@ -368,6 +372,75 @@ class Adaptation(Strict):
     weights: bool = F(True, description="adapt the conclusions W")
     centres: bool = F(True, description="adapt the centres c")
     widths: bool = F(True, description="adapt the widths r")
+
+
+class RegressorLaw(Strict):
+    """Slotine-Li adaptive control (compensator type regressor): f_hat = Y a_hat, a_hat' = Gamma [Y^T E - sigma (a_hat - a)]."""
+
+    _KEEP_ITEMS: typing.ClassVar[tuple] = ("Gamma", "initial")
+    Gamma: Union[float, list[float], list[list[float]]] = F(
+        1.0, "SI (a_i a_j per N m rad)", description="adaptation gain: a number (Gamma = that times the identity), 7 values "
+        "(diagonal) or a 7x7 symmetric matrix; must be positive definite")
+    initial: Union[Literal["zeros", "nominal"], list[float]] = F(
+        "zeros", "SI (of a1..a7)", description="initial estimate a_hat(0): zeros, nominal (the controller's model a1..a7) or 7 values")
+    bounds: dict[Literal[_A_NAMES], tuple[float, float]] = F(
+        default_factory=dict, unit="SI (of a_i)", description="[min, max] of a_hat_i kept by projection; a_i left out is unbounded")
+    sigma: float = F(0.0, "1/s", ge=0, description="sigma-modification: leak of a_hat towards the nominal model's a (0 = none)")
+
+    def gamma_matrix(self):
+        """Gamma as a 7x7 nested list (or a string saying why it cannot be one)."""
+        G = self.Gamma
+        if isinstance(G, (int, float)):
+            return [[float(G) if i == j else 0.0 for j in range(7)] for i in range(7)]
+        if all(isinstance(x, (int, float)) for x in G):
+            if len(G) != 7:
+                return f"has {len(G)} values: give 7 (the diagonal) or a 7x7 matrix"
+            return [[float(G[i]) if i == j else 0.0 for j in range(7)] for i in range(7)]
+        if len(G) != 7 or any(not isinstance(r, list) or len(r) != 7 for r in G):
+            return "a matrix must be 7x7"
+        return [[float(x) for x in r] for r in G]
+
+    @model_validator(mode="after")
+    def _check(self):
+        errs = []
+        G = self.gamma_matrix()
+        if isinstance(G, str):
+            errs.append(PathError(("Gamma",), self.Gamma, G))
+        else:
+            asym = max(abs(G[i][j] - G[j][i]) for i in range(7) for j in range(7))
+            if asym > 1e-12 * max(1.0, max(abs(x) for r in G for x in r)):
+                errs.append(PathError(("Gamma",), self.Gamma, "must be symmetric"))
+            elif not _positive_definite(G):
+                errs.append(PathError(("Gamma",), self.Gamma, "must be positive definite"))
+        if isinstance(self.initial, list) and len(self.initial) != 7:
+            errs.append(PathError(("initial",), self.initial, f"has {len(self.initial)} values: give a1..a7"))
+        for name, (lo, hi) in self.bounds.items():
+            if lo > hi:
+                errs.append(PathError(("bounds", name), [lo, hi], f"min {lo:g} > max {hi:g}"))
+            elif self.initial == "zeros" and not lo <= 0.0 <= hi:
+                errs.append(PathError(("initial",), "zeros", f"{name} = 0 is outside its bounds [{lo:g}, {hi:g}]"))
+            elif isinstance(self.initial, list) and len(self.initial) == 7 and not lo <= self.initial[int(name[1]) - 1] <= hi:
+                errs.append(PathError(("initial",), self.initial, f"{name} = {self.initial[int(name[1]) - 1]:g} is outside "
+                                      f"its bounds [{lo:g}, {hi:g}]"))
+        if errs:
+            raise PathErrors(errs)
+        return self
+
+
+def _positive_definite(G) -> bool:
+    """Cholesky without numpy (the schema imports no heavy module): True when every pivot is > 0."""
+    n = len(G)
+    L = [[0.0] * n for _ in range(n)]
+    for i in range(n):
+        for j in range(i + 1):
+            acc = G[i][j] - sum(L[i][k] * L[j][k] for k in range(j))
+            if i == j:
+                if not acc > 0:
+                    return False
+                L[i][i] = math.sqrt(acc)
+            else:
+                L[i][j] = acc / L[j][j]
+    return True
 
 
 class Robust(Strict):
@@ -458,6 +531,8 @@ class Controller(Strict):
     gains: Gains = F(default_factory=Gains, description="K_D, Lambda, K_F")
     compensator: Compensator = F(default_factory=Compensator, description="the compensatory control u_C = f_hat")
     adaptation: Adaptation = F(default_factory=Adaptation, description="online learning of the rule base")
+    regressor: RegressorLaw = F(default_factory=RegressorLaw, description="the regressor law's gain, initial estimate, "
+                                "bounds (compensator type regressor)")
     robust: Robust = F(default_factory=Robust, description="robust term")
 
 
@@ -723,8 +798,18 @@ class Experiment(Strict):
         elif comp.initial_weights == "explicit":
             errs.append(PathError(("controller", "compensator", "initial_weights"), "explicit",
                                   "needs subsystems with weights", cc))
+        if comp.type == "regressor" and comp.subsystems is not None and \
+                sum(b.inputs[0].n * b.inputs[1].n for b in comp.subsystems) < 7:
+            errs.append(PathError(("controller", "compensator", "subsystems"), None,
+                                  "the regressor law keeps a_hat1..a7 in the rule base's W block: give at least 7 rules", cc))
+        if comp.normalise and comp.type != "rbf":
+            errs.append(PathError(("controller", "compensator", "normalise"), True, "only used with type: rbf", cc))
+        if comp.normalise and comp.type == "rbf" and comp.initial_weights == "fit":
+            errs.append(PathError(("controller", "compensator", "initial_weights"), "fit",
+                                  "not with normalise: true (the fit is the unnormalised basis's)", cc))
         g = self.controller.gains
-        if comp.type == "neuro_fuzzy" and self.controller.adaptation.force_gain > 0 and not sum(g.K_D) > 0:
+        if comp.type in ("neuro_fuzzy", "regressor", "rbf") and self.controller.adaptation.force_gain > 0 \
+                and not sum(g.K_D) > 0:
             errs.append(PathError(("controller", "gains", "K_D"), list(g.K_D),
                                   "the force-augmented law (adaptation.force_gain > 0) divides by the mean K_D: "
                                   "give K_D > 0", (("controller",),)))

@@ -40,3 +40,19 @@ def g_functions(a, sin_d, cos_d, delta, theta, dtheta, v, dv):
             (a[1] * cos_d + a[2]) * dv,
             -a[1] * sin_d * dtheta * v,
             a[4] * dtheta + a[6] * math.cos(theta - delta))
+
+
+@jit
+def regressor(q1, q2, dq1, dq2, dqr1, dqr2, ddqr1, ddqr2):
+    """Slotine and Li's regressor Y(q, q', q'_r, q''_r) of eq. 2.5: M q''_r + C(q, q') q'_r + F(q') + G(q) = Y a.
+
+    With c21 = cos(q2 - q1), s21 = sin(q2 - q1) and the factorisation C(q, q') = [[0, -a2 s21 dq2],
+    [a2 s21 dq1, 0]] of C q' (:func:`dynamics_terms`), the rows over a1..a7 are
+    Y1 = [q''_r1, c21 q''_r2 - s21 dq2 q'_r2, 0, dq1, 0, cos q1, 0],
+    Y2 = [0, c21 q''_r1 + s21 dq1 q'_r1, q''_r2, 0, dq2, 0, cos q2]; returned as (Y1, Y2).
+    """
+    c21 = math.cos(q2 - q1)
+    s21 = math.sin(q2 - q1)
+    Y1 = (ddqr1, c21 * ddqr2 - s21 * dq2 * dqr2, 0.0, dq1, 0.0, math.cos(q1), 0.0)
+    Y2 = (0.0, c21 * ddqr1 + s21 * dq1 * dqr1, ddqr2, 0.0, dq2, 0.0, math.cos(q2))
+    return Y1, Y2

@@ -28,7 +28,7 @@ import math
 
 from ..jit import jit
 from ..layout import CO, CO_N, COMPENSATORS, NF as NFC, PC, RS, RW, TRACKING
-from .arm import g_functions
+from .arm import g_functions, regressor
 from .fuzzy import premises
 from .geometry import circle, elbow_geometry
 from .reference import force_ref, path_ref
@@ -69,7 +69,9 @@ def compensator(z, P, NF, Rw, y):
     """f_hat = [f_nf1, f_nf2] (eq. 4.6); writes each subsystem's ghat_k to y[CO_N + k].
 
     P[PC.compensator]: none (f_hat = 0), exact (the nominal f of eq. 3.4, split as g1..g6),
-    neuro_fuzzy (each subsystem's W^T Phi on its two input signals, eq. 4.2).
+    neuro_fuzzy (each subsystem's W^T Phi on its two input signals, eq. 4.2), rbf (the same
+    Gaussian basis, eq. 4.5, normalised per subsystem when P[PC.normalise] = 1).  The regressor law
+    is :func:`regressor_compensator` (it reads q2, dq2 too).
     """
     comp = int(P[PC.compensator])
     n_sub = NF.shape[0]
@@ -93,6 +95,8 @@ def compensator(z, P, NF, Rw, y):
             Rw[RW.x1, j] = x1
             Rw[RW.x2, j] = x2
     premises(z, Rw)
+    if comp == _COMP.rbf and P[PC.normalise] != 0.0:
+        normalise_basis(NF, Rw)
     for k in range(n_sub):
         first = NF[k, NFC.first]
         gk = 0.0
@@ -103,6 +107,51 @@ def compensator(z, P, NF, Rw, y):
             f1 += gk
         else:
             f2 += gk
+    return f1, f2
+
+
+@jit
+def normalise_basis(NF, Rw):
+    """rbf with normalise: phi_j <- phi_j / sum_(rules of its subsystem) phi (fuzzy basis functions).
+
+    A sum below 1e-300 leaves the subsystem's phi as they are (no basis function is active)."""
+    for k in range(NF.shape[0]):
+        first = NF[k, NFC.first]
+        last = first + NF[k, NFC.n1] * NF[k, NFC.n2]
+        acc = 0.0
+        for j in range(first, last):
+            acc += Rw[RW.phi, j]
+        if acc > 1e-300:
+            for j in range(first, last):
+                Rw[RW.phi, j] = Rw[RW.phi, j] / acc
+
+
+@jit
+def regressor_compensator(q1, q2, dq1, dq2, z, P, NF, Rw, y):
+    """Slotine-Li: f_hat = Y(q, q', q'_r, q''_r) a_hat with q'_r = L v, q''_r = L dv (eqs. 2.5, 3.1).
+
+    a_hat is z[0:7] (the first seven slots of the W block); Y's rows go to the workspace,
+    Rw[x1, i] = Y_1i and Rw[x2, i] = Y_2i (i = 0..6), for :func:`controller_derivative`.  ghat_k is
+    the term group of Y a_hat that g_k (eq. 3.7) is on the constraint: g1 = a1 q''_r1 + a2 c21 q''_r2,
+    g2 = -a2 s21 dq2 q'_r2, g3 = a4 dq1 + a6 cos q1, g4 = a2 c21 q''_r1 + a3 q''_r2, g5 = a2 s21 dq1 q'_r1,
+    g6 = a5 dq2 + a7 cos q2.
+    """
+    v = y[_TR.v]
+    dv = y[_TR.dv]
+    Y1, Y2 = regressor(q1, q2, dq1, dq2, v, v, dv, dv)
+    f1 = 0.0
+    f2 = 0.0
+    for i in range(7):
+        Rw[RW.x1, i] = Y1[i]
+        Rw[RW.x2, i] = Y2[i]
+        f1 += Y1[i] * z[i]
+        f2 += Y2[i] * z[i]
+    c21 = math.cos(q2 - q1)
+    s21 = math.sin(q2 - q1)
+    g = (z[0] * dv + z[1] * c21 * dv, -z[1] * s21 * dq2 * v, z[3] * dq1 + z[5] * math.cos(q1),
+         z[1] * c21 * dv + z[2] * dv, z[1] * s21 * dq1 * v, z[4] * dq2 + z[6] * math.cos(q2))
+    for k in range(NF.shape[0]):
+        y[CO_N + k] = g[NF[k, NFC.target]]
     return f1, f2
 
 
@@ -122,7 +171,10 @@ def controller_motion(t, q1, q2, dq1, dq2, z, P, NF, Rw, y):
     _, J1, J2, _ = circle(q1, q2, dq1, dq2, P[PC.l1], P[PC.l2], P[PC.R])
     y[CO.J1] = J1
     y[CO.J2] = J2
-    f1, f2 = compensator(z, P, NF, Rw, y)
+    if int(P[PC.compensator]) == _COMP.regressor:
+        f1, f2 = regressor_compensator(q1, q2, dq1, dq2, z, P, NF, Rw, y)
+    else:
+        f1, f2 = compensator(z, P, NF, Rw, y)
     y[CO.uc1] = f1
     y[CO.uc2] = f2
     y[CO.W_norm] = weight_norm(z)
@@ -194,13 +246,19 @@ def controller_derivative(z, P, NF, Rw, y, dz):
     dW_j  = F_W [(phi_j - A_j^T r_j - B_j^T c_j) E - k ||Ls|| w_j]
     dr_ji = F_r [dphi_j/dr_ji w_j E - k ||Ls|| r_ji]
     dc_ji = F_c [dphi_j/dc_ji w_j E - k ||Ls|| c_ji]
-    Each class can be switched off (adapt_W, adapt_c, adapt_r); with another compensator than the
-    rule base nothing adapts.
+    Each class can be switched off (adapt_W, adapt_c, adapt_r); rbf: :func:`rbf_derivative`;
+    regressor: :func:`regressor_derivative`; with none or exact nothing adapts.
     """
     NR = Rw.shape[1]
-    if int(P[PC.compensator]) != _COMP.neuro_fuzzy:
+    comp = int(P[PC.compensator])
+    if comp != _COMP.neuro_fuzzy and comp != _COMP.rbf:
         for i in range(5 * NR):
             dz[i] = 0.0
+        if comp == _COMP.regressor:
+            regressor_derivative(z, P, Rw, y, dz)
+        return
+    if comp == _COMP.rbf:
+        rbf_derivative(z, P, NF, Rw, y, dz)
         return
     fw = P[PC.F_W] * P[PC.adapt_W]
     fc = P[PC.F_c] * P[PC.adapt_c]
@@ -235,6 +293,47 @@ def controller_derivative(z, P, NF, Rw, y, dz):
         dr2[j] = fr * (A2[j] * w * E[j] - ke * r2[j])
         dc1[j] = fc * (B1[j] * w * E[j] - ke * c1[j])
         dc2[j] = fc * (B2[j] * w * E[j] - ke * c2[j])
+
+
+@jit
+def rbf_derivative(z, P, NF, Rw, y, dz):
+    """The RBF network's weights: dw_j = F_W [phi_j E - k ||Ls|| w_j] (eq. 4.8 with the centres and
+    widths held, so without its linearisation terms; phi_j normalised when P[PC.normalise] = 1);
+    centres and widths do not move (dc = dr = 0)."""
+    NR = Rw.shape[1]
+    fw = P[PC.F_W] * P[PC.adapt_W]
+    ke = P[PC.k] * (SQRT2 * abs(y[CO.s]))
+    for i in range(NR, 5 * NR):
+        dz[i] = 0.0
+    for k in range(NF.shape[0]):
+        Ek = y[CO.E1] if NF[k, NFC.output] == 0 else y[CO.E2]
+        first = NF[k, NFC.first]
+        for j in range(first, first + NF[k, NFC.n1] * NF[k, NFC.n2]):
+            dz[j] = fw * (Rw[RW.phi, j] * Ek - ke * z[j])
+
+
+@jit
+def regressor_derivative(z, P, Rw, y, dz):
+    """Slotine-Li adaptation: d a_hat / dt = Gamma [Y^T E - sigma_a (a_hat - a)], then the projection.
+
+    In this code's sign convention (e = theta_d - theta, so s = -(q' - q'_r) of Slotine and Li) the
+    law a_hat' = -Gamma Y^T (q' - q'_r) reads +Gamma Y^T L s, the sign of eq. 4.8 (dW = F_W Phi L s);
+    E (L s, or force-augmented) takes L s's place.  sigma_a leaks a_hat towards the nominal model's a
+    (P[a1..a7]).  Projection: a component at or beyond its bound [a_lo, a_hi] may only move inwards
+    (its rate is set to 0 otherwise), so a_hat stays inside the bounds it starts in.  Rows go to
+    dz[0:7]; Y is in the workspace (Rw[x1], Rw[x2], from :func:`regressor_compensator`).
+    """
+    E1 = y[CO.E1]
+    E2 = y[CO.E2]
+    sg = P[PC.sigma_a]
+    for i in range(7):
+        acc = 0.0
+        for j in range(7):
+            d = Rw[RW.x1, j] * E1 + Rw[RW.x2, j] * E2 - sg * (z[j] - P[PC.a1 + j])
+            acc += P[PC.Gamma11 + 7 * i + j] * d
+        if (z[i] >= P[PC.a_hi1 + i] and acc > 0.0) or (z[i] <= P[PC.a_lo1 + i] and acc < 0.0):
+            acc = 0.0
+        dz[i] = acc
 
 
 @jit

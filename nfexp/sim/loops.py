@@ -28,7 +28,7 @@ from ..models.controller import (controller_derivative, controller_force, contro
 from ..models.disturbances import disturbance
 from ..models.plant import plant_outputs, plant_rk4_step, plant_segment, plant_solve
 
-_NEURO_FUZZY = COMPENSATORS.code.neuro_fuzzy
+_FIXED = (int(COMPENSATORS.code.none), int(COMPENSATORS.code.exact))
 # DIVERGENCE codes as plain ints (a variable that holds several IntEnum members does not type in numba)
 _OK, _NON_FINITE, _SPEED, _FORCE, _CONTROL, _RULE_BASE = (DIVERGENCE[n] for n in DIVERGENCE.names)
 _CO_SRC = np.array([c for _, c in SIG_FROM_CO], dtype=np.int64)
@@ -168,9 +168,10 @@ def run_continuous(x, n0, n1, n_steps, dt, every, rb_every, LIM, Pc, NF, Pp, SEG
     k2 = X[3, :nx]
     k3 = X[4, :nx]
     k4 = X[5, :nx]
-    # only the rule base evolves besides q, dq; with another compensator integrate q, dq alone
+    # only the rule base (or a_hat) evolves besides q, dq; with none or exact integrate q, dq alone
     # (the constant tail of the stage state is then copied once, here)
-    ni = nx if int(Pc[PC.compensator]) == _NEURO_FUZZY else 4
+    cmp_ = int(Pc[PC.compensator])
+    ni = 4 if (cmp_ == _FIXED[0] or cmp_ == _FIXED[1]) else nx
     for i in range(ni, nx):
         xt[i] = x[i]
     noise_k0 = 2.0 * n0
