@@ -102,6 +102,40 @@ def g_split(a, delta, theta, dtheta, v, dv):
                      (a[1] * c + a[2]) * dv, -a[1] * s * dtheta * v, a[4] * dtheta + a[6] * math.cos(theta - delta)])
 
 
+def regressor_matrix(q, dq, dqr, ddqr) -> np.ndarray:
+    """Y (2, 7) with M(q) ddqr + C(q, dq) dqr + F(dq) + G(q) = Y a, built column by column.
+
+    f is linear in a, so column i is f evaluated with a = e_i (the i-th unit vector), from the
+    matrices themselves: M = [[a1, a2 cos(q1 - q2)], [a2 cos(q1 - q2), a3]],
+    C = a2 sin(q1 - q2) [[0, dq2], [-dq1, 0]] (C dq = the centripetal terms of eq. 2.5),
+    F = [a4 dq1, a5 dq2], G = [a6 cos q1, a7 cos q2].
+    """
+    Y = np.zeros((2, 7))
+    for i in range(7):
+        a = np.zeros(7)
+        a[i] = 1.0
+        c, s = math.cos(q[0] - q[1]), math.sin(q[0] - q[1])
+        M = np.array([[a[0], a[1] * c], [a[1] * c, a[2]]])
+        Cm = a[1] * s * np.array([[0.0, dq[1]], [-dq[0], 0.0]])
+        Fv = np.array([a[3] * dq[0], a[4] * dq[1]])
+        G = np.array([a[5] * math.cos(q[0]), a[6] * math.cos(q[1])])
+        Y[:, i] = M @ np.asarray(ddqr) + Cm @ np.asarray(dqr) + Fv + G
+    return Y
+
+
+def regressor_groups(a_hat, q, dq, v, dv) -> np.ndarray:
+    """The six term groups of Y a_hat that are g1..g6 (eq. 3.7) on the constraint (docs/model.md)."""
+    c, s = math.cos(q[0] - q[1]), math.sin(q[0] - q[1])        # s = sin(q1 - q2) = sin(delta) on the circle
+    a = a_hat
+    return np.array([a[0] * dv + a[1] * c * dv, a[1] * s * dq[1] * v, a[3] * dq[0] + a[5] * math.cos(q[0]),
+                     a[1] * c * dv + a[2] * dv, -a[1] * s * dq[0] * v, a[4] * dq[1] + a[6] * math.cos(q[1])])
+
+
+def gamma_matrix(G) -> np.ndarray:
+    G = np.asarray(G, dtype=float)
+    return G * np.eye(7) if G.ndim == 0 else (np.diag(G) if G.ndim == 1 else G)
+
+
 def outputs(cfg: dict, t: float, q, dq, lam_meas: float, W, C, R) -> dict:
     """Everything the controller outputs at (t, q, dq, lam_meas) with rule base (W, C, R)."""
     ctl = cfg["controller"]
@@ -135,12 +169,19 @@ def outputs(cfg: dict, t: float, q, dq, lam_meas: float, W, C, R) -> dict:
         B[sl] = 2 * R[sl] ** 2 * d * Phi[sl, None]                      # d phi / d c
         A[sl] = -2 * R[sl] * d ** 2 * Phi[sl, None]                     # d phi / d r
         out_of[sl] = sub["output"] - 1
-        if comp == "neuro_fuzzy":
+        if comp == "rbf" and ctl["compensator"].get("normalise") and Phi[sl].sum() > 1e-300:
+            Phi[sl] = Phi[sl] / Phi[sl].sum()                           # normalised RBF (fuzzy basis)
+        if comp in ("neuro_fuzzy", "rbf"):
             ghat[k] = W[sl] @ Phi[sl]                                   # eq. 4.2
         elif comp == "exact":
             ghat[k] = gk[int(sub["target"][1]) - 1]
         first += n
-    if comp == "exact":
+    Y = regressor_matrix(q, dq, [sig["v"]] * 2, [sig["dv"]] * 2)     # q'_r = L v, q''_r = L dv
+    if comp == "regressor":
+        grp = regressor_groups(W[:7], q, dq, sig["v"], sig["dv"])
+        ghat = np.array([grp[int(sb["target"][1]) - 1] for sb in subs])
+        fhat = Y @ W[:7]
+    elif comp == "exact":
         fhat = np.array([gk[:3].sum(), gk[3:].sum()])                  # eq. 3.6 with f itself
     else:
         fhat = np.array([ghat[np.array([sb["output"] == 1 for sb in subs])].sum(),
@@ -156,15 +197,33 @@ def outputs(cfg: dict, t: float, q, dq, lam_meas: float, W, C, R) -> dict:
     gam = ctl["adaptation"]["force_gain"]
     E = Ls - gam * (1 + KF) * J * lam_tilde / KD.mean() if KD.mean() > 0 else Ls
     return dict(u=u, uc=fhat, upd=upd, uf=uf, ur=ur, E=E, W_norm=Wn, ghat=ghat, lam_d=lam_d(cfg, t),
-                lam_tilde=lam_tilde, J=J, phi_d=phi_d, sig=sig, Phi=Phi, A=A, B=B, out_of=out_of)
+                lam_tilde=lam_tilde, J=J, phi_d=phi_d, sig=sig, Phi=Phi, A=A, B=B, out_of=out_of, Y=Y)
 
 
 def derivative(cfg: dict, o: dict, W, C, R):
     """dW, dC, dR of eqs. 4.8-4.9 (E in place of L s, e-modification k ||L s||) at outputs ``o``."""
     ctl = cfg["controller"]
-    if ctl["compensator"]["type"] != "neuro_fuzzy":
-        return np.zeros_like(W), np.zeros_like(C), np.zeros_like(R)
+    comp = ctl["compensator"]["type"]
     ad = ctl["adaptation"]
+    if comp == "regressor":
+        # Slotine-Li in this sign convention: a_hat' = Gamma [Y^T E - sigma (a_hat - a)], then the projection
+        rg = ctl["regressor"]
+        a_nom = nominal_lumped(cfg)
+        d = gamma_matrix(rg["Gamma"]) @ (o["Y"].T @ o["E"] - rg["sigma"] * (W[:7] - a_nom))
+        for name, (lo, hi) in (rg.get("bounds") or {}).items():
+            i = int(name[1]) - 1
+            if (W[i] >= hi and d[i] > 0) or (W[i] <= lo and d[i] < 0):
+                d[i] = 0.0
+        dW = np.zeros_like(W)
+        dW[:7] = d
+        return dW, np.zeros_like(C), np.zeros_like(R)
+    if comp == "rbf":
+        Eo = o["E"][o["out_of"]]
+        ke = ad["k"] * math.sqrt(2) * abs(o["sig"]["s"])
+        dW = ad["F_W"] * float(ad["weights"]) * (o["Phi"] * Eo - ke * W)
+        return dW, np.zeros_like(C), np.zeros_like(R)
+    if comp != "neuro_fuzzy":
+        return np.zeros_like(W), np.zeros_like(C), np.zeros_like(R)
     Eo = o["E"][o["out_of"]]
     ke = ad["k"] * math.sqrt(2) * abs(o["sig"]["s"])
     lin = o["Phi"] - np.sum(o["A"] * R, 1) - np.sum(o["B"] * C, 1)

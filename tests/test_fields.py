@@ -49,6 +49,7 @@ disturbances:
 #: field -> (base: experiment name or YAML text, extra sets for the base, the change)
 H = "headline"
 EXACT = "controller.compensator.type=exact"
+REG = ["controller.compensator.type=regressor", "controller.regressor.Gamma=100"]
 F = {
     "name": (H, [], "name=other"),
     "seed": (DIST, [], "seed=5"),
@@ -126,6 +127,11 @@ F = {
     "controller.compensator.fit.grid": (H, ["controller.compensator.initial_weights=fit"], "controller.compensator.fit.grid=7"),
     "controller.compensator.fit.ridge": (H, ["controller.compensator.initial_weights=fit"], "controller.compensator.fit.ridge=0.1"),
     "controller.compensator.fit.margin": (H, ["controller.compensator.initial_weights=fit"], "controller.compensator.fit.margin=1.0"),
+    "controller.compensator.normalise": (H, ["controller.compensator.type=rbf"], "controller.compensator.normalise=true"),
+    "controller.regressor.Gamma": (H, REG, "controller.regressor.Gamma=[10,20,30,40,50,60,70]"),
+    "controller.regressor.initial": (H, REG, "controller.regressor.initial=nominal"),
+    "controller.regressor.bounds": (H, REG, "controller.regressor.bounds={a6: [-0.1, 0.1]}"),
+    "controller.regressor.sigma": (H, REG, "controller.regressor.sigma=5"),
     "controller.adaptation.F_W": (H, [], "controller.adaptation.F_W=5"),
     "controller.adaptation.F_c": (H, [], "controller.adaptation.F_c=0.5"),
     "controller.adaptation.F_r": (H, [], "controller.adaptation.F_r=0.5"),

@@ -97,7 +97,7 @@ def test_golden_vectors_are_the_independent_implementation(key, i):
 
 def test_golden_vectors_cover_every_compensator_and_the_switches():
     comps = {g["config"]["controller"]["compensator"]["type"] for g in GOLDEN.values()}
-    assert comps == {"none", "exact", "neuro_fuzzy"}
+    assert comps == {"none", "exact", "neuro_fuzzy", "regressor", "rbf"}
     sw = GOLDEN["mismatch-switches"]
     assert sw["config"]["controller"]["adaptation"]["centres"] is False
     assert np.abs(sw["cases"][0]["expect"]["dC"]).max() == 0.0 and np.abs(sw["cases"][0]["expect"]["dW"]).max() > 0

@@ -41,6 +41,18 @@ VECTOR_CASES = {
                                           "reference.force.value=8", "reference.force.amplitude=2",
                                           "reference.force.frequency=1.5", "controller.robust.K_z=0.3"]),
     "explicit-small-rulebase": (None, []),
+    "regressor": ("regressor", []),
+    "regressor-full-gamma-bounds-sigma": ("regressor", [
+        "constraint.radius=0.58", "controller.model.l1=0.42", "controller.regressor.initial=nominal",
+        "controller.regressor.sigma=0.3", "controller.adaptation.force_gain=5",
+        "controller.regressor.Gamma=[[5,1,0,0,0,0,0],[1,4,0.5,0,0,0,0],[0,0.5,3,0,0,0,0],[0,0,0,2,0,0,0],"
+        "[0,0,0,0,2,0.2,0],[0,0,0,0,0.2,6,0],[0,0,0,0,0,0,7]]",
+        "controller.regressor.bounds={a1: [0.1, 0.2], a2: [0.05, 0.1], a6: [-100, 0.0], a7: [3.0, 100]}"]),
+    "regressor-elbow-up-paper-law": ("regressor", ["constraint.elbow=up", "controller.adaptation.force_gain=0",
+                                                   "controller.regressor.Gamma=[1,2,3,4,5,6,7]"]),
+    "rbf": ("rbf", []),
+    "rbf-normalised-R06": ("rbf", ["controller.compensator.normalise=true", "constraint.radius=0.6",
+                                   "controller.adaptation.k=0.2", "controller.adaptation.F_W=7"]),
 }
 
 EXPLICIT = """
