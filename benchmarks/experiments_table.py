@@ -15,7 +15,7 @@ from nfexp import load_experiment, resolve, simulate  # noqa: E402
 from nfexp.runs.metrics import compute_metrics  # noqa: E402
 
 NAMES = ["paper", "paper-pretrained", "baseline-pd", "computed-torque", "headline", "headline-disturbed", "mismatch",
-         "headline-cosim"]
+         "headline-cosim", "regressor", "rbf"]
 
 
 def table() -> str:
