@@ -504,3 +504,33 @@ def test_the_readability_check_finds_what_it_looks_for():
         probs = readability_problems(fig)
         plt.close(fig)
         assert any(p.startswith("collapsed axes") for p in probs)
+
+
+@pytest.mark.parametrize("law", ["regressor", "rbf"])
+def test_fig6_shows_what_each_competitor_adapts(law, tmp_path):
+    """Fig. 6's adaptation panels (issue 19): the regressor law's a_hat1..7 (the W block's first
+    seven columns) in the weights' panel and nothing in the width and centre panels; the RBF
+    network's weights, and its centres and widths drawn flat (held)."""
+    from conftest import EXPERIMENTS
+    from nfexp import run_to_folder
+    from nfexp.config import load_experiment
+    from nfexp.review.figures import run_figures
+    from nfexp.review.folders import RunFolder
+
+    exp = load_experiment(EXPERIMENTS / f"{law}.yaml", sets=["simulation.t_end=0.5", "output.rulebase_every=10"])
+    folder = run_to_folder(exp, tmp_path).folder
+    rb = pd.read_parquet(folder / "rulebase.parquet")
+    f6 = run_figures([RunFolder(folder)])["fig6_adaptation"]
+    wl = _axes(f6, "b)").get_lines()
+    Wcols = [c for c in rb.columns if c.startswith("W_")]
+    if law == "regressor":
+        assert [ln.get_gid() for ln in wl] == [f"{folder.name}:a_hat{i}" for i in range(1, 8)]
+        for ln, col in zip(wl, Wcols[:7]):
+            np.testing.assert_array_equal(ln.get_ydata(), rb[col].to_numpy())
+        assert np.ptp(rb[Wcols[5]].to_numpy()) > 0          # a_hat6 (gravity) moves
+        assert not _axes(f6, "c)").get_lines() and not _axes(f6, "d)").get_lines()
+        assert "a_hat" in " ".join(t.get_text() for t in _axes(f6, "c)").texts)
+    else:
+        assert len(wl) == len(Wcols) and max(np.ptp(ln.get_ydata()) for ln in wl) > 0
+        for ln in _axes(f6, "d)").get_lines():
+            assert np.ptp(ln.get_ydata()) == 0.0             # centres held

@@ -34,7 +34,7 @@ def test_default_battery_gives_every_scenario_and_controller(tmp_path):
     assert r.exit_code == 0, (r.output, r.exception)
     battery = yaml.safe_load(DEFAULT_BATTERY.read_text())
     t = pd.read_parquet(out / "study.parquet")
-    assert len(t) == len(battery["scenarios"]) * len(battery["controllers"]) == 50
+    assert len(t) == len(battery["scenarios"]) * len(battery["controllers"]) == 90
     assert set(zip(t.scenario, t.controller)) == {(s, c) for s in battery["scenarios"] for c in battery["controllers"]}
     assert set(t.status) == {"ok"} and t.run_id.is_unique
     info = json.loads((out / "study.json").read_text())
@@ -44,12 +44,13 @@ def test_default_battery_gives_every_scenario_and_controller(tmp_path):
     for _, row in t.iterrows():
         cfg = yaml.safe_load((out / row.run_dir / "config.resolved.yaml").read_text())
         assert cfg["name"] == f"{row.controller}.{row.scenario}"
-        want = {"pd": "none", "exact": "exact"}.get(row.controller, "neuro_fuzzy")
+        want = {"pd": "none", "exact": "exact", "regressor-force": "regressor", "rbf-force": "rbf"}.get(
+            row.controller, row.controller if row.controller in ("regressor", "rbf") else "neuro_fuzzy")
         assert cfg["controller"]["compensator"]["type"] == want
     r = invoke("plot", out, "-o", tmp_path / "fig")
     assert r.exit_code == 0 and (tmp_path / "fig" / "study_bars.png").exists()
     r = invoke("report", out, "-o", tmp_path / "r.html")
-    assert r.exit_code == 0 and "50 runs, 50 ok" in (tmp_path / "r.html").read_text()
+    assert r.exit_code == 0 and "90 runs, 90 ok" in (tmp_path / "r.html").read_text()
 
 
 BATTERY = {

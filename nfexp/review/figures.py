@@ -248,13 +248,27 @@ def _fig5(plt, runs):
 
 
 def _rule_lines(ax, runs, blocks, colors, ylabel):
-    """Every rule's value of the given rule-base blocks over time (the paper's Fig. 6b-d)."""
+    """Every rule's value of the given rule-base blocks over time (the paper's Fig. 6b-d).
+
+    What the law adapts: the neuro-fuzzy law all three blocks, the RBF network its weights (its
+    centres and widths are drawn flat, held), the regressor law a_hat1..a_hat7 (the first seven
+    slots of the W block) in the weights' panel and nothing in the others."""
     drew = False
     for i, run in enumerate(runs):
         rb = run.rulebase
-        if rb is None or run.compensator() not in ("neuro_fuzzy", ""):
+        comp = run.compensator()
+        if rb is None or comp not in ("neuro_fuzzy", "", "rbf", "regressor"):
             continue             # no rule base, or one the controller does not use (compensator none/exact)
         t = rb["t"].to_numpy()
+        if comp == "regressor":
+            if "W" not in blocks:
+                continue
+            for a, col in enumerate([c for c in rb.columns if c.startswith("W_")][:7], start=1):
+                kw = {"color": colors[i], "alpha": 0.55} if len(runs) > 1 else {}
+                ln, = ax.plot(t, rb[col].to_numpy(), linewidth=0.8, **kw)
+                ln.set_gid(f"{run.run_id}:a_hat{a}")
+            drew = True
+            continue
         for k, n in enumerate(run.rule_sizes, start=1):
             for block in blocks:
                 for col in rule_columns(k, n, block):
@@ -264,7 +278,8 @@ def _rule_lines(ax, runs, blocks, colors, ylabel):
         drew = True
     if not drew:
         comp = ", ".join(sorted({r.compensator() or "?" for r in runs}))
-        ax.text(0.5, 0.5, f"no rule base in use\n(compensator: {comp})", ha="center", va="center",
+        what = "\n(regressor: its a_hat is in the weights' panel)" if "regressor" in comp else ""
+        ax.text(0.5, 0.5, f"no rule base in use\n(compensator: {comp}){what}", ha="center", va="center",
                 transform=ax.transAxes)
     ax.set_ylabel(ylabel)
     ax.set_xlabel("t [s]")

@@ -6,7 +6,8 @@
 description: >
   The headline experiment under torque steps, a sinusoidal torque, torque noise, force-sensor
   noise, a payload, a +-20 % error of the nominal model and a link-length calibration error, for
-  PD + force control, the exact model, and three neuro-fuzzy laws.
+  PD + force control, the exact model, three neuro-fuzzy laws, and the two competitors (Slotine and
+  Li's regressor law, a Gaussian RBF network), each with the paper's and the force-augmented signal.
 baseline: pd
 scenarios:
   none: {}
@@ -41,3 +42,11 @@ controllers:
     controller: {compensator: {type: neuro_fuzzy, initial_weights: fit}, adaptation: {force_gain: 0.0}}
   nf-force:                          # the force-augmented law (gamma = 30, the headline's)
     controller: {compensator: {type: neuro_fuzzy, initial_weights: zeros}, adaptation: {force_gain: 30.0}}
+  regressor:                         # Slotine-Li, f_hat = Y a_hat, a_hat from zeros, Gamma = 100 I (regressor.yaml)
+    controller: {compensator: {type: regressor}, regressor: {Gamma: 100.0, initial: zeros}, adaptation: {force_gain: 0.0}}
+  regressor-force:                   # ... with the force-augmented signal (gamma = 30)
+    controller: {compensator: {type: regressor}, regressor: {Gamma: 100.0, initial: zeros}, adaptation: {force_gain: 30.0}}
+  rbf:                               # Gaussian RBF network on the subsystems' grids, centres and widths held (rbf.yaml)
+    controller: {compensator: {type: rbf, initial_weights: zeros}, adaptation: {force_gain: 0.0}}
+  rbf-force:                         # ... with the force-augmented signal (gamma = 30)
+    controller: {compensator: {type: rbf, initial_weights: zeros}, adaptation: {force_gain: 30.0}}
