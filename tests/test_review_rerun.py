@@ -309,3 +309,24 @@ def test_view_web_serves_the_web_viewer(runs, tmp_path):
     finally:
         os.killpg(p.pid, 15)
         p.wait(timeout=30)
+
+
+def test_regressor_run_records_its_estimate_as_the_learning_panel(tmp_path):
+    """A regressor-law run (issue 19): /nf/a_hat holds the rule-base table's first seven W columns
+    (a_hat1..7) and the 6b panel shows it; the rule base it does not use is not recorded."""
+    from conftest import EXPERIMENTS
+    from nfexp import run_to_folder
+    from nfexp.config import load_experiment
+    from nfexp.review import write_recording
+
+    exp = load_experiment(EXPERIMENTS / "regressor.yaml", sets=["simulation.t_end=0.5", "output.rulebase_every=10"])
+    folder = run_to_folder(exp, tmp_path).folder
+    path = write_recording(folder)
+    _, store = _store(path)
+    rb = pd.read_parquet(folder / "rulebase.parquet")
+    _, vals = _column(store, "/nf/a_hat", "Scalars:scalars")
+    want = rb[[c for c in rb.columns if c.startswith("W_")][:7]].to_numpy()
+    np.testing.assert_array_equal(np.array(vals), want)
+    assert np.ptp(want[:, 5]) > 0
+    names = str(store.schema())
+    assert "Entity path: /nf/a_hat\n" in names and "Entity path: /nf/g1/W\n" not in names

@@ -13,7 +13,7 @@ import inspect
 
 import rerun.blueprint as rrb
 
-from .entities import ARM, SUMMARY, TIMELINE, rule_entity, signal_entity
+from .entities import A_HAT, ARM, SUMMARY, TIMELINE, rule_entity, signal_entity
 
 
 def _ts(name: str, columns, extra=(), legend: bool = True) -> rrb.TimeSeriesView:
@@ -21,9 +21,10 @@ def _ts(name: str, columns, extra=(), legend: bool = True) -> rrb.TimeSeriesView
                               plot_legend=rrb.PlotLegend(visible=legend))
 
 
-def default_blueprint(n_sub: int, n_rule_sub: int, arm_bounds: float) -> rrb.Blueprint:
+def default_blueprint(n_sub: int, n_rule_sub: int, arm_bounds: float, estimate: bool = False) -> rrb.Blueprint:
     """The layout for a run with ``n_sub`` subsystem outputs and ``n_rule_sub`` learning subsystems;
-    ``arm_bounds`` [m] is the half-width of the arm view (the reach l1 + l2, with a margin)."""
+    ``arm_bounds`` [m] is the half-width of the arm view (the reach l1 + l2, with a margin);
+    ``estimate``: a regressor-law run, whose learning panel (6b) shows a_hat instead of weights."""
     subs = range(1, n_rule_sub + 1)
     fig4 = rrb.Horizontal(
         _ts("4a desired velocity", ["dtheta_d"]),
@@ -37,6 +38,7 @@ def default_blueprint(n_sub: int, n_rule_sub: int, arm_bounds: float) -> rrb.Blu
         _ts("5d force control", ["uf1", "uf2"]), name="Fig. 5")
     fig6 = rrb.Horizontal(
         _ts("6a motion errors", ["e", "de"]),
+        _ts("6b estimate a_hat", [], [A_HAT], legend=True) if estimate else
         _ts("6b weights", [], [rule_entity(k, "W") for k in subs] or [signal_entity("W_norm")], legend=False),
         _ts("6c widths", [], [rule_entity(k, b) for k in subs for b in ("r1", "r2")], legend=False),
         _ts("6d centres", [], [rule_entity(k, b) for k in subs for b in ("c1", "c2")], legend=False),

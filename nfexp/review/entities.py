@@ -18,6 +18,8 @@ Tree::
     /nf/g<k>/ghat, /nf/g<k>/g                               subsystem k's output and the true g_k
     /nf/g<k>/W, c1, c2, r1, r2                              its weights, centres, widths (one series a rule)
     /nf/g<k>/mf/x1, /nf/g<k>/mf/x2                          its membership functions as curves
+    /nf/a_hat                                               the regressor law's estimate a_hat1..7
+                                                            (instead of the rule base it does not use)
     /arm/plane/...                                          the arm as it moves (links, joints, circle,
                                                             desired and actual tip, contact force)
     /run                                                    a text summary (name, status, metrics)
@@ -44,6 +46,8 @@ for _group, _names in (
 
 TIMELINE = "t"
 APP_ID = "nfexp"
+#: the regressor law's estimate (the first seven W columns of the rule-base table)
+A_HAT = "/nf/a_hat"
 
 
 def signal_entity(column: str) -> str:

@@ -81,7 +81,8 @@ def write_recording(folder: str | Path, path: str | Path | None = None) -> Path:
     l1, l2, R = run.geometry()
     out = Path(path) if path is not None else run.path / RRD
     tmp = out.with_name(out.name + ".partial")
-    bp = default_blueprint(run.n_sub, len(sizes), 1.15 * (l1 + l2))
+    est = run.compensator() == "regressor"          # a_hat, not a rule base, is what it adapts
+    bp = default_blueprint(run.n_sub, 0 if est else len(sizes), 1.15 * (l1 + l2), estimate=est)
 
     rec = rr.RecordingStream(APP_ID, recording_id=run.run_id)
     try:
@@ -92,7 +93,9 @@ def write_recording(folder: str | Path, path: str | Path | None = None) -> Path:
             idx = _time_column(sig["t"].to_numpy())
             _signals(rec, sig, idx)
             _arm(rec, sig, idx, l1, R)
-        if rb is not None and len(rb):
+        if rb is not None and len(rb) and est:
+            _estimate(rec, rb)
+        elif rb is not None and len(rb):
             _rulebase(rec, rb, sizes, subs)
         rec.flush()
     finally:
@@ -161,6 +164,18 @@ def _arm(rec, sig, idx, l1: float, R: float) -> float:
     rec.send_columns(ARM_ENTITIES["force"], indexes=idx,
                      columns=rr.Arrows2D.columns(origins=tip, vectors=force * scale))
     return scale
+
+
+def _estimate(rec, rb) -> None:
+    """The regressor law's a_hat1..a_hat7 (the first seven W columns: nfexp.models.controller)."""
+    import rerun as rr
+
+    from .entities import A_HAT
+
+    cols = [c for c in rb.columns if c.startswith("W_")][:7]
+    rec.log(A_HAT, rr.SeriesLines(names=[f"a_hat{i}" for i in range(1, len(cols) + 1)]), static=True)
+    rec.send_columns(A_HAT, indexes=_time_column(rb["t"].to_numpy(np.float64)),
+                     columns=rr.Scalars.columns(scalars=rb[cols].to_numpy(np.float64)))
 
 
 def _rulebase(rec, rb, sizes: list[int], subs: list[dict]) -> None:
