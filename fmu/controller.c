@@ -9,6 +9,7 @@
  * (5 blocks of NR), Rw (RW_N rows of NR), y (CO_N outputs, then one ghat_k per subsystem).
  */
 #include <math.h>
+#include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -19,10 +20,6 @@
 #include "model.h"
 #include "geometry.h"
 #include "arm.h"
-
-#ifndef NFEXP_API
-#define NFEXP_API __attribute__((visibility("default")))
-#endif
 
 /* ------------------------------------------------------------------ reference.py */
 
@@ -334,6 +331,54 @@ NFEXP_API void nfexp_controller_calculated_parameters(double *P)
     P[PC_kappa_F] = (gam != 0.0 && k_D > 0.0) ? gam * (1.0 + P[PC_K_F]) / k_D : 0.0;
 }
 
+/* ------------------------------------------------------------------ parameter ranges (at initialisation) */
+
+/* a code held in a Real parameter: an integer in [0, n) */
+static int bad_code(double v, int n) { return !(v >= 0.0 && v < (double)n && v == floor(v)); }
+
+/* the arm's geometry (eqs. 2.3, 2.7): positive lengths, a circle the tip can reach with the elbow
+ * bent (|l1 - l2| < R < l1 + l2, else J = 0 at the start), a branch of +1 or -1; 0 ok, else the message */
+static int bad_geometry(double l1, double l2, double R, double elbow, char *buf, size_t n)
+{
+    if (!(l1 > 0.0) || !(l2 > 0.0)) {
+        snprintf(buf, n, "link lengths l1 = %g m, l2 = %g m: both must be positive", l1, l2);
+        return 1;
+    }
+    if (!(R > fabs(l1 - l2) && R < l1 + l2)) {
+        snprintf(buf, n, "R = %g m is out of reach: with l1 = %g m and l2 = %g m the tip reaches radii in "
+                 "(%g, %g) m", R, l1, l2, fabs(l1 - l2), l1 + l2);
+        return 1;
+    }
+    if (elbow != 1.0 && elbow != -1.0) {
+        snprintf(buf, n, "elbow = %g: the branch is +1 (down) or -1 (up)", elbow);
+        return 1;
+    }
+    return 0;
+}
+
+/* lumped parameters a1..a7 (eq. 2.5): M positive definite for every q (a1 > 0, a3 > 0,
+ * a1 a3 > a2^2), friction b1 = a4, b2 = a5 not negative; 0 ok */
+static int bad_lumped(const double *a, const char *which, char *buf, size_t n)
+{
+    int j;
+    for (j = 0; j < 7; j++) {
+        if (!isfinite(a[j])) {
+            snprintf(buf, n, "%s: a%d = %g is not finite", which, j + 1, a[j]);
+            return 1;
+        }
+    }
+    if (!(a[0] > 0.0) || !(a[2] > 0.0) || !(a[0] * a[2] > a[1] * a[1])) {
+        snprintf(buf, n, "%s: a1 = %g, a2 = %g, a3 = %g kg m^2 give no positive definite inertia matrix (a mass or "
+                 "length not positive): needs a1 > 0, a3 > 0, a1 a3 > a2^2", which, a[0], a[1], a[2]);
+        return 1;
+    }
+    if (a[3] < 0.0 || a[4] < 0.0) {
+        snprintf(buf, n, "%s: friction a4 = %g, a5 = %g N m s/rad must not be negative", which, a[3], a[4]);
+        return 1;
+    }
+    return 0;
+}
+
 /* ------------------------------------------------------------------ the model behind the FMU */
 
 #define NZ (5 * NR_ALLOC)
@@ -377,6 +422,25 @@ Model *model_new(model_log_fn log, void *env)
 
 void model_free(Model *m) { free(m); }
 
+/* the FMU state (fmi2GetFMUstate ...): the struct's bytes, with the log callback left out */
+size_t model_state_size(void) { return sizeof(Model); }
+
+void model_state_get(const Model *m, void *buf)
+{
+    memcpy(buf, m, sizeof *m);
+    memset((char *)buf + offsetof(Model, log), 0, sizeof m->log);
+    memset((char *)buf + offsetof(Model, env), 0, sizeof m->env);
+}
+
+void model_state_set(Model *m, const void *buf)
+{
+    model_log_fn log = m->log;
+    void *env = m->env;
+    memcpy(m, buf, sizeof *m);
+    m->log = log;
+    m->env = env;
+}
+
 double *model_real(Model *m, int kind, int index)
 {
     switch (kind) {
@@ -401,9 +465,39 @@ void model_parameters_changed(Model *m)
 
 void model_inputs_changed(Model *m) { m->stale = 1; }
 
+/* the parameters a master may have set, before the first step: each out of range is refused with
+ * its name, value and range (before, an unreachable R was clamped and the arm tracked another circle) */
+static int check_parameters(Model *m)
+{
+    static const struct { int slot, n; const char *name; } codes[] = {
+        {PC_compensator, COMPENSATOR_N, "compensator"}, {PC_path_profile, PATHPROFILE_N, "path_profile"},
+        {PC_path_motion, PATHMOTION_N, "path_motion"}, {PC_force_profile, FORCEPROFILE_N, "force_profile"},
+        {PC_constraint, CONSTRAINT_N, "constraint"}};
+    char buf[320];
+    size_t i;
+    if (bad_geometry(m->P[PC_l1], m->P[PC_l2], m->P[PC_R], m->P[PC_elbow], buf, sizeof buf) ||
+        bad_lumped(m->P + PC_a1, "the nominal model", buf, sizeof buf)) {
+        if (m->log)
+            m->log(m->env, 1, buf);
+        return 1;
+    }
+    for (i = 0; i < sizeof codes / sizeof codes[0]; i++) {
+        if (bad_code(m->P[codes[i].slot], codes[i].n)) {
+            snprintf(buf, sizeof buf, "%s = %g is not one of its codes (0 .. %d)", codes[i].name, m->P[codes[i].slot],
+                     codes[i].n - 1);
+            if (m->log)
+                m->log(m->env, 1, buf);
+            return 1;
+        }
+    }
+    return 0;
+}
+
 int model_initialize(Model *m, double t0)
 {
     int i;
+    if (check_parameters(m))
+        return 1;
     for (i = 0; i < 5 * N_RULES; i++) {
         if (!isfinite(m->z0[i])) {
             report(m, "initial rule base (%s): an entry is %g", "init.*", m->z0[i]);
@@ -462,27 +556,47 @@ static int evaluate(Model *m)
     return 0;
 }
 
+/* A sampled controller designed for one period T (CONTROLLER_PERIOD): a step of h = n T runs n
+ * periods, the period j from t + j T with the inputs held at their values of t (each one: the
+ * outputs, eqs. 3.1, 3.5, 4.6, then an Euler step of the rule base, eqs. 4.8-4.9, over T).
+ * Any other h is refused, naming the period. */
 int model_do_step(Model *m, double t, double h)
 {
+    const double T = CONTROLLER_PERIOD;
+    double ratio = h / T;
+    double n = floor(ratio + 0.5);
+    long long j, periods;
     int i;
-    if (t != m->time) {
-        m->time = t;
+    char buf[256];
+    if (!(n >= 1.0) || fabs(ratio - n) > 1e-6 || n > 1e9) {
+        snprintf(buf, sizeof buf, "doStep with communicationStepSize %.17g s: this controller runs at a fixed period "
+                 "of %.17g s (%g Hz); the step must be an integer multiple of it", h, T, 1.0 / T);
+        if (m->log)
+            m->log(m->env, 1, buf);
+        return 1;
+    }
+    periods = (long long)n;
+    for (j = 0; j < periods; j++) {
+        double tj = j == 0 ? t : t + (double)j * T;
+        if (tj != m->time) {
+            m->time = tj;
+            m->stale = 1;
+        }
+        if (evaluate(m))
+            return 1;
+        if (CONTROLLER_DELAY)
+            memcpy(m->yh, m->y, sizeof m->y);
+        nfexp_controller_derivative(m->z, m->P, NF_TABLE, N_SUB, m->Rw, NR_ALLOC, m->y, m->dz);
+        for (i = 0; i < 5 * N_RULES; i++)
+            m->z[i] += T * m->dz[i];
+        for (i = 0; i < 5 * N_RULES; i++) {
+            if (!isfinite(m->z[i])) {
+                report(m, "the rule base diverged (%s) in the step to t = %g s", "non-finite", tj + T);
+                return 1;
+            }
+        }
+        m->time = tj + T;
         m->stale = 1;
     }
-    if (evaluate(m))
-        return 1;
-    if (CONTROLLER_DELAY)
-        memcpy(m->yh, m->y, sizeof m->y);
-    nfexp_controller_derivative(m->z, m->P, NF_TABLE, N_SUB, m->Rw, NR_ALLOC, m->y, m->dz);
-    for (i = 0; i < 5 * N_RULES; i++)
-        m->z[i] += h * m->dz[i];
-    for (i = 0; i < 5 * N_RULES; i++) {
-        if (!isfinite(m->z[i])) {
-            report(m, "the rule base diverged (%s) in the step to t = %g s", "non-finite", t + h);
-            return 1;
-        }
-    }
-    m->time = t + h;
-    m->stale = 1;
     return 0;
 }
