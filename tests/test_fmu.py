@@ -195,6 +195,37 @@ def test_c_controller_equals_python_on_golden_vectors(fmus, key, i):
     assert np.abs(y[:n]).max() > 0
 
 
+def test_regressor_model_structure_covers_the_real_dependencies():
+    """The regressor law reads q2 and dq2 as well (f_hat = Y a_hat, issue 19): what perturbing one input
+    at a time changes is declared (equal for f_hat and u, a superset for each ghat_k)."""
+    from nfexp.build import pack
+    from nfexp.fmu.spec import controller_depends
+    from nfexp.layout import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
+    from nfexp.models.controller import controller_outputs
+    from nfexp.sim.loops import workspace
+
+    ctl = pack(experiment("regressor", ["controller.regressor.initial=nominal"])).controller
+    deps, ghat = controller_depends("regressor")
+    _, Rw, y0, _, _, _ = workspace(ctl.n_rules, ctl.n_sub, 4 + ctl.z0.size)
+    y1 = y0.copy()
+    x = np.array([1.2, -0.3, 0.4, 0.1, 9.0])
+    controller_outputs(3.0, *x, ctl.z0, ctl.P, ctl.NF, Rw, y0)
+    seen = {n: set() for n in list(CONTROLLER_OUTPUTS.names) + [f"ghat_{k + 1}" for k in range(ctl.n_sub)]}
+    for i, inp in enumerate(CONTROLLER_INPUTS.names):
+        xp = x.copy()
+        xp[i] += 1e-3
+        controller_outputs(3.0, *xp, ctl.z0, ctl.P, ctl.NF, Rw, y1)
+        for j, n in enumerate(seen):
+            if y1[j] != y0[j]:
+                seen[n].add(inp)
+    for n, s in seen.items():
+        if n.startswith("ghat_"):
+            assert s <= ghat and s, (n, s)
+        else:
+            assert s == deps[n], (n, s, deps[n])
+    assert seen["uc1"] == {"q1", "q2", "dq1", "dq2"}
+
+
 def test_c_plant_equals_python_on_random_states(fmus):
     from nfexp.build import pack
     from nfexp.layout import PLANT_OUTPUTS

@@ -53,6 +53,19 @@ CONTROLLER_DEPENDS: dict[str, set[str]] = {
 }
 GHAT_DEPENDS = _COMP
 
+#: the regressor law (issue 19) reads the measured q2, dq2 too: f_hat = Y(q, q', L v, L dv) a_hat
+#: (every ghat_k declared on all four joint inputs, a superset for g3 and g6, which FMI allows)
+_REG = {"q1", "q2", "dq1", "dq2"}
+REGRESSOR_DEPENDS: dict[str, set[str]] = {**CONTROLLER_DEPENDS, "uc1": _REG, "uc2": _REG,
+                                          "u1": _REG | {"lam"}, "u2": _REG | {"lam"}}
+
+
+def controller_depends(compensator: str) -> tuple[dict[str, set[str]], set[str]]:
+    """(output -> inputs it depends on, the ghat_k's inputs) for a compensator type."""
+    if compensator == "regressor":
+        return REGRESSOR_DEPENDS, _REG
+    return CONTROLLER_DEPENDS, GHAT_DEPENDS
+
 #: plant output -> inputs it depends on directly: the KKT solve gives q'' and lam from u and tau_d
 _KKT = {"u1", "u2", "tau_d1", "tau_d2"}
 PLANT_DEPENDS: dict[str, set[str]] = {
@@ -204,8 +217,9 @@ def controller_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarr
     ctl = pk.controller
     start = initial_exchange(pk, noise)
     delay = int(exp.simulation.delay)
+    out_deps, ghat_deps = controller_depends(exp.controller.compensator.type)
     deps = (lambda name: []) if delay else (  # noqa: E731 - delay 1: outputs held, no feedthrough
-        lambda name: sorted(GHAT_DEPENDS if name.startswith("ghat_") else CONTROLLER_DEPENDS[name]))
+        lambda name: sorted(ghat_deps if name.startswith("ghat_") else out_deps[name]))
     b = _Builder(rename)
     b.add("time", "Real", "independent", "continuous", "TIME", 0, unit="s", description="time")
     for i, v in enumerate(CONTROLLER_INPUTS):
