@@ -119,7 +119,7 @@ def estimate(exp) -> dict:
     rb_rows = n_steps // out.rulebase_every + 1
     rb_cols = 1 + 5 * NR
     # measured on the 2-core reference machine (docs/experiments.md: Speed); the rule base scales with NR
-    nf = exp.controller.compensator.type == "neuro_fuzzy"
+    nf = exp.controller.compensator.type in ("neuro_fuzzy", "rbf")       # the Gaussian basis of every rule
     per_step = {"continuous": 1.2e-6 + (3.1e-6 * NR / 54 if nf else 0.0),
                 "sampled": 0.9e-6 + (0.7e-6 * NR / 54 if nf else 0.0)}.get(sim.controller, 1.2e-6)
     if sim.integrator == "solve_ivp":
