@@ -2,8 +2,9 @@
 
 Exit codes: 0 done; 1 the run failed or diverged (what was computed is kept and run.json says so);
 2 bad input (one line per problem on stderr, naming the file and line or the --set, the config
-path, the value and the reason; nothing is written); 130 / 143 the run was interrupted by SIGINT /
-SIGTERM (the rows so far are kept, run.json says "interrupted").
+path, the value and the reason; nothing is written); 130 / 143 / 129 the run was interrupted by SIGINT /
+SIGTERM / SIGHUP (a closed terminal or ssh session is treated as SIGTERM; the rows so far are kept,
+run.json says "interrupted").
 """
 from __future__ import annotations
 
@@ -111,19 +112,9 @@ def compile_notice(exp) -> None:
 
 def writable_base(base: str) -> str | None:
     """Why runs cannot be written under ``base`` (None if they can); creates nothing."""
-    if base == "":
-        return "an empty path"
-    p = Path(base)
-    probe = p
-    while not probe.exists():
-        if probe.parent == probe:
-            return "no existing parent folder"
-        probe = probe.parent
-    if not probe.is_dir():
-        return f"{probe} is not a folder" if probe != p else "not a folder"
-    if not os.access(probe, os.W_OK | os.X_OK):
-        return f"{probe} is not writable"
-    return None
+    from .runs.files import base_problem
+
+    return base_problem(base)
 
 
 def _cost_table(est: dict, free: int | None) -> str:
@@ -147,8 +138,9 @@ def run(file: str = typer.Argument(..., metavar="FILE", help="experiment YAML fi
         rerun: bool = typer.Option(False, "--rerun", help="also write run.rrd, the Rerun recording (output.rerun)")):
     """Simulate an experiment; write results/<name>/<run-id>/ and print a summary.
 
-    Ctrl-C or SIGTERM stops the run at its next chunk (within about 0.2 s), keeps every row so far
-    and marks it interrupted (exit 130 / 143); a second Ctrl-C aborts at once.
+    Ctrl-C, SIGTERM or SIGHUP stops the run at its next chunk (within about 0.2 s), keeps every row so far
+    and marks it interrupted (exit 130 / 143 / 129); a second Ctrl-C aborts at once (but never
+    during the final write of the files).
     """
     from .review import run_to_folder          # runs' own, with the run.rrd step (review.after_hooks)
     from .runs.folder import estimate, free_bytes
@@ -231,10 +223,11 @@ class _progress:
 def _summary(name: str, r) -> None:
     from rich.console import Console
     from rich.table import Table
+    from rich.text import Text
 
     m = r.metrics
     con = Console()
-    tab = Table(title=f"{name}: {r.status}", show_header=True)
+    tab = Table(title=Text(f"{name}: {r.status}"), show_header=True)      # Text: outside text, no markup
     tab.add_column("metric")
     tab.add_column("value", justify="right")
     tab.add_column("unit")
@@ -247,8 +240,8 @@ def _summary(name: str, r) -> None:
         tab.add_row(key, "-" if v is None else f"{v * scale:.4g}", unit)
     con.print(tab)
     if r.status != "ok":
-        con.print(f"[bold red]{r.status}[/]: {r.message}")
-    con.print(f"run folder: {r.folder}")
+        con.print(Text.assemble((str(r.status), "bold red"), f": {r.message}"))
+    con.print(Text(f"run folder: {r.folder}"))
 
 
 @app.command()
@@ -276,6 +269,10 @@ def schema(markdown: bool = typer.Option(False, "--markdown", help="the config r
     """Print the experiment JSON Schema (for editors) or the Markdown reference."""
     from .config import Experiment, schema_markdown
 
+    given = [f for f, on in (("--markdown", markdown), ("--sweep", sweep), ("--tune", tune), ("--battery", battery)) if on]
+    if len(given) > 1:
+        typer.echo(f"error: {' '.join(given)}: give one of them (each prints one schema)", err=True)
+        raise typer.Exit(2)
     if sweep or tune or battery:
         from .studies.spec import schema_of
 
@@ -316,6 +313,32 @@ def main() -> None:
     except KeyboardInterrupt:      # Ctrl-C before a run started (or while importing): nothing written
         typer.echo("interrupted", err=True)
         sys.exit(130)
+    except OSError as ex:
+        if not _stdout_failed(ex):
+            raise
+        _silence_stdout()
+        print(f"error: cannot write to the standard output ({ex.strerror or ex})", file=sys.stderr)
+        sys.exit(1)
+
+
+def _stdout_failed(ex: OSError) -> bool:
+    """``ex`` was raised writing the standard output (a full disk, /dev/full, a closed pipe)."""
+    tb = ex.__traceback__
+    while tb is not None:
+        code = tb.tb_frame.f_code
+        if code.co_name == "echo" and "click" in code.co_filename and not tb.tb_frame.f_locals.get("err"):
+            return True
+        tb = tb.tb_next
+    return False
+
+
+def _silence_stdout() -> None:
+    """Point the standard output at /dev/null so that the final flush at exit raises nothing."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):
+        pass
 
 
 if __name__ == "__main__":

@@ -47,6 +47,10 @@ def now_utc() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="seconds")
 
 
+class DamagedFile(ValueError):
+    """A study folder's file cannot be read (truncated, foreign); the message says the way out."""
+
+
 def _read_json(p: Path) -> dict | None:
     try:
         obj = json.loads(p.read_text())
@@ -109,9 +113,24 @@ class Attempt:
         return str((self.record or {}).get("status", "incomplete"))
 
 
+#: what a failed run's message says when it failed for its surroundings, not for its input (a resume
+#: retries these: a full disk, memory, a killed worker)
+ENVIRONMENTAL = ("No space left on device", "[Errno 28]", "Disk quota exceeded", "[Errno 122]", "MemoryError",
+                 "Cannot allocate memory", "[Errno 12]", "KilledWorker", "worker died", "BrokenProcessPool")
+
+
+def environmental(record: dict | None) -> bool:
+    """A failed run's record that blames its surroundings (see :data:`ENVIRONMENTAL`)."""
+    rec = record or {}
+    return rec.get("status") == "failed" and any(w in str(rec.get("message", "")) for w in ENVIRONMENTAL)
+
+
 def state_of(att: Attempt, stale_after: float = STALE_AFTER) -> str:
-    """finished | live | stale | interrupted | incomplete (a folder without its record)."""
+    """finished | live | stale | interrupted | retry (failed for its surroundings: a full disk,
+    memory, a killed worker) | incomplete (a folder without its record)."""
     st = att.status
+    if st == "failed" and environmental(att.record):
+        return "retry"
     if st in FINISHED:
         return "finished"
     if st == "interrupted":
@@ -242,7 +261,13 @@ class StudyFolder:
 
         if not self.table_path.exists():
             return pd.DataFrame()
-        return pd.read_parquet(self.table_path)
+        try:
+            return pd.read_parquet(self.table_path)
+        except Exception as ex:  # noqa: BLE001 - pyarrow raises several types for a damaged file
+            why = f"{type(ex).__name__}: {ex}".replace("\n", " ")
+            how = (f"nfexp sweep --resume {self.path}" if self.kind == "sweep" else "the same command again")
+            raise DamagedFile(f"{self.table_path}: not a readable Parquet file ({why}); the run folders are kept: "
+                              f"resume with {how} to write it again from them") from None
 
 
 def result_from_attempt(att: Attempt, store: StudyFolder) -> dict:
