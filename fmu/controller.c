@@ -167,6 +167,101 @@ static void tracking_signals(double t, double q1, double dq1, const double *P, d
     y[CO_lam_d] = force_ref(t, P);
 }
 
+/* rbf with normalise (issue 19): phi_j <- phi_j / sum over its subsystem's rules (normalise_basis) */
+static void normalise_basis(const int64_t *NF, int n_sub, double *Rw, int NR)
+{
+    int k;
+    int64_t j;
+    for (k = 0; k < n_sub; k++) {
+        const int64_t *row = NF + k * NF_N;
+        int64_t first = row[NF_first], last = row[NF_first] + row[NF_n1] * row[NF_n2];
+        double acc = 0.0;
+        for (j = first; j < last; j++)
+            acc += Rw[RW_phi * NR + j];
+        if (acc > 1e-300)
+            for (j = first; j < last; j++)
+                Rw[RW_phi * NR + j] = Rw[RW_phi * NR + j] / acc;
+    }
+}
+
+/* Slotine-Li regressor of eq. 2.5 (arm.py: regressor): M qr'' + C(q, q') qr' + F + G = Y a */
+static void regressor(double q1, double q2, double dq1, double dq2, double dqr1, double dqr2,
+                      double ddqr1, double ddqr2, double *Y1, double *Y2)
+{
+    double c21 = cos(q2 - q1);
+    double s21 = sin(q2 - q1);
+    Y1[0] = ddqr1; Y1[1] = c21 * ddqr2 - s21 * dq2 * dqr2; Y1[2] = 0.0; Y1[3] = dq1; Y1[4] = 0.0;
+    Y1[5] = cos(q1); Y1[6] = 0.0;
+    Y2[0] = 0.0; Y2[1] = c21 * ddqr1 + s21 * dq1 * dqr1; Y2[2] = ddqr2; Y2[3] = 0.0; Y2[4] = dq2;
+    Y2[5] = 0.0; Y2[6] = cos(q2);
+}
+
+/* f_hat = Y a_hat with qr' = L v, qr'' = L dv; a_hat = z[0..6]; Y into Rw[x1], Rw[x2] (regressor_compensator) */
+static void regressor_compensator(double q1, double q2, double dq1, double dq2, const double *z,
+                                  const int64_t *NF, int n_sub, double *Rw, int NR, double *y,
+                                  double *f1, double *f2)
+{
+    double v = y[TR_v], dv = y[TR_dv];
+    double Y1[7], Y2[7], g[6], c21, s21;
+    int i, k;
+    regressor(q1, q2, dq1, dq2, v, v, dv, dv, Y1, Y2);
+    *f1 = 0.0;
+    *f2 = 0.0;
+    for (i = 0; i < 7; i++) {
+        Rw[RW_x1 * NR + i] = Y1[i];
+        Rw[RW_x2 * NR + i] = Y2[i];
+        *f1 += Y1[i] * z[i];
+        *f2 += Y2[i] * z[i];
+    }
+    c21 = cos(q2 - q1);
+    s21 = sin(q2 - q1);
+    g[0] = z[0] * dv + z[1] * c21 * dv;
+    g[1] = -z[1] * s21 * dq2 * v;
+    g[2] = z[3] * dq1 + z[5] * cos(q1);
+    g[3] = z[1] * c21 * dv + z[2] * dv;
+    g[4] = z[1] * s21 * dq1 * v;
+    g[5] = z[4] * dq2 + z[6] * cos(q2);
+    for (k = 0; k < n_sub; k++)
+        y[CO_N + k] = g[NF[k * NF_N + NF_target]];
+}
+
+/* the RBF network's weights, centres and widths held (rbf_derivative) */
+static void rbf_derivative(const double *z, const double *P, const int64_t *NF, int n_sub, const double *Rw,
+                           int NR, const double *y, double *dz)
+{
+    const double SQRT2 = sqrt(2.0);
+    double fw = P[PC_F_W] * P[PC_adapt_W];
+    double ke = P[PC_k] * (SQRT2 * fabs(y[CO_s]));
+    int k, i;
+    int64_t j;
+    for (i = NR; i < 5 * NR; i++)
+        dz[i] = 0.0;
+    for (k = 0; k < n_sub; k++) {
+        const int64_t *row = NF + k * NF_N;
+        double Ek = row[NF_output] == 0 ? y[CO_E1] : y[CO_E2];
+        for (j = row[NF_first]; j < row[NF_first] + row[NF_n1] * row[NF_n2]; j++)
+            dz[j] = fw * (Rw[RW_phi * NR + j] * Ek - ke * z[j]);
+    }
+}
+
+/* a_hat' = Gamma [Y^T E - sigma_a (a_hat - a)], then the projection on [a_lo, a_hat] (regressor_derivative) */
+static void regressor_derivative(const double *z, const double *P, const double *Rw, int NR, const double *y,
+                                 double *dz)
+{
+    double E1 = y[CO_E1], E2 = y[CO_E2], sg = P[PC_sigma_a];
+    int i, j;
+    for (i = 0; i < 7; i++) {
+        double acc = 0.0;
+        for (j = 0; j < 7; j++) {
+            double d = Rw[RW_x1 * NR + j] * E1 + Rw[RW_x2 * NR + j] * E2 - sg * (z[j] - P[PC_a1 + j]);
+            acc += P[PC_Gamma11 + 7 * i + j] * d;
+        }
+        if ((z[i] >= P[PC_a_hi1 + i] && acc > 0.0) || (z[i] <= P[PC_a_lo1 + i] && acc < 0.0))
+            acc = 0.0;
+        dz[i] = acc;
+    }
+}
+
 /* f_hat (eq. 4.6); each subsystem's ghat_k into y[CO_N + k] */
 static void compensator(const double *z, const double *P, const int64_t *NF, int n_sub, double *Rw, int NR,
                         double *y, double *f1, double *f2)
@@ -201,6 +296,8 @@ static void compensator(const double *z, const double *P, const int64_t *NF, int
         }
     }
     premises(z, Rw, NR);
+    if (comp == COMPENSATOR_rbf && P[PC_normalise] != 0.0)
+        normalise_basis(NF, n_sub, Rw, NR);
     for (k = 0; k < n_sub; k++) {
         const int64_t *row = NF + k * NF_N;
         double gk = 0.0;
@@ -233,7 +330,10 @@ static void controller_motion(double t, double q1, double q2, double dq1, double
     circle(q1, q2, dq1, dq2, P[PC_l1], P[PC_l2], P[PC_R], &h, &J1, &J2, &Jdq);
     y[CO_J1] = J1;
     y[CO_J2] = J2;
-    compensator(z, P, NF, n_sub, Rw, NR, y, &f1, &f2);
+    if ((int)P[PC_compensator] == COMPENSATOR_regressor)
+        regressor_compensator(q1, q2, dq1, dq2, z, NF, n_sub, Rw, NR, y, &f1, &f2);
+    else
+        compensator(z, P, NF, n_sub, Rw, NR, y, &f1, &f2);
     y[CO_uc1] = f1;
     y[CO_uc2] = f2;
     y[CO_W_norm] = weight_norm(z, NR);
@@ -291,9 +391,16 @@ NFEXP_API void nfexp_controller_derivative(const double *z, const double *P, con
     double *E = Rw + RW_E * NR;
     double fw, fc, fr, ke;
     int k, j;
-    if ((int)P[PC_compensator] != COMPENSATOR_neuro_fuzzy) {
+    int comp = (int)P[PC_compensator];
+    if (comp != COMPENSATOR_neuro_fuzzy && comp != COMPENSATOR_rbf) {
         for (j = 0; j < 5 * NR; j++)
             dz[j] = 0.0;
+        if (comp == COMPENSATOR_regressor)
+            regressor_derivative(z, P, Rw, NR, y, dz);
+        return;
+    }
+    if (comp == COMPENSATOR_rbf) {
+        rbf_derivative(z, P, NF, n_sub, Rw, NR, y, dz);
         return;
     }
     fw = P[PC_F_W] * P[PC_adapt_W];
