@@ -78,6 +78,26 @@ def test_cosim_equals_sampled_run_for_every_pairing(pair, tmp_path, name, delay)
         assert wall < 20.0
 
 
+@pytest.mark.parametrize("name", ["regressor", "rbf"])
+def test_the_competitor_laws_cosimulate_as_the_sampled_run(pair, tmp_path, name):
+    """Issue 19: the same controller FMU binary (its compensator code a parameter) runs the regressor
+    law and the RBF network; 3 s at 1 kHz equal the Python sampled run, a_hat / weights included."""
+    from nfexp.fmu.master import cosimulate
+
+    extra = ["simulation.t_end=3.0"]
+    ref = _reference(name, 0, extra)
+    res = experiment(name, SAMPLED + ["simulation.delay=0", *extra])
+    got = cosimulate(res, str(pair[("feedthrough", 2)]), str(pair[("plant", 2)]), folder=tmp_path / "f", fmi_version=2)
+    assert got.status == "ok", got.message
+    a, b = got.signals, ref.signals
+    assert list(a.columns) == list(b.columns) and len(a) == len(b)
+    dq = max(np.max(np.abs(a[k].to_numpy() - b[k].to_numpy())) for k in ("q1", "q2"))
+    assert dq <= 1e-9 and np.max(np.abs(a["lam"].to_numpy() - b["lam"].to_numpy())) <= 1e-7
+    assert np.allclose(got.rulebase.to_numpy(), ref.rulebase.to_numpy(), rtol=1e-9, atol=1e-9)
+    W = ref.rulebase[[c for c in ref.rulebase.columns if c.startswith("W_")]].to_numpy()
+    assert np.ptp(W[:, :7], axis=0).max() > 0                # the law adapts
+
+
 def test_the_two_delays_differ_and_the_delayed_loop_needs_its_own_gains():
     """Jacobi exchange (delay 1) is not Gauss-Seidel (delay 0); headline-cosim.yaml meets the targets."""
     from nfexp.runs.metrics import compute_metrics

@@ -712,7 +712,7 @@ def test_the_fmu_state_is_read_restored_and_serialised(fmus, fmi, recorded_input
     ("plant", 3, "l1", -0.4, "l1 = -0.4 m, l2 = 0.3 m: both must be positive"),
     ("plant", 2, "elbow", 0.3, "elbow = 0.3: the branch is +1 (down) or -1 (up)"),
     ("plant", 2, "a3", -0.01, "no positive definite inertia matrix"),
-    ("controller", 2, "compensator", 7.0, "compensator = 7 is not one of its codes (0 .. 2)"),
+    ("controller", 2, "compensator", 7.0, "compensator = 7 is not one of its codes (0 .. 4)"),
     ("controller", 3, "elbow", 0.3, "elbow = 0.3"),
     ("controller", 2, "R", 0.8, "R = 0.8 m is out of reach"),
 ])
