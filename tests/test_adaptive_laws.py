@@ -179,6 +179,8 @@ BAD = [
     (["controller.regressor.bounds={a2: [1.0, 0.5]}"], "controller.regressor.bounds.a2", "min 1 > max 0.5"),
     (["controller.regressor.bounds={a6: [1.0, 2.0]}"], "controller.regressor.initial", "outside"),
     (["controller.regressor.initial=[1,2,3]"], "controller.regressor.initial", "a1..a7"),
+    (["controller.regressor.initial=nominal", "controller.regressor.bounds={a6: [0.0, 1.0]}"],
+     "controller.regressor.initial", "the nominal a6"),
     (["controller.compensator.subsystems=[{target: g1, output: 1, inputs: [{signal: theta, n: 2}, {signal: dv, n: 2}]}]"],
      "controller.compensator.subsystems", "at least 7 rules"),
 ]

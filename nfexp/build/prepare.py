@@ -59,6 +59,13 @@ def prepare(path=None, sets: list[str] | None = None, text: str | None = None, o
         problems.append(locate(loc8, ("simulation", "initial"), MISSING, "the initial state is not finite"))
     if not np.all(np.isfinite(pk.controller.z0)):
         problems.append(locate(loc8, ("controller", "compensator"), MISSING, "the initial rule base is not finite"))
+    rg = res.controller.regressor
+    if res.controller.compensator.type == "regressor" and rg.initial == "nominal":
+        for name, (lo, hi) in rg.bounds.items():
+            a0 = float(pk.controller.z0[int(name[1]) - 1])
+            if not lo <= a0 <= hi:
+                problems.append(locate(loc8, ("controller", "regressor", "initial"), "nominal",
+                                       f"the nominal {name} = {a0:g} is outside its bounds [{lo:g}, {hi:g}]"))
     if problems:
         raise ConfigError(list({str(p): p for p in problems}.values()))
     return res, pk
