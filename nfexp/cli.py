@@ -232,19 +232,17 @@ def _summary(name: str, r) -> None:
     from rich.console import Console
     from rich.table import Table
 
+    from .metricdefs import SUMMARY, metric_scale, metric_unit
+
     m = r.metrics
     con = Console()
     tab = Table(title=f"{name}: {r.status}", show_header=True)
     tab.add_column("metric")
     tab.add_column("value", justify="right")
     tab.add_column("unit")
-    rows = [("e_rms", 1e3, "mrad"), ("e_max", 1e3, "mrad"), ("e_rms_last", 1e3, "mrad"),
-            ("e_max_last", 1e3, "mrad"), ("force_err_rms_pct", 1, "%"), ("force_err_max_pct", 1, "%"),
-            ("h_max", 1, "m^2"), ("effort_rms", 1, "N m"), ("sim_s", 1, "s"), ("wall_s", 1, "s"),
-            ("realtime_factor", 1, "x")]
-    for key, scale, unit in rows:
+    for key in SUMMARY:
         v = m.get(key)
-        tab.add_row(key, "-" if v is None else f"{v * scale:.4g}", unit)
+        tab.add_row(key, "-" if v is None else f"{v * metric_scale(key):.4g}", metric_unit(key))
     con.print(tab)
     if r.status != "ok":
         con.print(f"[bold red]{r.status}[/]: {r.message}")

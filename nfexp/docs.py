@@ -1,7 +1,7 @@
 """Generated parts of the manual: the config reference and the results-file reference.
 
 ``python -m nfexp.docs`` rewrites the blocks between the markers in the manual's pages
-(``docs/config.md``, ``docs/runs.md``); a test checks that each page carries exactly what the code
+(``docs/config.md``, ``docs/runs.md``: the signals and the metrics); a test checks that each page carries exactly what the code
 generates, so the reference stays true.
 """
 from __future__ import annotations
@@ -12,9 +12,11 @@ from pathlib import Path
 
 from .config import schema_markdown
 from .layout import signals_markdown
+from .metricdefs import metrics_markdown
 
-BLOCKS = {"config-reference": schema_markdown, "signals-reference": signals_markdown}
-PAGES = {"docs/config.md": ("config-reference",), "docs/runs.md": ("signals-reference",)}
+BLOCKS = {"config-reference": schema_markdown, "signals-reference": signals_markdown,
+          "metrics-reference": metrics_markdown}
+PAGES = {"docs/config.md": ("config-reference",), "docs/runs.md": ("signals-reference", "metrics-reference")}
 
 
 def render(text: str, names: tuple[str, ...] | None = None) -> str:

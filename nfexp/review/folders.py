@@ -27,6 +27,7 @@ import numpy as np
 import yaml
 
 from ..layout import SIGNAL_TABLE, rulebase_names
+from ..metricdefs import DRAWN_FIRST, METRICS
 from .errors import ReviewError
 
 RUN_FILES = ("config.resolved.yaml", "timeseries.parquet")
@@ -39,13 +40,10 @@ BOOKKEEPING = {"status", "message", "wall_s", "run", "run_dir", "folder", "run_f
                "kernel_wall_s", "t_stop", "seed", "trial"}
 
 #: metrics drawn for sweeps and studies, in this order, when present (the rest follow)
-MAIN_METRICS = ("e_rms", "e_rms_last", "e_max", "tip_err_rms_last", "force_err_rms_pct",
-                "force_err_max_pct", "effort_rms", "h_max")
+MAIN_METRICS = DRAWN_FIRST
 
-METRIC_UNITS = {"e_rms": "rad", "e_max": "rad", "e_rms_last": "rad", "e_max_last": "rad",
-                "tip_err_rms_last": "rad", "tip_err_max_last": "rad", "force_err_rms_pct": "%",
-                "force_err_max_pct": "%", "h_max": "m^2", "effort_rms": "N m", "sim_s": "s",
-                "wall_s": "s", "realtime_factor": "", "samples": "", "steps": ""}
+#: metric -> SI unit of the stored value
+METRIC_UNITS = {m.key: m.unit for m in METRICS}
 
 
 def _read_json(path: Path) -> dict:

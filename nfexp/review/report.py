@@ -18,9 +18,10 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from ..version import __version__
-from ..runs.display import METRICS as DISPLAY, STUDY_DEFAULT, metric_label, metric_scale
+from ..runs.display import BY_KEY, STUDY_DEFAULT, SWEEP_DEFAULT, metric_label, metric_scale, metric_unit
+from ..metricdefs import DEFAULT_RANK
 from .figures import figures_for, is_tuning, run_figures
-from .folders import METRIC_UNITS, ReviewError, RunFolder, TableFolder, kind_of
+from .folders import ReviewError, RunFolder, TableFolder, kind_of
 
 REPORT = "report.html"
 
@@ -98,14 +99,14 @@ def _status(s: str) -> str:
 
 def _shown(k: str, v):
     """A metric's value in its display unit (mrad, %, N m: as the CLI and the figures show it)."""
-    if isinstance(v, (int, float)) and not isinstance(v, bool) and k in DISPLAY:
+    if isinstance(v, (int, float)) and not isinstance(v, bool) and k in BY_KEY:
         return v * metric_scale(k)
     return v
 
 
 def _metrics_table(m: dict) -> str:
     rows = "".join(f'<tr><td class="l">{html.escape(k)}</td><td>{_fmt(_shown(k, v))}</td>'
-                   f'<td class="l">{html.escape(DISPLAY[k][1] if k in DISPLAY else METRIC_UNITS.get(k, ""))}</td></tr>'
+                   f'<td class="l">{html.escape(metric_unit(k))}</td></tr>'
                    for k, v in m.items())
     return f'<table><tr><th class="l">metric</th><th>value</th><th class="l">unit</th></tr>{rows}</table>'
 
@@ -132,7 +133,7 @@ def runs_table(tf: TableFolder) -> str:
 
     tab = tf.table
     if tf.kind == "sweep":
-        rank = "objective" if is_tuning(tf) else str(tf.info.get("rank") or "force_err_rms_pct")
+        rank = "objective" if is_tuning(tf) else str(tf.info.get("rank") or DEFAULT_RANK)
         rank = rank if rank in tab.columns else (tf.metrics[0] if tf.metrics else None)
         if rank is None:
             return "<p>no metric in the table</p>"
@@ -173,7 +174,7 @@ def best_trial(tf: TableFolder) -> str:
         return "<p>no feasible trial</p>"
     b = feas.sort_values("objective", kind="stable").iloc[0]
     facts = [("trial", b.get("trial")), ("objective", b.get("objective"))] + [(a, b.get(a)) for a in tf.axes] + [
-        (metric_label(m), _shown(m, b.get(m))) for m in ("force_err_rms_pct", "tip_err_rms_last", "effort_rms")
+        (metric_label(m), _shown(m, b.get(m))) for m in SWEEP_DEFAULT
         if m in tab.columns] + [("run", b.get("run_id"))]
     info = "".join(f'<tr><td class="l">{html.escape(str(k))}</td><td>{_fmt(v.item() if hasattr(v, "item") else v)}'
                    f'</td></tr>' for k, v in facts if v is not None)

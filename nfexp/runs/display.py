@@ -3,53 +3,15 @@
 ``metrics.json`` and the tables keep SI units (rad); everything a person reads (figures, reports,
 terminal tables) converts with :func:`metric_scale` and names the column with
 :func:`metric_label`, so the CLI, the figures and the reports show the same numbers in the same
-units.  Imports nothing of nfexp.
+units.  The metrics, their units and names are declared in :mod:`nfexp.metricdefs` (re-exported
+here); this module adds the number format and the short names of config paths.
 """
 from __future__ import annotations
 
 import math
 
-#: metric -> (short name, display unit, factor from the stored SI value to the display unit)
-METRICS = {
-    "e_rms": ("e RMS", "mrad", 1e3),
-    "e_max": ("e max", "mrad", 1e3),
-    "e_rms_last": ("e RMS last", "mrad", 1e3),
-    "e_max_last": ("e max last", "mrad", 1e3),
-    "tip_err_rms_last": ("tip err RMS last", "mrad", 1e3),
-    "tip_err_max_last": ("tip err max last", "mrad", 1e3),
-    "force_err_rms_pct": ("force err RMS", "%", 1.0),
-    "force_err_max_pct": ("force err max", "%", 1.0),
-    "effort_rms": ("effort RMS", "N m", 1.0),
-    "h_max": ("h max", "m^2", 1.0),
-    "objective": ("objective", "", 1.0),
-    "wall_s": ("wall", "s", 1.0),
-    "kernel_wall_s": ("kernel wall", "s", 1.0),
-    "sim_s": ("simulated", "s", 1.0),
-    "realtime_factor": ("real-time factor", "", 1.0),
-}
-
-#: the metrics a sweep shows by default: the force error, the real tip's error, the effort
-SWEEP_DEFAULT = ("force_err_rms_pct", "tip_err_rms_last", "effort_rms")
-
-#: the metrics of a disturbance study's ratio tables and figure (those of ``study.md``)
-STUDY_DEFAULT = ("e_rms_last", "tip_err_rms_last", "force_err_rms_pct", "force_err_max_pct")
-
-
-def metric_scale(m: str) -> float:
-    """Factor from the stored (SI) value of metric ``m`` to its display unit."""
-    return METRICS.get(m, (m, "", 1.0))[2]
-
-
-def metric_unit(m: str) -> str:
-    return METRICS.get(m, (m, "", 1.0))[1]
-
-
-def metric_label(m: str, last_window: float | None = None) -> str:
-    """``force err RMS [%]``; ``e RMS last 2 s [mrad]`` when the window is known."""
-    name, unit, _ = METRICS.get(m, (m, "", 1.0))
-    if last_window is not None and name.endswith(" last"):
-        name = f"{name} {last_window:g} s"
-    return f"{name} [{unit}]" if unit else name
+from ..metricdefs import (BY_KEY, STUDY_DEFAULT, SWEEP_DEFAULT, metric_label, metric_scale,  # noqa: F401 - re-exported
+                          metric_title, metric_unit)
 
 
 def fmt(v) -> str:

@@ -15,7 +15,9 @@ force_err_max_pct        100 max|lam_d - lam| / max|lam_d| for t >= force_from
 h_max                    max |h(q)|, the constraint drift [m^2]
 effort_rms               rms of ||u|| [N m]
 sim_s                    simulated time reached [s];  samples: rows
-A metric that cannot be computed is null, and ``nulls`` says why.
+A metric that cannot be computed is null, and ``nulls`` says why.  The metrics' units, names and
+descriptions are declared in :mod:`nfexp.metricdefs` (the keys this module writes are its
+``SIGNAL_METRICS``; a test checks both ways).
 """
 from __future__ import annotations
 

@@ -30,6 +30,7 @@ import time
 import uuid
 from dataclasses import dataclass, field
 
+from ..metricdefs import TABLE_ORDER
 from .plan import RunSpec
 from .store import FINISHED, STALE_AFTER, StudyFolder, now_utc, result_from_attempt, state_of, write_returned
 from ..runs.stop import StopFlag
@@ -461,9 +462,7 @@ def typed_column(values: list):
 
 
 #: metric columns in their order (then any other metric a run wrote)
-METRIC_ORDER = ("e_rms", "e_max", "e_rms_last", "e_max_last", "tip_err_rms_last", "tip_err_max_last",
-                "force_err_rms_pct", "force_err_max_pct", "h_max", "effort_rms", "sim_s", "samples", "steps",
-                "realtime_factor")
+METRIC_ORDER = TABLE_ORDER
 
 
 def base_row(spec: RunSpec, res: dict, store: StudyFolder) -> dict:

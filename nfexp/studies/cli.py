@@ -19,6 +19,7 @@ from typing import List, Optional
 
 import typer
 
+from ..metricdefs import DEFAULT_RANK
 from ..text import escape
 
 JOBS_HELP = "worker processes (default: the cores)"
@@ -188,7 +189,7 @@ def _status_cmd(folder: str, rank: Optional[str], top: int, metrics=None) -> Non
     tab = st["table"]
     parts = [f"{k} {v}" for k, v in sorted(st["by_status"].items())] + [f"{k} {v}" for k, v in st["states"].items() if v]
     typer.echo(escape(f"{len(tab)} of {st['planned'] or '?'} runs finished; " + ", ".join(parts)))
-    metric = rank or info.get("rank") or ("objective" if st["kind"] == "tune" else "force_err_rms_pct")
+    metric = rank or info.get("rank") or ("objective" if st["kind"] == "tune" else DEFAULT_RANK)
     cols = [a if isinstance(a, str) else a.get("name") or a.get("path") for a in info.get("axes", [])
             if isinstance(a, (str, dict))] or \
         [c for c in ("scenario", "controller", "trial") if c in tab.columns]
@@ -220,7 +221,7 @@ def sweep_cmd(
         force: bool = typer.Option(False, "--force", help="start over: clear a folder that holds another (or the same) sweep"),
         fail_fast: bool = typer.Option(False, "--fail-fast", help="stop at the first failed or diverged run"),
         rank: Optional[str] = typer.Option(None, "--rank", metavar="METRIC", help="rank the best runs by this metric "
-                                           "(default: the file's rank, force_err_rms_pct)"),
+                                           f"(default: the file's rank, {DEFAULT_RANK})"),
         top: int = typer.Option(10, "--top", min=0, metavar="N", help="rows of the table of best runs"),
         metrics: Optional[str] = typer.Option(None, "--metrics", metavar="M1,M2,...",
                                               help="the metrics of the table besides the rank (default: force error, "

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..config.errors import ConfigError, ConfigProblem, MISSING
+from ..metricdefs import STUDY_DEFAULT, metric_scale, metric_title
 from .expand import Point, set_item
 from .plan import Base, Blame, Note, RunSpec, build_runs, line_of, read_spec
 from .spec import Battery
@@ -27,8 +28,7 @@ from .spec import Battery
 DEFAULT_BATTERY = Path(__file__).with_name("battery.yaml")
 
 #: the metrics of the readable table: (column, title, scale)
-TABLE_METRICS = (("e_rms_last", "e RMS, last 2 s [mrad]", 1e3), ("tip_err_rms_last", "tip error RMS, last 2 s [mrad]", 1e3),
-                 ("force_err_rms_pct", "force error RMS [%]", 1.0), ("force_err_max_pct", "force error max [%]", 1.0))
+TABLE_METRICS = tuple((m, metric_title(m), metric_scale(m)) for m in STUDY_DEFAULT)
 
 
 def fragment_sets(frag, prefix: str = "") -> list[str]:

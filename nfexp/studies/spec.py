@@ -28,6 +28,7 @@ from typing import Annotated, Any, Literal, Optional, Union
 from pydantic import Field, field_validator, model_validator
 
 from ..config.schema import Strict
+from ..metricdefs import DEFAULT_RANK, RANKABLE
 
 #: the most runs one sweep may expand to
 MAX_RUNS = 100_000
@@ -36,8 +37,7 @@ PATH_RE = r"^[A-Za-z_]\w*(\.\w+|\[\d+\])*$"
 #: a name that is also a folder name and an experiment name
 NAME_RE = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
 #: the metrics a run's metrics.json holds (the ones a sweep can rank by or a tuning minimise)
-METRICS = ("e_rms", "e_max", "e_rms_last", "e_max_last", "tip_err_rms_last", "tip_err_max_last",
-           "force_err_rms_pct", "force_err_max_pct", "h_max", "effort_rms")
+METRICS = RANKABLE
 #: columns every summary has besides the swept values and the metrics (a swept column may not take these)
 RESERVED = {"run_id", "seed", "status", "message", "wall_s", "kernel_wall_s", "run_dir", "trial", "objective",
             "feasible", "scenario", "controller", "samples", "steps", "sim_s", "realtime_factor"}
@@ -151,7 +151,7 @@ class SweepSpec(Spec):
     base: str = Field(min_length=1, description="the base experiment (YAML), relative to this file")
     set: list[str] = Field([], max_length=1000, description="overrides of every run, path=value as --set takes them")
     axes: list[Axis] = Field(min_length=1, max_length=100, description="the axes (their product is the sweep)")
-    rank: Metric = Field("force_err_rms_pct", description="the metric of the table of best runs (lowest first)")
+    rank: Metric = Field(DEFAULT_RANK, description="the metric of the table of best runs (lowest first)")
 
 
 class TuneParam(Target):
@@ -185,7 +185,7 @@ class TuneSpec(Spec):
     base: str = Field(min_length=1, description="the base experiment (YAML), relative to this file")
     set: list[str] = Field([], max_length=1000, description="overrides of every trial, path=value as --set takes them")
     params: list[TuneParam] = Field(min_length=1, max_length=100, description="the searched parameters")
-    objective: dict[Metric, float] = Field({"force_err_rms_pct": 1.0}, min_length=1,
+    objective: dict[Metric, float] = Field({DEFAULT_RANK: 1.0}, min_length=1,
                                            description="minimise the sum of weight x metric over these metrics")
     require_ok: bool = Field(True, description="a trial whose run did not end ok (diverged, failed) is infeasible")
     limits: dict[Metric, float] = Field({}, description="a trial is feasible only if each of these metrics is <= its bound")

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from ..config.errors import ConfigError, ConfigProblem, MISSING
 from ..config.yamlread import Surprise, parse_value
+from ..metricdefs import DEFAULT_RANK
 from .expand import Column, expand
 from .plan import Base, Blame, Note, RunSpec, build_runs, check_overlaps, line_of, parse_set_key, read_spec
 from .spec import PATH_RE, GridAxis, RepeatsAxis, SweepSpec, split_values, values_expression
@@ -231,7 +232,7 @@ def load_quick(base_file: Path, params: list[str], repeats: int | None = None, e
     if not axes:
         raise ConfigError([Note(str(base_file), "no axes: give -p PATH=VALUES (repeatable), or a sweep file")])
     spec = SweepSpec.model_construct(name=None, description="", base=str(base_file), set=[], axes=axes,
-                                     rank="force_err_rms_pct")
+                                     rank=DEFAULT_RANK)
     srcs = [f"-p {p}" for p in params] + (["-z " + " -z ".join(zips)] if zips else []) + (
         ["--repeats"] if repeats is not None else [])
     sw = _build(spec, base, {}, lambda i, j=0: Blame(srcs[i] if i < len(srcs) else "-p"), "command line",
@@ -251,7 +252,7 @@ def from_definition(defn: dict, shown: str) -> Sweep:
     try:
         spec = SweepSpec.model_validate({"name": defn.get("name"), "description": defn.get("description", ""),
                                          "base": defn.get("base_source") or "base", "set": defn.get("set", []),
-                                         "axes": defn.get("axes", []), "rank": defn.get("rank", "force_err_rms_pct")})
+                                         "axes": defn.get("axes", []), "rank": defn.get("rank", DEFAULT_RANK)})
         base = Base(defn.get("base_source") or "base", defn["base_text"])
     except Exception as ex:  # noqa: BLE001 - a damaged or foreign sweep.json
         raise ConfigError([ConfigProblem("definition", MISSING, f"not a sweep definition nfexp can read ({ex})".replace("\n", " "),
