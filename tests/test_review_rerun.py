@@ -135,6 +135,34 @@ def test_arm_follows_the_forward_kinematics(recorded):
                                atol=1e-6)
 
 
+def test_panels_plot_the_papers_quantities_in_display_units(recorded):
+    """Fig. 4a's panel: the tip's desired speed R dphi_d [m/s] (against the Parquet table's
+    R dtheta_d, and against the derivative of phi_d by finite differences: theta - phi is constant
+    on the constraint); Fig. 6a's: e in mrad and de in mrad/s, in two panels; the run's metrics
+    in their display units."""
+    from nfexp.review.entities import DISPLAY, SUMMARY
+
+    folder, _, _, store = recorded
+    sig = pd.read_parquet(folder / "timeseries.parquet")
+    R = 0.5
+    t, v = _column(store, DISPLAY["R_dphi_d"], "Scalars:scalars")
+    v = np.array([x[0] for x in v])
+    assert len(v) == len(sig)
+    np.testing.assert_allclose(v, R * sig["dtheta_d"].to_numpy(), rtol=1e-12, atol=0)
+    ts, phi_d = sig["t"].to_numpy(), sig["phi_d"].to_numpy()
+    fd = R * np.gradient(phi_d, ts)
+    assert np.ptp(fd) > 0                                          # the reference moves
+    np.testing.assert_allclose(v[1:-1], fd[1:-1], atol=0.02 * np.max(np.abs(fd)), rtol=0)
+    for col, unit in (("e", "mrad"), ("de", "mrad/s")):
+        _, x = _column(store, DISPLAY[col], "Scalars:scalars")
+        np.testing.assert_allclose(np.array([y[0] for y in x]), 1e3 * sig[col].to_numpy(), rtol=1e-12, atol=0)
+        _, names = _column(store, DISPLAY[col], "SeriesLines:names")
+        assert f"{col} [{unit}]" in str(names)
+    txt = store.reader(None, contents=SUMMARY).to_arrow_table().column(f"{SUMMARY}:TextDocument:text").to_pylist()
+    m = json.loads((folder / "metrics.json").read_text())
+    assert f"| e_rms_last | {m['e_rms_last'] * 1e3:.4g} | mrad |" in str(txt)
+
+
 def test_blueprint_embedded_with_the_paper_layout(recorded):
     folder, _, reader, _ = recorded
     (bp,) = reader.blueprints()
@@ -147,7 +175,8 @@ def test_blueprint_embedded_with_the_paper_layout(recorded):
                 if f.endswith("ViewBlueprint:display_name"):
                     names |= {v[0] if isinstance(v, list) else v for v in rb.column(f).to_pylist() if v}
     want = {"4a desired velocity", "4c desired force", "5a total control", "5b compensatory control",
-            "5c PD control", "5d force control", "6a motion errors", "6b weights", "6c widths", "6d centres",
+            "5c PD control", "5d force control", "6a motion error", "6a motion error rate", "6b weights",
+            "6c widths", "6d centres",
             "6e desired and realised force", "6f force error",
             "arm on the constraint: tip (blue), desired (green), force (red)"}
     assert want <= names, want - names

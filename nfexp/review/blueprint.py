@@ -3,9 +3,13 @@
 Left: the arm on the constraint (links, joints, circle, desired and actual tip, contact force) and,
 in tabs, each subsystem's membership functions as they move.  Right, three rows:
 
-* Fig. 4 and 6e-f: desired velocity, desired force, desired and realised force, force error;
-* Fig. 5: total, compensatory, PD and force control;
-* Fig. 6a-d: motion errors, weights, widths, centres.
+* Fig. 4 and 6e-f: the tip's desired speed R dphi_d [m/s], desired force, desired and realised
+  force, force error [N/m];
+* Fig. 5: total, compensatory, PD and force control [N m];
+* Fig. 6a-d: the motion error e [mrad] above its rate de [mrad/s], weights, widths, centres.
+
+The panels plot what the paper's figures plot, in the figures' units (the ``/display/`` entities
+of :mod:`nfexp.review.entities`).
 """
 from __future__ import annotations
 
@@ -13,7 +17,7 @@ import inspect
 
 import rerun.blueprint as rrb
 
-from .entities import ARM, SUMMARY, TIMELINE, rule_entity, signal_entity
+from .entities import ARM, DISPLAY, SUMMARY, TIMELINE, rule_entity, signal_entity
 
 
 def _ts(name: str, columns, extra=(), legend: bool = True) -> rrb.TimeSeriesView:
@@ -26,7 +30,7 @@ def default_blueprint(n_sub: int, n_rule_sub: int, arm_bounds: float) -> rrb.Blu
     ``arm_bounds`` [m] is the half-width of the arm view (the reach l1 + l2, with a margin)."""
     subs = range(1, n_rule_sub + 1)
     fig4 = rrb.Horizontal(
-        _ts("4a desired velocity", ["dtheta_d"]),
+        _ts("4a desired velocity", [], [DISPLAY["R_dphi_d"]]),
         _ts("4c desired force", ["lam_d"]),
         _ts("6e desired and realised force", ["lam_d", "lam"]),
         _ts("6f force error", ["lam_err"]), name="Fig. 4 and 6e-f")
@@ -36,7 +40,8 @@ def default_blueprint(n_sub: int, n_rule_sub: int, arm_bounds: float) -> rrb.Blu
         _ts("5c PD control", ["upd1", "upd2"]),
         _ts("5d force control", ["uf1", "uf2"]), name="Fig. 5")
     fig6 = rrb.Horizontal(
-        _ts("6a motion errors", ["e", "de"]),
+        rrb.Vertical(_ts("6a motion error", [], [DISPLAY["e"]]), _ts("6a motion error rate", [], [DISPLAY["de"]]),
+                     name="6a"),
         _ts("6b weights", [], [rule_entity(k, "W") for k in subs] or [signal_entity("W_norm")], legend=False),
         _ts("6c widths", [], [rule_entity(k, b) for k in subs for b in ("r1", "r2")], legend=False),
         _ts("6d centres", [], [rule_entity(k, b) for k in subs for b in ("c1", "c2")], legend=False),

@@ -18,6 +18,8 @@ Tree::
     /nf/g<k>/ghat, /nf/g<k>/g                               subsystem k's output and the true g_k
     /nf/g<k>/W, c1, c2, r1, r2                              its weights, centres, widths (one series a rule)
     /nf/g<k>/mf/x1, /nf/g<k>/mf/x2                          its membership functions as curves
+    /display/R_dphi_d, /display/e, /display/de              as the paper's figures plot them: R dphi_d
+                                                            [m/s] (Fig. 4a), e [mrad], de [mrad/s] (6a)
     /arm/plane/...                                          the arm as it moves (links, joints, circle,
                                                             desired and actual tip, contact force)
     /run                                                    a text summary (name, status, metrics)
@@ -101,3 +103,8 @@ ARM_ENTITIES = {
     "force": f"{PLANE}/force",
 }
 SUMMARY = "/run"
+
+#: the display entities (the panels' quantities in the figures' units, besides the SI columns):
+#: name -> entity; ``R_dphi_d`` is the tip's desired speed R dphi_d = R dtheta_d (theta - phi is
+#: constant on the constraint, eq. 2.7), the rest the signal columns scaled to their display unit
+DISPLAY = {"R_dphi_d": "/display/R_dphi_d", "e": "/display/e", "de": "/display/de"}

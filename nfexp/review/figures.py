@@ -28,7 +28,8 @@ from pathlib import Path
 import numpy as np
 
 from .entities import rule_columns, signal_unit
-from ..runs.display import STUDY_DEFAULT, SWEEP_DEFAULT, fmt, metric_label, metric_scale, short_names
+from ..runs.display import (STUDY_DEFAULT, SWEEP_DEFAULT, fmt, metric_label, metric_scale, short_names, signal_scale,
+                             signal_shown_unit)
 from .folders import RunFolder, TableFolder, finite, unique_labels
 
 STYLE = Path(__file__).with_name("paper.mplstyle")
@@ -53,7 +54,7 @@ def paper_style():
 
 
 def _unit(col: str) -> str:
-    u = signal_unit(col)[0]
+    u = signal_shown_unit(col, signal_unit(col)[0])
     return f" [{u}]" if u else ""
 
 
@@ -310,9 +311,9 @@ def _fig6(plt, runs):
     fig, axs = plt.subplots(3, 2, figsize=(7.0, 6.6), sharex=True)
     cols = colors_for(plt, [r.label for r in runs])
     (a, b), (c, d), (e, f) = axs
-    _series(a, runs, ["e"], cols, single=_component_colors(plt), scale=1e3)
+    _series(a, runs, ["e"], cols, single=_component_colors(plt), scale=signal_scale("e"))
     a.set_title("a) motion error")
-    a.set_ylabel(r"$e_\theta = \theta_d - \theta$ [mrad]")
+    a.set_ylabel(r"$e_\theta = \theta_d - \theta$" + _unit("e"))
     _rule_lines(b, runs, ["W"], cols, r"$w_j$ [N m]")
     b.set_title("b) weights of the rule conclusions")
     _rule_lines(c, runs, ["r1", "r2"], cols, r"$r_{ji}$ [1/input unit]")

@@ -10,6 +10,9 @@ slower.
 Contents (entity tree in :mod:`nfexp.review.entities`):
 
 * every column of the signal table as a scalar series, named ``column [unit]`` from the layout;
+* what the paper's figures plot, in the figures' units (:mod:`nfexp.runs.display`), for the
+  panels: the tip's desired speed R dphi_d [m/s] (Fig. 4a), e [mrad] and de [mrad/s] (Fig. 6a);
+* the run's metrics as text, in their display units;
 * the rule base as it learns: per subsystem k, its weights ``/nf/g<k>/W``, centres ``c1, c2`` and
   widths ``r1, r2`` (one series per rule), and the membership functions of each input,
   mu(x) = exp(-r^2 (x - c)^2) (eq. 4.4), one curve per rule, as line strips that move;
@@ -27,7 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .entities import (APP_ID, ARM_ENTITIES, PLANE, SUMMARY, TIMELINE, mf_entity, rule_columns,
+from ..runs.display import metric_scale, metric_unit, signal_scale, signal_shown_unit
+from .entities import (APP_ID, ARM_ENTITIES, DISPLAY, PLANE, SUMMARY, TIMELINE, mf_entity, rule_columns,
                        rule_entity, signal_entity, signal_label, signal_unit)
 from .folders import RunFolder, ReviewError
 
@@ -91,6 +95,7 @@ def write_recording(folder: str | Path, path: str | Path | None = None) -> Path:
         if len(sig):
             idx = _time_column(sig["t"].to_numpy())
             _signals(rec, sig, idx)
+            _display(rec, sig, idx, R)
             _arm(rec, sig, idx, l1, R)
         if rb is not None and len(rb):
             _rulebase(rec, rb, sizes, subs)
@@ -109,8 +114,9 @@ def _summary(rec, run: RunFolder) -> None:
     if msg:
         lines.append(f"({msg})")
     if run.metrics:
-        lines += ["", "| metric | value |", "|---|---|"]
-        lines += [f"| {k} | {v:.4g} |" if isinstance(v, (int, float)) and not isinstance(v, bool) else f"| {k} | {v} |"
+        lines += ["", "| metric | value | unit |", "|---|---|---|"]
+        lines += [f"| {k} | {v * metric_scale(k):.4g} | {metric_unit(k)} |"
+                  if isinstance(v, (int, float)) and not isinstance(v, bool) else f"| {k} | {v} | {metric_unit(k)} |"
                   for k, v in run.metrics.items()]
     rec.log(SUMMARY, rr.TextDocument("\n".join(lines), media_type="text/markdown"), static=True)
 
@@ -124,6 +130,20 @@ def _signals(rec, sig, idx) -> None:
         ent = signal_entity(col)
         rec.log(ent, rr.SeriesLines(names=signal_label(col)), static=True)
         rec.send_columns(ent, indexes=idx, columns=rr.Scalars.columns(scalars=sig[col].to_numpy(np.float64)))
+
+
+def _display(rec, sig, idx, R: float) -> None:
+    """The panels' quantities as the figures show them: R dphi_d = R dtheta_d [m/s] (Fig. 4a; the
+    tip's desired speed along the circle of radius R, eq. 2.2), e and de in mrad, mrad/s (Fig. 6a)."""
+    import rerun as rr
+
+    series = {"R_dphi_d": ("R dphi_d [m/s]", R * sig["dtheta_d"].to_numpy(np.float64))}
+    for col in ("e", "de"):
+        unit = signal_shown_unit(col, signal_unit(col)[0])
+        series[col] = (f"{col} [{unit}]", signal_scale(col) * sig[col].to_numpy(np.float64))
+    for name, (label, vals) in series.items():
+        rec.log(DISPLAY[name], rr.SeriesLines(names=label), static=True)
+        rec.send_columns(DISPLAY[name], indexes=idx, columns=rr.Scalars.columns(scalars=vals))
 
 
 def _arm(rec, sig, idx, l1: float, R: float) -> float:

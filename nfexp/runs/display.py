@@ -13,6 +13,20 @@ import math
 from ..metricdefs import (BY_KEY, STUDY_DEFAULT, SWEEP_DEFAULT, metric_label, metric_scale,  # noqa: F401 - re-exported
                           metric_title, metric_unit)
 
+#: signal-table columns a reader sees in another unit than the table's SI one (the motion errors
+#: in mrad, as their metrics): column -> (display unit, factor from the SI value)
+SIGNAL_SHOWN = {"e": ("mrad", 1e3), "de": ("mrad/s", 1e3)}
+
+
+def signal_scale(column: str) -> float:
+    """Factor from a signal-table column's SI value to the unit a figure or panel shows it in."""
+    return SIGNAL_SHOWN.get(column, ("", 1.0))[1]
+
+
+def signal_shown_unit(column: str, si: str) -> str:
+    """The unit a figure or panel shows a column in (``si``, the layout's unit, unless converted)."""
+    return SIGNAL_SHOWN.get(column, (si, 1.0))[0]
+
 
 def fmt(v) -> str:
     """A number as a reader wants it: 3 significant digits (``%.3g``); text as it is."""
