@@ -183,6 +183,23 @@ def test_blueprint_embedded_with_the_paper_layout(recorded):
     assert sum(n.startswith("membership functions") for n in names) == 6
 
 
+def test_time_axes_span_the_run_with_room_for_the_last_tick_label(recorded):
+    """Every time-series panel's time axis runs from 0 past the last sample (so the viewer's tick
+    label at the end, centred on its tick, is not cut off by the plot's edge)."""
+    from nfexp.review.blueprint import TIME_MARGIN
+
+    folder, _, reader, _ = recorded
+    t_end = float(pd.read_parquet(folder / "timeseries.parquet")["t"].iloc[-1])
+    (bp,) = reader.blueprints()
+    ranges = [v for ch in reader.stream(store=bp) if ch.entity_path.endswith("/TimeAxis")
+              for v in ch.to_record_batch().column("TimeAxis:view_range").to_pylist() if v]
+    assert len(ranges) == 13                        # Fig. 4 and 6e-f: 4, Fig. 5: 4, Fig. 6a-d: 2 (e, de) + 3
+    for (r,) in ranges:
+        assert r["start"] == 0
+        assert r["end"] == pytest.approx((1 + TIME_MARGIN) * t_end * 1e9, rel=1e-9)
+        assert r["end"] > t_end * 1e9
+
+
 def test_one_recording_per_run_id_and_one_application(sweep):
     result = runner.invoke(_app(), ["rerun", str(sweep)])
     assert result.exit_code == 0, result.output

@@ -13,6 +13,7 @@ of :mod:`nfexp.review.entities`).
 """
 from __future__ import annotations
 
+import functools
 import inspect
 
 import rerun.blueprint as rrb
@@ -20,15 +21,27 @@ import rerun.blueprint as rrb
 from .entities import ARM, DISPLAY, SUMMARY, TIMELINE, rule_entity, signal_entity
 
 
-def _ts(name: str, columns, extra=(), legend: bool = True) -> rrb.TimeSeriesView:
+#: the time axes run this fraction of the run past its end, so that the viewer's last tick label
+#: (centred on its tick, e.g. "+10s" at the end of a 10 s run) is not cut off by the plot's edge
+TIME_MARGIN = 0.08
+
+
+def _ts_view(name: str, columns, extra=(), legend: bool = True, t_end: float | None = None) -> rrb.TimeSeriesView:
+    kw = {}
+    if t_end is not None and t_end > 0:
+        kw["axis_x"] = rrb.TimeAxis(view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seconds=0.0),
+                                                             end=rrb.TimeRangeBoundary.absolute(
+                                                                 seconds=(1.0 + TIME_MARGIN) * float(t_end))))
     return rrb.TimeSeriesView(origin="/", contents=[signal_entity(c) for c in columns] + list(extra), name=name,
-                              plot_legend=rrb.PlotLegend(visible=legend))
+                              plot_legend=rrb.PlotLegend(visible=legend), **kw)
 
 
-def default_blueprint(n_sub: int, n_rule_sub: int, arm_bounds: float) -> rrb.Blueprint:
+def default_blueprint(n_sub: int, n_rule_sub: int, arm_bounds: float, t_end: float | None = None) -> rrb.Blueprint:
     """The layout for a run with ``n_sub`` subsystem outputs and ``n_rule_sub`` learning subsystems;
-    ``arm_bounds`` [m] is the half-width of the arm view (the reach l1 + l2, with a margin)."""
+    ``arm_bounds`` [m] is the half-width of the arm view (the reach l1 + l2, with a margin);
+    ``t_end`` [s], the last sample's time, sets the time axes (with :data:`TIME_MARGIN`)."""
     subs = range(1, n_rule_sub + 1)
+    _ts = functools.partial(_ts_view, t_end=t_end)
     fig4 = rrb.Horizontal(
         _ts("4a desired velocity", [], [DISPLAY["R_dphi_d"]]),
         _ts("4c desired force", ["lam_d"]),

@@ -85,7 +85,9 @@ def write_recording(folder: str | Path, path: str | Path | None = None) -> Path:
     l1, l2, R = run.geometry()
     out = Path(path) if path is not None else run.path / RRD
     tmp = out.with_name(out.name + ".partial")
-    bp = default_blueprint(run.n_sub, len(sizes), 1.15 * (l1 + l2))
+    t = sig["t"].to_numpy(np.float64) if len(sig) else np.zeros(0)
+    t_end = float(np.nanmax(t)) if len(t) and np.isfinite(t).any() else None
+    bp = default_blueprint(run.n_sub, len(sizes), 1.15 * (l1 + l2), t_end)
 
     rec = rr.RecordingStream(APP_ID, recording_id=run.run_id)
     try:
