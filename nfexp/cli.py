@@ -275,7 +275,7 @@ def schema(markdown: bool = typer.Option(False, "--markdown", help="the config r
     from .config import Experiment, schema_markdown
 
     if sweep or tune or battery:
-        from .studies.spec import schema_of
+        from .studies.schemas import schema_of
 
         typer.echo(json.dumps(schema_of("sweep" if sweep else "tune" if tune else "battery"), indent=2))
     elif markdown:

@@ -121,9 +121,10 @@ def test_imports_go_down_the_layers():
     assert not bad, bad
 
 
-@pytest.mark.parametrize("top", ["nfexp.layout", "nfexp.config"])
+@pytest.mark.parametrize("top", ["nfexp.layout", "nfexp.metricdefs", "nfexp.config"])
 def test_declarations_and_schema_import_no_kernel(top):
-    """The layout imports nothing of nfexp; the config imports only the layout (and itself), no numba."""
+    """The layout and the metrics' declaration import nothing of nfexp; the config imports only the
+    layout (and itself), no numba."""
     g = graph()
     for mod, deps in g.items():
         if mod == top or mod.startswith(top + "."):

@@ -68,8 +68,8 @@ def test_the_readers_take_the_declaration():
     summary read these names (the same objects, not copies that could drift)."""
     from nfexp.review import folders
     from nfexp.runs import display
-    from nfexp.studies import campaign, disturb, spec
-    from nfexp.studies.spec import SweepSpec
+    from nfexp.studies import campaign, disturb, schemas as spec
+    from nfexp.studies.schemas import SweepSpec
 
     assert spec.METRICS == md.RANKABLE
     assert campaign.METRIC_ORDER == md.TABLE_ORDER

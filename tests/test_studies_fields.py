@@ -13,7 +13,7 @@ import yaml
 from typer.testing import CliRunner
 
 from nfexp.cli import app
-from nfexp.studies.spec import Battery, RandomAxis, SweepSpec, TuneParam, TuneSpec
+from nfexp.studies.schemas import Battery, RandomAxis, SweepSpec, TuneParam, TuneSpec
 
 ROOT = Path(__file__).resolve().parents[1]
 HEADLINE = ROOT / "experiments" / "headline.yaml"
@@ -54,7 +54,7 @@ OBSERVED_HERE = {"SweepSpec.description", "SweepSpec.rank", "RandomAxis.seed", "
 
 
 def test_every_field_is_observed_somewhere():
-    from nfexp.studies.spec import GridAxis, RandomParam, RepeatsAxis, ZipAxis, ZipMember
+    from nfexp.studies.schemas import GridAxis, RandomParam, RepeatsAxis, ZipAxis, ZipMember
 
     fields = {f"{m.__name__}.{k}" for m in (SweepSpec, GridAxis, ZipAxis, ZipMember, RandomAxis, RandomParam,
                                             RepeatsAxis, TuneSpec, TuneParam, Battery) for k in m.model_fields}

@@ -23,7 +23,7 @@ from nfexp.config import load_experiment
 from nfexp.build import resolve
 from nfexp.studies.expand import expand, random_samples, repeat_seeds
 from nfexp.studies.plan import run_id
-from nfexp.studies.spec import GridAxis, RandomAxis, RepeatsAxis, SweepSpec, ZipAxis, values_expression
+from nfexp.studies.schemas import GridAxis, RandomAxis, RepeatsAxis, SweepSpec, ZipAxis, values_expression
 from nfexp.studies.sweep import load_quick, load_sweep_file
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -353,7 +353,7 @@ def test_the_readme_examples_are_valid():
     """The sweep file and the battery the manual's studies page shows validate, and the sweep expands as it says."""
     import re
 
-    from nfexp.studies.spec import Battery
+    from nfexp.studies.schemas import Battery
 
     sec = (ROOT / "docs" / "studies.md").read_text()
     sweep, battery = re.findall(r"```yaml\n(.*?)```", sec, re.S)

@@ -12,7 +12,7 @@ import yaml
 from typer.testing import CliRunner
 
 from nfexp.cli import app
-from nfexp.studies.spec import TuneSpec
+from nfexp.studies.schemas import TuneSpec
 from nfexp.studies.tune import PENALTY, objective_of
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -144,7 +144,7 @@ def _print_best(table, metric: str, columns: list[str], top: int, title: str, me
 
 def _metrics_option(metrics: Optional[str]) -> Optional[list]:
     """``--metrics a,b``: the metrics of the table, each one of nfexp's (exit 2 otherwise)."""
-    from .spec import METRICS
+    from .schemas import METRICS
 
     if metrics is None:
         return None
@@ -235,7 +235,7 @@ def sweep_cmd(
     """Run a parameter sweep: every run's config built and checked first, then run in parallel
     (local processes or Dask), resumable, into one sweep folder with summary.parquet."""
     from ..config import ConfigError
-    from .spec import METRICS
+    from .schemas import METRICS
     from .sweep import default_folder, from_definition, load_quick, run_sweep
 
     if status_dir is not None:

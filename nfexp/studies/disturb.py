@@ -1,6 +1,6 @@
 """Disturbance studies: a base experiment under a battery of scenarios, for each controller.
 
-A battery (:class:`nfexp.studies.spec.Battery`, default :data:`DEFAULT_BATTERY`) maps scenario and
+A battery (:class:`nfexp.studies.schemas.Battery`, default :data:`DEFAULT_BATTERY`) maps scenario and
 controller names to YAML fragments: overrides of the base, as nested sections
 (``{controller: {compensator: {type: none}}}``, each leaf one override; a list is one value, so a
 scenario's ``disturbances`` replace the base's) or as ``path=value`` items.  Each run is the base,
@@ -23,7 +23,7 @@ from ..config.errors import ConfigError, ConfigProblem, MISSING
 from ..metricdefs import STUDY_DEFAULT, metric_scale, metric_title
 from .expand import Point, set_item
 from .plan import Base, Blame, Note, RunSpec, build_runs, line_of, read_spec
-from .spec import Battery
+from .schemas import Battery
 
 DEFAULT_BATTERY = Path(__file__).with_name("battery.yaml")
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..config.errors import ConfigProblem, MISSING
-from .spec import MAX_RUNS, GridAxis, RandomAxis, RepeatsAxis, ZipAxis, values_expression
+from .schemas import MAX_RUNS, GridAxis, RandomAxis, RepeatsAxis, ZipAxis, values_expression
 
 
 @dataclass

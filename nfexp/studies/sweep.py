@@ -1,6 +1,6 @@
 """Sweeps: a base experiment, fixed overrides and axes; every run built, validated and identified first.
 
-:func:`load_sweep` reads a sweep file (:class:`nfexp.studies.spec.SweepSpec`) or the quick form
+:func:`load_sweep` reads a sweep file (:class:`nfexp.studies.schemas.SweepSpec`) or the quick form
 (a base experiment and ``-p PATH=VALUES`` grid axes), expands the axes and builds every run
 (:func:`nfexp.studies.plan.build_runs`); any problem is a :class:`nfexp.config.ConfigError` with one
 located line each, before anything is written.  :func:`run_sweep` runs it into its folder
@@ -21,7 +21,7 @@ from ..config.yamlread import Surprise, parse_value
 from ..metricdefs import DEFAULT_RANK
 from .expand import Column, expand
 from .plan import Base, Blame, Note, RunSpec, build_runs, check_overlaps, line_of, parse_set_key, read_spec
-from .spec import PATH_RE, GridAxis, RepeatsAxis, SweepSpec, split_values, values_expression
+from .schemas import PATH_RE, GridAxis, RepeatsAxis, SweepSpec, split_values, values_expression
 
 
 @dataclass
@@ -204,7 +204,7 @@ def load_quick(base_file: Path, params: list[str], repeats: int | None = None, e
                name: str | None = None, progress=None, zips: list[str] | None = None) -> Sweep:
     """The quick form: the base experiment and ``-p`` grid axes (and ``--repeats``); the ``-z``
     items make one zip axis (their lists advanced together, after the grid axes)."""
-    from .spec import ZipAxis, ZipMember
+    from .schemas import ZipAxis, ZipMember
 
     axes, problems = quick_axes(params)
     zips = zips or []

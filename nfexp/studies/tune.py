@@ -1,6 +1,6 @@
 """Tuning: Optuna's TPE searches gains and rates that minimise an objective, every trial a real run.
 
-A tuning file (:class:`nfexp.studies.spec.TuneSpec`) names a base experiment, fixed overrides, the
+A tuning file (:class:`nfexp.studies.schemas.TuneSpec`) names a base experiment, fixed overrides, the
 searched parameters (ranges, linear or log, or choices), the objective (the sum of weight x metric,
 minimised) and the constraints (the run ends ok; metrics under bounds): Optuna's TPE sampler gets
 them through ``constraints_func`` (a trial is feasible when every value is <= 0).
@@ -27,7 +27,7 @@ from pathlib import Path
 from ..config.errors import MISSING, ConfigError, ConfigProblem
 from .expand import set_item
 from .plan import Base, Blame, Note, RunSpec, check_overlaps, line_of, loop_mode, parse_set_key, read_spec, run_id
-from .spec import TuneSpec
+from .schemas import TuneSpec
 
 
 @dataclass
@@ -98,7 +98,7 @@ def quick_params(items: list[str]) -> tuple[list[dict], list[ConfigProblem]]:
     import re
 
     from ..config.yamlread import parse_value
-    from .spec import PATH_RE, split_values
+    from .schemas import PATH_RE, split_values
 
     out, problems = [], []
     for item in items:
