@@ -26,10 +26,15 @@ def _fail(err: ReviewError) -> typer.Exit:
 def _check_paths(paths: list[str]) -> list[Path]:
     from .folders import kind_of
 
+    from .folders import RunFolder
+
     problems = []
     for p in paths:
         try:
-            kind_of(Path(p))
+            if kind_of(Path(p)) == "run":
+                stale = RunFolder(Path(p)).stale        # a killed run: said once, then read as it is
+                if stale:
+                    typer.echo(f"warning: {stale}", err=True)
         except ReviewError as err:
             problems += err.problems
     if problems:
@@ -93,8 +98,12 @@ def screenshot_cmd(path: str = typer.Argument(..., metavar="RUN_DIR|RRD", help="
                    at: Optional[float] = typer.Option(None, "--at", metavar="T",
                                                       help="time cursor [s] (default: the end of the run)")):
     """Render the viewer's default layout headless to a PNG (needs a Vulkan driver)."""
+    from ..runs.files import output_problem
     from .viewer import recordings, screenshot
 
+    why = output_problem(out)
+    if why:                    # before the recording is made: nothing written for a bad -o
+        raise _fail(ReviewError(f"-o {out}: {why}"))
     try:
         w, h = (int(v) for v in size.lower().split("x"))
         if not (200 <= w <= 8000 and 200 <= h <= 8000):

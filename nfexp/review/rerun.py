@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ..runs.display import metric_scale, metric_unit, signal_scale, signal_shown_unit
+from ..runs.files import output_problem
 from .entities import (APP_ID, ARM_ENTITIES, DISPLAY, PLANE, SUMMARY, TIMELINE, mf_entity, rule_columns,
                        rule_entity, signal_entity, signal_label, signal_unit)
 from .folders import RunFolder, ReviewError
@@ -84,6 +85,9 @@ def write_recording(folder: str | Path, path: str | Path | None = None) -> Path:
     subs = run.subsystems()
     l1, l2, R = run.geometry()
     out = Path(path) if path is not None else run.path / RRD
+    why = output_problem(out)
+    if why:
+        raise ReviewError(f"-o {path}: {why}" if path is not None else f"{out}: {why}")
     tmp = out.with_name(out.name + ".partial")
     t = sig["t"].to_numpy(np.float64) if len(sig) else np.zeros(0)
     t_end = float(np.nanmax(t)) if len(t) and np.isfinite(t).any() else None
@@ -102,10 +106,20 @@ def write_recording(folder: str | Path, path: str | Path | None = None) -> Path:
         if rb is not None and len(rb):
             _rulebase(rec, rb, sizes, subs)
         rec.flush()
-    finally:
+    except BaseException:
         rec.disconnect()
+        _unlink(tmp)
+        raise
+    rec.disconnect()
     os.replace(tmp, out)
     return out
+
+
+def _unlink(p: Path) -> None:
+    try:
+        os.unlink(p)
+    except OSError:
+        pass
 
 
 def _summary(rec, run: RunFolder) -> None:

@@ -7,7 +7,7 @@ Each is a thin layer over :mod:`nfexp.studies`.  Exit codes:
   run, or a worker process died (the finished runs are kept: resume to run the rest);
 * 2 - bad input: one ``error:`` line per problem (file and line, the config path, the value, the
   reason), nothing run, nothing written; also a folder that holds another study;
-* 130 / 143 - stopped by SIGINT / SIGTERM: the finished runs are in the table, the running ones
+* 130 / 143 / 129 - stopped by SIGINT / SIGTERM / SIGHUP: the finished runs are in the table, the running ones
   stopped at their next chunk (their run.json says interrupted), the rest not started.
 """
 from __future__ import annotations
@@ -51,8 +51,8 @@ class _Bar:
         from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
         # no refresh thread: the bar is redrawn from the study's own loop (workers are forked)
-        self.bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
-                            TextColumn("{task.fields[counts]}"), TimeElapsedColumn(), TextColumn("ETA"),
+        self.bar = Progress(TextColumn("{task.description}", markup=False), BarColumn(), MofNCompleteColumn(),
+                            TextColumn("{task.fields[counts]}", markup=False), TimeElapsedColumn(), TextColumn("ETA"),
                             TimeRemainingColumn(), console=Console(stderr=True), auto_refresh=False, transient=False)
         self.bar.__enter__()
         self.task = None
@@ -170,16 +170,23 @@ def _options(jobs, dask, dask_files, fail_fast, force, stale_after):
         raise _bad([f"--dask-files {dask_files!r}: one of shared, return"])
     if jobs is not None and jobs < 1:
         raise _bad([f"--jobs {jobs}: must be at least 1"])
+    if dask is not None:
+        from .campaign import dask_problem
+
+        why = dask_problem(dask)            # within seconds, before anything is written
+        if why:
+            raise _bad([f"--dask {dask}: {why}"])
     return Options(jobs=jobs, dask=dask, dask_files=dask_files, fail_fast=fail_fast, force=force,
                    stale_after=stale_after)
 
 
 def _status_cmd(folder: str, rank: Optional[str], top: int, metrics=None) -> None:
+    from .store import DamagedFile
     from .sweep import status
 
     try:
         st = status(Path(folder))
-    except FileNotFoundError as ex:
+    except (FileNotFoundError, DamagedFile) as ex:
         raise _bad([str(ex)])
     info = st["info"]
     running = ("being run now" if st["busy"] else "not running now") + (

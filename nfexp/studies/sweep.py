@@ -21,7 +21,7 @@ from ..config.yamlread import Surprise, parse_value
 from ..metricdefs import DEFAULT_RANK
 from .expand import Column, expand
 from .plan import Base, Blame, Note, RunSpec, build_runs, check_overlaps, line_of, parse_set_key, read_spec
-from .schemas import PATH_RE, GridAxis, RepeatsAxis, SweepSpec, split_values, values_expression
+from .schemas import MAX_RUNS, PATH_RE, GridAxis, RepeatsAxis, SweepSpec, split_values, values_expression
 
 
 @dataclass
@@ -221,6 +221,8 @@ def load_quick(base_file: Path, params: list[str], repeats: int | None = None, e
     if repeats is not None:
         if repeats < 1:
             problems.append(Note("--repeats", "must be at least 1", repeats))
+        elif repeats > MAX_RUNS:
+            problems.append(Note("--repeats", f"at most {MAX_RUNS:,} runs", repeats))
         else:
             axes.append(RepeatsAxis(type="repeats", n=repeats))
     try:
