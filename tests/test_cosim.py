@@ -268,7 +268,7 @@ def _invoke(*args, **kw):
 
 
 def test_cli_cosim_writes_a_run_folder_like_nfexp_run(tmp_path):
-    from nfexp.fmu.build import sha256
+    from nfexp.fmu.compile import sha256
 
     out = tmp_path / "res"
     r = _invoke("cosim", EXPERIMENTS / "headline-cosim.yaml", "--out", out, "--fmi", "3", "--set",
@@ -304,7 +304,7 @@ def test_cli_cosim_bad_fmu_is_bad_input(tmp_path):
 
 
 def test_without_gcc_zig_builds_the_fmu_and_without_either_the_cli_says_what_to_install(tmp_path, monkeypatch):
-    from nfexp.fmu import build
+    from nfexp.fmu import compile as build
 
     monkeypatch.delenv("CC", raising=False)
     monkeypatch.setenv("PATH", str(tmp_path))

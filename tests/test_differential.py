@@ -184,7 +184,7 @@ def built(tmp_path_factory):
            "held": export_fmu(held, "controller", d / "held.fmu", 2, platforms=host).path,
            "plant": export_fmu(ft, "plant", d / "plant.fmu", 2, build_dir=d / "plant", platforms=host).path}
     dp, lp = ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_int64)
-    from nfexp.fmu.build import compile_library
+    from nfexp.fmu.compile import compile_library
 
     def helpers(build: Path, cfile: str) -> ctypes.CDLL:
         """The model's nfexp_* functions from the FMU's own sources, with the FMU's flags (the FMU

@@ -46,7 +46,7 @@ def fmus(tmp_path_factory):
 def _lib(build: Path, fmi: int, ident: str) -> ctypes.CDLL:
     """The model's C functions (nfexp_controller_*, nfexp_plant_*) from the FMU's sources/, compiled
     with the FMU's flags and -DNFEXP_EXPORT_HELPERS (the FMU itself exports only fmi2* / fmi3*)."""
-    from nfexp.fmu.build import compile_library
+    from nfexp.fmu.compile import compile_library
 
     out = build / "helpers" / f"{ident}-fmi{fmi}.so"
     if not out.exists():
@@ -99,7 +99,7 @@ def test_fmu_contents_and_generated_header(fmus):
 
 def test_model_structure_declares_the_real_dependencies():
     """Each declared dependency set is what perturbing one input at a time changes in the Python models."""
-    from nfexp.fmu.spec import CONTROLLER_DEPENDS, GHAT_DEPENDS, PLANT_DEPENDS
+    from nfexp.fmu.interface import CONTROLLER_DEPENDS, GHAT_DEPENDS, PLANT_DEPENDS
     from nfexp.layout import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS, PO
     from nfexp.models.controller import controller_outputs
     from nfexp.models.plant import plant_outputs, plant_segment, plant_solve
@@ -545,7 +545,7 @@ def test_a_2ms_master_against_the_1ms_controller_is_a_1khz_controller_with_a_2ms
     start, the plant two 1 ms RK4 steps under the u read at the step's start.  Checked against the
     same schedule written here with the Python models (nfexp.models), 1 s."""
     from nfexp.build import pack
-    from nfexp.fmu.spec import initial_exchange
+    from nfexp.fmu.interface import initial_exchange
     from nfexp.layout import CO
     from nfexp.models.controller import controller_derivative, controller_outputs
     from nfexp.models.plant import plant_rk4_step, plant_segment, plant_solve

@@ -32,7 +32,7 @@ def _need(tool: str, package: str):
     """The path of ``tool`` (an executable, or "zig" for the ziglang package's); skip naming the
     package that brings it when it is missing, but fail when CI=true (conftest.need)."""
     if tool == "zig":
-        from nfexp.fmu.build import zig
+        from nfexp.fmu.compile import zig
 
         found = zig()
     elif tool == "wine64":
@@ -48,7 +48,7 @@ def _need(tool: str, package: str):
 
 def _header_functions(fmi: int) -> set[str]:
     """Every function the standard's header declares (fmi2Functions.h / fmi3Functions.h)."""
-    from nfexp.fmu.build import fmi_headers
+    from nfexp.fmu.compile import fmi_headers
 
     text = (fmi_headers() / f"fmi{fmi}Functions.h").read_text()
     return set(re.findall(rf"FMI{fmi}_Export\s+fmi{fmi}\w+TYPE\s+(fmi{fmi}\w+)\s*;", text))
@@ -160,7 +160,7 @@ def test_every_fmu_carries_linux_windows_and_macos_binaries_exporting_fmi_only(b
 
 def test_sources_compile_cleanly_under_strict_c99_for_every_platform(built, tmp_path):
     """-std=c99 -Wall -Wextra -Werror -pedantic, with gcc for Linux and zig for Windows and macOS."""
-    from nfexp.fmu.build import PLATFORMS, STRICT, compile_libraries, host_platform
+    from nfexp.fmu.compile import PLATFORMS, STRICT, compile_libraries, host_platform
 
     gcc = _need("gcc", "the Debian package gcc")
     jobs = []
@@ -218,7 +218,7 @@ def _rows(text: str) -> np.ndarray:
 def test_the_windows_binary_runs_under_wine_and_matches_linux(built, tmp_path):
     """One C master (tests/c/fmi2_pair_master.c), compiled for Windows by zig and for Linux, runs the
     headline controller + plant 1000 steps on each build; every output agrees to 1e-12."""
-    from nfexp.fmu.build import CFLAGS, fmi_headers
+    from nfexp.fmu.compile import CFLAGS, fmi_headers
 
     wine = _need("wine64", "the Debian package wine64")
     z = _need("zig", "the ziglang PyPI package (pip install ziglang)")
@@ -294,7 +294,7 @@ def test_both_models_link_into_one_shared_object(built, tmp_path):
     which exports the two prefixed APIs only; both instances start as the separate FMUs do."""
     from fmpy import read_model_description
 
-    from nfexp.fmu.build import CFLAGS, fmi_headers
+    from nfexp.fmu.compile import CFLAGS, fmi_headers
 
     gcc = _need("gcc", "the Debian package gcc")
     objcopy = _need("objcopy", "the Debian package binutils")

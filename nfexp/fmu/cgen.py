@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 from .. import layout as L
-from .spec import ModelSpec
+from .interface import ModelSpec
 
 #: (C prefix, layout) of every layout the C code reads
 LAYOUTS = (("PC", L.CONTROLLER_PARAMS), ("CO", L.CONTROLLER_OUTPUTS), ("CI", L.CONTROLLER_INPUTS),

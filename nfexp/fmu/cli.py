@@ -50,7 +50,7 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
                                                    help="keep the unzipped FMU tree (generated header, XML) here")):
     """Build a native C FMI co-simulation FMU of the experiment's controller or plant, or the loop as SSP."""
     from ..runs.files import output_problem
-    from .build import FmuBuildError, build_dir_problem, compiler
+    from .compile import FmuBuildError, build_dir_problem, compiler
 
     problems = []
     if model not in ("controller", "plant", "system"):
@@ -99,7 +99,7 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
           out: Optional[str] = typer.Option(None, "--out", metavar="DIR", help="base results folder"),
           quiet: bool = typer.Option(False, "--quiet", "-q", help="print only the run folder")):
     """Co-simulate the controller and the plant (FMUs or Python) with a fixed-step master; write a run folder."""
-    from .build import FmuBuildError, compiler
+    from .compile import FmuBuildError, compiler
     from .master import CosimError, CosimSimulation, check_sides
     from .scheme import force_loop_warnings
     from ..review import run_to_folder     # runs.run_to_folder with the output.rerun hook registered

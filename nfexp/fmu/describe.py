@@ -2,14 +2,14 @@
 
 Units go to UnitDefinitions (SI base-unit exponents of the layout's unit strings), every variable
 carries its layout description, causality, variability and initial, and the ModelStructure lists
-each output with the inputs it depends on directly (:data:`nfexp.fmu.spec.CONTROLLER_DEPENDS`).
+each output with the inputs it depends on directly (:data:`nfexp.fmu.interface.CONTROLLER_DEPENDS`).
 """
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
 from ..version import __version__
-from .spec import ModelSpec
+from .interface import ModelSpec
 from .units import exponents
 
 #: the C sources of each model (in fmu/), besides the FMI glue of its version

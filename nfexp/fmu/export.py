@@ -6,8 +6,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..build import pack, resolve
-from .build import build_fmu, sha256
-from .spec import ModelSpec, controller_spec, plant_spec
+from .compile import build_fmu, sha256
+from .interface import ModelSpec, controller_spec, plant_spec
 
 MODELS = ("controller", "plant")
 
@@ -35,7 +35,7 @@ def export_fmu(exp, model: str, out, fmi_version: int = 2, rename: dict | None =
                build_dir=None, platforms: tuple[str, ...] | None = None) -> Exported:
     """Build ``out`` (.fmu) for ``model`` of the experiment; the unzipped tree goes to ``build_dir``
     (default: a temporary folder, removed afterwards).  ``platforms``: the binaries it carries
-    (default every one of :data:`nfexp.fmu.build.PLATFORMS`; ``("host",)``: this machine's only)."""
+    (default every one of :data:`nfexp.fmu.compile.PLATFORMS`; ``("host",)``: this machine's only)."""
     spec = model_spec(exp, model, rename)
     out = Path(out)
     if build_dir is not None:

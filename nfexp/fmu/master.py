@@ -42,7 +42,7 @@ from ..models.plant import plant_outputs, plant_rk4_step, plant_segment, plant_s
 from ..sim.loops import log_row, workspace
 from ..sim.engine import Chunk
 from ..sim.result import SimResult
-from .spec import ModelSpec, controller_spec, initial_exchange, noise_table, plant_spec
+from .interface import ModelSpec, controller_spec, initial_exchange, noise_table, plant_spec
 
 #: what the master reads from the plant, in this order (the first five are the controller's inputs)
 PLANT_READ = ("q1", "q2", "dq1", "dq2", "lam") + tuple(n for n in PLANT_OUTPUTS.names
@@ -210,7 +210,7 @@ class FmuSide(_Side):
     def __init__(self, path, instance: str, names: dict[str, str], read: list[str], write: list[str]):
         from fmpy import extract, read_model_description
 
-        from .build import sha256
+        from .compile import sha256
 
         self.path = Path(path)
         self.sha256 = sha256(self.path)

@@ -13,9 +13,9 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from ..runs.files import check_output
-from .build import write_zip
+from .compile import write_zip
 from .export import export_fmu
-from .spec import ModelSpec
+from .interface import ModelSpec
 
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",

@@ -25,7 +25,7 @@ from pathlib import Path
 from ..runs.files import check_output
 from .cgen import config_header, layout_header
 from .describe import HEADERS, MODEL_SOURCES, build_description, glue, model_description
-from .spec import ModelSpec
+from .interface import ModelSpec
 
 #: compile flags of every binary (``-ffp-contract=off``, no fast-math: the results must agree with
 #: the numba kernels to round-off); only the fmi2* / fmi3* functions are exported (model.h)
