@@ -170,7 +170,7 @@ def schema(markdown: bool = typer.Option(False, "--markdown", help="the config r
         typer.echo(f"error: {' '.join(given)}: give one of them (each prints one schema)", err=True)
         raise typer.Exit(2)
     if sweep or tune or battery:
-        from .studies.spec import schema_of
+        from .studies.schemas import schema_of
 
         typer.echo(json.dumps(schema_of("sweep" if sweep else "tune" if tune else "battery"), indent=2))
     elif markdown:

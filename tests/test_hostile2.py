@@ -237,7 +237,7 @@ def test_a_huge_range_axis_is_one_line(tmp_path):
 
 def test_a_descending_range_counts_right():
     """The arithmetic count agrees with Python's range (independent: len(range()) where it works)."""
-    from nfexp.studies.spec import values_expression
+    from nfexp.studies.schemas import values_expression
 
     for a, b, step in [(10, 0, -3), (0, 10, 3), (0, 0, 1), (5, 0, 1), (0, 7, 7), (-4, 9, 2)]:
         assert values_expression(f"range({a},{b},{step})") == list(range(a, b, step))

@@ -70,7 +70,7 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
                                                                  "export would; build nothing")):
     """Build a native C FMI co-simulation FMU of the experiment's controller or plant, or the loop as SSP."""
     from ..runs.files import output_problem
-    from .build import FmuBuildError, build_dir_problem, compiler
+    from .compile import FmuBuildError, build_dir_problem, compiler
 
     problems = []
     if model not in ("controller", "plant", "system"):
@@ -131,7 +131,7 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
     """Co-simulate the controller and the plant (FMUs or Python) with a fixed-step master; write a run folder."""
     from ..review import after_hooks
     from ..runs import frontdoor
-    from .build import FmuBuildError, compiler
+    from .compile import FmuBuildError, compiler
     from .master import CosimError, CosimSimulation, check_sides
     from .scheme import force_loop_warnings
 

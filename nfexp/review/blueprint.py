@@ -3,31 +3,49 @@
 Left: the arm on the constraint (links, joints, circle, desired and actual tip, contact force) and,
 in tabs, each subsystem's membership functions as they move.  Right, three rows:
 
-* Fig. 4 and 6e-f: desired velocity, desired force, desired and realised force, force error;
-* Fig. 5: total, compensatory, PD and force control;
-* Fig. 6a-d: motion errors, weights, widths, centres.
+* Fig. 4 and 6e-f: the tip's desired speed R dphi_d [m/s], desired force, desired and realised
+  force, force error [N/m];
+* Fig. 5: total, compensatory, PD and force control [N m];
+* Fig. 6a-d: the motion error e [mrad] above its rate de [mrad/s], weights, widths, centres.
+
+The panels plot what the paper's figures plot, in the figures' units (the ``/display/`` entities
+of :mod:`nfexp.review.entities`).
 """
 from __future__ import annotations
 
+import functools
 import inspect
 
 import rerun.blueprint as rrb
 
-from .entities import A_HAT, ARM, SUMMARY, TIMELINE, rule_entity, signal_entity
+from .entities import A_HAT, ARM, DISPLAY, SUMMARY, TIMELINE, rule_entity, signal_entity
 
 
-def _ts(name: str, columns, extra=(), legend: bool = True) -> rrb.TimeSeriesView:
+#: the time axes run this fraction of the run past its end, so that the viewer's last tick label
+#: (centred on its tick, e.g. "+10s" at the end of a 10 s run) is not cut off by the plot's edge
+TIME_MARGIN = 0.08
+
+
+def _ts_view(name: str, columns, extra=(), legend: bool = True, t_end: float | None = None) -> rrb.TimeSeriesView:
+    kw = {}
+    if t_end is not None and t_end > 0:
+        kw["axis_x"] = rrb.TimeAxis(view_range=rrb.TimeRange(start=rrb.TimeRangeBoundary.absolute(seconds=0.0),
+                                                             end=rrb.TimeRangeBoundary.absolute(
+                                                                 seconds=(1.0 + TIME_MARGIN) * float(t_end))))
     return rrb.TimeSeriesView(origin="/", contents=[signal_entity(c) for c in columns] + list(extra), name=name,
-                              plot_legend=rrb.PlotLegend(visible=legend))
+                              plot_legend=rrb.PlotLegend(visible=legend), **kw)
 
 
-def default_blueprint(n_sub: int, n_rule_sub: int, arm_bounds: float, estimate: bool = False) -> rrb.Blueprint:
+def default_blueprint(n_sub: int, n_rule_sub: int, arm_bounds: float, estimate: bool = False,
+                      t_end: float | None = None) -> rrb.Blueprint:
     """The layout for a run with ``n_sub`` subsystem outputs and ``n_rule_sub`` learning subsystems;
     ``arm_bounds`` [m] is the half-width of the arm view (the reach l1 + l2, with a margin);
-    ``estimate``: a regressor-law run, whose learning panel (6b) shows a_hat instead of weights."""
+    ``estimate``: a regressor-law run, whose learning panel (6b) shows a_hat instead of weights;
+    ``t_end`` [s], the last sample's time, sets the time axes (with :data:`TIME_MARGIN`)."""
     subs = range(1, n_rule_sub + 1)
+    _ts = functools.partial(_ts_view, t_end=t_end)
     fig4 = rrb.Horizontal(
-        _ts("4a desired velocity", ["dtheta_d"]),
+        _ts("4a desired velocity", [], [DISPLAY["R_dphi_d"]]),
         _ts("4c desired force", ["lam_d"]),
         _ts("6e desired and realised force", ["lam_d", "lam"]),
         _ts("6f force error", ["lam_err"]), name="Fig. 4 and 6e-f")
@@ -37,7 +55,8 @@ def default_blueprint(n_sub: int, n_rule_sub: int, arm_bounds: float, estimate: 
         _ts("5c PD control", ["upd1", "upd2"]),
         _ts("5d force control", ["uf1", "uf2"]), name="Fig. 5")
     fig6 = rrb.Horizontal(
-        _ts("6a motion errors", ["e", "de"]),
+        rrb.Vertical(_ts("6a motion error", [], [DISPLAY["e"]]), _ts("6a motion error rate", [], [DISPLAY["de"]]),
+                     name="6a"),
         _ts("6b estimate a_hat", [], [A_HAT], legend=True) if estimate else
         _ts("6b weights", [], [rule_entity(k, "W") for k in subs] or [signal_entity("W_norm")], legend=False),
         _ts("6c widths", [], [rule_entity(k, b) for k in subs for b in ("r1", "r2")], legend=False),

@@ -162,18 +162,13 @@ class Progress:
         return False
 
 
-#: the run summary's rows: (metric, scale to the display unit, unit)
-SUMMARY_ROWS = [("e_rms", 1e3, "mrad"), ("e_max", 1e3, "mrad"), ("e_rms_last", 1e3, "mrad"),
-                ("e_max_last", 1e3, "mrad"), ("force_err_rms_pct", 1, "%"), ("force_err_max_pct", 1, "%"),
-                ("h_max", 1, "m^2"), ("effort_rms", 1, "N m"), ("sim_s", 1, "s"), ("wall_s", 1, "s"),
-                ("realtime_factor", 1, "x")]
-
-
 def summary(name: str, r) -> None:
     """The table a finished run prints (its metrics in display units, its status, its folder)."""
     from rich.console import Console
     from rich.table import Table
     from rich.text import Text
+
+    from ..metricdefs import SUMMARY, metric_scale, metric_unit
 
     m = r.metrics
     con = Console()
@@ -181,9 +176,9 @@ def summary(name: str, r) -> None:
     tab.add_column("metric")
     tab.add_column("value", justify="right")
     tab.add_column("unit")
-    for key, scale, unit in SUMMARY_ROWS:
+    for key in SUMMARY:
         v = m.get(key)
-        tab.add_row(key, "-" if v is None else f"{v * scale:.4g}", unit)
+        tab.add_row(key, "-" if v is None else f"{v * metric_scale(key):.4g}", metric_unit(key))
     con.print(tab)
     if r.status != "ok":
         con.print(Text.assemble((str(r.status), "bold red"), f": {r.message}"))

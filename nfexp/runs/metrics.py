@@ -19,7 +19,9 @@ contact_losses           times contact was lost (contact 1 -> 0)
 lam_peak                 the largest contact force lam [N/m] (the impact peak)
 penetration_max          the deepest penetration R - |tip| [m] (compliant contact; rigid: the drift)
 sim_s                    simulated time reached [s];  samples: rows
-A metric that cannot be computed is null, and ``nulls`` says why.
+A metric that cannot be computed is null, and ``nulls`` says why.  The metrics' units, names and
+descriptions are declared in :mod:`nfexp.metricdefs` (the keys this module writes are its
+``SIGNAL_METRICS``; a test checks both ways).
 """
 from __future__ import annotations
 

@@ -19,6 +19,7 @@ from typing import List, Optional
 
 import typer
 
+from ..metricdefs import DEFAULT_RANK
 from ..text import escape
 
 JOBS_HELP = "worker processes (default: the cores)"
@@ -143,7 +144,7 @@ def _print_best(table, metric: str, columns: list[str], top: int, title: str, me
 
 def _metrics_option(metrics: Optional[str]) -> Optional[list]:
     """``--metrics a,b``: the metrics of the table, each one of nfexp's (exit 2 otherwise)."""
-    from .spec import METRICS
+    from .schemas import METRICS
 
     if metrics is None:
         return None
@@ -195,7 +196,7 @@ def _status_cmd(folder: str, rank: Optional[str], top: int, metrics=None) -> Non
     tab = st["table"]
     parts = [f"{k} {v}" for k, v in sorted(st["by_status"].items())] + [f"{k} {v}" for k, v in st["states"].items() if v]
     typer.echo(escape(f"{len(tab)} of {st['planned'] or '?'} runs finished; " + ", ".join(parts)))
-    metric = rank or info.get("rank") or ("objective" if st["kind"] == "tune" else "force_err_rms_pct")
+    metric = rank or info.get("rank") or ("objective" if st["kind"] == "tune" else DEFAULT_RANK)
     cols = [a if isinstance(a, str) else a.get("name") or a.get("path") for a in info.get("axes", [])
             if isinstance(a, (str, dict))] or \
         [c for c in ("scenario", "controller", "trial") if c in tab.columns]
@@ -227,7 +228,7 @@ def sweep_cmd(
         force: bool = typer.Option(False, "--force", help="start over: clear a folder that holds another (or the same) sweep"),
         fail_fast: bool = typer.Option(False, "--fail-fast", help="stop at the first failed or diverged run"),
         rank: Optional[str] = typer.Option(None, "--rank", metavar="METRIC", help="rank the best runs by this metric "
-                                           "(default: the file's rank, force_err_rms_pct)"),
+                                           f"(default: the file's rank, {DEFAULT_RANK})"),
         top: int = typer.Option(10, "--top", min=0, metavar="N", help="rows of the table of best runs"),
         metrics: Optional[str] = typer.Option(None, "--metrics", metavar="M1,M2,...",
                                               help="the metrics of the table besides the rank (default: force error, "
@@ -241,7 +242,7 @@ def sweep_cmd(
     """Run a parameter sweep: every run's config built and checked first, then run in parallel
     (local processes or Dask), resumable, into one sweep folder with summary.parquet."""
     from ..config import ConfigError
-    from .spec import METRICS
+    from .schemas import METRICS
     from .sweep import default_folder, from_definition, load_quick, run_sweep
 
     if status_dir is not None:

@@ -1,6 +1,6 @@
 """Sweeps: a base experiment, fixed overrides and axes; every run built, validated and identified first.
 
-:func:`load_sweep` reads a sweep file (:class:`nfexp.studies.spec.SweepSpec`) or the quick form
+:func:`load_sweep` reads a sweep file (:class:`nfexp.studies.schemas.SweepSpec`) or the quick form
 (a base experiment and ``-p PATH=VALUES`` grid axes), expands the axes and builds every run
 (:func:`nfexp.studies.plan.build_runs`); any problem is a :class:`nfexp.config.ConfigError` with one
 located line each, before anything is written.  :func:`run_sweep` runs it into its folder
@@ -18,9 +18,10 @@ from pathlib import Path
 
 from ..config.errors import ConfigError, ConfigProblem, MISSING
 from ..config.yamlread import Surprise, parse_value
+from ..metricdefs import DEFAULT_RANK
 from .expand import Column, expand
 from .plan import Base, Blame, Note, RunSpec, build_runs, check_overlaps, line_of, parse_set_key, read_spec
-from .spec import MAX_RUNS, PATH_RE, GridAxis, RepeatsAxis, SweepSpec, split_values, values_expression
+from .schemas import MAX_RUNS, PATH_RE, GridAxis, RepeatsAxis, SweepSpec, split_values, values_expression
 
 
 @dataclass
@@ -203,7 +204,7 @@ def load_quick(base_file: Path, params: list[str], repeats: int | None = None, e
                name: str | None = None, progress=None, zips: list[str] | None = None) -> Sweep:
     """The quick form: the base experiment and ``-p`` grid axes (and ``--repeats``); the ``-z``
     items make one zip axis (their lists advanced together, after the grid axes)."""
-    from .spec import ZipAxis, ZipMember
+    from .schemas import ZipAxis, ZipMember
 
     axes, problems = quick_axes(params)
     zips = zips or []
@@ -233,7 +234,7 @@ def load_quick(base_file: Path, params: list[str], repeats: int | None = None, e
     if not axes:
         raise ConfigError([Note(str(base_file), "no axes: give -p PATH=VALUES (repeatable), or a sweep file")])
     spec = SweepSpec.model_construct(name=None, description="", base=str(base_file), set=[], axes=axes,
-                                     rank="force_err_rms_pct")
+                                     rank=DEFAULT_RANK)
     srcs = [f"-p {p}" for p in params] + (["-z " + " -z ".join(zips)] if zips else []) + (
         ["--repeats"] if repeats is not None else [])
     sw = _build(spec, base, {}, lambda i, j=0: Blame(srcs[i] if i < len(srcs) else "-p"), "command line",
@@ -253,7 +254,7 @@ def from_definition(defn: dict, shown: str) -> Sweep:
     try:
         spec = SweepSpec.model_validate({"name": defn.get("name"), "description": defn.get("description", ""),
                                          "base": defn.get("base_source") or "base", "set": defn.get("set", []),
-                                         "axes": defn.get("axes", []), "rank": defn.get("rank", "force_err_rms_pct")})
+                                         "axes": defn.get("axes", []), "rank": defn.get("rank", DEFAULT_RANK)})
         base = Base(defn.get("base_source") or "base", defn["base_text"])
     except Exception as ex:  # noqa: BLE001 - a damaged or foreign sweep.json
         raise ConfigError([ConfigProblem("definition", MISSING, f"not a sweep definition nfexp can read ({ex})".replace("\n", " "),
