@@ -599,16 +599,19 @@ def test_row_groups_are_bounded_by_bytes_whatever_the_width(tmp_path):
 
     from nfexp.runs.files import ParquetStream
 
-    cols = [f"c{i}" for i in range(20000)]
-    s = ParquetStream(tmp_path / "w.parquet", cols, group_bytes=2 ** 20)
-    x = np.arange(300 * len(cols), dtype=float).reshape(300, len(cols))
-    s.write(x[:150])
-    s.write(x[150:])
+    # 1000 columns with a 32 KiB bound: the old minimum of 256 rows a group would be 2 MB, 64x over
+    # (the same ratio as 99 001 columns against 16 MB, at a cost a test can pay: the writer's time
+    # grows with groups x columns)
+    cols = [f"c{i}" for i in range(1000)]
+    s = ParquetStream(tmp_path / "w.parquet", cols, group_bytes=2 ** 15)
+    x = np.arange(60 * len(cols), dtype=float).reshape(60, len(cols))
+    s.write(x[:30])
+    s.write(x[30:])
     out = s.close()
     f = pq.ParquetFile(out) if out.is_file() else None
     groups = ([f.metadata.row_group(i).num_rows for i in range(f.num_row_groups)] if f is not None else
               [pq.ParquetFile(q).metadata.num_rows for q in sorted(out.glob("part-*.parquet"))])
-    assert max(groups) * len(cols) * 8 <= 2 ** 20 and sum(groups) == 300
+    assert max(groups) * len(cols) * 8 <= 2 ** 15 and sum(groups) == 60 and len(groups) >= 15
     np.testing.assert_array_equal(pq.read_table(out).to_pandas().to_numpy(), x)
 
 
