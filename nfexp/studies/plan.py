@@ -94,6 +94,18 @@ class Base:
             raise ConfigError([ConfigProblem("", MISSING, why, source=shown or str(path))])
         return cls(shown or str(path), text)
 
+    @classmethod
+    def read_after(cls, path, problems: list) -> "Base":
+        """The base of a command-line study (``path`` as typed), or :class:`ConfigError` with the
+        command line's ``problems`` found so far and the base's own, all in one report."""
+        try:
+            base = cls.read(Path(path), str(path))
+        except ConfigError as err:
+            raise ConfigError(problems + err.problems) from None
+        if problems:
+            raise ConfigError(problems)
+        return base
+
     def prepare(self, sets: list[str], blames: dict[str, Blame]):
         """(resolved experiment, packed) of the base with ``sets``, or :class:`ConfigError` located."""
         try:

@@ -225,12 +225,7 @@ def load_quick(base_file: Path, params: list[str], repeats: int | None = None, e
             problems.append(Note("--repeats", f"at most {MAX_RUNS:,} runs", repeats))
         else:
             axes.append(RepeatsAxis(type="repeats", n=repeats))
-    try:
-        base = Base.read(Path(base_file), str(base_file))
-    except ConfigError as err:
-        raise ConfigError(problems + err.problems) from None
-    if problems:
-        raise ConfigError(problems)
+    base = Base.read_after(base_file, problems)
     if not axes:
         raise ConfigError([Note(str(base_file), "no axes: give -p PATH=VALUES (repeatable), or a sweep file")])
     spec = SweepSpec.model_construct(name=None, description="", base=str(base_file), set=[], axes=axes,

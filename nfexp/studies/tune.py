@@ -135,12 +135,7 @@ def load_quick_tune(base_file: Path, items: list[str], extra_sets: list[str] | N
     from ..config.loader import problems_from_validation
 
     params, problems = quick_params(items)
-    try:
-        base = Base.read(Path(base_file), str(base_file))
-    except ConfigError as err:
-        raise ConfigError(problems + err.problems) from None
-    if problems:
-        raise ConfigError(problems)
+    base = Base.read_after(base_file, problems)
     if not params:
         raise ConfigError([Note(str(base_file), f"no parameters: give -p PATH=FORM ({QUICK_FORMS}), or a tuning file")])
     data = {"base": str(base_file), "params": params, **({"trials": trials} if trials is not None else {})}
