@@ -13,8 +13,9 @@ dt, controller_dt = m dt and the delay) and checks, *bit for bit*:
   side) against ``nfexp run`` sampled, every signal and rule-base column equal.
 
 Budget: a small fixed one in the default suite (``derandomize``: the same examples every run, a
-few seconds); ``CI=true`` or ``NFEXP_DIFF_EXAMPLES=N`` asks for more (CI: 200 per test; the env
-var: N per test, drawn afresh each run).  Any mismatch that is found is printed by Hypothesis as
+few seconds); ``CI=true`` asks for more, still a fixed set (200 per test: a CI run that fails can
+be repeated, and one that passed passes again); ``NFEXP_DIFF_EXAMPLES=N`` draws N per test afresh
+each run (the exploratory search: benchmarks/explore.sh runs it).  Any mismatch that is found is printed by Hypothesis as
 the experiment (YAML) and the point that shows it.
 """
 from __future__ import annotations
@@ -41,7 +42,7 @@ def _budget(default: int) -> settings:
     as found, without shrinking it (a mutant only needs to be caught)."""
     n = int(_ENV_N) if _ENV_N else (200 if _CI else default)
     phases = ([Phase.explicit, Phase.generate] if os.environ.get("NFEXP_DIFF_NO_SHRINK") == "1" else list(Phase))
-    return settings(max_examples=n, deadline=None, derandomize=not (_ENV_N or _CI), database=None, phases=phases,
+    return settings(max_examples=n, deadline=None, derandomize=not _ENV_N, database=None, phases=phases,
                     suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much,
                                            HealthCheck.function_scoped_fixture, HealthCheck.data_too_large])
 
@@ -149,6 +150,23 @@ BUG["controller"]["compensator"] = {"type": "none"}
 BUG["controller"]["gains"] = {"K_D": [0.0, 0.0], "Lambda": 5.0, "K_F": 0.7}
 BUG["controller"]["adaptation"]["force_gain"] = 1.0
 BUG["simulation"].update(t_end=0.1, delay=0)
+
+
+#: the example CI drew (issue 12's stop): K_F = 1.12 > 1 makes the force loop's pole |z| > 1, and
+#: |lam| crosses simulation.limits.force (1e6 N/m) at the last sample, under the u applied there
+OVER_AT_THE_END = copy.deepcopy(BASE)
+OVER_AT_THE_END.update(name="over-at-the-end", disturbances=[])
+OVER_AT_THE_END["plant"].update(m1=1.0, m2=0.5, l1=0.3125, l2=0.25, b1=0.0, b2=0.0)
+OVER_AT_THE_END["constraint"].update(radius=0.46875)
+OVER_AT_THE_END["reference"]["path"].update(start_deg=20.0, end_deg=70.0, profile="quintic", duration=0.04)
+OVER_AT_THE_END["reference"]["force"].update(value=0.0, profile="constant")
+OVER_AT_THE_END["controller"].update(
+    gains={"K_D": [0.0, 19.0], "Lambda": 1.0, "K_F": 1.12109375},
+    compensator={"type": "neuro_fuzzy", "initial_weights": "fit"},
+    adaptation={"F_W": 0.0, "F_c": 0.0, "F_r": 0.0, "k": 0.0, "force_gain": 0.0,
+                "weights": False, "centres": False, "widths": False},
+    robust={"K_z": 0.0, "W_max": 0.0, "eps": 0.0625})
+OVER_AT_THE_END["simulation"].update(t_end=0.1, dt=0.001, controller_dt=0.001, delay=0)
 
 
 def _resolve(e):
@@ -341,6 +359,7 @@ def _controller_fmu(built, res, held: bool, tmp_path_factory) -> Path:
                                                              ("python", "fmu")]),
        held=st.booleans())
 @example(e=BUG, sides=("fmu", "fmu"), held=False)
+@example(e=OVER_AT_THE_END, sides=("fmu", "fmu"), held=False)
 def test_cosim_equals_sampled_run_bit_for_bit(built, tmp_path_factory, e, sides, held):
     """The FMUs were built from headline-cosim; the master sets every parameter of the drawn
     experiment (gains, references, disturbances, substeps = controller_dt / dt).  A delay-1 draw runs
@@ -359,11 +378,14 @@ def test_cosim_equals_sampled_run_bit_for_bit(built, tmp_path_factory, e, sides,
 
     res = _resolve(e)
     ref = simulate(res)
-    assume(ref.status == "ok")                     # a diverging draw says nothing about the exchange
     ctl = _controller_fmu(built, res, held and res.simulation.delay == 1, tmp_path_factory)
     got = cosimulate(res, str(ctl) if sides[0] == "fmu" else "python",
                      str(built["plant"]) if sides[1] == "fmu" else "python", folder=tmp_path_factory.mktemp("c"))
-    assert got.status == "ok", got.message
+    # both stop, or neither (CI found a force over simulation.limits.force at the last sample, under
+    # the u just applied, that the plant FMU refused and nfexp run did not check)
+    assert got.status == ref.status, (ref.message, got.message)
+    if ref.status != "ok":
+        return
     m = ref.packed.ctrl_every                      # the master logs at its communication points
     a, b = got.signals, ref.signals.iloc[::m]
     assert list(a.columns) == list(b.columns) and len(a) == len(b) == int(round(res.simulation.t_end / (m * res.simulation.dt))) + 1

@@ -394,10 +394,14 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
             u1 = yc[CO.u1]
             u2 = yc[CO.u2]
             code = divergence(xp, lam_prev, yc, LIM)
-        if n % every == 0:
-            td1, td2, _ = disturbance(t, DIST, NOISE, noise_dt, noise_k0)
-            plant_segment(t, SEG, a)
+        logged = n % every == 0
+        if logged or code == _OK:   # the force under the u now applied: logged, and checked at every
+            td1, td2, _ = disturbance(t, DIST, NOISE, noise_dt, noise_k0)   # step (a plant FMU checks
+            plant_segment(t, SEG, a)                                        # lam whenever it is read)
             ddq1, ddq2, lam, h = plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], u1, u2, td1, td2, 0.0, 0.0)
+            if code == _OK:
+                code = divergence(xp, lam, yc, LIM)
+        if logged:
             plant_outputs(xp, Pp, ddq1, ddq2, lam, h, yp)
             for i in range(yc.shape[0]):
                 ylog[i] = yc[i]
