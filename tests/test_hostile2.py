@@ -530,6 +530,19 @@ def test_after_sigkill_the_written_rows_are_readable_and_the_stale_run_is_said(t
     assert (tmp_path / "fig" / "fig5_control.png").stat().st_size > 0
 
 
+def test_a_run_killed_before_its_first_rule_base_part_plots(tmp_path):
+    """Was (found under load: the kill came before the rule base's first part): an empty
+    rulebase.parquet.parts folder made `plot` exit 2 ("columns are not nfexp's rule-base layout")."""
+    r = cli("run", HEADLINE, "--out", tmp_path / "out", "-q", *SHORT)
+    assert r.returncode == 0, r.stderr
+    (folder,) = [p.parent for p in (tmp_path / "out").glob("*/*/run.json") if not p.parent.is_symlink()]
+    (folder / "rulebase.parquet").unlink()
+    (folder / "rulebase.parquet.parts").mkdir()          # the parts folder of a killed run, no part yet
+    q = cli("plot", folder, "-o", tmp_path / "fig")
+    assert q.returncode == 0, q.stderr[-2000:]
+    assert (tmp_path / "fig" / "fig5_control.png").stat().st_size > 0
+
+
 def test_a_second_ctrl_c_during_the_final_write_deletes_nothing(tmp_path, monkeypatch):
     """Was: a second SIGINT while the tables were being finished deleted the whole timeseries.parquet."""
     import signal

@@ -196,8 +196,10 @@ def test_a_run_that_raises_is_failed_and_the_sweep_goes_on(tmp_path, monkeypatch
 
 def test_fail_fast_stops_at_the_first_bad_run(tmp_path):
     out = tmp_path / "s"
-    r = invoke("sweep", HEADLINE, "-p", "simulation.limits.force=5,1e6,2e6,3e6", *SHORT, "--out", out,
-               "--jobs", 1, "--fail-fast")
+    # the first run diverges at once; the others are long (about 1 s each here), so that however
+    # late a loaded machine lets the sweep see the first end, the others cannot all have finished
+    r = invoke("sweep", HEADLINE, "-p", "simulation.limits.force=5,1e6,2e6,3e6", *SHORT,
+               "--set", "simulation.t_end=200", "--out", out, "--jobs", 1, "--fail-fast")
     assert r.exit_code == 1, r.output
     assert "--fail-fast" in r.stderr
     t = table(out)
@@ -254,14 +256,20 @@ def test_ctrl_c_keeps_the_finished_runs_and_starts_no_more(tmp_path):
 
 
 def test_sigkill_then_resume_runs_each_exactly_once(tmp_path):
-    out = tmp_path / "s"
-    p = start([HEADLINE, *SLOW, "--jobs", 2], out)
-    wait_for_rows(out, 3, p)
-    os.killpg(p.pid, signal.SIGKILL)                       # the sweep and its workers, as a crash would
-    p.communicate(timeout=30)
-    before = records(out)
-    finished = {f: (f / "run.json").stat().st_mtime_ns for f, r in before.items() if r["status"] == "ok"}
-    stale = [f for f, r in before.items() if r["status"] == "running"]
+    for attempt in range(3):      # the kill must catch a run under way (a run lasts ~0.1 s: the one
+        out = tmp_path / f"s{attempt}"     # seen running may end before the kill; then again, afresh)
+        p = start([HEADLINE, *SLOW, "--jobs", 2], out)
+        wait_for_rows(out, 3, p)
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 60 and not any(r["status"] == "running" for r in records(out).values()):
+            time.sleep(0.005)
+        os.killpg(p.pid, signal.SIGKILL)                   # the sweep and its workers, as a crash would
+        p.communicate(timeout=30)
+        before = records(out)
+        finished = {f: (f / "run.json").stat().st_mtime_ns for f, r in before.items() if r["status"] == "ok"}
+        stale = [f for f, r in before.items() if r["status"] == "running"]
+        if stale:
+            break
     assert len(finished) >= 3 and stale                    # killed mid-run: left "running" with a dead pid
     s = invoke("sweep", "--status", out)
     assert s.exit_code == 0 and "not running now" in s.stdout and "stale" in s.stdout

@@ -197,6 +197,8 @@ class RunFolder:
         if not f.exists():
             return None
         df = _read_parquet(f)
+        if f.is_dir() and df.shape[1] == 0:   # a killed run's parts folder before its first part
+            return None
         sizes = self.rule_sizes_of(list(df.columns), f)
         return df if sizes else None
 
