@@ -15,7 +15,7 @@ dt, controller_dt = m dt and the delay) and checks, *bit for bit*:
 Budget: a small fixed one in the default suite (``derandomize``: the same examples every run, a
 few seconds); ``CI=true`` asks for more, still a fixed set (200 per test: a CI run that fails can
 be repeated, and one that passed passes again); ``NFEXP_DIFF_EXAMPLES=N`` draws N per test afresh
-each run (the exploratory search: benchmarks/explore.sh runs it).  Any mismatch that is found is printed by Hypothesis as
+each run (the exploratory search: ``NFEXP_DIFF_EXAMPLES=500 python -m pytest tests/test_differential.py``).  Any mismatch that is found is printed by Hypothesis as
 the experiment (YAML) and the point that shows it.
 """
 from __future__ import annotations
