@@ -744,3 +744,41 @@ def test_the_description_carries_the_ranges_of_the_codes(fmus, fmi):
     assert (float(v["elbow"].min), float(v["elbow"].max)) == (-1.0, 1.0) and v["K_F"].min is None
     p = {x.name: x for x in read_model_description(str(fmus[("plant", fmi)][0])).modelVariables}
     assert (float(p["elbow"].min), float(p["elbow"].max)) == (-1.0, 1.0)
+
+
+def test_the_regressor_gains_are_tunable_between_steps(recorded_inputs, tmp_path):
+    """Issue 19: Gamma, sigma_a and the projection bounds are tunable (a master may change them
+    between steps); with Gamma = 0 and sigma_a = 0 the estimate stops (a_hat' = Gamma [...] = 0),
+    and it moved before."""
+    from fmpy import read_model_description
+
+    from nfexp.fmu.export import export_fmu
+
+    exp = experiment("regressor", ["simulation.controller=sampled"])
+    fmu = export_fmu(exp, "controller", tmp_path / "reg.fmu", 2, platforms=("host",)).path
+    md = read_model_description(str(fmu))
+    var = {v.name: v for v in md.modelVariables}
+    tun = ["sigma_a"] + [f"Gamma{i}{j}" for i in range(1, 8) for j in range(1, 8)] + \
+          [f"a_{b}{i}" for b in ("lo", "hi") for i in range(1, 8)]
+    assert all(var[n].variability == "tunable" for n in tun)
+    s, vr = _slave(fmu, "NFController", "reg")
+    _init(s, 2, vr=vr)
+    ins = [vr[n] for n in ("q1", "q2", "dq1", "dq2", "lam")]
+    a_hat = [vr[f"W_1_{j}"] for j in range(1, 8)]        # a_hat1..7 in the first conclusions' slots
+    h = float(md.defaultExperiment.stepSize or 1e-3)
+
+    def steps(k0, n):
+        for k in range(k0, k0 + n):
+            s.setReal(ins, list(recorded_inputs[k]))
+            assert _step(s, 2, k * h, h) == 0
+        return np.array(s.getReal(a_hat))
+
+    a0 = np.array(s.getReal(a_hat))
+    a1 = steps(0, 200)
+    assert np.max(np.abs(a1 - a0)) > 0                   # the law adapts
+    gam = [vr[f"Gamma{i}{j}"] for i in range(1, 8) for j in range(1, 8)]
+    s.setReal(gam + [vr["sigma_a"]], [0.0] * (len(gam) + 1))   # tunable: accepted between steps
+    a2 = steps(200, 200)
+    np.testing.assert_array_equal(a2, a1)
+    s.terminate()
+    s.freeInstance()

@@ -77,7 +77,8 @@ PLANT_DEPENDS: dict[str, set[str]] = {
 #: rates, robust constants and the nominal model; the references and codes are fixed
 CONTROLLER_TUNABLE = {f"a{i}" for i in range(1, 8)} | {
     "l1", "l2", "K_D1", "K_D2", "Lambda", "K_F", "F_W", "F_c", "F_r", "k", "gamma", "adapt_W", "adapt_c",
-    "adapt_r", "K_z", "W_max", "eps"}
+    "adapt_r", "K_z", "W_max", "eps", "sigma_a"} | {f"a_{b}{i}" for b in ("lo", "hi") for i in range(1, 8)} | {
+    f"Gamma{i}{j}" for i in range(1, 8) for j in range(1, 8)}   # the regressor law's, read in its derivative
 PLANT_TUNABLE = {"alpha", "beta"}
 
 
