@@ -258,6 +258,9 @@ CONTROLLER_PARAMS = Layout("ControllerParam", [
     _p("contact_threshold", "N/m", "contact detection threshold on the measured lam", "controller.approach.threshold"),
     _p("contact_debounce", "s", "contact detection debounce time", "controller.approach.debounce"),
     _p("blend", "s", "bumpless transfer time constant", "controller.approach.blend"),
+    # the force law's low-pass (nfexp.sim.loops.run_sampled; the C controller has none yet)
+    _p("force_filter", "Hz", "bandwidth of the force law's first-order low-pass on the measured force (0: none)",
+       "controller.force_filter"),
     # the approach phase's own state (set and kept by the loops, reset at t = 0)
     _p("ap_phase", "", "phase now: 0 approach, 1 contact, 2 lost", causality="local"),
     _p("ap_timer", "s", "how long the detection has seen the pending change", causality="local"),
@@ -386,6 +389,7 @@ SAMPLED_CARRY = Layout("SampledCarry", [
     Var("u2", "N m", "control held since the last tick"),
     Var("lam_meas", "N/m", "force measured at the last tick"),
     Var("lam_sensor", "N/m", "the force sensor's low-pass output now (constraint.sensor_bandwidth > 0)"),
+    Var("lam_filter", "N/m", "the force law's low-pass output at the last tick (controller.force_filter > 0)"),
 ])
 SC = SAMPLED_CARRY.index
 

@@ -580,6 +580,10 @@ class Controller(Strict):
                                 "bounds (compensator type regressor)")
     robust: Robust = F(default_factory=Robust, description="robust term")
     approach: Approach = F(default_factory=Approach, description="the approach phase (simulation.initial.gap > 0)")
+    force_filter: float = F(0.0, "Hz", ge=0, description="the force law reads the measured force through a discrete "
+                            "first-order low-pass of this bandwidth, run at the controller's ticks (0: none; a remedy "
+                            "for the sampled force loop's limit, docs/model.md); simulation.controller: sampled only, "
+                            "below the controller's Nyquist frequency")
 
 
 # ----------------------------------------------------------------------------- disturbances
@@ -840,6 +844,18 @@ class Experiment(Strict):
                 T = s.controller_dt if s.controller_dt is not None else s.dt
                 if fb >= 0.5 / T:
                     errs.append(PathError(("constraint", "sensor_bandwidth"), fb,
+                                          f"above the Nyquist frequency of the sampled controller ({0.5 / T:g} Hz at "
+                                          f"controller_dt = {T:g} s)", (("simulation",),)))
+        ff = self.controller.force_filter
+        if ff > 0:
+            if s.controller != "sampled":
+                errs.append(PathError(("controller", "force_filter"), ff, "the force law's filter runs at the "
+                                      "controller's ticks: it needs simulation.controller: sampled",
+                                      (("simulation", "controller"),)))
+            else:
+                T = s.controller_dt if s.controller_dt is not None else s.dt
+                if ff >= 0.5 / T:
+                    errs.append(PathError(("controller", "force_filter"), ff,
                                           f"above the Nyquist frequency of the sampled controller ({0.5 / T:g} Hz at "
                                           f"controller_dt = {T:g} s)", (("simulation",),)))
         if s.controller_dt is not None:

@@ -46,10 +46,19 @@ def _refuse_real_contact(exp, what: str) -> None:
     if c.sensor_bandwidth > 0:
         probs.append(f"constraint.sensor_bandwidth: {c.sensor_bandwidth:g}: {what} has no force-sensor model yet; "
                      f"use nfexp run")
+    _refuse_force_filter(exp, what, probs)
     if probs:
         for p in probs:
             typer.echo(f"error: {p}", err=True)
         raise typer.Exit(2)
+
+
+def _refuse_force_filter(exp, what: str, probs: list) -> None:
+    """The C controller (fmu/controller.c) has no force filter (controller.force_filter) yet."""
+    ff = exp.controller.force_filter
+    if ff > 0 and "plant FMU" not in what:
+        probs.append(f"controller.force_filter: {ff:g}: {what} has no force filter yet (the C controller's "
+                     f"mirror is not written); use nfexp run")
 
 
 def _fmi(v: int) -> int:
@@ -91,7 +100,12 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
     exp = _load(file, set_)
     if model != "controller":
         _refuse_real_contact(exp, "the plant FMU")
-    elif exp.simulation.initial.gap > 0:
+    if model != "plant":
+        probs = []
+        _refuse_force_filter(exp, "the controller FMU", probs)
+        if probs:
+            raise _err(probs[0])
+    if model == "controller" and exp.simulation.initial.gap > 0:
         raise _err(f"simulation.initial.gap: {exp.simulation.initial.gap:g}: the controller FMU has no approach phase "
                    f"yet (its C mirror is not written); use nfexp run")
     if dry_run:

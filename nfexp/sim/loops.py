@@ -352,6 +352,9 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
     fb = Pp[PP.sensor_bandwidth]
     a_s = math.exp(-2.0 * math.pi * fb * dt)       # first-order low-pass, exact for lam held over a step
     lam_s = carry[SC.lam_sensor]
+    ff = Pc[PC.force_filter]                       # the force law's own low-pass, at the ticks (T = m dt)
+    b_f = math.exp(-2.0 * math.pi * ff * m * dt)
+    lam_f = carry[SC.lam_filter]
     u1 = carry[SC.u1]
     u2 = carry[SC.u2]
     lam_meas = carry[SC.lam_meas]
@@ -368,6 +371,9 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
             plant_segment(t, SEG, a)
             lam_prev = plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], u1, u2, td1, td2, 0.0, 0.0)[2]
             lam_now = (lam_s if fb > 0.0 else lam_prev) + noise
+            if ff > 0.0:   # f_k = beta f_(k-1) + (1 - beta) lam_meas,k (started settled): what the law reads
+                lam_f = lam_now if n == 0 else b_f * lam_f + (1.0 - b_f) * lam_now
+                lam_now = lam_f
             if delay == 0:
                 lam_meas = lam_now
                 controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_meas, z, Pc, NF, Rw, yc)
@@ -421,6 +427,7 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
             return row, rrow, code, n
         if n == n_steps:
             carry[SC.u1], carry[SC.u2], carry[SC.lam_meas], carry[SC.lam_sensor] = u1, u2, lam_meas, lam_s
+            carry[SC.lam_filter] = lam_f
             return row, rrow, code, n_steps + 1
         for k in range(3):
             td[k, 0], td[k, 1], _ = disturbance(t + 0.5 * k * dt, DIST, NOISE, noise_dt, noise_k0)
@@ -433,6 +440,7 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
     carry[SC.u2] = u2
     carry[SC.lam_meas] = lam_meas
     carry[SC.lam_sensor] = lam_s
+    carry[SC.lam_filter] = lam_f
     return row, rrow, code, n_end
 
 
