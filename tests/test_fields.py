@@ -82,6 +82,7 @@ F = {
        for k, v in (("speed", 0.03), ("stiffness", 3000), ("damping", 30), ("threshold", 6), ("debounce", 0.01),
                     ("blend", 0.1))},
     "constraint.sensor_bandwidth": (H, ["simulation.controller=sampled"], "constraint.sensor_bandwidth=100"),
+    "controller.force_filter": (H, ["simulation.controller=sampled"], "controller.force_filter=100"),
     "constraint.friction.mu": (H, ["simulation.initial.dtheta=0.3"], "constraint.friction.mu=0.2"),
     "constraint.friction.viscous": (H, ["simulation.initial.dtheta=0.3"], "constraint.friction.viscous=1"),
     "constraint.friction.v_stick": (H, ["simulation.initial.dtheta=0.3", "constraint.friction.mu=0.2"],

@@ -72,14 +72,21 @@ def _discretise(A, B, T):
     return F[:n, :n], F[:n, n]
 
 
-def closed_loop_matrix(K_F, *, A, B, C, T, delay=0, sensor_bandwidth=0.0, force_filter=0.0):
+def closed_loop_matrix(K_F, **kw):
+    """The closed loop's transition matrix X0 - K_F G (:func:`loop_parts`, same keywords)."""
+    X0, G = loop_parts(**kw)
+    return X0 - K_F * G
+
+
+def loop_parts(*, A, B, C, T, delay=0, sensor_bandwidth=0.0, force_filter=0.0):
     """The closed force loop's transition matrix over one period T for x' = A x + B lam_f, lam = C x.
 
     The law reads lam_meas,k at tick k (before its update; through the sensor's first-order low-pass
     y' = 2 pi f_b (lam - y) when sensor_bandwidth = f_b > 0), and, with force_filter = f_c > 0, uses
     f_k = beta f_(k-1) + (1 - beta) lam_meas,k (beta = exp(-2 pi f_c T)) in its place; its feedback
     -K_F (that) is held over [t_k, t_k+1) (delay 0) or [t_k+1, t_k+2) (delay 1).
-    State: [x, (y), (f_(k-1)), (the law's input one tick ago)]."""
+    State: [x, (y), (f_(k-1)), (the law's input one tick ago)].  Returns (X0, G): the loop's matrix
+    is X0 - K_F G."""
     n0 = A.shape[0]
     sensor = sensor_bandwidth > 0.0
     n = n0 + (1 if sensor else 0)
@@ -107,31 +114,39 @@ def closed_loop_matrix(K_F, *, A, B, C, T, delay=0, sensor_bandwidth=0.0, force_
         used = beta * e[i_f] + (1.0 - beta) * used
     X = np.zeros((N, N))
     X[:n, :n] = Phi
-    X[:n] -= K_F * np.outer(Gam, e[i_d] if i_d is not None else used)
+    G = np.zeros((N, N))
+    G[:n] = np.outer(Gam, e[i_d] if i_d is not None else used)
     if i_f is not None:
         X[i_f] = used                      # f_k is next tick's f_(k-1)
     if i_d is not None:
         X[i_d] = used                      # and the law's input now, next tick's delayed one
-    return X
+    return X, G
 
 
-def spectral_radius(K_F, **kw) -> float:
-    """max |eig| of :func:`closed_loop_matrix` (below 1: the linearised loop is stable)."""
-    return float(np.max(np.abs(np.linalg.eigvals(closed_loop_matrix(K_F, **kw)))))
+def spectral_radius(K_F, parts=None, **kw) -> float:
+    """max |eig| of :func:`closed_loop_matrix` (below 1: the linearised loop is stable); ``parts``:
+    :func:`loop_parts`' answer, if already computed."""
+    X0, G = parts if parts is not None else loop_parts(**kw)
+    return float(np.max(np.abs(np.linalg.eigvals(X0 - K_F * G))))
 
 
-def stability_limit(K_max=10.0, n_grid=400, **kw) -> float:
+def stability_limit(K_max=10.0, n_grid=200, **kw) -> float:
     """The smallest K_F > 0 at which the spectral radius reaches 1 (0 if the loop is unstable already
     as K_F -> 0, inf if it stays stable up to K_max): a grid, then bisection to 1e-6 relative."""
-    if spectral_radius(0.0, **kw) >= 1.0:
+    P = loop_parts(**kw)
+
+    def rho(kf):
+        return spectral_radius(kf, P)
+
+    if rho(0.0) >= 1.0:
         return 0.0
     prev = 0.0
     for kf in np.linspace(0.0, K_max, n_grid + 1)[1:]:
-        if spectral_radius(kf, **kw) >= 1.0:
+        if rho(kf) >= 1.0:
             lo, hi = prev, float(kf)
             while hi - lo > 1e-6 * hi:
                 mid = 0.5 * (lo + hi)
-                if spectral_radius(mid, **kw) >= 1.0:
+                if rho(mid) >= 1.0:
                     hi = mid
                 else:
                     lo = mid
