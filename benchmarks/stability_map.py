@@ -41,6 +41,8 @@ def main(argv) -> int:
     for delay, ff, k, pred, meas in rows:
         if pred >= 2.0 and meas >= 2.0:
             diff = "both above 2"
+        elif meas >= 2.0:
+            diff = f"stable up to 2, the model says {pred:.3g}"
         else:
             diff = f"{100 * (meas / pred - 1):+.1f} %"
         print(f"| {delay} | {'%g Hz' % ff if ff else 'none'} | {k:.0e} | {pred:.3g} | {meas:.3g} | {diff} |")
