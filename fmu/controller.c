@@ -106,7 +106,8 @@ static double force_ref(double t, const double *P)
     if (kind == FORCEPROFILE_quintic_ramp) {
         double p, dp, ddp;
         profile(PATHPROFILE_quintic, (t - P[PC_force_t_start]) / P[PC_rise_time], 0.25, &p, &dp, &ddp);
-        return val * p;
+        double lam0 = P[PC_lam_d_start];
+        return lam0 + (val - lam0) * p;
     }
     if (kind == FORCEPROFILE_step)
         return t >= P[PC_force_t_start] ? val : 0.0;

@@ -236,6 +236,7 @@ CONTROLLER_PARAMS = Layout("ControllerParam", [
     _p("rise_time", "s", "quintic ramp rise time", "reference.force.rise_time"),
     _p("force_amplitude", "N/m", "sine amplitude, in lambda units"),
     _p("force_frequency", "Hz", "sine frequency", "reference.force.frequency"),
+    _p("lam_d_start", "N/m", "quintic ramp: the level it starts from, in lambda units"),
     _p("compensator", "", "0 none, 1 exact (nominal model, eq. 3.4), 2 neuro-fuzzy (eq. 4.6), 3 regressor "
        "(Slotine-Li, f_hat = Y a_hat), 4 rbf (Gaussian RBF network, fixed centres and widths)",
        "controller.compensator.type", codes=COMPENSATORS),

@@ -392,3 +392,32 @@ def test_the_controller_fmu_refuses_an_approach(tmp_path):
                                    "-o", str(tmp_path / "c.fmu")])
     assert res.exit_code == 2 and "error: simulation.initial.gap" in res.output
     assert not any(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("unit,scale", [("lambda", 1.0), ("N", 1.0 / (2 * 0.5))])
+def test_ramp_from_a_preload_is_the_quintic_from_start_value(unit, scale):
+    """reference.force.start_value: lam_d = s + (v - s) (10 x^3 - 15 x^4 + 6 x^5), x = (t - t0) / T_r
+    clipped to [0, 1], written out here (in lambda units; a newton value is divided by 2 R)."""
+    r = run("headline", ["reference.force.start_value=2", "reference.force.t_start=0.05",
+                         "reference.force.rise_time=0.2", f"reference.force.unit={unit}", "simulation.t_end=0.4",
+                         "reference.path.duration=0.4"])
+    t = r.signals.t.to_numpy()
+    x = np.clip((t - 0.05) / 0.2, 0.0, 1.0)
+    want = scale * (2.0 + (10.0 - 2.0) * (10 * x**3 - 15 * x**4 + 6 * x**5))
+    np.testing.assert_allclose(r.signals.lam_d.to_numpy(), want, rtol=1e-12, atol=1e-12)
+
+
+def test_a_preload_keeps_the_headline_on_a_one_sided_surface():
+    """The headline's ramp from zero lets the arm fall off a one-sided surface (nothing carries it:
+    the run diverges); from a 2 N/m preload it stays in contact with the force tracked."""
+    base = ["constraint.contact=compliant", "constraint.compliant.stiffness=1e5", "constraint.compliant.damping=200",
+            "simulation.t_end=2.0"]
+    from nfexp.sim import simulate
+
+    off = simulate(experiment("headline", base))
+    assert off.status != "ok"
+    on = run("headline", base + ["reference.force.start_value=2"])
+    s = on.signals
+    assert s.contact.min() == 1.0
+    late = s.t >= 1.0
+    assert np.abs(s.lam[late] - s.lam_d[late]).max() < 0.05 * 10.0

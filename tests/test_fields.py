@@ -83,6 +83,7 @@ F = {
                     ("blend", 0.1))},
     "constraint.sensor_bandwidth": (H, ["simulation.controller=sampled"], "constraint.sensor_bandwidth=100"),
     "controller.force_filter": (H, ["simulation.controller=sampled"], "controller.force_filter=100"),
+    "reference.force.start_value": (H, [], "reference.force.start_value=2"),
     "constraint.friction.mu": (H, ["simulation.initial.dtheta=0.3"], "constraint.friction.mu=0.2"),
     "constraint.friction.viscous": (H, ["simulation.initial.dtheta=0.3"], "constraint.friction.viscous=1"),
     "constraint.friction.v_stick": (H, ["simulation.initial.dtheta=0.3", "constraint.friction.mu=0.2"],

@@ -34,7 +34,7 @@ def test_default_battery_gives_every_scenario_and_controller(tmp_path):
     assert r.exit_code == 0, (r.output, r.exception)
     battery = yaml.safe_load(DEFAULT_BATTERY.read_text())
     t = pd.read_parquet(out / "study.parquet")
-    assert len(t) == len(battery["scenarios"]) * len(battery["controllers"]) == 90
+    assert len(t) == len(battery["scenarios"]) * len(battery["controllers"]) == 117
     assert set(zip(t.scenario, t.controller)) == {(s, c) for s in battery["scenarios"] for c in battery["controllers"]}
     assert set(t.status) == {"ok"} and t.run_id.is_unique
     info = json.loads((out / "study.json").read_text())
@@ -50,7 +50,7 @@ def test_default_battery_gives_every_scenario_and_controller(tmp_path):
     r = invoke("plot", out, "-o", tmp_path / "fig")
     assert r.exit_code == 0 and (tmp_path / "fig" / "study_bars.png").exists()
     r = invoke("report", out, "-o", tmp_path / "r.html")
-    assert r.exit_code == 0 and "90 runs, 90 ok" in (tmp_path / "r.html").read_text()
+    assert r.exit_code == 0 and "117 runs, 117 ok" in (tmp_path / "r.html").read_text()
 
 
 BATTERY = {

@@ -103,6 +103,7 @@ def controller_params(exp: Experiment) -> np.ndarray:
     to_lam = 1.0 / (2.0 * exp.constraint.radius) if fo.unit == "N" else 1.0
     P[PC.lam_d_value] = fo.value * to_lam
     P[PC.force_amplitude] = fo.amplitude * to_lam
+    P[PC.lam_d_start] = fo.start_value * to_lam
     P[PC.approach] = 1.0 if exp.simulation.initial.gap > 0 else 0.0
     P[PC.ap_phase] = 0.0 if exp.simulation.initial.gap > 0 else 1.0
     rg = exp.controller.regressor

@@ -288,12 +288,14 @@ class ForceRef(Strict):
     """Desired contact force lambda_d(t)."""
 
     profile: Literal[FORCE_PROFILES.names] = F(
-        "quintic_ramp", description="constant: value; quintic_ramp: 0 -> value over rise_time from t_start; "
+        "quintic_ramp", description="constant: value; quintic_ramp: start_value -> value over rise_time from t_start; "
         "step: 0 before t_start, value after; sine: value + amplitude*sin(2 pi frequency (t - t_start))")
     value: float = F(10.0, "N/m or N", description="level (in the unit below)")
     unit: Literal["lambda", "N"] = F(
         "lambda", description="lambda: the Lagrange multiplier itself (N/m); N: tip normal force, lambda = F/(2R)")
     rise_time: float = F(1.0, "s", gt=0, description="quintic_ramp only: rise time")
+    start_value: float = F(0.0, "N/m or N", ge=0, description="quintic_ramp only: the level the ramp starts from (a "
+                           "preload: a one-sided surface must carry the arm from t = 0; docs/model.md)")
     t_start: float = F(0.0, "s", ge=0, description="ramp start / step time / sine phase origin")
     amplitude: float = F(0.0, "N/m or N", description="sine only: amplitude")
     frequency: float = F(0.0, "Hz", ge=0, description="sine only: frequency")

@@ -82,14 +82,15 @@ def path_ref(t, P):
 
 @jit
 def force_ref(t, P):
-    """lam_d(t) in lambda units (N/m): constant, quintic ramp, step or sine."""
+    """lam_d(t) in lambda units (N/m): constant, quintic ramp (from lam_d_start), step or sine."""
     kind = int(P[PC.force_profile])
     val = P[PC.lam_d_value]
     if kind == _FP.constant:
         return val
     if kind == _FP.quintic_ramp:
         p, _, _ = profile(_PP.quintic, (t - P[PC.force_t_start]) / P[PC.rise_time], 0.25)
-        return val * p
+        lam0 = P[PC.lam_d_start]
+        return lam0 + (val - lam0) * p
     if kind == _FP.step:
         return val if t >= P[PC.force_t_start] else 0.0
     return val + P[PC.force_amplitude] * math.sin(2.0 * math.pi * P[PC.force_frequency] * (t - P[PC.force_t_start]))

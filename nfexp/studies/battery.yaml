@@ -5,7 +5,8 @@
 # Times suit the 10 s headline experiment (the move lasts 8 s; metrics: last 2 s, force from 2 s).
 description: >
   The headline experiment under torque steps, a sinusoidal torque, torque noise, force-sensor
-  noise, a payload, a +-20 % error of the nominal model and a link-length calibration error, for
+  noise, a payload, a +-20 % error of the nominal model, a link-length calibration error, and on
+  real contact (a compliant one-sided surface, friction, an approach with impact), for
   PD + force control, the exact model, three neuro-fuzzy laws, and the two competitors (Slotine and
   Li's regressor law, a Gaussian RBF network), each with the paper's and the force-augmented signal.
 baseline: pd
@@ -31,6 +32,15 @@ scenarios:
     controller: {model: {scale: {a1: 0.8, a2: 0.8, a3: 0.8, a4: 0.8, a5: 0.8, a6: 0.8, a7: 0.8}}}
   link-calibration:                  # the controller believes link 1 is 0.42 m (5 % long)
     controller: {model: {l1: 0.42}}
+  compliant-1e5:                     # a one-sided compliant surface (k = 1e5 N/m, c = 200 N s/m); the force
+    constraint: {contact: compliant, compliant: {stiffness: 1.0e+5, damping: 200.0}}   # ramps from a
+    reference: {force: {start_value: 2.0}}    # 2 N/m preload so that the surface carries the arm from t = 0
+  friction-0.2:                      # Coulomb friction mu = 0.2 along the (rigid) surface
+    constraint: {friction: {mu: 0.2}}
+  approach-impact:                   # 5 mm off a compliant surface (k = 1e5, c = 100) at rest: approach at
+    constraint: {contact: compliant, compliant: {stiffness: 1.0e+5, damping: 100.0}}   # 20 mm/s, impact,
+    simulation: {initial: {gap: 0.005}}      # transfer; the force held at lam_d, the path from 1 s
+    reference: {force: {profile: constant}, path: {t_start: 1.0, duration: 7.0}}
 controllers:
   pd:                                # PD on s and the force loop, no compensator (eq. 3.5, f_hat = 0)
     controller: {compensator: {type: none}, robust: {K_z: 0.0}}
