@@ -98,6 +98,22 @@ def test_the_competitor_laws_cosimulate_as_the_sampled_run(pair, tmp_path, name)
     assert np.ptp(W[:, :7], axis=0).max() > 0                # the law adapts
 
 
+def test_the_ramp_from_a_preload_cosimulates_as_the_sampled_run(pair, tmp_path):
+    """reference.force.start_value is in the C controller too: its lam_d equals the Python one to the
+    bit and the run the sampled run (2 s, the ramp from 2 N/m over 1 s)."""
+    from nfexp.fmu.master import cosimulate
+
+    extra = ["simulation.t_end=2.0", "reference.force.start_value=2"]
+    ref = _reference("headline", 0, extra)
+    res = experiment("headline", SAMPLED + ["simulation.delay=0", *extra])
+    got = cosimulate(res, str(pair[("feedthrough", 2)]), "python", folder=tmp_path / "f", fmi_version=2)
+    assert got.status == "ok", got.message
+    a, b = got.signals, ref.signals
+    assert b.lam_d.iloc[0] == 2.0 and np.array_equal(a.lam_d.to_numpy(), b.lam_d.to_numpy())
+    dq = max(np.max(np.abs(a[k].to_numpy() - b[k].to_numpy())) for k in ("q1", "q2"))
+    assert dq <= 1e-9 and np.max(np.abs(a["lam"].to_numpy() - b["lam"].to_numpy())) <= 1e-7
+
+
 def test_the_two_delays_differ_and_the_delayed_loop_needs_its_own_gains():
     """Jacobi exchange (delay 1) is not Gauss-Seidel (delay 0); headline-cosim.yaml meets the targets."""
     from nfexp.runs.metrics import compute_metrics
