@@ -116,3 +116,21 @@ def test_fmus_refuse_the_force_filter(argv, tmp_path):
     assert res.exit_code == 2, res.output
     assert "error: controller.force_filter" in res.output
     assert not (tmp_path / "c.fmu").exists() and not (tmp_path / "res").exists()
+
+
+def test_the_force_loop_warning_knows_the_filter():
+    """nfexp run (sampled) warns near the stiff limit: K_F >= 0.95 without the filter, 0.95 of
+    (1 + b) / (1 - b) (delay 0) or 1 / (1 - b) (delay 1) with it (6.42 and 3.71 at 50 Hz, 1 kHz)."""
+    from conftest import experiment
+    from nfexp.fmu.scheme import force_loop_warnings
+
+    def warns(kf, delay, ff):
+        return force_loop_warnings(experiment("headline", ["simulation.controller=sampled", f"simulation.delay={delay}",
+                                                           f"controller.gains.K_F={kf}", f"controller.force_filter={ff}"]))
+
+    assert warns(1.0, 0, 0) and not warns(0.9, 0, 0)
+    assert not warns(1.5, 0, 50) and not warns(6.0, 0, 50) and warns(6.2, 0, 50)
+    assert not warns(3.5, 1, 50) and warns(3.6, 1, 50)
+    w = warns(7.0, 0, 50)[0]
+    b = math.exp(-2 * math.pi * 50 * 1e-3)
+    assert "controller.force_filter = 50" in w and f"|z| = {abs(b - (1 - b) * 7.0):.3g}" in w   # z = b - (1 - b) K_F

@@ -23,6 +23,23 @@ def force_loop_warnings(exp, cosim: bool = False) -> list[str]:
     if sim.controller != "sampled" and not cosim:
         return []
     kf = exp.controller.gains.K_F
+    ff = exp.controller.force_filter
+    if ff > 0:   # the force law's filter (docs/model.md): poles of z^(1+d) - b z^d + (1 - b) K_F = 0
+        import numpy as np
+
+        T = sim.controller_dt or sim.dt
+        b = np.exp(-2.0 * np.pi * ff * T)
+        lim = (1.0 + b) / (1.0 - b) if sim.delay == 0 else 1.0 / (1.0 - b)
+        if kf < MARGINAL_K_F * lim:
+            return []
+        poly = np.zeros(sim.delay + 2)            # z^(1+d), z^d, ..., 1
+        poly[0] = 1.0
+        poly[1] -= b
+        poly[-1] += (1.0 - b) * kf
+        z = float(np.max(np.abs(np.roots(poly))))
+        return [f"controller.gains.K_F = {kf:g}: with controller.force_filter = {ff:g} Hz the sampled force loop "
+                f"against a stiff surface has |z| = {z:.3g} (its limit is K_F = {lim:.3g} with delay {sim.delay}); "
+                f"use a smaller K_F (docs/model.md: the stability map)"]
     if kf < MARGINAL_K_F:
         return []
     z = force_loop_poles(kf, sim.delay)
