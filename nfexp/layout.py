@@ -236,6 +236,7 @@ CONTROLLER_PARAMS = Layout("ControllerParam", [
     _p("rise_time", "s", "quintic ramp rise time", "reference.force.rise_time"),
     _p("force_amplitude", "N/m", "sine amplitude, in lambda units"),
     _p("force_frequency", "Hz", "sine frequency", "reference.force.frequency"),
+    _p("lam_d_start", "N/m", "quintic ramp: the level it starts from, in lambda units"),
     _p("compensator", "", "0 none, 1 exact (nominal model, eq. 3.4), 2 neuro-fuzzy (eq. 4.6), 3 regressor "
        "(Slotine-Li, f_hat = Y a_hat), 4 rbf (Gaussian RBF network, fixed centres and widths)",
        "controller.compensator.type", codes=COMPENSATORS),
@@ -258,6 +259,9 @@ CONTROLLER_PARAMS = Layout("ControllerParam", [
     _p("contact_threshold", "N/m", "contact detection threshold on the measured lam", "controller.approach.threshold"),
     _p("contact_debounce", "s", "contact detection debounce time", "controller.approach.debounce"),
     _p("blend", "s", "bumpless transfer time constant", "controller.approach.blend"),
+    # the force law's low-pass (nfexp.sim.loops.run_sampled; the C controller has none yet)
+    _p("force_filter", "Hz", "bandwidth of the force law's first-order low-pass on the measured force (0: none)",
+       "controller.force_filter"),
     # the approach phase's own state (set and kept by the loops, reset at t = 0)
     _p("ap_phase", "", "phase now: 0 approach, 1 contact, 2 lost", causality="local"),
     _p("ap_timer", "s", "how long the detection has seen the pending change", causality="local"),
@@ -386,6 +390,7 @@ SAMPLED_CARRY = Layout("SampledCarry", [
     Var("u2", "N m", "control held since the last tick"),
     Var("lam_meas", "N/m", "force measured at the last tick"),
     Var("lam_sensor", "N/m", "the force sensor's low-pass output now (constraint.sensor_bandwidth > 0)"),
+    Var("lam_filter", "N/m", "the force law's low-pass output at the last tick (controller.force_filter > 0)"),
 ])
 SC = SAMPLED_CARRY.index
 

@@ -288,12 +288,14 @@ class ForceRef(Strict):
     """Desired contact force lambda_d(t)."""
 
     profile: Literal[FORCE_PROFILES.names] = F(
-        "quintic_ramp", description="constant: value; quintic_ramp: 0 -> value over rise_time from t_start; "
+        "quintic_ramp", description="constant: value; quintic_ramp: start_value -> value over rise_time from t_start; "
         "step: 0 before t_start, value after; sine: value + amplitude*sin(2 pi frequency (t - t_start))")
     value: float = F(10.0, "N/m or N", description="level (in the unit below)")
     unit: Literal["lambda", "N"] = F(
         "lambda", description="lambda: the Lagrange multiplier itself (N/m); N: tip normal force, lambda = F/(2R)")
     rise_time: float = F(1.0, "s", gt=0, description="quintic_ramp only: rise time")
+    start_value: float = F(0.0, "N/m or N", ge=0, description="quintic_ramp only: the level the ramp starts from (a "
+                           "preload: a one-sided surface must carry the arm from t = 0; docs/model.md)")
     t_start: float = F(0.0, "s", ge=0, description="ramp start / step time / sine phase origin")
     amplitude: float = F(0.0, "N/m or N", description="sine only: amplitude")
     frequency: float = F(0.0, "Hz", ge=0, description="sine only: frequency")
@@ -580,6 +582,10 @@ class Controller(Strict):
                                 "bounds (compensator type regressor)")
     robust: Robust = F(default_factory=Robust, description="robust term")
     approach: Approach = F(default_factory=Approach, description="the approach phase (simulation.initial.gap > 0)")
+    force_filter: float = F(0.0, "Hz", ge=0, description="the force law reads the measured force through a discrete "
+                            "first-order low-pass of this bandwidth, run at the controller's ticks (0: none; a remedy "
+                            "for the sampled force loop's limit, docs/model.md); simulation.controller: sampled only, "
+                            "below the controller's Nyquist frequency")
 
 
 # ----------------------------------------------------------------------------- disturbances
@@ -840,6 +846,18 @@ class Experiment(Strict):
                 T = s.controller_dt if s.controller_dt is not None else s.dt
                 if fb >= 0.5 / T:
                     errs.append(PathError(("constraint", "sensor_bandwidth"), fb,
+                                          f"above the Nyquist frequency of the sampled controller ({0.5 / T:g} Hz at "
+                                          f"controller_dt = {T:g} s)", (("simulation",),)))
+        ff = self.controller.force_filter
+        if ff > 0:
+            if s.controller != "sampled":
+                errs.append(PathError(("controller", "force_filter"), ff, "the force law's filter runs at the "
+                                      "controller's ticks: it needs simulation.controller: sampled",
+                                      (("simulation", "controller"),)))
+            else:
+                T = s.controller_dt if s.controller_dt is not None else s.dt
+                if ff >= 0.5 / T:
+                    errs.append(PathError(("controller", "force_filter"), ff,
                                           f"above the Nyquist frequency of the sampled controller ({0.5 / T:g} Hz at "
                                           f"controller_dt = {T:g} s)", (("simulation",),)))
         if s.controller_dt is not None:
