@@ -6,6 +6,15 @@
  * index (t_base + n h) while the master keeps a constant step, so they carry no summed round-off.
  * A non-finite input, a diverging state or a call in the wrong state returns fmi2Error with a
  * logged message.  The FMU state can be read, restored and serialised (a master may roll back).
+ *
+ * A model whose config.h defines MODEL_EXCHANGE (the plant) is also a model-exchange FMU: the
+ * importer's solver sets the time and the continuous states and reads their derivatives (event
+ * mode and continuous-time mode; the model has no events, no event indicators).
+ *
+ * Log categories (the description's LogCategories): logAll (information: what the instance did),
+ * logStatusError (every error status, with its reason).  At instantiation logAll follows loggingOn
+ * and logStatusError is on; fmi2SetDebugLogging with no categories sets both, with categories the
+ * ones named (an unknown name is an error).
  */
 #include <math.h>
 #include <stdarg.h>
@@ -24,7 +33,9 @@ typedef struct {
     Model *model;
     fmi2CallbackFunctions cb;
     char name[128];
-    int logging;
+    int logging;       /* logAll: information messages */
+    int log_errors;    /* logStatusError */
+    int me;            /* instantiated for model exchange */
     State state;
     double t_start, t_base, h;
     long long n;
@@ -36,7 +47,7 @@ static void logf_(Instance *inst, fmi2Status status, const char *fmt, ...)
     va_list ap;
     if (!inst || !inst->cb.logger)
         return;
-    if (status == fmi2OK && !inst->logging)
+    if (status == fmi2OK ? !inst->logging : !inst->log_errors)
         return;
     char esc[1024];
     size_t i, j = 0;
@@ -72,7 +83,7 @@ static void apply_start_values(Instance *inst)
         const VarInfo *v = &VARS[vr];
         if (!v->has_start)
             continue;
-        if (v->type == T_REAL) {
+        if (v->type == T_REAL || v->type == T_CODE) {
             double *p = model_real(inst->model, v->kind, v->index);
             if (p) *p = v->start;
         } else {
@@ -88,9 +99,27 @@ const char *fmi2GetVersion(void) { return fmi2Version; }
 
 fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories, const fmi2String categories[])
 {
-    (void)nCategories; (void)categories;
-    if (!c) return fmi2Error;
-    ((Instance *)c)->logging = loggingOn ? 1 : 0;
+    Instance *inst = (Instance *)c;
+    size_t i;
+    if (!inst) return fmi2Error;
+    if (nCategories == 0) {
+        inst->logging = inst->log_errors = loggingOn ? 1 : 0;
+        return fmi2OK;
+    }
+    if (!categories) return fail(inst, "%s: categories is NULL", "fmi2SetDebugLogging");
+    for (i = 0; i < nCategories; i++) {
+        const char *cat = categories[i] ? categories[i] : "(null)";
+        if (strcmp(cat, "logAll") == 0)
+            inst->logging = loggingOn ? 1 : 0;
+        else if (strcmp(cat, "logStatusError") == 0)
+            inst->log_errors = loggingOn ? 1 : 0;
+        else {
+            inst->log_errors = 1;
+            logf_(inst, fmi2Error, "fmi2SetDebugLogging: unknown log category \"%s\" (this FMU has logAll, "
+                  "logStatusError)", cat);
+            return fmi2Error;
+        }
+    }
     return fmi2OK;
 }
 
@@ -108,8 +137,14 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     inst->cb = *functions;
     snprintf(inst->name, sizeof inst->name, "%s", instanceName ? instanceName : "?");
     inst->logging = loggingOn ? 1 : 0;
+    inst->log_errors = 1;
+#ifdef MODEL_EXCHANGE
+    inst->me = fmuType == fmi2ModelExchange;
+    if (fmuType != fmi2CoSimulation && fmuType != fmi2ModelExchange) {
+#else
     if (fmuType != fmi2CoSimulation) {
-        logf_(inst, fmi2Error, "%s supports co-simulation only", MODEL_IDENTIFIER);
+#endif
+        logf_(inst, fmi2Error, "%s: fmuType %d is not an interface of this FMU", MODEL_IDENTIFIER, (int)fmuType);
         free(inst);
         return NULL;
     }
@@ -125,6 +160,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     }
     apply_start_values(inst);
     inst->state = ST_INSTANTIATED;
+    logf_(inst, fmi2OK, "instantiated %s for %s", MODEL_IDENTIFIER, inst->me ? "model exchange" : "co-simulation");
     return inst;
 }
 
@@ -173,6 +209,7 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     inst->n = 0;
     inst->h = 0.0;
     inst->state = ST_STEP;
+    logf_(inst, fmi2OK, "initialised at t = %g s", inst->t_start);
     return fmi2OK;
 }
 
@@ -180,6 +217,7 @@ fmi2Status fmi2Terminate(fmi2Component c)
 {
     Instance *inst = (Instance *)c;
     if (!inst) return fmi2Error;
+    logf_(inst, fmi2OK, "terminated at t = %g s", *model_real(inst->model, KIND_TIME, 0));
     inst->state = ST_TERMINATED;
     return fmi2OK;
 }
@@ -238,6 +276,21 @@ fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
             }
             refreshed = 1;
         }
+#ifdef MODEL_EXCHANGE
+        if (v->kind == KIND_DER) {
+            double dx[N_STATES];
+            if (inst->state == ST_INIT && refresh(inst) != fmi2OK) {
+                inst->state = ST_ERROR;
+                return fmi2Error;
+            }
+            if (model_derivatives(inst->model, dx)) {
+                inst->state = ST_ERROR;
+                return fmi2Error;
+            }
+            value[i] = dx[v->index];
+            continue;
+        }
+#endif
         p = model_real(inst->model, v->kind, v->index);
         value[i] = p ? *p : NAN;
     }
@@ -254,10 +307,15 @@ fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
         return fail(inst, "%s: no values before fmi2EnterInitializationMode (FMI 2.0.4, 4.2.4)", "fmi2GetInteger");
     for (i = 0; i < nvr; i++) {
         int *p;
-        if (vr[i] >= NV || VARS[vr[i]].type != T_INTEGER) {
+        if (vr[i] >= NV || (VARS[vr[i]].type != T_INTEGER && VARS[vr[i]].type != T_CODE)) {
             logf_(inst, fmi2Error, "fmi2GetInteger: value reference %u is not an Integer variable", vr[i]);
             inst->state = ST_ERROR;
             return fmi2Error;
+        }
+        if (VARS[vr[i]].type == T_CODE) {
+            double *d = model_real(inst->model, VARS[vr[i]].kind, VARS[vr[i]].index);
+            value[i] = d ? (fmi2Integer)*d : 0;
+            continue;
         }
         p = model_int(inst->model, VARS[vr[i]].kind, VARS[vr[i]].index);
         value[i] = p ? *p : 0;
@@ -334,7 +392,7 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
     for (i = 0; i < nvr; i++) {
         const VarInfo *v;
         int *p;
-        if (vr[i] >= NV || VARS[vr[i]].type != T_INTEGER) {
+        if (vr[i] >= NV || (VARS[vr[i]].type != T_INTEGER && VARS[vr[i]].type != T_CODE)) {
             logf_(inst, fmi2Error, "fmi2SetInteger: value reference %u is not an Integer variable", vr[i]);
             inst->state = ST_ERROR;
             return fmi2Error;
@@ -342,6 +400,13 @@ fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t
         v = &VARS[vr[i]];
         if (!settable(inst, v))
             return fail(inst, "fmi2SetInteger: %s cannot be set now", v->name);
+        if (v->type == T_CODE) {
+            double *d = model_real(inst->model, v->kind, v->index);
+            if (!d)
+                return fail(inst, "fmi2SetInteger: %s has no slot", v->name);
+            *d = (double)value[i];
+            continue;
+        }
         p = model_int(inst->model, v->kind, v->index);
         if (!p)
             return fail(inst, "fmi2SetInteger: %s has no slot", v->name);
@@ -493,6 +558,8 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolean noSet
     double t_next;
     (void)noSetFMUStatePriorToCurrentPoint;
     if (!inst) return fmi2Error;
+    if (inst->me)
+        return fail(inst, "%s: the instance was instantiated for model exchange", "fmi2DoStep");
     if (inst->state != ST_STEP)
         return fail(inst, "%s: not in step mode", "fmi2DoStep");
     if (!(h > 0.0) || !isfinite(t) || !isfinite(h)) {
@@ -553,3 +620,144 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boo
     return fmi2Discard;
 }
 fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value) { (void)s; (void)value; return c ? fmi2Discard : fmi2Error; }
+
+/* ------------------------------------------------------------------ model exchange */
+#ifdef MODEL_EXCHANGE
+static Instance *me_instance(fmi2Component c, const char *fn)
+{
+    Instance *inst = (Instance *)c;
+    if (!inst) return NULL;
+    if (!inst->me) {
+        fail(inst, "%s: the instance was instantiated for co-simulation", fn);
+        return NULL;
+    }
+    if (inst->state == ST_ERROR) return NULL;
+    return inst;
+}
+
+/* event mode and continuous-time mode are both ST_STEP: the model has no events, so nothing differs */
+fmi2Status fmi2EnterEventMode(fmi2Component c)
+{
+    Instance *inst = me_instance(c, "fmi2EnterEventMode");
+    if (!inst) return fmi2Error;
+    if (inst->state != ST_STEP) return fail(inst, "%s: not after initialization", "fmi2EnterEventMode");
+    return fmi2OK;
+}
+
+fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *info)
+{
+    Instance *inst = me_instance(c, "fmi2NewDiscreteStates");
+    if (!inst || !info) return fmi2Error;
+    if (inst->state != ST_STEP) return fail(inst, "%s: not in event mode", "fmi2NewDiscreteStates");
+    info->newDiscreteStatesNeeded = fmi2False;
+    info->terminateSimulation = fmi2False;
+    info->nominalsOfContinuousStatesChanged = fmi2False;
+    info->valuesOfContinuousStatesChanged = fmi2False;
+    info->nextEventTimeDefined = model_next_event(inst->model, &info->nextEventTime) ? fmi2True : fmi2False;
+    if (!info->nextEventTimeDefined)
+        info->nextEventTime = 0.0;
+    return fmi2OK;
+}
+
+fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c)
+{
+    Instance *inst = me_instance(c, "fmi2EnterContinuousTimeMode");
+    if (!inst) return fmi2Error;
+    if (inst->state != ST_STEP) return fail(inst, "%s: not in event mode", "fmi2EnterContinuousTimeMode");
+    return fmi2OK;
+}
+
+fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation)
+{
+    Instance *inst = me_instance(c, "fmi2CompletedIntegratorStep");
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!inst) return fmi2Error;
+    if (enterEventMode) *enterEventMode = fmi2False;
+    if (terminateSimulation) *terminateSimulation = fmi2False;
+    if (model_completed_step(inst->model)) {
+        inst->state = ST_ERROR;
+        return fmi2Error;
+    }
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetTime(fmi2Component c, fmi2Real time)
+{
+    Instance *inst = me_instance(c, "fmi2SetTime");
+    if (!inst) return fmi2Error;
+    if (!isfinite(time)) return fail(inst, "%s: the time is not finite", "fmi2SetTime");
+    *model_real(inst->model, KIND_TIME, 0) = time;
+    model_inputs_changed(inst->model);
+    return fmi2OK;
+}
+
+fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx)
+{
+    Instance *inst = me_instance(c, "fmi2SetContinuousStates");
+    double *xs;
+    size_t i;
+    if (!inst || (!x && nx)) return fmi2Error;
+    if (nx != N_STATES) return fail(inst, "%s: the model has 4 continuous states", "fmi2SetContinuousStates");
+    if (inst->state != ST_STEP) return fail(inst, "%s: not after initialization", "fmi2SetContinuousStates");
+    xs = model_states(inst->model);
+    for (i = 0; i < nx; i++)
+        xs[i] = x[i];
+    model_inputs_changed(inst->model);
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
+{
+    Instance *inst = me_instance(c, "fmi2GetContinuousStates");
+    size_t i;
+    if (!inst || (!x && nx)) return fmi2Error;
+    if (nx != N_STATES) return fail(inst, "%s: the model has 4 continuous states", "fmi2GetContinuousStates");
+    if (inst->state == ST_INIT && refresh(inst) != fmi2OK) {
+        inst->state = ST_ERROR;
+        return fmi2Error;
+    }
+    for (i = 0; i < nx; i++)
+        x[i] = model_states(inst->model)[i];
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real dx[], size_t nx)
+{
+    Instance *inst = me_instance(c, "fmi2GetDerivatives");
+    double d[N_STATES];
+    size_t i;
+    if (!inst || (!dx && nx)) return fmi2Error;
+    if (nx != N_STATES) return fail(inst, "%s: the model has 4 continuous states", "fmi2GetDerivatives");
+    if (inst->state == ST_INIT && refresh(inst) != fmi2OK) {
+        inst->state = ST_ERROR;
+        return fmi2Error;
+    }
+    if (model_derivatives(inst->model, d)) {
+        inst->state = ST_ERROR;
+        return fmi2Error;
+    }
+    for (i = 0; i < nx; i++)
+        dx[i] = d[i];
+    return fmi2OK;
+}
+
+fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real z[], size_t nz)
+{
+    Instance *inst = me_instance(c, "fmi2GetEventIndicators");
+    (void)z;
+    if (!inst) return fmi2Error;
+    return nz == 0 ? fmi2OK : fail(inst, "%s: the model has no event indicators", "fmi2GetEventIndicators");
+}
+
+fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real nominal[], size_t nx)
+{
+    Instance *inst = me_instance(c, "fmi2GetNominalsOfContinuousStates");
+    size_t i;
+    if (!inst || (!nominal && nx)) return fmi2Error;
+    if (nx != N_STATES) return fail(inst, "%s: the model has 4 continuous states", "fmi2GetNominalsOfContinuousStates");
+    for (i = 0; i < nx; i++)
+        nominal[i] = 1.0;
+    return fmi2OK;
+}
+#endif

@@ -4,6 +4,10 @@
  * doStep advances over [t, t + h] with the inputs held; times from a step index; errors logged.
  * fmpy binds every fmi3* function when it loads a binary, so the model-exchange, scheduled-
  * execution, clock and typed accessors this FMU does not support exist and return fmi3Error.
+ *
+ * A model whose config.h defines MODEL_EXCHANGE (the plant) is also a model-exchange FMU
+ * (fmi3InstantiateModelExchange; no events, no event indicators).  Log categories as in fmi2.c:
+ * logAll (information) and logStatusError (errors), honoured as fmi3SetDebugLogging sets them.
  */
 #include <math.h>
 #include <stdarg.h>
@@ -23,7 +27,9 @@ typedef struct {
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback logger;
     char name[128];
-    int logging;
+    int logging;       /* logAll: information messages */
+    int log_errors;    /* logStatusError */
+    int me;            /* instantiated for model exchange */
     State state;
     double t_start, t_base, h;
     long long n;
@@ -35,7 +41,7 @@ static void logf_(Instance *inst, fmi3Status status, const char *fmt, ...)
     va_list ap;
     if (!inst || !inst->logger)
         return;
-    if (status == fmi3OK && !inst->logging)
+    if (status == fmi3OK ? !inst->logging : !inst->log_errors)
         return;
     va_start(ap, fmt);
     vsnprintf(buf, sizeof buf, fmt, ap);
@@ -70,7 +76,7 @@ static void apply_start_values(Instance *inst)
         const VarInfo *v = &VARS[vr];
         if (!v->has_start)
             continue;
-        if (v->type == T_REAL) {
+        if (v->type == T_REAL || v->type == T_CODE) {
             double *p = model_real(inst->model, v->kind, v->index);
             if (p) *p = v->start;
         } else {
@@ -85,9 +91,27 @@ const char *fmi3GetVersion(void) { return fmi3Version; }
 
 fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories, const fmi3String categories[])
 {
-    (void)nCategories; (void)categories;
-    if (!instance) return fmi3Error;
-    ((Instance *)instance)->logging = loggingOn ? 1 : 0;
+    Instance *inst = (Instance *)instance;
+    size_t i;
+    if (!inst) return fmi3Error;
+    if (nCategories == 0) {
+        inst->logging = inst->log_errors = loggingOn ? 1 : 0;
+        return fmi3OK;
+    }
+    if (!categories) return fail(inst, "fmi3SetDebugLogging: categories is NULL");
+    for (i = 0; i < nCategories; i++) {
+        const char *cat = categories[i] ? categories[i] : "(null)";
+        if (strcmp(cat, "logAll") == 0)
+            inst->logging = loggingOn ? 1 : 0;
+        else if (strcmp(cat, "logStatusError") == 0)
+            inst->log_errors = loggingOn ? 1 : 0;
+        else {
+            inst->log_errors = 1;
+            logf_(inst, fmi3Error, "fmi3SetDebugLogging: unknown log category \"%s\" (this FMU has logAll, "
+                  "logStatusError)", cat);
+            return fmi3Error;
+        }
+    }
     return fmi3OK;
 }
 
@@ -106,6 +130,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     inst->env = instanceEnvironment;
     inst->logger = logMessage;
     inst->logging = loggingOn ? 1 : 0;
+    inst->log_errors = 1;
     snprintf(inst->name, sizeof inst->name, "%s", instanceName ? instanceName : "?");
     if (eventModeUsed) {
         logf_(inst, fmi3Error, "%s has no events: eventModeUsed must be false", MODEL_IDENTIFIER);
@@ -125,6 +150,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
     }
     apply_start_values(inst);
     inst->state = ST_INSTANTIATED;
+    logf_(inst, fmi3OK, "instantiated %s for co-simulation", MODEL_IDENTIFIER);
     return inst;
 }
 
@@ -132,10 +158,39 @@ fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String in
                                           fmi3Boolean visible, fmi3Boolean loggingOn, fmi3InstanceEnvironment instanceEnvironment,
                                           fmi3LogMessageCallback logMessage)
 {
+#ifdef MODEL_EXCHANGE
+    Instance *inst;
+    (void)resourcePath; (void)visible;
+    inst = (Instance *)calloc(1, sizeof(Instance));
+    if (!inst)
+        return NULL;
+    inst->env = instanceEnvironment;
+    inst->logger = logMessage;
+    inst->logging = loggingOn ? 1 : 0;
+    inst->log_errors = 1;
+    inst->me = 1;
+    snprintf(inst->name, sizeof inst->name, "%s", instanceName ? instanceName : "?");
+    if (!instantiationToken || strcmp(instantiationToken, INSTANTIATION_TOKEN) != 0) {
+        logf_(inst, fmi3Error, "wrong instantiation token %s (this binary is %s)",
+              instantiationToken ? instantiationToken : "(null)", INSTANTIATION_TOKEN);
+        free(inst);
+        return NULL;
+    }
+    inst->model = model_new(model_log, inst);
+    if (!inst->model) {
+        free(inst);
+        return NULL;
+    }
+    apply_start_values(inst);
+    inst->state = ST_INSTANTIATED;
+    logf_(inst, fmi3OK, "instantiated %s for model exchange", MODEL_IDENTIFIER);
+    return inst;
+#else
     (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
     if (logMessage)
         logMessage(instanceEnvironment, fmi3Error, "logStatusError", MODEL_IDENTIFIER " supports co-simulation only");
     return NULL;
+#endif
 }
 
 fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken, fmi3String resourcePath,
@@ -186,15 +241,19 @@ fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
     inst->n = 0;
     inst->h = 0.0;
     inst->state = ST_STEP;
+    logf_(inst, fmi3OK, "initialised at t = %g s", inst->t_start);
     return fmi3OK;
 }
 
+#ifndef MODEL_EXCHANGE
 fmi3Status fmi3EnterEventMode(fmi3Instance instance) { return unsupported(instance, "fmi3EnterEventMode"); }
+#endif
 
 fmi3Status fmi3Terminate(fmi3Instance instance)
 {
     Instance *inst = (Instance *)instance;
     if (!inst) return fmi3Error;
+    logf_(inst, fmi3OK, "terminated at t = %g s", *model_real(inst->model, KIND_TIME, 0));
     inst->state = ST_TERMINATED;
     return fmi3OK;
 }
@@ -245,6 +304,21 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference vr[], 
             }
             refreshed = 1;
         }
+#ifdef MODEL_EXCHANGE
+        if (v->kind == KIND_DER) {
+            double dx[N_STATES];
+            if (inst->state == ST_INIT && refresh(inst) != fmi3OK) {
+                inst->state = ST_ERROR;
+                return fmi3Error;
+            }
+            if (model_derivatives(inst->model, dx)) {
+                inst->state = ST_ERROR;
+                return fmi3Error;
+            }
+            values[i] = dx[v->index];
+            continue;
+        }
+#endif
         p = model_real(inst->model, v->kind, v->index);
         values[i] = p ? *p : NAN;
     }
@@ -306,8 +380,13 @@ fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
     if (nValues < nvr) return fail(inst, "fmi3GetInt32: nValues < nValueReferences");
     for (i = 0; i < nvr; i++) {
         int *p;
-        if (vr[i] >= NV || VARS[vr[i]].type != T_INTEGER)
+        if (vr[i] >= NV || (VARS[vr[i]].type != T_INTEGER && VARS[vr[i]].type != T_CODE))
             return fail(inst, "fmi3GetInt32: a value reference is not an Int32");
+        if (VARS[vr[i]].type == T_CODE) {
+            double *d = model_real(inst->model, VARS[vr[i]].kind, VARS[vr[i]].index);
+            values[i] = d ? (fmi3Int32)*d : 0;
+            continue;
+        }
         p = model_int(inst->model, VARS[vr[i]].kind, VARS[vr[i]].index);
         values[i] = p ? *p : 0;
     }
@@ -323,13 +402,19 @@ fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference vr[], si
     for (i = 0; i < nvr; i++) {
         const VarInfo *v;
         int *p;
-        if (vr[i] >= NV || VARS[vr[i]].type != T_INTEGER)
+        if (vr[i] >= NV || (VARS[vr[i]].type != T_INTEGER && VARS[vr[i]].type != T_CODE))
             return fail(inst, "fmi3SetInt32: a value reference is not an Int32");
         v = &VARS[vr[i]];
         if (!settable(inst, v)) {
             logf_(inst, fmi3Error, "fmi3SetInt32: %s cannot be set now", v->name);
             inst->state = ST_ERROR;
             return fmi3Error;
+        }
+        if (v->type == T_CODE) {
+            double *d = model_real(inst->model, v->kind, v->index);
+            if (!d) return fail(inst, "fmi3SetInt32: a variable has no slot");
+            *d = (double)values[i];
+            continue;
         }
         p = model_int(inst->model, v->kind, v->index);
         if (!p) return fail(inst, "fmi3SetInt32: a variable has no slot");
@@ -350,6 +435,8 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 t, fmi3Float64 h, fmi3B
     if (eventHandlingNeeded) *eventHandlingNeeded = fmi3False;
     if (terminateSimulation) *terminateSimulation = fmi3False;
     if (earlyReturn) *earlyReturn = fmi3False;
+    if (inst->me)
+        return fail(inst, "fmi3DoStep: the instance was instantiated for model exchange");
     if (inst->state != ST_STEP)
         return fail(inst, "fmi3DoStep: not in step mode");
     if (!(h > 0.0) || !isfinite(t) || !isfinite(h)) {
@@ -579,6 +666,170 @@ fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference v
 fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[])
 { (void)vr; (void)nvr; (void)counters; (void)resolutions; return unsupported(instance, "fmi3SetShiftFraction"); }
 fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) { return unsupported(instance, "fmi3EvaluateDiscreteStates"); }
+#ifdef MODEL_EXCHANGE
+static Instance *me_instance(fmi3Instance instance, const char *fn)
+{
+    Instance *inst = (Instance *)instance;
+    char buf[160];
+    if (!inst) return NULL;
+    if (!inst->me) {
+        snprintf(buf, sizeof buf, "%s: the instance was instantiated for co-simulation", fn);
+        fail(inst, buf);
+        return NULL;
+    }
+    if (inst->state == ST_ERROR) return NULL;
+    return inst;
+}
+
+static fmi3Status me_fail(Instance *inst, const char *fn, const char *what)
+{
+    char buf[200];
+    snprintf(buf, sizeof buf, "%s: %s", fn, what);
+    return fail(inst, buf);
+}
+
+/* event mode and continuous-time mode are both ST_STEP: the model has no events */
+fmi3Status fmi3EnterEventMode(fmi3Instance instance)
+{
+    Instance *inst = me_instance(instance, "fmi3EnterEventMode");
+    if (!inst) return fmi3Error;
+    if (inst->state != ST_STEP) return me_fail(inst, "fmi3EnterEventMode", "not after initialization");
+    return fmi3OK;
+}
+
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate, fmi3Boolean *terminateSimulation,
+                                    fmi3Boolean *nominalsOfContinuousStatesChanged, fmi3Boolean *valuesOfContinuousStatesChanged,
+                                    fmi3Boolean *nextEventTimeDefined, fmi3Float64 *nextEventTime)
+{
+    Instance *inst = me_instance(instance, "fmi3UpdateDiscreteStates");
+    if (!inst) return fmi3Error;
+    if (discreteStatesNeedUpdate) *discreteStatesNeedUpdate = fmi3False;
+    if (terminateSimulation) *terminateSimulation = fmi3False;
+    if (nominalsOfContinuousStatesChanged) *nominalsOfContinuousStatesChanged = fmi3False;
+    if (valuesOfContinuousStatesChanged) *valuesOfContinuousStatesChanged = fmi3False;
+    if (nextEventTimeDefined && nextEventTime) {
+        double te = 0.0;
+        *nextEventTimeDefined = model_next_event(inst->model, &te) ? fmi3True : fmi3False;
+        *nextEventTime = te;
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance)
+{
+    Instance *inst = me_instance(instance, "fmi3EnterContinuousTimeMode");
+    if (!inst) return fmi3Error;
+    if (inst->state != ST_STEP) return me_fail(inst, "fmi3EnterContinuousTimeMode", "not in event mode");
+    return fmi3OK;
+}
+
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance, fmi3Boolean noSetFMUStatePriorToCurrentPoint, fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation)
+{
+    Instance *inst = me_instance(instance, "fmi3CompletedIntegratorStep");
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (!inst) return fmi3Error;
+    if (enterEventMode) *enterEventMode = fmi3False;
+    if (terminateSimulation) *terminateSimulation = fmi3False;
+    if (model_completed_step(inst->model)) {
+        inst->state = ST_ERROR;
+        return fmi3Error;
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time)
+{
+    Instance *inst = me_instance(instance, "fmi3SetTime");
+    if (!inst) return fmi3Error;
+    if (!isfinite(time)) return me_fail(inst, "fmi3SetTime", "the time is not finite");
+    *model_real(inst->model, KIND_TIME, 0) = time;
+    model_inputs_changed(inst->model);
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[], size_t nContinuousStates)
+{
+    Instance *inst = me_instance(instance, "fmi3SetContinuousStates");
+    double *xs;
+    size_t i;
+    if (!inst || (!continuousStates && nContinuousStates)) return fmi3Error;
+    if (nContinuousStates != N_STATES) return me_fail(inst, "fmi3SetContinuousStates", "the model has 4 continuous states");
+    if (inst->state != ST_STEP) return me_fail(inst, "fmi3SetContinuousStates", "not after initialization");
+    xs = model_states(inst->model);
+    for (i = 0; i < nContinuousStates; i++)
+        xs[i] = continuousStates[i];
+    model_inputs_changed(inst->model);
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[], size_t nContinuousStates)
+{
+    Instance *inst = me_instance(instance, "fmi3GetContinuousStates");
+    size_t i;
+    if (!inst || (!continuousStates && nContinuousStates)) return fmi3Error;
+    if (nContinuousStates != N_STATES) return me_fail(inst, "fmi3GetContinuousStates", "the model has 4 continuous states");
+    if (inst->state == ST_INIT && refresh(inst) != fmi3OK) {
+        inst->state = ST_ERROR;
+        return fmi3Error;
+    }
+    for (i = 0; i < nContinuousStates; i++)
+        continuousStates[i] = model_states(inst->model)[i];
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[], size_t nContinuousStates)
+{
+    Instance *inst = me_instance(instance, "fmi3GetContinuousStateDerivatives");
+    double d[N_STATES];
+    size_t i;
+    if (!inst || (!derivatives && nContinuousStates)) return fmi3Error;
+    if (nContinuousStates != N_STATES) return me_fail(inst, "fmi3GetContinuousStateDerivatives", "the model has 4 continuous states");
+    if (inst->state == ST_INIT && refresh(inst) != fmi3OK) {
+        inst->state = ST_ERROR;
+        return fmi3Error;
+    }
+    if (model_derivatives(inst->model, d)) {
+        inst->state = ST_ERROR;
+        return fmi3Error;
+    }
+    for (i = 0; i < nContinuousStates; i++)
+        derivatives[i] = d[i];
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[], size_t nEventIndicators)
+{
+    Instance *inst = me_instance(instance, "fmi3GetEventIndicators");
+    (void)eventIndicators;
+    if (!inst) return fmi3Error;
+    return nEventIndicators == 0 ? fmi3OK : me_fail(inst, "fmi3GetEventIndicators", "the model has no event indicators");
+}
+
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[], size_t nContinuousStates)
+{
+    Instance *inst = me_instance(instance, "fmi3GetNominalsOfContinuousStates");
+    size_t i;
+    if (!inst || (!nominals && nContinuousStates)) return fmi3Error;
+    if (nContinuousStates != N_STATES) return me_fail(inst, "fmi3GetNominalsOfContinuousStates", "the model has 4 continuous states");
+    for (i = 0; i < nContinuousStates; i++)
+        nominals[i] = 1.0;
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventIndicators)
+{
+    if (!instance || !nEventIndicators) return fmi3Error;
+    *nEventIndicators = 0;
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates)
+{
+    if (!instance || !nContinuousStates) return fmi3Error;
+    *nContinuousStates = N_STATES;
+    return fmi3OK;
+}
+#else
 fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean *discreteStatesNeedUpdate, fmi3Boolean *terminateSimulation,
                                     fmi3Boolean *nominalsOfContinuousStatesChanged, fmi3Boolean *valuesOfContinuousStatesChanged,
                                     fmi3Boolean *nextEventTimeDefined, fmi3Float64 *nextEventTime)
@@ -602,6 +853,7 @@ fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t *nEventI
 { (void)nEventIndicators; return unsupported(instance, "fmi3GetNumberOfEventIndicators"); }
 fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t *nContinuousStates)
 { (void)nContinuousStates; return unsupported(instance, "fmi3GetNumberOfContinuousStates"); }
+#endif
 fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance, const fmi3ValueReference vr[], size_t nvr, const fmi3Int32 orders[], fmi3Float64 values[], size_t nValues)
 { (void)vr; (void)nvr; (void)orders; (void)values; (void)nValues; return unsupported(instance, "fmi3GetOutputDerivatives"); }
 fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference, fmi3Float64 activationTime)

@@ -16,7 +16,9 @@ enum { T_REAL = 0, T_INTEGER = 1 };
 enum { C_INDEPENDENT = 0, C_PARAMETER, C_CALCULATED, C_INPUT, C_OUTPUT, C_LOCAL };
 enum { V_CONSTANT = 0, V_FIXED, V_TUNABLE, V_DISCRETE, V_CONTINUOUS };
 /* where a variable lives in the model's struct */
-enum { KIND_TIME = 0, KIND_PARAM, KIND_START, KIND_STATE, KIND_INPUT, KIND_OUTPUT, KIND_SEG, KIND_EXTRA, KIND_INT };
+enum { KIND_TIME = 0, KIND_PARAM, KIND_START, KIND_STATE, KIND_INPUT, KIND_OUTPUT, KIND_SEG, KIND_EXTRA, KIND_INT, KIND_DER };
+/* T_CODE: an Integer of the description (a code or the elbow branch) kept in a Real slot of the model */
+enum { T_CODE = 2 };
 
 typedef struct {
     const char *name;
@@ -73,6 +75,10 @@ typedef struct Model Model;
 #define model_state_size NFEXP_JOIN(MODEL_PREFIX, model_state_size)
 #define model_state_get NFEXP_JOIN(MODEL_PREFIX, model_state_get)
 #define model_state_set NFEXP_JOIN(MODEL_PREFIX, model_state_set)
+#define model_states NFEXP_JOIN(MODEL_PREFIX, model_states)
+#define model_derivatives NFEXP_JOIN(MODEL_PREFIX, model_derivatives)
+#define model_completed_step NFEXP_JOIN(MODEL_PREFIX, model_completed_step)
+#define model_next_event NFEXP_JOIN(MODEL_PREFIX, model_next_event)
 
 NFEXP_INTERNAL Model *model_new(model_log_fn log, void *env);   /* zeroed; the glue applies the start values */
 NFEXP_INTERNAL void model_free(Model *m);
@@ -87,5 +93,15 @@ NFEXP_INTERNAL int model_do_step(Model *m, double t, double h);   /* advance the
 NFEXP_INTERNAL size_t model_state_size(void);
 NFEXP_INTERNAL void model_state_get(const Model *m, void *buf);   /* buf: model_state_size() bytes */
 NFEXP_INTERNAL void model_state_set(Model *m, const void *buf);
+
+/* model exchange (a model whose config.h defines MODEL_EXCHANGE and N_STATES): the solver of the
+ * importing tool integrates the continuous states; the glue sets the time and the states (then calls
+ * model_inputs_changed: outputs are stale) and reads the derivatives */
+#ifdef MODEL_EXCHANGE
+NFEXP_INTERNAL double *model_states(Model *m);                    /* the N_STATES continuous states, in place */
+NFEXP_INTERNAL int model_derivatives(Model *m, double *dx);       /* dx = f(time, states, inputs); 0 ok */
+NFEXP_INTERNAL int model_completed_step(Model *m);                /* after an accepted solver step: 0 ok */
+NFEXP_INTERNAL int model_next_event(const Model *m, double *t);   /* 1 and its time if a time event lies ahead */
+#endif
 
 #endif

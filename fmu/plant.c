@@ -386,3 +386,39 @@ int model_do_step(Model *m, double t, double h)
     m->stale = 1;
     return 0;
 }
+
+/* ------------------------------------------------------------------ model exchange */
+#ifdef MODEL_EXCHANGE
+/* the states q1, q2, dq1, dq2 (absolute joint angles and rates, layout XP) */
+double *model_states(Model *m) { return m->xp; }
+
+/* dx = (dq1, dq2, ddq1, ddq2) at (time, state, inputs held): the KKT solve of the outputs (eqs. 2.1-2.6
+ * with Baumgarte's alpha, beta), the same function and operation order as one RK4 stage of the
+ * co-simulation step */
+int model_derivatives(Model *m, double *dx)
+{
+    if (model_update(m))
+        return 1;
+    dx[0] = m->xp[2];
+    dx[1] = m->xp[3];
+    dx[2] = m->yp[PO_ddq1];
+    dx[3] = m->yp[PO_ddq2];
+    return 0;
+}
+
+/* the limits of the co-simulation step (a non-finite state, |dq| > max_speed), after each solver step */
+int model_completed_step(Model *m) { return check_state(m, m->time); }
+
+/* the next time event: the first parameter change (SEG row, a payload or a change of a1..a7) after now */
+int model_next_event(const Model *m, double *t)
+{
+    int r;
+    for (r = 1; r < N_SEG; r++) {
+        if (m->SEG[r * SEGC_N] > m->time) {
+            *t = m->SEG[r * SEGC_N];
+            return 1;
+        }
+    }
+    return 0;
+}
+#endif

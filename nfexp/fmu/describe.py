@@ -1,16 +1,30 @@
-"""modelDescription.xml (FMI 2.0 and 3.0 co-simulation) and buildDescription.xml, from a :class:`ModelSpec`.
+"""modelDescription.xml (FMI 2.0 and 3.0; co-simulation, and model exchange for the plant) and
+buildDescription.xml, from a :class:`ModelSpec`.
 
-Units go to UnitDefinitions (SI base-unit exponents of the layout's unit strings), every variable
-carries its layout description, causality, variability and initial, and the ModelStructure lists
-each output with the inputs it depends on directly (:data:`nfexp.fmu.interface.CONTROLLER_DEPENDS`).
+Units are written as Modelica tools expect them (``N.m``, ``kg.m2``, ``rad/s2``, ``N.m.s/rad``:
+:func:`nfexp.fmu.units.modelica`) and defined in UnitDefinitions (SI base-unit exponents), angles and
+angular rates with the display unit ``deg`` / ``deg/s``; every variable carries its layout
+description, causality, variability and initial; the codes are Integers with their range; the
+ModelStructure lists each output (and, with model exchange, each state derivative) with the knowns
+it depends on directly, in ascending order (:data:`nfexp.fmu.interface.CONTROLLER_DEPENDS`,
+:data:`~nfexp.fmu.interface.PLANT_DEPENDS`, :data:`~nfexp.fmu.interface.PLANT_STATE_DEPENDS`); the
+log categories the C glue uses (:data:`LOG_CATEGORIES`) are declared; version, author, license and
+generation tool are filled (:data:`META`).
 """
 from __future__ import annotations
 
 import xml.etree.ElementTree as ET
 
 from ..version import __version__
-from .interface import ModelSpec
-from .units import exponents
+from .interface import PLANT_STATE_DEPENDS, ModelSpec
+from .units import DISPLAY, exponents, modelica
+
+#: the log categories of fmu/fmi2.c and fmu/fmi3.c (a master enables them with fmi2SetDebugLogging)
+LOG_CATEGORIES = (("logAll", "information: instantiation, initialisation, termination"),
+                  ("logStatusError", "every error status, with its reason (on by default)"))
+#: the description's metadata (FMI 2 and 3 attributes of fmiModelDescription)
+META = {"author": "the nfexp developers", "version": __version__, "license": "MIT",
+        "copyright": "the nfexp developers (MIT license)", "generationTool": f"nfexp {__version__}"}
 
 #: the C sources of each model (in fmu/), besides the FMI glue of its version
 MODEL_SOURCES = {"controller": ["controller.c"], "plant": ["plant.c"]}
@@ -32,11 +46,31 @@ def _num(x: float) -> str:
 
 def _units(spec: ModelSpec) -> ET.Element:
     ud = ET.Element("UnitDefinitions")
-    for u in sorted({v.unit for v in spec.vars if v.unit}):
-        el = ET.SubElement(ud, "Unit", name=u)
+    for u in sorted({v.unit for v in spec.vars if v.unit and v.type == "Real"}, key=modelica):
+        el = ET.SubElement(ud, "Unit", name=modelica(u))
         exps = exponents(u)
         ET.SubElement(el, "BaseUnit", {k: str(e) for k, e in exps.items()})
+        if u in DISPLAY:
+            name, factor = DISPLAY[u]
+            ET.SubElement(el, "DisplayUnit", name=name, factor=_num(factor))
     return ud
+
+
+def _unit_attrs(v) -> dict:
+    """unit (Modelica syntax) and displayUnit of a Real variable."""
+    if v.type != "Real" or not v.unit:
+        return {}
+    out = {"unit": modelica(v.unit)}
+    if v.unit in DISPLAY:
+        out["displayUnit"] = DISPLAY[v.unit][0]
+    return out
+
+
+def _log_categories() -> ET.Element:
+    lc = ET.Element("LogCategories")
+    for name, desc in LOG_CATEGORIES:
+        ET.SubElement(lc, "Category", name=name, description=desc)
+    return lc
 
 
 def _experiment(spec: ModelSpec) -> ET.Element:
@@ -45,8 +79,19 @@ def _experiment(spec: ModelSpec) -> ET.Element:
                       stepSize=_num(e["stepSize"]))
 
 
+def depends(spec: ModelSpec, v) -> list[str]:
+    """The knowns ``v`` (an output or a state derivative) depends on directly: inputs, and with model
+    exchange the continuous states."""
+    deps = set(v.depends or ())
+    if spec.me:
+        ours = {x.ours: x.name for x in spec.vars}
+        deps |= {ours[d] for d in PLANT_STATE_DEPENDS[v.ours]}
+    return sorted(deps)
+
+
 def _deps(spec: ModelSpec, v, index_of) -> dict:
-    deps = [index_of(spec.by_name(d)) for d in v.depends]
+    """dependencies (ascending: the FMI 2 schema's order of the knowns) and their kinds."""
+    deps = sorted(index_of(spec.by_name(d)) for d in depends(spec, v))
     return {"dependencies": " ".join(map(str, deps)), "dependenciesKind": " ".join(["dependent"] * len(deps))}
 
 
@@ -86,8 +131,18 @@ def _variable_step(spec: ModelSpec) -> str:
 
 def _md2(spec: ModelSpec) -> str:
     root = ET.Element("fmiModelDescription", fmiVersion="2.0", modelName=spec.identifier, guid=spec.token,
-                      description=spec.description, generationTool=f"nfexp {__version__}",
+                      description=spec.description, **META,
                       variableNamingConvention="structured", numberOfEventIndicators="0")
+    if spec.me:
+        me = ET.SubElement(root, "ModelExchange", modelIdentifier=spec.identifier,
+                           completedIntegratorStepNotNeeded="false", canBeInstantiatedOnlyOncePerProcess="false",
+                           canNotUseMemoryManagementFunctions="true", canGetAndSetFMUstate="true",
+                           canSerializeFMUstate="true", providesDirectionalDerivative="false")
+        sf = ET.SubElement(me, "SourceFiles")
+        for f in source_files(spec, 2):
+            ET.SubElement(sf, "File", name=f)
+    if "cs" not in spec.kinds:
+        return _md2_rest(spec, root)
     cs = ET.SubElement(root, "CoSimulation", modelIdentifier=spec.identifier,
                        canHandleVariableCommunicationStepSize=_variable_step(spec), canInterpolateInputs="false",
                        canBeInstantiatedOnlyOncePerProcess="false", canNotUseMemoryManagementFunctions="true",
@@ -96,7 +151,12 @@ def _md2(spec: ModelSpec) -> str:
     sf = ET.SubElement(cs, "SourceFiles")
     for f in source_files(spec, 2):
         ET.SubElement(sf, "File", name=f)
+    return _md2_rest(spec, root)
+
+
+def _md2_rest(spec: ModelSpec, root: ET.Element) -> str:
     root.append(_units(spec))
+    root.append(_log_categories())
     root.append(_experiment(spec))
     mv = ET.SubElement(root, "ModelVariables")
     # FMI 2 makes the independent variable optional; FMI Library (libcosim) rejects one without
@@ -106,11 +166,12 @@ def _md2(spec: ModelSpec) -> str:
     for v in listed:
         attrs = _var_attrs(v)
         sv = ET.SubElement(mv, "ScalarVariable", attrs)
-        ta = {}
-        if v.type == "Real" and v.unit:
-            ta["unit"] = v.unit
+        ta = _unit_attrs(v)
+        if v.derivative:
+            ta["derivative"] = str(position[spec.by_name(v.derivative).vr])
         if v.range is not None:
-            ta["min"], ta["max"] = _num(v.range[0]), _num(v.range[1])
+            ta["min"], ta["max"] = (_num(v.range[0]), _num(v.range[1])) if v.type == "Real" else \
+                (str(int(v.range[0])), str(int(v.range[1])))
         if v.start is not None:
             ta["start"] = _num(v.start) if v.type == "Real" else str(int(v.start))
         ET.SubElement(sv, v.type, ta)
@@ -119,42 +180,59 @@ def _md2(spec: ModelSpec) -> str:
     outs = ET.SubElement(ms, "Outputs")
     for v in spec.of("output"):
         ET.SubElement(outs, "Unknown", {"index": str(index_of(v)), **_deps(spec, v, index_of)})
+    ders = [v for v in listed if v.derivative]
+    if ders:
+        dl = ET.SubElement(ms, "Derivatives")
+        for v in ders:
+            ET.SubElement(dl, "Unknown", {"index": str(index_of(v)), **_deps(spec, v, index_of)})
     ini = ET.SubElement(ms, "InitialUnknowns")
     for v in listed:
-        if v.causality in ("output", "calculatedParameter"):
+        if v.causality in ("output", "calculatedParameter") or v.derivative:
             ET.SubElement(ini, "Unknown", index=str(index_of(v)))
     return _tostring(root)
 
 
 def _md3(spec: ModelSpec) -> str:
     root = ET.Element("fmiModelDescription", fmiVersion="3.0", modelName=spec.identifier,
-                      instantiationToken=spec.token, description=spec.description,
-                      generationTool=f"nfexp {__version__}", variableNamingConvention="structured")
-    fixed = {"fixedInternalStepSize": _num(spec.experiment["stepSize"])} if spec.model == "controller" else {}
-    ET.SubElement(root, "CoSimulation", modelIdentifier=spec.identifier,
-                  canHandleVariableCommunicationStepSize=_variable_step(spec), **fixed, canGetAndSetFMUState="true",
-                  canSerializeFMUState="true", providesDirectionalDerivatives="false",
-                  providesAdjointDerivatives="false", providesIntermediateUpdate="false",
-                  hasEventMode="false", canReturnEarlyAfterIntermediateUpdate="false",
-                  providesEvaluateDiscreteStates="false")
+                      instantiationToken=spec.token, description=spec.description, **META,
+                      variableNamingConvention="structured")
+    if spec.me:
+        ET.SubElement(root, "ModelExchange", modelIdentifier=spec.identifier, canGetAndSetFMUState="true",
+                      canSerializeFMUState="true", providesDirectionalDerivatives="false",
+                      providesAdjointDerivatives="false", providesEvaluateDiscreteStates="false",
+                      needsCompletedIntegratorStep="true")
+    if "cs" in spec.kinds:
+        fixed = {"fixedInternalStepSize": _num(spec.experiment["stepSize"])} if spec.model == "controller" else {}
+        ET.SubElement(root, "CoSimulation", modelIdentifier=spec.identifier,
+                      canHandleVariableCommunicationStepSize=_variable_step(spec), **fixed,
+                      canGetAndSetFMUState="true", canSerializeFMUState="true", providesDirectionalDerivatives="false",
+                      providesAdjointDerivatives="false", providesIntermediateUpdate="false",
+                      hasEventMode="false", canReturnEarlyAfterIntermediateUpdate="false",
+                      providesEvaluateDiscreteStates="false")
     root.append(_units(spec))
+    root.append(_log_categories())
     root.append(_experiment(spec))
     mv = ET.SubElement(root, "ModelVariables")
     for v in spec.vars:
         attrs = _var_attrs(v)
         if v.start is not None:
             attrs["start"] = _num(v.start) if v.type == "Real" else str(int(v.start))
-        if v.type == "Real" and v.unit:
-            attrs["unit"] = v.unit
+        attrs.update(_unit_attrs(v))
+        if v.derivative:
+            attrs["derivative"] = str(spec.by_name(v.derivative).vr)
         if v.range is not None:
-            attrs["min"], attrs["max"] = _num(v.range[0]), _num(v.range[1])
+            attrs["min"], attrs["max"] = (_num(v.range[0]), _num(v.range[1])) if v.type == "Real" else \
+                (str(int(v.range[0])), str(int(v.range[1])))
         ET.SubElement(mv, "Float64" if v.type == "Real" else "Int32", attrs)
     ms = ET.SubElement(root, "ModelStructure")
     index_of = lambda var: var.vr  # noqa: E731 - FMI 3 lists value references
     for v in spec.of("output"):
         ET.SubElement(ms, "Output", {"valueReference": str(v.vr), **_deps(spec, v, index_of)})
     for v in spec.vars:
-        if v.causality in ("output", "calculatedParameter"):
+        if v.derivative:
+            ET.SubElement(ms, "ContinuousStateDerivative", {"valueReference": str(v.vr), **_deps(spec, v, index_of)})
+    for v in spec.vars:
+        if v.causality in ("output", "calculatedParameter") or v.derivative:
             ET.SubElement(ms, "InitialUnknown", valueReference=str(v.vr))
     return _tostring(root)
 

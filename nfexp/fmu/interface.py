@@ -30,7 +30,7 @@ from ..layout import (CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, CONTROLLER_PARAMS, 
                       TRACKING, rulebase_names)
 from ..models.plant import plant_segment, plant_solve
 from ..sim.loops import closed_loop, workspace
-from .units import inverse
+from .units import inverse, inverse_time
 
 CONTROLLER_ID = "NFController"
 PLANT_ID = "NFPlant"
@@ -80,6 +80,20 @@ CONTROLLER_TUNABLE = {f"a{i}" for i in range(1, 8)} | {
     "adapt_r", "K_z", "W_max", "eps"}
 PLANT_TUNABLE = {"alpha", "beta"}
 
+#: the FMI interfaces an FMU can carry: co-simulation (its own solver) and model exchange (the
+#: importer's solver integrates the states); the plant carries both in one archive by default
+KINDS = ("cs", "me")
+#: the plant's continuous states (model exchange): q1, q2, dq1, dq2 - its outputs of the same names
+PLANT_ME_STATES = ("q1", "q2", "dq1", "dq2")
+_X = set(PLANT_ME_STATES)
+#: model exchange: what each plant output and state derivative depends on among the inputs and the
+#: states (the FMI knowns); each state output is its own state
+PLANT_STATE_DEPENDS: dict[str, set[str]] = {
+    "q1": {"q1"}, "q2": {"q2"}, "dq1": {"dq1"}, "dq2": {"dq2"}, "ddq1": _X, "ddq2": _X, "lam": _X,
+    "x": {"q1", "q2"}, "y": {"q1", "q2"}, "h": {"q1", "q2"}, "phi": {"q1", "q2"}, "F_tip": _X,
+    "der(q1)": {"dq1"}, "der(q2)": {"dq2"}, "der(dq1)": _X | _KKT, "der(dq2)": _X | _KKT,
+}
+
 
 @dataclass
 class FmuVar:
@@ -98,6 +112,7 @@ class FmuVar:
     depends: tuple[str, ...] | None = None   # outputs: the inputs they depend on directly
     ours: str = ""             # our (layout) name, when renamed
     range: tuple[float, float] | None = None   # min, max in the description (codes, the elbow branch)
+    derivative: str | None = None   # model exchange: the name of the state this variable is the derivative of
 
     @property
     def initial(self) -> str | None:
@@ -120,6 +135,16 @@ class ModelSpec:
     nf: np.ndarray | None = None
     token: str = ""
     experiment: dict = field(default_factory=dict)   # start/stop/step of the DefaultExperiment
+    kinds: tuple[str, ...] = ("cs",)   # the FMI interfaces: cs, me (KINDS)
+
+    @property
+    def me(self) -> bool:
+        return "me" in self.kinds
+
+    @property
+    def states(self) -> list[FmuVar]:
+        """Model exchange: the continuous states, in the order of their derivatives."""
+        return [self.by_name(v.derivative) for v in self.vars if v.derivative]
 
     def by_name(self, name: str) -> FmuVar:
         for v in self.vars:
@@ -153,11 +178,28 @@ def _code_ranges() -> dict[str, tuple[float, float]]:
             "constraint": (0, len(L.CONSTRAINTS.names) - 1), "elbow": (-1, 1)}
 
 
+def _code_names() -> dict[str, list[str]]:
+    """The names of each code's values, in code order (the elbow branch: -1 up, +1 down)."""
+    from .. import layout as L
+
+    return {"compensator": list(L.COMPENSATORS.names), "path_profile": list(L.PATH_PROFILES.names),
+            "path_motion": list(L.PATH_MOTIONS.names), "force_profile": list(L.FORCE_PROFILES.names),
+            "constraint": list(L.CONSTRAINTS.names)}
+
+
 def _with_ranges(vars_: list[FmuVar]) -> list[FmuVar]:
+    """The codes and the elbow branch as Integer parameters (an FMI Integer, kept in a Real slot of
+    the C model: T_CODE) with their range, and their values named in the description."""
     ranges = _code_ranges()
+    names = _code_names()
     for v in vars_:
         if v.causality == "parameter" and v.ours in ranges:
             v.range = ranges[v.ours]
+            v.type = "Integer"
+            v.unit = ""
+            if v.ours in names:
+                v.description = (f"{v.description} ({', '.join(f'{i} {n}' for i, n in enumerate(names[v.ours]))})"
+                                 if v.description else ", ".join(f"{i} {n}" for i, n in enumerate(names[v.ours])))
     return vars_
 
 
@@ -199,7 +241,8 @@ def initial_exchange(pk: Packed, NOISE: np.ndarray | None = None) -> dict:
 
 def _token(identifier: str, vars_: list[FmuVar], sizes: dict, nf) -> str:
     h = hashlib.sha256(identifier.encode())
-    h.update(json.dumps([(v.name, v.vr, v.type, v.causality, v.variability, v.kind, v.index) for v in vars_]).encode())
+    h.update(json.dumps([(v.name, v.vr, v.type, v.causality, v.variability, v.kind, v.index)
+                         + ((v.derivative,) if v.derivative else ()) for v in vars_]).encode())
     h.update(json.dumps(sizes, sort_keys=True).encode())
     if nf is not None:
         h.update(np.ascontiguousarray(nf, dtype=np.int64).tobytes())
@@ -280,8 +323,10 @@ def _rule_units(NF) -> list[str]:
     return out
 
 
-def plant_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarray | None = None) -> ModelSpec:
-    """The plant FMU's interface: inputs u, tau_d; outputs q, dq, lam, tip, h, F_tip; its parameters."""
+def plant_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarray | None = None,
+               kinds: tuple[str, ...] = KINDS) -> ModelSpec:
+    """The plant FMU's interface: inputs u, tau_d; outputs q, dq, lam, tip, h, F_tip; its parameters;
+    with model exchange (``"me" in kinds``) the derivatives der(q1) .. der(dq2) of its states q1 .. dq2."""
     pl = pk.plant
     start = initial_exchange(pk, noise)
     b = _Builder(rename)
@@ -314,11 +359,17 @@ def plant_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarray | 
     b.add("max_force", "Real", "parameter", "fixed", "EXTRA", 1, lim.force, "N/m",
           "an output evaluation fails (error status) when |lam| exceeds this")
     b.add("substeps", "Integer", "parameter", "fixed", "INT", 0, pk.ctrl_every, "",
-          "RK4 steps per communication step")
+          "RK4 steps per communication step (co-simulation)")
+    if "me" in kinds:   # appended: the value references above are those of a co-simulation-only FMU
+        for i, x in enumerate(PLANT_ME_STATES):
+            st = b.vars[[v.ours for v in b.vars].index(x)]
+            b.add(f"der({x})", "Real", "local", "continuous", "DER", i, None, inverse_time(st.unit),
+                  f"derivative of the state {st.name} (model exchange)")
+            b.vars[-1].derivative = st.name
     sizes = {"N_SEG": nseg}
     spec = ModelSpec("plant", PLANT_ID,
                      f"nfexp constrained two-link arm of experiment {exp.name!r} (eqs. 2.1-2.6; KKT with "
                      "Baumgarte stabilisation, RK4)", _with_ranges(b.vars), sizes, None,
-                     experiment=_experiment(exp, pk))
+                     experiment=_experiment(exp, pk), kinds=tuple(k for k in KINDS if k in kinds))
     spec.token = _token(spec.identifier, spec.vars, sizes, None)
     return spec

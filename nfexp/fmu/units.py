@@ -1,4 +1,9 @@
-"""SI unit strings of :mod:`nfexp.layout` ("N m s/rad", "kg m^2", "1/s") as FMI base-unit exponents."""
+"""SI unit strings of :mod:`nfexp.layout` ("N m s/rad", "kg m^2", "1/s") as FMI base-unit exponents,
+and as the unit strings Modelica tools expect in a model description ("N.m.s/rad", "kg.m2", "1/s").
+
+Modelica's unit syntax (Modelica Language Specification, 19.1): factors joined by ".", a power as
+digits after the factor ("m2", "s-1"), one "/" with a single factor or a parenthesised product after it.
+"""
 from __future__ import annotations
 
 BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
@@ -40,3 +45,33 @@ def fmt(exps: dict[str, int]) -> str:
 def inverse(unit: str) -> str:
     """1/unit as a unit string ("rad/s" -> "s/rad")."""
     return fmt({b: -e for b, e in exponents(unit).items()})
+
+
+def inverse_time(unit: str) -> str:
+    """unit/s as a unit string ("rad" -> "rad/s", "rad/s" -> "rad/s^2"): the unit of a derivative."""
+    e = exponents(unit)
+    e["s"] = e.get("s", 0) - 1
+    return fmt({b: x for b, x in e.items() if x})
+
+
+def modelica(unit: str) -> str:
+    """A layout unit string in Modelica's syntax: "N m" -> "N.m", "kg m^2" -> "kg.m2",
+    "rad/s^2" -> "rad/s2", "N m s/rad" -> "N.m.s/rad", "1/s" -> "1/s", "m^2/(s)" forms with
+    several denominator factors -> "kg/(m.s2)"."""
+    if not unit:
+        return ""
+    num, _, den = unit.partition("/")
+
+    def product(part: str) -> str:
+        return ".".join(tok.replace("^", "") for tok in part.split())
+
+    out = product(num) or "1"
+    if den.strip():
+        factors = den.split()
+        out += "/" + (product(den) if len(factors) == 1 else f"({product(den)})")
+    return out
+
+
+#: display units of the description: an angle in degrees (value_deg = factor * value_rad)
+DEG = 57.29577951308232
+DISPLAY = {"rad": ("deg", DEG), "rad/s": ("deg/s", DEG), "rad/s^2": ("deg/s2", DEG)}
