@@ -192,6 +192,7 @@ fmi2Status fmi2EnterInitializationMode(fmi2Component c)
     if (inst->state != ST_INSTANTIATED)
         return fail(inst, "%s: not after instantiate", "fmi2EnterInitializationMode");
     inst->state = ST_INIT;
+    logf_(inst, fmi2OK, "initialization mode (start time %g s)", inst->t_start);
     return fmi2OK;
 }
 

@@ -224,6 +224,7 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
     inst->t_start = startTime;
     *model_real(inst->model, KIND_TIME, 0) = startTime;
     inst->state = ST_INIT;
+    logf_(inst, fmi3OK, "initialization mode (start time %g s)", inst->t_start);
     return fmi3OK;
 }
 

@@ -710,23 +710,26 @@ def test_the_fmu_state_is_read_restored_and_serialised(fmus, fmi, recorded_input
 @pytest.mark.parametrize("model,fmi,param,value,words", [
     ("plant", 2, "R", 0.8, "R = 0.8 m is out of reach"),
     ("plant", 3, "l1", -0.4, "l1 = -0.4 m, l2 = 0.3 m: both must be positive"),
-    ("plant", 2, "elbow", 0.3, "elbow = 0.3: the branch is +1 (down) or -1 (up)"),
+    ("plant", 2, "elbow", 0, "elbow = 0: the branch is +1 (down) or -1 (up)"),
     ("plant", 2, "a3", -0.01, "no positive definite inertia matrix"),
-    ("controller", 2, "compensator", 7.0, "compensator = 7 is not one of its codes (0 .. 4)"),
-    ("controller", 3, "elbow", 0.3, "elbow = 0.3"),
+    ("controller", 2, "compensator", 7, "compensator = 7 is not one of its codes (0 .. 4)"),
+    ("controller", 3, "elbow", 0, "elbow = 0"),
     ("controller", 2, "R", 0.8, "R = 0.8 m is out of reach"),
 ])
 def test_parameters_out_of_range_are_refused_at_initialisation(fmus, model, fmi, param, value, words):
     """Before, R = 0.8 failed at 0.104 s with a misleading speed limit, l1 = -0.4 ran 10 s with
     lam = -92 N/m, compensator = 7 and elbow = 0.3 were accepted, and the controller clamped an
-    unreachable R (tracking another circle)."""
+    unreachable R (tracking another circle).  The codes and the elbow are Integers now (set as such)."""
     msgs = []
     ident = "NFController" if model == "controller" else "NFPlant"
     s, vr = _slave(fmus[(model, fmi)][0], ident, "r", fmi, msgs)
     if fmi == 2:
         s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
-    (s.setReal if fmi == 2 else s.setFloat64)([vr[param]], [value])
+    if isinstance(value, int):
+        (s.setInteger if fmi == 2 else s.setInt32)([vr[param]], [value])
+    else:
+        (s.setReal if fmi == 2 else s.setFloat64)([vr[param]], [value])
     st = s._functions[f"fmi{fmi}ExitInitializationMode"](s.component)
     assert st == 3 and any(words in m for m in msgs), msgs
     s.freeInstance()

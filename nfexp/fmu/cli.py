@@ -63,6 +63,9 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
            file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAML file"),
            out: str = typer.Option(..., "-o", "--out", metavar="PATH", help="the .fmu (or .ssp for system) to write"),
            fmi: int = typer.Option(2, "--fmi", metavar="2|3", help="FMI version"),
+           kind: Optional[str] = typer.Option(None, "--kind", metavar="cs|me|both",
+                                              help="the FMI interfaces: co-simulation, model exchange or both in one "
+                                                   "archive (default: both for the plant, cs for the controller)"),
            set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
            build_dir: Optional[str] = typer.Option(None, "--build-dir", metavar="DIR",
                                                    help="keep the unzipped FMU tree (generated header, XML) here"),
@@ -71,12 +74,20 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
     """Build a native C FMI co-simulation FMU of the experiment's controller or plant, or the loop as SSP."""
     from ..runs.files import output_problem
     from .compile import FmuBuildError, build_dir_problem, compiler
+    from .export import default_kind, kind_problem
 
     problems = []
     if model not in ("controller", "plant", "system"):
         problems.append(f"MODEL {model!r}: use controller, plant or system")
     if fmi not in (2, 3):
         problems.append(f"--fmi {fmi}: use 2 or 3")
+    if kind is not None and model in ("controller", "plant", "system"):
+        why = kind_problem("controller" if model == "controller" else "plant", kind)
+        if why:
+            problems.append(f"--kind {kind}: {why}")
+        elif model == "system" and kind != "both":
+            problems.append(f"--kind {kind}: the system's FMUs are the controller (cs) and the plant (both); "
+                            f"leave --kind out")
     why = output_problem(out)
     if why:
         problems.append(f"-o {out}: {why}")
@@ -95,7 +106,8 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
         raise _err(f"simulation.initial.gap: {exp.simulation.initial.gap:g}: the controller FMU has no approach phase "
                    f"yet (its C mirror is not written); use nfexp run")
     if dry_run:
-        typer.echo(f"ok: {file} ({exp.name}): would write {out} ({model}, FMI {fmi})")
+        typer.echo(f"ok: {file} ({exp.name}): would write {out} ({model}, FMI {fmi}, "
+                   f"{kind or ('both' if model == 'system' else default_kind(model))})")
         raise typer.Exit(0)
     try:
         compiler()
@@ -107,12 +119,13 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
             return
         from .export import export_fmu
 
-        e = export_fmu(exp, model, out, fmi, build_dir=build_dir)
+        e = export_fmu(exp, model, out, fmi, build_dir=build_dir, kind=kind)
     except FmuBuildError as ex:
         raise _err(str(ex).splitlines()[0] if "compil" not in str(ex) else str(ex))
     except OSError as ex:
         raise _err(f"-o {out}: cannot write ({ex.strerror or ex})")
-    typer.echo(f"wrote {e.path} ({e.spec.identifier}, FMI {fmi}.0 co-simulation, "
+    kinds = " + ".join({"cs": "co-simulation", "me": "model exchange"}[k] for k in e.spec.kinds)
+    typer.echo(f"wrote {e.path} ({e.spec.identifier}, FMI {fmi}.0 {kinds}, "
                f"{len(e.spec.vars)} variables, sha256 {e.sha256[:12]})")
 
 

@@ -1,7 +1,7 @@
 """Compiling an FMU: the C sources of ``fmu/`` and the generated headers, against fmpy's FMI headers.
 
 ``build_fmu(spec, fmi_version, out, build_dir)`` writes the FMU's folder tree in ``build_dir``
-(modelDescription.xml, sources/ with the C files, the generated headers and, for FMI 3,
+(modelDescription.xml, documentation/index.html, sources/ with the C files, the generated headers and, for FMI 3,
 buildDescription.xml; binaries/<platform>/<id>.<so|dll|dylib>), compiles one binary per platform
 of :data:`PLATFORMS` (linux64, win64, darwin64, aarch64-darwin; FMI 3: x86_64-linux, ...) and
 zips it to ``out``.  The host's binary is built by the system C compiler ($CC, cc, gcc, clang), the
@@ -25,6 +25,7 @@ from pathlib import Path
 from ..runs.files import check_output
 from .cgen import config_header, layout_header
 from .describe import HEADERS, MODEL_SOURCES, build_description, glue, model_description
+from .htmldoc import documentation_html
 from .interface import ModelSpec
 
 #: compile flags of every binary (``-ffp-contract=off``, no fast-math: the results must agree with
@@ -284,6 +285,8 @@ def build_fmu(spec: ModelSpec, fmi_version: int, out: Path, build_dir: Path,
     try:
         _fresh_build_dir(build_dir, out, where)
         (build_dir / "modelDescription.xml").write_text(model_description(spec, fmi_version))
+        (build_dir / "documentation").mkdir()
+        (build_dir / "documentation" / "index.html").write_text(documentation_html(spec, fmi_version))
         cfiles = write_sources(spec, fmi_version, build_dir / "sources")
     except OSError as ex:
         raise FmuBuildError(f"{where}: cannot write ({ex.strerror or ex})") from ex

@@ -4,7 +4,8 @@
 both components with their connectors (inputs, outputs, parameters, with units), every
 connection (each controller input from the plant output of the same name, u1 and u2 back) and
 the experiment's parameter values as parameter bindings, so a tool that reads SSP gets the whole
-closed loop in one file.
+closed loop in one file.  Every unit a connector names is defined in ``ssd:Units`` (SI base-unit
+exponents; the same Modelica unit strings as the FMUs' descriptions).
 """
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from ..runs.files import check_output
 from .compile import write_zip
 from .export import export_fmu
 from .interface import ModelSpec
+from .units import exponents, modelica
 
 NS = {"ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
       "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
@@ -45,7 +47,7 @@ def _component(system, name: str, spec: ModelSpec, source: str, set_name: str):
         if v.causality not in ("input", "output", "parameter"):
             continue
         c = ET.SubElement(cons, _q("ssd", "Connector"), name=v.name, kind=v.causality)
-        attrs = {"unit": v.unit} if (v.unit and v.type == "Real") else {}
+        attrs = {"unit": modelica(v.unit)} if (v.unit and v.type == "Real") else {}
         ET.SubElement(c, _q("ssc", "Real" if v.type == "Real" else "Integer"), attrs)
     pb = ET.SubElement(ET.SubElement(comp, _q("ssd", "ParameterBindings")), _q("ssd", "ParameterBinding"))
     pv = ET.SubElement(pb, _q("ssd", "ParameterValues"))
@@ -73,6 +75,13 @@ def system_structure(name: str, cspec: ModelSpec, pspec: ModelSpec) -> str:
     for a, ac, b, bc in connections(cspec, pspec):
         ET.SubElement(conns, _q("ssd", "Connection"), startElement=a, startConnector=ac, endElement=b,
                       endConnector=bc)
+    used = sorted({v.unit for spec in (cspec, pspec) for v in spec.vars
+                   if v.causality in ("input", "output", "parameter") and v.unit and v.type == "Real"}, key=modelica)
+    if used:
+        units = ET.SubElement(root, _q("ssd", "Units"))
+        for u in used:
+            el = ET.SubElement(units, _q("ssc", "Unit"), name=modelica(u))
+            ET.SubElement(el, _q("ssc", "BaseUnit"), {k: str(e) for k, e in exponents(u).items()})
     e = cspec.experiment
     ET.SubElement(root, _q("ssd", "DefaultExperiment"), startTime=repr(e["startTime"]), stopTime=repr(e["stopTime"]))
     ET.indent(root, "  ")

@@ -1,0 +1,443 @@
+"""The plant as a model-exchange FMU, and what a tool reads in the FMUs (issue 15 section 4).
+
+Model exchange is checked against the co-simulation plant (fmpy's CVode against the FMU's own RK4,
+the same held inputs) and its derivatives against the Python model; the descriptions are read back
+through fmpy (which validates them against the FMI schema) and checked against the FMI/Modelica
+conventions independently of nfexp's unit code; the SSP against the SSP 1.0 schema; the HTML
+documentation's wiring example is run.
+"""
+from __future__ import annotations
+
+import html
+import re
+import subprocess
+import xml.etree.ElementTree as ET
+import zipfile
+
+import numpy as np
+import pytest
+
+from conftest import EXPERIMENTS, experiment
+
+#: the two FMI versions' names for the FMUs the fixture builds
+KEYS = [("plant", 2), ("plant", 3), ("controller", 2), ("controller", 3)]
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """The headline experiment's (sampled) FMUs for this machine only: (model, fmi) -> path; plus
+    ("disturbed", fmi): the plant of headline-disturbed with its payload moved to t = 0.4 s."""
+    from nfexp.fmu.export import export_fmu
+
+    d = tmp_path_factory.mktemp("fmu-describe")
+    exp = experiment("headline", ["simulation.controller=sampled"])
+    out = {}
+    for model, v in KEYS:
+        out[(model, v)] = export_fmu(exp, model, d / f"{model}{v}.fmu", v, platforms=("host",)).path
+    dist = experiment("headline-disturbed", ["disturbances.1.t=0.4"])
+    for v in (2, 3):
+        out[("disturbed", v)] = export_fmu(dist, "plant", d / f"disturbed{v}.fmu", v, platforms=("host",)).path
+    return out
+
+
+# ----------------------------------------------------------------------------- model exchange
+
+STATES = ["q1", "q2", "dq1", "dq2"]
+
+
+def _me_and_cs(path, rtol, t_end, out=(*STATES, "lam")):
+    from fmpy import simulate_fmu
+
+    out = list(out)
+    me = simulate_fmu(str(path), fmi_type="ModelExchange", solver="CVode", relative_tolerance=rtol, stop_time=t_end,
+                      output_interval=0.01, output=out)
+    # the co-simulation plant with 10 RK4 substeps in each 1 ms step: its own error (~1e-11) is far
+    # below the solver tolerances compared here
+    cs = simulate_fmu(str(path), fmi_type="CoSimulation", stop_time=t_end, step_size=0.001, output_interval=0.01,
+                      output=out, start_values={"substeps": 10})
+    # at a time event ME records the instant twice (before and after the event): keep the row after
+    t = me["time"]
+    keep = np.append(t[1:] != t[:-1], True)
+    me = me[keep]
+    assert np.array_equal(me["time"], cs["time"])
+    return me, cs
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_model_exchange_agrees_with_co_simulation_to_the_solver_tolerance(built, fmi):
+    """Before, the plant was co-simulation only.  The same held inputs (the start values: u0 of the
+    consistent start, tau_d = 0) for 1 s: CVode at rtol 1e-8 against the RK4 plant differs by
+    9.4e-7 rad/s in dq, 1.7e-7 rad in q and 3.0e-6 N/m in lam (measured, scales 6.8 rad/s, 3.9 rad,
+    20 N/m): within 50 rtol of each signal's scale (a global error over 1000 local tolerances); and at
+    rtol 1e-10 the difference shrinks with the tolerance (4.8e-8 rad/s, 1.1e-8 rad, 1.2e-7 N/m: 15-25
+    times smaller), so it is the solver's, not the model's."""
+    path = built[("plant", fmi)]
+    diff = {}
+    for rtol in (1e-8, 1e-10):
+        me, cs = _me_and_cs(path, rtol, 1.0)
+        diff[rtol] = {o: float(np.max(np.abs(me[o] - cs[o]))) for o in (*STATES, "lam")}
+        scale = {o: max(1.0, float(np.max(np.abs(cs[o])))) for o in (*STATES, "lam")}
+        if rtol == 1e-8:
+            assert all(diff[rtol][o] <= 50 * rtol * scale[o] for o in diff[rtol]), diff[rtol]
+    assert float(np.max(np.abs(cs["dq1"]))) > 5.0          # the arm really moved (held u: it sweeps the circle)
+    assert all(diff[1e-10][o] < diff[1e-8][o] / 5 for o in diff[1e-8]), diff
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_a_payload_is_a_time_event_of_the_model_exchange_plant(built, fmi):
+    """headline-disturbed with its payload at 0.4 s: the event update announces the change (the
+    solver stops there).  Up to the change ME agrees with the co-simulation plant as above; across it
+    the co-simulation plant's RK4 step that ends at 0.4 s takes its last stage with the new a1..a7 (as
+    `nfexp run` does), a first-order error: 9.0e-4, 9.0e-5, 9.0e-6 rad/s in dq1 with 1, 10, 100 substeps
+    (measured), converging to the model-exchange solution."""
+    from fmpy import extract, read_model_description, simulate_fmu
+    from fmpy.fmi2 import FMU2Model
+    from fmpy.fmi3 import FMU3Model
+
+    path = built[("disturbed", fmi)]
+    md = read_model_description(str(path))
+    assert float({v.name: v.start for v in md.modelVariables}["change_1.t"]) == 0.4
+    m = (FMU2Model if fmi == 2 else FMU3Model)(guid=md.guid, unzipDirectory=extract(str(path)),
+                                               modelIdentifier="NFPlant", instanceName="ev")
+    m.instantiate()
+    if fmi == 2:
+        m.setupExperiment(startTime=0.0)
+    m.enterInitializationMode()
+    m.exitInitializationMode()
+    info = m.newDiscreteStates() if fmi == 2 else m.updateDiscreteStates()
+    assert tuple(info[-2:]) == (True, 0.4), info
+    m.terminate()
+    m.freeInstance()
+    me, cs = _me_and_cs(path, 1e-9, 0.8)
+    before = me["time"] < 0.4
+    assert float(np.max(np.abs(me["dq1"][before] - cs["dq1"][before]))) < 1e-6
+    d10 = float(np.max(np.abs(me["dq1"] - cs["dq1"])))
+    fine = simulate_fmu(str(path), fmi_type="CoSimulation", stop_time=0.8, step_size=0.001, output_interval=0.01,
+                        output=["dq1"], start_values={"substeps": 100})
+    d100 = float(np.max(np.abs(me["dq1"] - fine["dq1"])))
+    assert d100 < d10 / 5 and d100 < 2e-5, (d10, d100)
+    # the payload changed the motion: the same FMU with the change beyond the end departs
+    no_payload = simulate_fmu(str(path), fmi_type="CoSimulation", stop_time=0.8, step_size=0.001,
+                              output_interval=0.01, output=["dq1"], start_values={"substeps": 10, "change_1.t": 5.0})
+    assert float(np.max(np.abs(no_payload["dq1"] - cs["dq1"]))) > 1e-3
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_the_derivatives_are_the_python_models_kkt_solve(built, fmi):
+    """der(dq1), der(dq2) at the start equal nfexp.models.plant.plant_solve under the same inputs
+    (an independent transcription: Python against C), der(q) = dq; through the ME interface."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Model
+    from fmpy.fmi3 import FMU3Model
+
+    from nfexp.build import pack
+    from nfexp.models.plant import plant_segment, plant_solve
+
+    path = built[("plant", fmi)]
+    md = read_model_description(str(path))
+    assert md.modelExchange is not None and md.coSimulation is not None   # both in one archive
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    start = {v.name: v.start for v in md.modelVariables}
+    cls = FMU2Model if fmi == 2 else FMU3Model
+    m = cls(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=md.modelExchange.modelIdentifier,
+            instanceName="me")
+    m.instantiate()
+    if fmi == 2:
+        m.setupExperiment(startTime=0.0)
+    m.enterInitializationMode()
+    m.exitInitializationMode()
+    get = m.getReal if fmi == 2 else m.getFloat64
+    der = get([vr[f"der({x})"] for x in STATES])
+    x = get([vr[x] for x in STATES])
+    m.terminate()
+    m.freeInstance()
+    pk = pack(experiment("headline", ["simulation.controller=sampled"]))
+    a = np.zeros(7)
+    plant_segment(0.0, pk.plant.SEG, a)
+    u = [float(start[n]) for n in ("u1", "u2", "tau_d1", "tau_d2")]
+    ddq1, ddq2 = plant_solve(a, pk.plant.P, *pk.plant.xp0, *u, 0.0, 0.0)[:2]
+    assert np.allclose(x, pk.plant.xp0, rtol=0, atol=0)
+    assert der[0] == x[2] and der[1] == x[3]
+    assert abs(der[2] - ddq1) <= 1e-12 * max(1, abs(ddq1)) and abs(der[3] - ddq2) <= 1e-12 * max(1, abs(ddq2))
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_fmpy_validates_the_model_exchange_plant(built, fmi):
+    from fmpy.validation import validate_fmu
+
+    assert validate_fmu(str(built[("plant", fmi)])) == []
+
+
+def test_the_export_chooses_the_interface(tmp_path):
+    """--kind: the plant cs (no ModelExchange element, no der() variables), me only, or both (the
+    default); the controller refuses model exchange with exit 2 and nothing written."""
+    from fmpy import read_model_description
+
+    from nfexp.fmu.export import export_fmu
+
+    exp = experiment("headline", ["simulation.controller=sampled"])
+    cs = export_fmu(exp, "plant", tmp_path / "cs.fmu", 2, platforms=("host",), kind="cs").path
+    md = read_model_description(str(cs))
+    assert md.modelExchange is None and md.coSimulation is not None
+    assert not any(v.name.startswith("der(") for v in md.modelVariables)
+    me = export_fmu(exp, "plant", tmp_path / "me.fmu", 3, platforms=("host",), kind="me").path
+    md = read_model_description(str(me))
+    assert md.modelExchange is not None and md.coSimulation is None
+    out = tmp_path / "c.fmu"
+    res = subprocess.run(["nfexp", "fmu", "export", "controller",
+                          str(EXPERIMENTS / "headline.yaml"), "-o", str(out), "--kind", "me"],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2 and "--kind me: the controller is a sampled controller" in res.stderr, res.stderr
+    assert "Traceback" not in res.stderr and not out.exists()
+    res = subprocess.run(["nfexp", "fmu", "export", "plant",
+                          str(EXPERIMENTS / "headline.yaml"), "-o", str(out), "--kind", "cosim"],
+                         capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2 and "--kind cosim: use one of cs, me, both" in res.stderr, res.stderr
+
+
+# ----------------------------------------------------------------------------- the description
+
+#: Modelica's unit symbols used here, in SI base units (kg, m, s, rad), written out independently of
+#: nfexp.fmu.units
+SYMBOLS = {"kg": {"kg": 1}, "m": {"m": 1}, "s": {"s": 1}, "rad": {"rad": 1}, "N": {"kg": 1, "m": 1, "s": -2},
+           "Hz": {"s": -1}, "deg": {"rad": 1}}
+
+
+def _modelica_exponents(unit: str) -> dict:
+    """Base exponents of a Modelica unit string ("N.m.s/rad", "kg.m2", "rad/s2", "1/(m.s)")."""
+    def product(text, sign, acc):
+        text = text.strip("()")
+        if text == "1":
+            return
+        for factor in text.split("."):
+            m = re.fullmatch(r"([A-Za-z]+)(-?\d*)", factor)
+            assert m, (unit, factor)
+            for b, e in SYMBOLS[m.group(1)].items():
+                acc[b] = acc.get(b, 0) + sign * e * int(m.group(2) or 1)
+    acc: dict = {}
+    num, _, den = unit.partition("/")
+    product(num, 1, acc)
+    if den:
+        product(den, -1, acc)
+    return {b: e for b, e in acc.items() if e}
+
+
+@pytest.mark.parametrize("key", KEYS)
+def test_units_are_written_as_modelica_tools_expect_them(built, key):
+    """Before: "N m", "kg m^2", "rad/s^2", "N m s/rad" (not Modelica syntax).  Every unit of the
+    description, read back through fmpy, is a Modelica unit string whose base exponents (parsed
+    here) are the UnitDefinition's; angles display in degrees."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(built[key]))
+    defs = {u.name: u for u in md.unitDefinitions}
+    used = {v.unit for v in md.modelVariables if v.unit}
+    assert used <= set(defs)
+    for name, u in defs.items():
+        assert " " not in name and "^" not in name, name
+        bu = u.baseUnit
+        got = {b: getattr(bu, b) for b in ("kg", "m", "s", "A", "K", "mol", "cd", "rad") if getattr(bu, b)}
+        assert got == _modelica_exponents(name), name
+    want = {"rad", "rad/s", "N.m", "N/m"} | ({"rad/s2", "m2"} if key[0] == "plant" else {"N.m.s/rad", "kg.m2"})
+    assert want <= used, used - want
+    v = {x.name: x for x in md.modelVariables}
+    assert v["q1"].unit == "rad" and v["q1"].displayUnit == "deg"
+    deg = {d.name: d for d in defs["rad"].displayUnits}["deg"]
+    assert abs(float(deg.factor) - 180 / np.pi) < 1e-12 and float(deg.offset or 0) == 0.0
+
+
+@pytest.mark.parametrize("key", KEYS)
+def test_codes_are_integers_with_their_range(built, key):
+    """Before, the codes were Reals (compensator = 2.5 could be set).  Now Integer (FMI 3 Int32) with
+    min/max, their values named; the FMU reads them back as set."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(built[key]))
+    v = {x.name: x for x in md.modelVariables}
+    codes = ["constraint", "elbow"] + (["compensator", "path_profile", "path_motion", "force_profile"]
+                                       if key[0] == "controller" else [])
+    want = "Integer" if key[1] == 2 else "Int32"
+    for c in codes:
+        assert v[c].type == want and v[c].min is not None and v[c].max is not None, c
+        assert v[c].unit is None
+    assert (int(v["elbow"].min), int(v["elbow"].max)) == (-1, 1)
+    if key[0] == "controller":
+        from nfexp.layout import COMPENSATORS
+        assert all(f"{i} {n}" in v["compensator"].description for i, n in enumerate(COMPENSATORS.names))
+
+
+def _unknowns(path):
+    with zipfile.ZipFile(path) as zf:
+        root = ET.fromstring(zf.read("modelDescription.xml"))
+    ms = root.find("ModelStructure")
+    return [(u.get("index") or u.get("valueReference"), u.get("dependencies")) for u in ms.iter()
+            if u.get("dependencies") is not None]
+
+
+@pytest.mark.parametrize("key", KEYS)
+def test_dependencies_are_listed_in_ascending_order(built, key):
+    """Before: <Unknown index="9" dependencies="3 4 1 2">."""
+    deps = _unknowns(built[key])
+    assert deps
+    for who, d in deps:
+        idx = [int(x) for x in d.split()]
+        assert idx == sorted(idx) and len(set(idx)) == len(idx), (who, d)
+
+
+def test_the_model_exchange_dependencies_name_the_states(built):
+    """With model exchange the knowns include the states: lam depends on q, dq and the inputs,
+    der(q1) on dq1 only (FMI 2 indices)."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(built[("plant", 2)]))
+    names = [v.name for v in md.modelVariables]
+    by = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.outputs + md.derivatives}
+    assert by["lam"] == sorted(STATES + ["u1", "u2", "tau_d1", "tau_d2"])
+    assert by["der(q1)"] == ["dq1"] and by["x"] == ["q1", "q2"] and by["q1"] == ["q1"]
+    assert [d.variable.name for d in md.derivatives] == [f"der({x})" for x in STATES]
+    assert all(names.index(f"der({x})") > names.index("substeps") for x in STATES)   # appended
+
+
+@pytest.mark.parametrize("key", KEYS)
+def test_the_description_names_its_version_author_license_and_tool(built, key):
+    from fmpy import read_model_description
+
+    from nfexp.version import __version__
+
+    md = read_model_description(str(built[key]))
+    assert md.version == __version__ and md.generationTool == f"nfexp {__version__}"
+    assert md.author and md.license == "MIT" and md.copyright
+    assert {c.name for c in md.logCategories} == {"logAll", "logStatusError"}
+
+
+def _logged(path, fmi, setup):
+    """Messages of an instance after ``setup(slave)`` and a failing exitInitializationMode
+    (R out of reach): (messages, status of exit)."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+    from fmpy.fmi3 import FMU3Slave
+
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    msgs = []
+    if fmi == 2:
+        s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier="NFPlant", instanceName="l")
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(lambda env, n, st, cat, msg: msgs.append((cat.decode(), msg.decode())))
+        s.instantiate(callbacks=cb)
+    else:
+        s = FMU3Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier="NFPlant", instanceName="l")
+        s.instantiate(logMessage=lambda env, st, cat, msg: msgs.append((cat.decode(), msg.decode())))
+    st = setup(s)
+    if fmi == 2:
+        s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    (s.setReal if fmi == 2 else s.setFloat64)([vr["R"]], [0.8])
+    ex = s._functions[f"fmi{fmi}ExitInitializationMode"](s.component)
+    s.freeInstance()
+    return st, msgs, ex
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_the_log_categories_a_master_enables_are_honoured(built, fmi):
+    """Before, fmi2SetDebugLogging ignored its categories.  logAll: information; logStatusError:
+    errors (on by default); an unknown category is an error naming the ones there are."""
+    import ctypes
+
+    path = built[("plant", fmi)]
+    fn = f"fmi{fmi}SetDebugLogging"
+
+    def cats(on, names):
+        arr = (ctypes.c_char_p * max(len(names), 1))(*[n.encode() for n in names])
+        return lambda s: s._functions[fn](s.component, on, len(names), arr)
+
+    st, msgs, ex = _logged(path, fmi, lambda s: 0)                      # default: errors only
+    assert ex == 3 and [c for c, _ in msgs] == ["logStatusError"] and "out of reach" in msgs[0][1]
+    st, msgs, ex = _logged(path, fmi, cats(True, ["logAll"]))
+    assert st == 0 and ex == 3 and {c for c, _ in msgs} == {"logAll", "logStatusError"}
+    st, msgs, ex = _logged(path, fmi, cats(False, ["logStatusError"]))
+    assert st == 0 and ex == 3 and msgs == []
+    st, msgs, ex = _logged(path, fmi, cats(True, ["logEverything"]))
+    assert st == 3 and any('unknown log category "logEverything"' in m for _, m in msgs)
+
+
+def test_the_ssp_defines_every_connector_unit(tmp_path):
+    """Before, the SSD's connectors referenced units it never defined.  Now ssd:Units defines each,
+    with the base exponents of its Modelica string (parsed here), and the SSD validates against the
+    SSP 1.0 schema (fmpy's copy)."""
+    from fmpy.ssp.ssd import validate_tree
+
+    from nfexp.build import pack
+    from nfexp.fmu.interface import controller_spec, plant_spec
+    from nfexp.fmu.ssp import NS, system_structure
+
+    exp = experiment("headline", ["simulation.controller=sampled"])
+    cspec = controller_spec(exp, pack(exp))
+    pspec = plant_spec(exp, pack(exp))
+    text = system_structure("loop", cspec, pspec)
+    root = ET.fromstring(text)
+    from lxml import etree
+    validate_tree(etree.fromstring(text.encode()), "SystemStructureDescription.xsd")
+    units = {u.get("name"): u for u in root.iter(f"{{{NS['ssc']}}}Unit")}
+    used = {r.get("unit") for r in root.iter(f"{{{NS['ssc']}}}Real") if r.get("unit")}
+    assert used and used <= set(units), used - set(units)
+    for name, u in units.items():
+        bu = u.find(f"{{{NS['ssc']}}}BaseUnit")
+        assert {k: int(v) for k, v in bu.attrib.items()} == _modelica_exponents(name), name
+
+
+# ----------------------------------------------------------------------------- documentation/index.html
+
+def _doc(path) -> str:
+    with zipfile.ZipFile(path) as zf:
+        return zf.read("documentation/index.html").decode()
+
+
+@pytest.mark.parametrize("key", KEYS)
+def test_the_documentation_lists_every_variable_with_unit_and_meaning(built, key):
+    from fmpy import read_model_description
+
+    text = _doc(built[key])
+    md = read_model_description(str(built[key]))
+    rows = {m.group(1): m.group(0) for m in re.finditer(r"<tr><td><code>([^<]+)</code></td>.*?</tr>", text)}
+    for v in md.modelVariables:
+        row = rows.get(html.escape(v.name))
+        assert row is not None, v.name
+        if v.unit:
+            assert f"<td>{html.escape(v.unit)}" in row, (v.name, v.unit)
+        if v.description:
+            assert html.escape(v.description) in row, v.name
+    for words in ("Absolute joint angles", "u1 = tau1 - tau2", "in N/m", "F = 2 R lam"):
+        assert words in text, words
+    if key[0] == "controller":
+        assert "<b>delay 0</b>" in text and "T = 0.001 s" in text and "integer multiple" in text
+    else:
+        assert "Model exchange" in text and "der(dq1)" in text
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_the_documentations_wiring_example_runs_the_loop(built, fmi, tmp_path, monkeypatch):
+    """The example in the controller's documentation, run as written on the two FMUs: it closes the
+    loop, and the force reaches the experiment's target (10 N/m) as nfexp run's sampled loop does."""
+    import shutil
+
+    text = _doc(built[("controller", fmi)])
+    code = html.unescape(re.search(r"<pre>(.*?)</pre>", text, re.S).group(1))
+    shutil.copyfile(built[("controller", fmi)], tmp_path / "NFController.fmu")
+    shutil.copyfile(built[("plant", fmi)], tmp_path / "NFPlant.fmu")
+    monkeypatch.chdir(tmp_path)
+    env: dict = {}
+    exec(compile(code, "index.html", "exec"), env)
+    lam = (env["p"].getReal if fmi == 2 else env["p"].getFloat64)([env["vp"]["lam"]])[0]
+    assert abs(lam - 10.0) < 0.1, lam
+
+
+def test_an_export_with_its_documentation_is_byte_reproducible(tmp_path):
+    from nfexp.fmu.export import export_fmu
+
+    exp = experiment("headline", ["simulation.controller=sampled"])
+    a = export_fmu(exp, "plant", tmp_path / "a.fmu", 3, platforms=("host",))
+    b = export_fmu(exp, "plant", tmp_path / "b.fmu", 3, platforms=("host",))
+    assert a.sha256 == b.sha256
+    with zipfile.ZipFile(a.path) as zf:
+        assert "documentation/index.html" in zf.namelist()
