@@ -32,11 +32,11 @@ def _range(v) -> str:
     return f"{int(lo)} .. {int(hi)}" if v.type == "Integer" else f"{lo!r} .. {hi!r}"
 
 
-def _table(spec, causalities: tuple[str, ...]) -> str:
+def _table(spec, causalities: tuple[str, ...], fmi_version: int) -> str:
     rows = []
     for v in spec.vars:
-        if v.causality not in causalities:
-            continue
+        if v.causality not in causalities or (fmi_version == 2 and v.causality == "independent"):
+            continue   # FMI 2: time is not listed (describe.py)
         unit = modelica(v.unit) if v.type == "Real" else ""
         if v.unit in DISPLAY and v.type == "Real":
             unit += f" (display {DISPLAY[v.unit][0]})"
@@ -153,10 +153,10 @@ def documentation_html(spec, fmi_version: int) -> str:
         "</ul>",
         "<h2>Exchange timing</h2>",
         _timing(spec, fmi_version),
-        "<h2>Inputs</h2>", _table(spec, ("input",)),
-        "<h2>Outputs</h2>", _table(spec, ("output",)),
-        "<h2>Parameters</h2>", _table(spec, ("parameter", "calculatedParameter")),
-        "<h2>Other variables</h2>", _table(spec, ("independent", "local")),
+        "<h2>Inputs</h2>", _table(spec, ("input",), fmi_version),
+        "<h2>Outputs</h2>", _table(spec, ("output",), fmi_version),
+        "<h2>Parameters</h2>", _table(spec, ("parameter", "calculatedParameter"), fmi_version),
+        "<h2>Other variables</h2>", _table(spec, ("independent", "local"), fmi_version),
         "<h2>Wiring</h2>", _wiring(spec, fmi_version),
         "<h2>Log categories</h2>",
         f"<ul>{cats}</ul><p>A master enables them with <code>fmi{fmi_version}SetDebugLogging</code> "
