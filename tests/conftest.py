@@ -16,6 +16,18 @@ if str(TESTS) not in sys.path:          # so that the tests can import the indep
     sys.path.insert(0, str(TESTS))
 
 
+def pytest_configure(config):
+    """In the controller process (not in an xdist worker), before any worker starts: compile the
+    simulation kernels once when numba's cache lacks them (tests/warm_kernels.py says why)."""
+    if hasattr(config, "workerinput") or os.environ.get("NFEXP_JIT") == "0":
+        return
+    import warm_kernels
+
+    if not warm_kernels.cached():
+        print(f"tests: simulation kernels compiled in {warm_kernels.warm():.0f} s (once; cached from now on)",
+              file=sys.stderr)
+
+
 def in_ci() -> bool:
     """True under CI (``CI=true``, as .ci/run and every CI service set it)."""
     return os.environ.get("CI", "").lower() in ("1", "true", "yes")
