@@ -295,9 +295,14 @@ class Campaign:
     ``write(rows)`` rewrites the table and the description (rows in order)."""
 
     def __init__(self, store: StudyFolder, executor, row_of, write, *, fail_fast: bool = False,
-                 stale_after: float = STALE_AFTER, min_write_s: float = 0.2, on_event=None, key_of=None):
+                 stale_after: float = STALE_AFTER, min_write_s: float = 0.2, on_event=None, key_of=None,
+                 dataset=None, lean: dict | None = None):
         """``executor``: an executor, or a function of the specs to run that makes one (called
-        only when a run has to be started: a finished study starts no pool)."""
+        only when a run has to be started: a finished study starts no pool).  ``dataset``: a
+        :class:`nfexp.studies.dataset.Dataset` (``keep: summary | decimated``): the finished runs
+        are its committed rows, a result goes into its batch (no run folder), and the table and
+        description are written when a batch is committed; ``lean`` goes into every task (keep,
+        decimate)."""
         self.store = store
         self._make = executor if callable(executor) and not hasattr(executor, "submit") else None
         self._ex = None if self._make is not None else executor
@@ -315,6 +320,9 @@ class Campaign:
         self._last_watch = 0.0
         self.stopping: str | None = None
         self._pending_specs: list[RunSpec] = []        # what the executor is made for (its kernels, its size)
+        self.dataset, self.lean = dataset, dict(lean or {})
+        self.committed: dict[str, dict] = dataset.recover() if dataset is not None else {}
+        self.retry: dict[str, str] = {}                # run id -> why it failed (environmental; not committed)
 
     @property
     def ex(self):
@@ -330,6 +338,18 @@ class Campaign:
 
     def lookup(self, spec: RunSpec) -> str:
         """Look a run up in the folder: ``finished`` (recorded now), ``live`` (watched) or ``todo``."""
+        if self.dataset is not None:
+            row = self.committed.get(spec.run_id)
+            if row is None:
+                return "todo"
+            st = str(row.get("status"))
+            key = self.key_of(spec)
+            if st in FINISHED and key not in self.rows:
+                setattr(self.counts, st, getattr(self.counts, st) + 1)
+            self.rows[key] = row
+            self.order.setdefault(key, float(spec.index))
+            self.counts.reused += 1
+            return "finished"
         att, states = self.store.finished(spec.name, spec.run_id, self.stale_after)
         if att is not None:
             res = result_from_attempt(att, self.store)
@@ -344,7 +364,9 @@ class Campaign:
         return "todo"
 
     def submit(self, spec: RunSpec) -> None:
-        self.inflight[self.ex.submit(task_of(spec, self.store, self.ex.return_files))] = spec
+        task = task_of(spec, self.store, self.ex.return_files)
+        task.update(self.lean)
+        self.inflight[self.ex.submit(task)] = spec
         self.counts.running = len(self.inflight)
 
     def _record(self, spec: RunSpec, res: dict) -> None:
@@ -352,9 +374,19 @@ class Campaign:
         if st not in FINISHED:
             return
         key = self.key_of(spec)
+        if self.dataset is not None:
+            from .store import environmental
+
+            if environmental(res):                  # not committed: a resume runs it again
+                self.retry[spec.run_id] = str(res.get("message", ""))
+                return
+            if key in self.rows:                    # committed already (a cancel that finished)
+                return
         if key not in self.rows:
             setattr(self.counts, st, getattr(self.counts, st) + 1)
         self.rows[key] = self.row_of(spec, res)
+        if self.dataset is not None:
+            self.dataset.add(dict(self.rows[key]), res.get("series"), spec.config)
         self.order.setdefault(key, float(spec.index))
         self._dirty = True
 
@@ -363,6 +395,13 @@ class Campaign:
         self._record(spec, res)
 
     def flush(self, force: bool = False) -> None:
+        if self.dataset is not None:                # a batch at a time: its parts, then the description
+            if self.dataset.due() or (force and (self.dataset.pending or self._dirty or force)):
+                self.dataset.commit()
+                rows = [self.rows[k] for k in sorted(self.rows, key=lambda k: self.order[k])]
+                self.write_cb(rows, self.counts)
+                self._dirty = False
+            return
         if (self._dirty or force) and (force or time.monotonic() - self._last_write >= self.min_write_s):
             rows = [self.rows[k] for k in sorted(self.rows, key=lambda k: self.order[k])]
             self.write_cb(rows, self.counts)

@@ -22,6 +22,8 @@ from .store import Busy, StudyFolder, now_utc
 #: the files a study writes in its folder (what --force removes)
 OWN_FILES = ("sweep.json", "summary.parquet", "study.json", "study.parquet", "plan.json", "study.md",
              "optuna.db", "best.yaml", "history.png", "history.md", "report.html")
+#: the folders a study writes in its folder (what --force removes too): run folders, figures, the dataset
+OWN_FOLDERS = ("runs", "figures", "summary", "timeseries", "configs")
 
 
 class Refused(Exception):
@@ -100,7 +102,7 @@ def open_folder(store: StudyFolder, definition_hash: str, force: bool, what: str
             raise Refused(f"{store.path}: holds another {what} ({existing.get('name', '?')}, {n_old} runs, created "
                           f"{existing.get('created_utc', '?')}) whose definition differs from this one: "
                           f"use --force to start over, or --out for another folder")
-    elif store.info_path.exists() and not [o for o in other if o not in OWN_FILES + ("runs", "figures")]:
+    elif store.info_path.exists() and not [o for o in other if o not in OWN_FILES + OWN_FOLDERS]:
         # ours, but its description is damaged (truncated, not JSON): only --force can start over
         damaged = True
         if not force:
@@ -118,8 +120,8 @@ def open_folder(store: StudyFolder, definition_hash: str, force: bool, what: str
             p = store.path / name
             if p.exists():
                 p.unlink()
-        shutil.rmtree(store.runs_dir, ignore_errors=True)
-        shutil.rmtree(store.path / "figures", ignore_errors=True)
+        for name in OWN_FOLDERS:
+            shutil.rmtree(store.path / name, ignore_errors=True)
         existing = None
     return existing
 
@@ -141,6 +143,9 @@ class StudyRun:
     definition_hash: str
     extra: dict = field(default_factory=dict)
     what: str = "sweep"
+    keep: str = "full"                  # full: a run folder each; summary | decimated: the dataset
+    decimate_hz: float = 100.0
+    batch_runs: int | None = None       # runs per batch of the dataset (default: about 1 % of the runs, 16 .. 256)
 
 
 def run_study(store: StudyFolder, study: StudyRun, specs, opts: Options, stop=None, progress=None,
@@ -168,9 +173,20 @@ def run_study(store: StudyFolder, study: StudyRun, specs, opts: Options, stop=No
     def row_of(spec, res):
         return {**spec.labels, **base_row(spec, res, store)}
 
+    dataset = None
+    if study.keep != "full":
+        from .dataset import Dataset, value_kind
+
+        kinds = {c: value_kind([s.labels.get(c) for s in specs]) for c in label_columns}
+        n = study.batch_runs or min(256, max(16, len(specs) // 100))
+        dataset = Dataset(store.path, label_columns, kinds, keep=study.keep, batch_runs=n)
+
     def write(rows, counts):
-        store.write_table(frame(rows, label_columns))
-        store.write_info(describe(counts, "running"))
+        if dataset is None:
+            store.write_table(frame(rows, label_columns))
+            store.write_info(describe(counts, "running"))
+        else:
+            store.write_info({**describe(counts, "running"), **dataset_info(camp)})
 
     make = make_executor(opts.jobs, opts.dask, opts.dask_files, ready)
 
@@ -180,7 +196,8 @@ def run_study(store: StudyFolder, study: StudyRun, specs, opts: Options, stop=No
         return ex
 
     camp = Campaign(store, make_tracked, row_of, write, fail_fast=opts.fail_fast, stale_after=opts.stale_after,
-                    on_event=on_event)
+                    on_event=on_event, dataset=dataset,
+                    lean={"keep": study.keep, "decimate_hz": study.decimate_hz} if dataset is not None else None)
     try:
         store.write_info(describe(camp.counts, "running"))
         if not (store.path / "plan.json").exists():
@@ -189,6 +206,8 @@ def run_study(store: StudyFolder, study: StudyRun, specs, opts: Options, stop=No
         final = {"complete": "complete", "interrupted": "interrupted", "fail-fast": "stopped (fail-fast)",
                  "worker-died": "incomplete (a worker died)"}[outcome.state]
         info = describe(outcome.counts, final)
+        if dataset is not None:
+            info.update(dataset_info(camp))
         if outcome.reason:
             info["stopped_because"] = outcome.reason
         store.write_info(info)
@@ -201,9 +220,19 @@ def run_study(store: StudyFolder, study: StudyRun, specs, opts: Options, stop=No
         store.unlock()
 
 
-def definition_hash(kind: str, label_columns: list[str], specs) -> str:
-    """The hash of what a study runs: its kind, columns, and every run's swept values and id in order."""
+def dataset_info(camp) -> dict:
+    """What the description says of a study's dataset: its batches, and the runs to retry."""
+    d = camp.dataset
+    return {"dataset": {"keep": d.keep, "batches": d.next_batch - 1, "batch_runs": d.batch_runs,
+                        "write_s": round(d.write_s, 3)},
+            "retry": [{"run_id": k, "message": v} for k, v in camp.retry.items()]}
+
+
+def definition_hash(kind: str, label_columns: list[str], specs, kept: dict | None = None) -> str:
+    """The hash of what a study runs: its kind, columns, and every run's swept values and id in
+    order (and what it keeps, when not a run folder each: ``kept``)."""
     import hashlib
 
-    blob = json.dumps([kind, label_columns, [[s.labels, s.run_id] for s in specs]], sort_keys=True, default=str)
+    blob = json.dumps([kind, label_columns, [[s.labels, s.run_id] for s in specs]] + ([kept] if kept else []),
+                      sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:16]

@@ -152,6 +152,12 @@ class SweepSpec(Spec):
     set: list[str] = Field([], max_length=1000, description="overrides of every run, path=value as --set takes them")
     axes: list[Axis] = Field(min_length=1, max_length=100, description="the axes (their product is the sweep)")
     rank: Metric = Field(DEFAULT_RANK, description="the metric of the table of best runs (lowest first)")
+    keep: Literal["summary", "decimated", "full"] = Field(
+        "full", description="what a run leaves: full (a run folder each: every table, the record), decimated "
+                            "(one dataset: the summary and the time series at decimate_hz, no run folders), "
+                            "summary (the summary only)")
+    decimate_hz: float = Field(100.0, gt=0, le=1e9, description="keep: decimated: the rate of the stored time "
+                                                                 "series [Hz] (every k-th logged row)")
 
 
 class TuneParam(Target):

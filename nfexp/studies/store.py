@@ -259,6 +259,14 @@ class StudyFolder:
     def read_table(self):
         import pandas as pd
 
+        if (self.path / "summary").is_dir():          # keep: summary | decimated: the dataset's batches
+            from .dataset import read_summary
+
+            try:
+                return read_summary(self.path)
+            except Exception as ex:  # noqa: BLE001 - a damaged part
+                why = f"{type(ex).__name__}: {ex}".replace("\n", " ")
+                raise DamagedFile(f"{self.path / 'summary'}: a part is not readable Parquet ({why})") from None
         if not self.table_path.exists():
             return pd.DataFrame()
         try:

@@ -158,7 +158,10 @@ def dask_task(task: dict, event_name: str) -> dict:
 
 
 def execute(task: dict, stop=None) -> dict:
-    """Run one planned task; returns its result (metrics and record, no tables)."""
+    """Run one planned task; returns its result (metrics and record, no tables; a task with
+    ``keep`` other than ``full`` runs :func:`execute_lean`: no folder)."""
+    if task.get("keep", "full") != "full":
+        return execute_lean(task, stop)
     from ..config import Experiment
     from .plan import run_id as id_of
 
@@ -203,6 +206,77 @@ def execute(task: dict, stop=None) -> dict:
     finally:
         if ret:
             shutil.rmtree(runs_dir, ignore_errors=True)
+
+
+def execute_lean(task: dict, stop=None, chunk_seconds: float = 0.1) -> dict:
+    """Run one planned task of a study that keeps no run folders (``keep: summary | decimated``):
+    the kernel and the metrics only, nothing written.  Returns the metrics (as
+    :func:`nfexp.runs.run_to_folder` computes them, from every logged row), the status and, with
+    ``keep: decimated``, every k-th logged row (k from ``decimate_hz``: :func:`nfexp.studies.dataset.decimation`) as ``series`` = (columns, array).
+
+    Nothing done for the plan already is done again: the config was validated and resolved when
+    the study was planned (it is only read back), and the rule base is not logged (a study's
+    dataset has no rule-base table).
+    """
+    import numpy as np
+
+    from ..build.resolve import resolve
+    from ..config import Experiment
+    from ..runs.metrics import MetricsAccumulator
+    from ..sim.engine import Simulation
+    from .dataset import decimation
+    from .plan import run_id as id_of
+
+    t0 = time.perf_counter()
+    rid = task["run_id"]
+    base = {"index": task["index"], "run_id": rid, "host": _host(), "pid": os.getpid(), "folder": None}
+    why = stop() if stop is not None else None
+    if why:
+        return {**base, "status": "cancelled", "message": why, "metrics": {}, "wall_s": 0.0, "kernel_wall_s": None}
+    sim = None
+    try:
+        exp = Experiment.model_validate_json(task["config"])
+        if task.get("check_id", True) and id_of(exp) != rid:
+            raise RuntimeError(f"the config does not hash to its planned id {rid} (another nfexp version on this worker?)")
+        warm({task["mode"]: task["config"]})
+        res = resolve(exp)
+        sim = Simulation(res)
+        sim.rb_every = sim.n_steps + 2              # no rule-base rows: nobody reads them here
+        acc = MetricsAccumulator(res.metrics.last_window, res.metrics.force_from)
+        hz = task.get("decimate_hz") if task.get("keep") == "decimated" else None
+        k = decimation(hz, res.simulation.dt, res.output.every) if hz else None
+        kept, seen = [], 0
+        status = message = None
+        while not sim.done:
+            why = stop() if stop is not None else None
+            if why:
+                status, message = "interrupted", f"interrupted ({why}) at t = {sim.t_stop:.6g} s"
+                break
+            chunk = sim.advance(sim.steps_for(chunk_seconds))
+            acc.update(chunk.signals)
+            if k:
+                n = chunk.signals.shape[0]
+                first = (-seen) % k                  # the global row index is a multiple of k
+                kept.append(chunk.signals[first::k])
+                seen += n
+        if status is None:
+            status, message = sim.status, sim.reason
+        metrics = acc.result()
+        metrics.pop("nulls", None)
+        metrics.update(wall_s=sim.wall_s, steps=max(sim.last_step, 0),
+                       realtime_factor=(metrics.get("sim_s") or 0.0) / sim.wall_s if sim.wall_s > 0 else None)
+        out = {**base, "status": status, "message": message, "metrics": metrics,
+               "wall_s": time.perf_counter() - t0, "kernel_wall_s": sim.wall_s, "name": exp.name}
+        if k:
+            out["series"] = (list(sim.columns),
+                             np.concatenate(kept) if kept else np.zeros((0, len(sim.columns))))
+        return out
+    except Exception as ex:  # noqa: BLE001 - reported as a failed run (its reason kept)
+        import re
+
+        msg = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", f"{type(ex).__name__}: {ex}").replace("\n", " ")
+        return {**base, "status": "failed", "message": msg, "metrics": {},
+                "wall_s": time.perf_counter() - t0, "kernel_wall_s": sim.wall_s if sim is not None else None}
 
 
 def next_attempt(parent: Path, run_id: str) -> int:
