@@ -40,6 +40,25 @@ def signal_ranges(exp: Experiment, locator=None) -> dict[str, tuple[float, float
     """
     P = controller_params(exp)
     pa = exp.reference.path
+    key = (P[list(_PATH_SLOTS)].tobytes(), pa.model_dump_json())
+    hit = _RANGES.get(key)
+    if hit is not None:                  # a sweep's runs share their reference: evaluated once
+        return dict(hit)
+    out = _signal_ranges(P, pa, locator)
+    if len(_RANGES) >= 256:
+        _RANGES.clear()
+    _RANGES[key] = dict(out)
+    return out
+
+
+#: signal_ranges by (the slots of P that path_ref and the spans read, the path section): a pure
+#: function of the two, so a sweep of gains evaluates its one reference once
+_RANGES: dict = {}
+_PATH_SLOTS = (PC.path_profile, PC.phi_start, PC.phi_end, PC.path_duration, PC.path_t_start, PC.path_motion,
+               PC.dwell, PC.accel_fraction, PC.theta_offset)
+
+
+def _signal_ranges(P: np.ndarray, pa, locator) -> dict[str, tuple[float, float]]:
     # one move (one period if periodic) from its start, 200 samples a second (at most 20001):
     # before t_start the reference holds the start, which the move's first sample is
     span = pa.duration if pa.motion == "point_to_point" else 2.0 * (pa.duration + pa.dwell)
