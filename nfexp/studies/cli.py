@@ -208,7 +208,8 @@ def _status_cmd(folder: str, rank: Optional[str], top: int, metrics=None) -> Non
 
 def sweep_cmd(
         file: Optional[str] = typer.Argument(None, metavar="SWEEP.yaml|EXPERIMENT.yaml",
-                                             help="a sweep file, or with -p a base experiment"),
+                                             help="a sweep file, or with -p a base experiment (with --full-run: "
+                                                  "a sweep folder)"),
         param: Optional[List[str]] = typer.Option(None, "-p", "--param", metavar="PATH=VALUES",
                                                   help="a grid axis: values a,b,c (YAML) or linspace(a,b,n), "
                                                        "logspace(a,b,n), geomspace(a,b,n), range(a,b[,step]); repeatable"),
@@ -238,13 +239,37 @@ def sweep_cmd(
         stale_after: float = typer.Option(3600.0, "--stale-after", metavar="SECONDS", min=0.0,
                                           help="a run another host says is running is taken as killed after this long"),
         dry_run: bool = typer.Option(False, "--dry-run", help="build and check every run, print the count; run nothing"),
+        keep: Optional[str] = typer.Option(None, "--keep", metavar="summary|decimated|full",
+                                           help="what a run leaves (default: the file's keep, full): full, a run "
+                                                "folder each; decimated, one dataset of the summary and the time "
+                                                "series at --decimate-hz; summary, the summary only"),
+        decimate_hz: Optional[float] = typer.Option(None, "--decimate-hz", metavar="HZ",
+                                                    help="with keep decimated: the rate of the stored time series "
+                                                         "(default: the file's decimate_hz, 100)"),
+        full_run: Optional[str] = typer.Option(None, "--full-run", metavar="RUN_ID",
+                                               help="with a sweep folder DIR as the argument: run RUN_ID (or a "
+                                                    "unique prefix) again from its stored config, in full "
+                                                    "(DIR/runs/<name>/<id>: every table and the record)"),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="print only the sweep folder")):
     """Run a parameter sweep: every run's config built and checked first, then run in parallel
-    (local processes or Dask), resumable, into one sweep folder with summary.parquet."""
+    (local processes or Dask), resumable, into one sweep folder with summary.parquet (keep: full)
+    or one Parquet dataset (keep: summary | decimated)."""
     from ..config import ConfigError
     from .schemas import METRICS
     from .sweep import default_folder, from_definition, load_quick, run_sweep
 
+    if full_run is not None:
+        if not file or param or zip_ or resume or status_dir or keep or decimate_hz is not None:
+            raise _bad([f"--full-run {full_run}: give the sweep folder as the only argument (nfexp sweep --full-run "
+                        f"RUN_ID DIR), and no -p, --resume, --status, --keep or --decimate-hz"])
+        _full_run(file, full_run, quiet)
+        return
+    from .dataset import KEEPS
+
+    if keep is not None and keep not in KEEPS:
+        raise _bad([f"--keep {keep!r}: one of {', '.join(KEEPS)}"])
+    if decimate_hz is not None and not (decimate_hz > 0 and decimate_hz < float("inf")):
+        raise _bad([f"--decimate-hz {decimate_hz:g}: must be a positive number of Hz"])
     if status_dir is not None:
         if file or param or zip_ or resume:
             raise _bad(["--status DIR: give no sweep file, -p or --resume with it"])
@@ -256,8 +281,9 @@ def sweep_cmd(
     opts = _options(jobs, dask, dask_files, fail_fast, force, stale_after)
     try:
         if resume is not None:
-            if file or param or repeats is not None or set_:
-                raise _bad(["--resume DIR: give no sweep file, -p, --repeats or --set with it (the folder holds the definition)"])
+            if file or param or repeats is not None or set_ or keep or decimate_hz is not None:
+                raise _bad(["--resume DIR: give no sweep file, -p, --repeats, --set, --keep or --decimate-hz with it "
+                            "(the folder holds the definition)"])
             from .store import _read_json
 
             info = _read_json(Path(resume) / "sweep.json")
@@ -276,6 +302,10 @@ def sweep_cmd(
                     sw = _load_sweep_or_explain(Path(file), set_ or [], progress=checking)
             finally:
                 checking.close()
+            if keep is not None:
+                sw.keep = keep
+            if decimate_hz is not None:
+                sw.decimate_hz = float(decimate_hz)
             folder = Path(out) if out is not None else default_folder(sw)
     except ConfigError as err:
         raise _bad([str(p) for p in err.problems])
@@ -292,6 +322,23 @@ def sweep_cmd(
         _print_best(StudyFolder(folder, "sweep").read_table(), metric, sw.label_columns, top,
                     f"best {min(top, outcome.counts.finished)} by {metric}", shown)
     raise typer.Exit(_exit_code(outcome, signals))
+
+
+def _full_run(folder: str, run_id: str, quiet: bool) -> None:
+    """``--full-run RUN_ID DIR``: the run again from its stored config, into a run folder of DIR;
+    exits as ``nfexp run`` does (0 ok, 1 diverged or failed, 130 / 143 / 129 interrupted)."""
+    from .campaign import Signals
+    from .sweep import run_in_full
+
+    try:
+        with Signals() as flag:
+            run = run_in_full(Path(folder), run_id, stop=flag)
+    except LookupError as ex:
+        raise _bad([f"--full-run {run_id}: {ex}"])
+    typer.echo(escape(str(run.folder) if quiet else f"{run.status}: {run.message}: {run.folder}"))
+    if run.status == "interrupted":
+        raise typer.Exit(128 + (flag.signum or signal.SIGINT))
+    raise typer.Exit(0 if run.status == "ok" else 1)
 
 
 def _campaign(run, study, folder, opts, quiet, total, name, what, again):

@@ -335,3 +335,64 @@ def best(table, metric: str, columns: list[str], top: int = 10):
     t = table.sort_values(metric, na_position="last", kind="stable")
     keep = [c for c in columns if c in t.columns] + [metric] + [c for c in ("status", "run_id") if c in t.columns]
     return t[list(dict.fromkeys(keep))].head(top)
+
+
+def find_run(folder: Path, run_id: str) -> tuple[str, str]:
+    """(the run's full id, its stored resolved config as JSON) of ``run_id`` (the id or a unique
+    prefix of it, as the table of best runs shows) in the sweep ``folder``: from the dataset
+    (``keep: summary | decimated``) or the run folder (``keep: full``).  :class:`LookupError`
+    with one line if there is no such run, or several."""
+    from .store import StudyFolder
+
+    folder = Path(folder)
+    if not (folder / "sweep.json").exists():
+        raise LookupError(f"{folder}: not a sweep folder (no sweep.json)")
+    table = StudyFolder(folder, "sweep").read_table()
+    ids = [str(i) for i in table["run_id"]] if "run_id" in table.columns else []
+    hits = [i for i in ids if i.startswith(run_id)] if run_id else []
+    if not hits:
+        raise LookupError(f"{folder}: no finished run {run_id!r} in its table (give a run_id of "
+                          f"summary, or a prefix of one)")
+    if len(set(hits)) > 1:
+        raise LookupError(f"{folder}: {run_id!r} is the start of {len(set(hits))} run ids ({', '.join(sorted(set(hits))[:3])}"
+                          f"{' ...' if len(set(hits)) > 3 else ''}): give more of it")
+    rid = hits[0]
+    from .dataset import read_config
+
+    cfg = read_config(folder, rid) if (folder / "configs").is_dir() else None
+    if cfg is None:                          # keep: full: the run folder's resolved config
+        row = table[table["run_id"].astype(str) == rid].iloc[0]
+        rd = str(row.get("run_dir") or "")
+        f = folder / rd / "config.resolved.yaml"
+        if not rd or not f.exists():
+            raise LookupError(f"{folder}: run {rid} has no stored config (no configs/ part, no run folder)")
+        import yaml
+
+        from ..config import Experiment
+
+        cfg = Experiment.model_validate(yaml.safe_load(f.read_text())).model_dump_json()
+    return rid, cfg
+
+
+def run_in_full(folder: Path, run_id: str, stop=None):
+    """Run ``run_id`` of the sweep in ``folder`` again from its stored config, in full: a run
+    folder ``<folder>/runs/<name>/<id>[-k]`` with every table and record (as ``keep: full`` makes
+    it).  Returns :class:`nfexp.runs.folder.Run`; :class:`LookupError` if the run cannot be found
+    or its config does not hash to its id."""
+    from ..config import Experiment
+    from ..review import run_to_folder
+    from .plan import run_id as id_of
+    from .worker import attempt_name, next_attempt
+
+    rid, cfg = find_run(folder, run_id)
+    exp = Experiment.model_validate_json(cfg)
+    if id_of(exp) != rid:
+        raise LookupError(f"{folder}: the stored config of run {rid} hashes to {id_of(exp)} "
+                          f"(written by another nfexp version?)")
+    runs = Path(folder) / "runs"
+    for _ in range(1000):
+        try:
+            return run_to_folder(exp, runs, stop=stop, run_id=attempt_name(rid, next_attempt(runs / exp.name, rid)))
+        except FileExistsError:
+            continue
+    raise LookupError(f"{folder}: no free run folder for {rid}")
