@@ -144,7 +144,10 @@ def plot_cmd(paths: Optional[List[str]] = typer.Argument(None, metavar="RUN_DIR.
                                                    help="sweep or study: the metrics to draw (default: force error, "
                                                         "tip error and effort for a sweep, the ratio tables' for a study)"),
              last: bool = typer.Option(False, "--last", help="the latest run (of the results folders given; "
-                                                             "default ./results), so no run id is needed")):
+                                                             "default ./results), so no run id is needed"),
+             run: Optional[str] = typer.Option(None, "--run", metavar="RUN_ID",
+                                               help="one sweep folder of keep summary or decimated: the figures of "
+                                                    "this run (its id, or a unique prefix) from the dataset")):
     """Draw the paper's figures (runs), metric plots and heat maps (sweeps), ratios to the baseline (studies)."""
     from .figures import FORMATS, figures_for, save_figures
     from .folders import kind_of
@@ -155,9 +158,15 @@ def plot_cmd(paths: Optional[List[str]] = typer.Argument(None, metavar="RUN_DIR.
     chosen = [m.strip() for m in metrics.split(",") if m.strip()] if metrics is not None else None
     if chosen is not None and (not chosen or all(kind_of(p) == "run" for p in ps)):
         raise _fail(ReviewError(f"--metrics {metrics}: give metric names, for a sweep or a study folder"))
+    if run is not None and chosen is not None:
+        raise _fail(ReviewError(f"--metrics {metrics}: not with --run (a run's figures)"))
     dest = Path(out) if out is not None else (ps[0] / "figures" if len(ps) == 1 else Path("figures"))
     try:
-        figs = figures_for(ps, chosen)
+        if run is not None and out is None:          # figures/<the run's whole id>
+            from .folders import DatasetRun
+
+            dest = dest / DatasetRun(ps[0], run).run_id if kind_of(ps[0]) == "sweep" else dest
+        figs = figures_for(ps, chosen, run)
         for f in save_figures(figs, dest, fmt):
             typer.echo(str(f))
     except ReviewError as err:
@@ -170,13 +179,16 @@ def report_cmd(path: Optional[str] = typer.Argument(None, metavar="RUN_DIR|SWEEP
                out: Optional[str] = typer.Option(None, "-o", "--out", metavar="FILE.html",
                                                  help="default: FOLDER/report.html"),
                last: bool = typer.Option(False, "--last", help="the latest run (of the results folder given; "
-                                                               "default ./results)")):
+                                                               "default ./results)"),
+               run: Optional[str] = typer.Option(None, "--run", metavar="RUN_ID",
+                                                 help="a sweep folder of keep summary or decimated: the report of "
+                                                      "this run (its id, or a unique prefix) from the dataset")):
     """Write one self-contained HTML page: metrics, configuration and figures."""
     from .report import write_report
 
     (p,) = _check_paths(_last([path] if path else [], last))
     try:
-        typer.echo(str(write_report(p, out)))
+        typer.echo(str(write_report(p, out, run)))
     except ReviewError as err:
         raise _fail(err)
     except OSError as ex:

@@ -879,14 +879,19 @@ def save_figures(figs: dict, outdir: str | Path, fmt: str = "png") -> list[Path]
     return files
 
 
-def figures_for(paths: list[str | Path], metrics=None) -> dict:
+def figures_for(paths: list[str | Path], metrics=None, run: str | None = None) -> dict:
     """The figures of what the paths are: one run or several (overlaid), one sweep, one study
-    (``metrics``: the metrics of a sweep's or a study's figures, default theirs)."""
-    from .folders import ReviewError, kind_of
+    (``metrics``: the metrics of a sweep's or a study's figures, default theirs); ``run``: the
+    run's figures of that run of one sweep's dataset."""
+    from .folders import DatasetRun, ReviewError, kind_of
 
     kinds = [kind_of(Path(p)) for p in paths]
     if not paths:
         raise ReviewError("nothing to plot: give a run, sweep or study folder")
+    if run is not None:
+        if len(paths) != 1 or kinds[0] != "sweep":
+            raise ReviewError(f"--run {run}: give one sweep folder")
+        return run_figures([DatasetRun(paths[0], run)])
     if all(k == "run" for k in kinds):
         return run_figures([RunFolder(p) for p in paths])
     if len(paths) == 1 and kinds[0] == "sweep":

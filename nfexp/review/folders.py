@@ -169,6 +169,11 @@ class RunFolder:
     def name(self) -> str:
         return str(self.config.get("name") or self.path.name)
 
+    @property
+    def config_text(self) -> str:
+        """The resolved config as the run stored it (YAML)."""
+        return (self.path / "config.resolved.yaml").read_text()
+
     @cached_property
     def metrics(self) -> dict:
         return _read_json(self.path / "metrics.json")
@@ -253,6 +258,94 @@ class RunFolder:
         return str(((self.config.get("controller") or {}).get("compensator") or {}).get("type", ""))
 
 
+class DatasetRun(RunFolder):
+    """One run of a study's dataset (``keep: summary | decimated``: no run folder), read as a run
+    folder is: ``signals`` are its decimated time series (``timeseries/``, the row group of its
+    id), ``config`` its stored resolved config (``configs/``), ``metrics`` and ``record`` (status,
+    message, times) its row of the summary (``summary/``); it has no rule-base table."""
+
+    def __init__(self, folder, run_id: str, label: str = ""):
+        self.path = Path(folder)
+        if not (self.path / "summary").is_dir():
+            raise ReviewError(f"{self.path}: no dataset (summary/): --run needs a sweep of keep summary or decimated")
+        table = _read_parquet(self.path / "summary")
+        ids = sorted({str(i) for i in table.get("run_id", [])})
+        hits = [i for i in ids if run_id and i.startswith(run_id)]
+        if len(hits) != 1:
+            raise ReviewError(f"{self.path}: {'no run' if not hits else 'several runs'} {run_id!r} in summary/"
+                              + (f" ({', '.join(hits[:3])} ...)" if len(hits) > 1 else "")
+                              + " (give a run_id of the summary, or a unique prefix)")
+        self._id = hits[0]
+        self._row = table[table["run_id"].astype(str) == self._id].iloc[0].to_dict()
+        self.label = label or self._id[:8]
+
+    def file(self, name: str) -> Path:
+        return self.path / {"timeseries.parquet": "timeseries", "config.resolved.yaml": "configs"}.get(name, name)
+
+    @property
+    def stale(self) -> str | None:
+        return None
+
+    @property
+    def run_id(self) -> str:
+        return self._id
+
+    def _part(self, what: str):
+        """This run's rows of the dataset's ``what`` folder (pandas)."""
+        import pyarrow.parquet as pq
+
+        k = self._row.get("batch")
+        f = self.path / what / f"part-{int(k):06d}.parquet" if k is not None and k == k else None
+        if f is None or not f.exists():
+            raise ReviewError(f"{self.path / what}: no part of run {self._id} (keep: summary stores no time series)"
+                              if what == "timeseries" else f"{self.path / what}: no part of run {self._id}")
+        try:
+            return pq.read_table(f, filters=[("run_id", "==", self._id)]).to_pandas()
+        except Exception as ex:  # noqa: BLE001 - a damaged or foreign part
+            raise ReviewError(f"{f}: not a readable Parquet file ({type(ex).__name__}: {ex})")
+
+    @cached_property
+    def config(self) -> dict:
+        rows = self._part("configs")
+        try:
+            cfg = json.loads(str(rows["config"].iloc[0]))
+        except (ValueError, KeyError, IndexError) as ex:
+            raise ReviewError(f"{self.path / 'configs'}: no readable config of run {self._id} ({ex})")
+        if not isinstance(cfg, dict):
+            raise ReviewError(f"{self.path / 'configs'}: the config of run {self._id} is not a mapping")
+        return cfg
+
+    @property
+    def config_text(self) -> str:
+        return yaml.safe_dump(self.config, sort_keys=False, default_flow_style=None, width=100)
+
+    @cached_property
+    def metrics(self) -> dict:
+        out = {}
+        for k in METRIC_UNITS:
+            v = self._row.get(k)
+            if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(float(v)):
+                out[k] = float(v)
+        return out
+
+    @cached_property
+    def record(self) -> dict:
+        return {k: self._row.get(k) for k in ("status", "message", "wall_s", "kernel_wall_s") if k in self._row}
+
+    @cached_property
+    def signals(self):
+        df = self._part("timeseries").drop(columns=["run_id"])
+        missing = [n for n in SIGNAL_TABLE.names if n not in df.columns]
+        if missing:
+            raise ReviewError(f"{self.path / 'timeseries'}: not an nfexp signal table (missing columns "
+                              f"{', '.join(missing[:6])})")
+        return df
+
+    @cached_property
+    def rulebase(self):
+        return None
+
+
 def unique_labels(runs: list[RunFolder]) -> None:
     """Make run labels unique: the experiment name, then ``name (run id)`` where names repeat."""
     names = [r.name for r in runs]
@@ -281,6 +374,8 @@ class TableFolder:
             raise ReviewError(f"{path}: not a sweep or study folder")
         jname, tname = SWEEP_FILES if kind == "sweep" else STUDY_FILES
         info = _read_json(path / jname)
+        if kind == "sweep" and (path / "summary").is_dir():      # keep: summary | decimated: the dataset
+            tname = "summary"
         if not (path / tname).exists():
             raise ReviewError(f"{path / tname}: missing")
         table = _read_parquet(path / tname)

@@ -212,7 +212,7 @@ def run_report(run: RunFolder) -> str:
              ("wall time [s]", rec.get("wall_s")), ("command", rec.get("command"))]
     info = "".join(f'<tr><td class="l">{html.escape(k)}</td><td class="l">'
                    f'{_status(v) if k == "status" else _fmt(v)}</td></tr>' for k, v in facts if v is not None)
-    cfg = (run.path / "config.resolved.yaml").read_text()
+    cfg = run.config_text
     body = (f"<h2>Run</h2><table>{info}</table>"
             f"<h2>Metrics</h2>{_metrics_table(run.metrics) if run.metrics else '<p>no metrics.json</p>'}"
             f"<h2>Figures</h2>{_figures(run_figures([run]))}"
@@ -245,19 +245,29 @@ def table_report(tf: TableFolder) -> str:
     return _page(f"nfexp {kind}: {tf.name}", body)
 
 
-def write_report(path: str | Path, out: str | Path | None = None) -> Path:
-    """Write the report of a run, sweep or study folder to ``out`` (default ``<folder>/report.html``).
+def write_report(path: str | Path, out: str | Path | None = None, run: str | None = None) -> Path:
+    """Write the report of a run, sweep or study folder to ``out`` (default ``<folder>/report.html``);
+    ``run``: the report of that run of a sweep's dataset (default ``<folder>/report-<run id>.html``).
 
     ``out`` must be absent or a regular file (a device or a folder is never replaced: ReviewError);
     the page appears complete or not at all (no ``.partial`` file is left behind on a failure).
     """
     p = Path(path)
-    dest = Path(out) if out is not None else p / REPORT
+    one = None
+    if run is not None:
+        from .folders import DatasetRun
+
+        if kind_of(p) != "sweep":
+            raise ReviewError(f"--run {run}: {p} is not a sweep folder")
+        one = DatasetRun(p, run)
+    dest = Path(out) if out is not None else (p / f"report-{one.run_id}.html" if one is not None else p / REPORT)
     why = output_problem(out if out is not None else dest)
     if why:
         raise ReviewError(f"-o {out}: {why}" if out is not None else f"{dest}: {why}")
     kind = kind_of(p)
-    if kind == "run":
+    if one is not None:
+        text = run_report(one)
+    elif kind == "run":
         text = run_report(RunFolder(p))
     elif kind in ("sweep", "study"):
         text = table_report(TableFolder.read(p))
