@@ -47,6 +47,8 @@ COVERED = {
     "TuneParam.scale": "tune", "TuneParam.path": "tune", "TuneParam.name": "shipped tune-sampled.yaml (K_D)",
     "Battery.scenarios": "disturb", "Battery.controllers": "disturb", "Battery.baseline": "disturb and here",
     "ZipMember.path": "plan", "ZipMember.values": "plan",
+    "SweepSpec.keep": "dataset: decimated and summary against full", "SweepSpec.decimate_hz": "dataset: every k-th row",
+    "SweepSpec.batch_runs": "dataset: parts per batch, kill -9 mid-study",
 }
 OBSERVED_HERE = {"SweepSpec.description", "SweepSpec.rank", "RandomAxis.seed", "TuneSpec.description",
                  "TuneSpec.seed", "TuneSpec.startup_trials", "TuneParam.integer", "TuneParam.choices",

@@ -158,6 +158,9 @@ class SweepSpec(Spec):
                             "summary (the summary only)")
     decimate_hz: float = Field(100.0, gt=0, le=1e9, description="keep: decimated: the rate of the stored time "
                                                                  "series [Hz] (every k-th logged row)")
+    batch_runs: Optional[int] = Field(None, ge=1, le=MAX_RUNS, description="keep: summary or decimated: runs per "
+                                      "batch of the dataset (its files are written, and a resume restarts, a batch at "
+                                      "a time; default about 1 % of the runs, 16 to 256)")
 
 
 class TuneParam(Target):

@@ -37,6 +37,7 @@ class Sweep:
     source: str                    # the sweep file, or "command line"
     keep: str = "full"
     decimate_hz: float = 100.0
+    batch_runs: int | None = None
 
     @property
     def label_columns(self) -> list[str]:
@@ -47,7 +48,7 @@ class Sweep:
         return {"source": self.source, "base_source": self.base.source, "base_text": self.base.text,
                 "set": list(self.fixed), "axes": [a.model_dump(mode="json") for a in self.axes],
                 "name": self.name, "description": self.description, "rank": self.rank,
-                "keep": self.keep, "decimate_hz": self.decimate_hz}
+                "keep": self.keep, "decimate_hz": self.decimate_hz, "batch_runs": self.batch_runs}
 
     def axes_info(self) -> list[dict]:
         """``axes`` of sweep.json: one entry per column (name, paths, kind, values)."""
@@ -123,7 +124,8 @@ def _build(spec: SweepSpec, base: Base, fixed_blames: dict, axis_blame, source: 
     runs = build_runs(base, fixed, points, blames, progress=progress)
     name = spec.name or ""
     return Sweep(name, spec.description, base, fixed, list(spec.axes), columns, runs, spec.rank, source,
-                 getattr(spec, "keep", "full"), float(getattr(spec, "decimate_hz", 100.0)))
+                 getattr(spec, "keep", "full"), float(getattr(spec, "decimate_hz", 100.0)),
+                 getattr(spec, "batch_runs", None))
 
 
 def load_sweep_file(path: Path, extra_sets: list[str] | None = None, shown: str | None = None,
@@ -233,7 +235,8 @@ def load_quick(base_file: Path, params: list[str], repeats: int | None = None, e
     if not axes:
         raise ConfigError([Note(str(base_file), "no axes: give -p PATH=VALUES (repeatable), or a sweep file")])
     spec = SweepSpec.model_construct(name=None, description="", base=str(base_file), set=[], axes=axes,
-                                     rank=DEFAULT_RANK, keep="full", decimate_hz=100.0)
+                                     rank=DEFAULT_RANK, keep="full", decimate_hz=100.0,
+                                     batch_runs=None)
     srcs = [f"-p {p}" for p in params] + (["-z " + " -z ".join(zips)] if zips else []) + (
         ["--repeats"] if repeats is not None else [])
     sw = _build(spec, base, {}, lambda i, j=0: Blame(srcs[i] if i < len(srcs) else "-p"), "command line",
@@ -254,7 +257,8 @@ def from_definition(defn: dict, shown: str) -> Sweep:
         spec = SweepSpec.model_validate({"name": defn.get("name"), "description": defn.get("description", ""),
                                          "base": defn.get("base_source") or "base", "set": defn.get("set", []),
                                          "axes": defn.get("axes", []), "rank": defn.get("rank", DEFAULT_RANK),
-                                         "keep": defn.get("keep", "full"), "decimate_hz": defn.get("decimate_hz", 100.0)})
+                                         "keep": defn.get("keep", "full"), "decimate_hz": defn.get("decimate_hz", 100.0),
+                                         "batch_runs": defn.get("batch_runs")})
         base = Base(defn.get("base_source") or "base", defn["base_text"])
     except Exception as ex:  # noqa: BLE001 - a damaged or foreign sweep.json
         raise ConfigError([ConfigProblem("definition", MISSING, f"not a sweep definition nfexp can read ({ex})".replace("\n", " "),
@@ -287,7 +291,8 @@ def run_sweep(sweep: Sweep, folder: Path, opts, stop=None, progress=None, on_eve
     dh = definition_hash("sweep", sweep.label_columns, sweep.runs, kept)
     study = StudyRun("sweep", sweep.name, sweep.label_columns, dh, what="sweep", extra={
         "description": sweep.description, "axes": sweep.axes_info(), "rank": sweep.rank,
-        "definition": sweep.definition(), "keep": sweep.keep}, keep=sweep.keep, decimate_hz=sweep.decimate_hz)
+        "definition": sweep.definition(), "keep": sweep.keep}, keep=sweep.keep, decimate_hz=sweep.decimate_hz,
+        batch_runs=sweep.batch_runs)
     return run_study(store, study, sweep.runs, opts, stop=stop, progress=progress, on_event=on_event)
 
 
