@@ -61,3 +61,21 @@ def test_dask_gives_the_same_summary_as_the_pool(cluster, pool_summary, tmp_path
 
     pids = {json.loads((out / d / "run.json").read_text())["pid"] for d in got["run_dir"]}
     assert os.getpid() not in pids and 1 <= len(pids) <= 2
+
+
+def test_dask_gives_the_same_dataset_as_the_pool(cluster, tmp_path):
+    """keep: decimated on the cluster: the dataset's summary and series equal the local pool's."""
+    outs = {}
+    for how, extra in (("pool", ["--jobs", 2]), ("dask", ["--dask", cluster])):
+        outs[how] = tmp_path / how
+        r = invoke("sweep", HEADLINE, *ARGS, "--keep", "decimated", "--out", outs[how], *extra)
+        assert r.exit_code == 0, (r.output, r.exception)
+    cols = [c for c in SAME if c != "run_dir"]
+    a, b = (pd.read_parquet(outs[h] / "summary").sort_values("run_id").reset_index(drop=True) for h in ("pool", "dask"))
+    assert len(a) == 6
+    pd.testing.assert_frame_equal(a[cols], b[cols])
+    sa, sb = (pd.read_parquet(outs[h] / "timeseries").sort_values(["run_id", "t"]).reset_index(drop=True)
+              for h in ("pool", "dask"))
+    pd.testing.assert_frame_equal(sa, sb)
+    assert json.loads((outs["dask"] / "sweep.json").read_text())["executor"]["kind"] == "dask"
+    assert not (outs["dask"] / "runs").exists()

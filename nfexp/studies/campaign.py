@@ -19,7 +19,9 @@ Executors:
   the client writes them (no shared filesystem needed).  Each worker loads the kernels once (the
   first task), under a host-wide lock.
 
-Workers return metrics and the record, never the tables.
+Workers return metrics and the record, never the tables.  With a dataset (``keep: summary |
+decimated``) they run lean (:func:`nfexp.studies.worker.execute_lean`: no run folder) and return
+the decimated rows too; the campaign commits them a batch at a time.
 """
 from __future__ import annotations
 

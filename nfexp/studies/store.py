@@ -8,6 +8,11 @@
     <folder>/runs/<name>/<run id>[-k]/    the run folders, as nfexp run makes them (attempt k >= 2
                                           when an earlier attempt was interrupted or went stale)
     <folder>/.lock                        held (flock) by the process running the study
+    <folder>/summary/, timeseries/, configs/
+                                          instead of summary.parquet and runs/, a sweep of keep summary
+                                          or decimated: one dataset written in batches
+                                          (:mod:`nfexp.studies.dataset`; its committed summary parts
+                                          are the truth there, :meth:`StudyFolder.read_table` reads them)
 
 The run folders are the truth: a run is *finished* when one of its attempts' ``run.json`` says
 ``ok``, ``diverged`` or ``failed`` (it is never recomputed); ``interrupted`` means it must be run
