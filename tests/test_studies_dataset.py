@@ -256,6 +256,18 @@ def test_full_run_plot_and_report_of_a_dataset_run(pair, tmp_path):
     assert r.exit_code == 0 and "controller.gains.K_F" in (tmp_path / "s.html").read_text()
 
 
+def test_full_run_of_a_sweep_kept_in_full_reads_its_run_folder(pair):
+    _, full = pair
+    t = pd.read_parquet(full / "summary.parquet")
+    rid, rd = t["run_id"].iloc[-1], t["run_dir"].iloc[-1]
+    r = invoke("sweep", "--full-run", rid, full, "-q")
+    assert r.exit_code == 0, r.output
+    again = Path(r.stdout.strip())
+    assert again == full / "runs" / "headline" / f"{rid}-2"          # the next attempt: nothing overwritten
+    pd.testing.assert_frame_equal(pd.read_parquet(again / "timeseries.parquet"),
+                                  pd.read_parquet(full / rd / "timeseries.parquet"))
+
+
 def test_bad_keep_options_are_refused(tmp_path):
     r = invoke("sweep", HEADLINE, "-p", "controller.gains.K_F=1,2", "--keep", "folders")
     assert r.exit_code == 2 and "--keep 'folders': one of summary, decimated, full" in r.output

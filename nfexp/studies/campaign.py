@@ -425,7 +425,7 @@ class Campaign:
             if res.get("files") is not None:
                 folder = write_returned(self.store, res.get("name") or spec.name, spec.run_id, res.pop("files"))
                 res["folder"] = str(folder)
-            if res.get("status") == "cancelled":       # cancelled here, but it may have run to the end there
+            if res.get("status") == "cancelled" and self.dataset is None:   # cancelled here, but it may have run to the end there
                 att, _ = self.store.finished(spec.name, spec.run_id, self.stale_after)
                 if att is not None:
                     res = {**result_from_attempt(att, self.store), "index": spec.index, "run_id": spec.run_id}
@@ -468,7 +468,7 @@ class Campaign:
             except WorkerDied:
                 break
         # a run cancelled as it started may have finished meanwhile: its folder says so
-        for spec in pending.values():
+        for spec in pending.values() if self.dataset is None else ():   # (a dataset run leaves no folder)
             if self.key_of(spec) not in self.rows:
                 att, _ = self.store.finished(spec.name, spec.run_id, self.stale_after)
                 if att is not None:
