@@ -162,10 +162,12 @@ def main() -> None:
             same &= read_series(out, rid).to_numpy().tobytes() == full.iloc[::k].to_numpy().tobytes()
         print(f"{a.compare} runs against run_to_folder: largest relative metric difference {worst:.1e}; "
               f"series bit for bit: {same}")
+        agree = ("bit for bit" if worst == 0.0 else
+                 f"within a relative {worst:.0e} (a chunk's rows are summed, and where a run is cut into chunks "
+                 f"depends on its timing)")
         notes.append(f"{a.compare} runs made again one at a time from their stored configs (as `nfexp run` makes them): "
-                     f"metrics within a relative {worst:.0e} (not bit for bit: a chunk's rows are summed, and where a "
-                     f"run is cut into chunks depends on its timing), the stored series every 100 Hz row of theirs, "
-                     f"bit for bit: **{'yes' if same else 'NO'}**")
+                     f"metrics {agree}; the stored series every 100 Hz row of theirs, bit for bit: "
+                     f"**{'yes' if same else 'NO'}**")
     after = load()
     print(f"load average after {after}")
     text = "\n".join(lines) + "\n\n" + "".join(f"* {x};\n" for x in notes) + (
