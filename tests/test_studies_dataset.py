@@ -276,3 +276,23 @@ def test_bad_keep_options_are_refused(tmp_path):
     r = invoke("sweep", sweep_file(tmp_path, keep="everything"), "--dry-run")
     assert r.exit_code == 2 and "keep" in r.output
     assert not any(tmp_path.glob("results*"))
+
+
+def test_the_reference_spans_memo_is_the_uncached_computation():
+    """resolve's spans are memoised on the reference's own slots of P (a sweep of gains evaluates
+    its reference once): a changed gain hits the memo with the same spans as computed afresh, a
+    changed path misses it and gets its own."""
+    import importlib
+
+    from nfexp.build.pack import controller_params
+    from nfexp.config.loader import load_experiment
+
+    rmod = importlib.import_module("nfexp.build.resolve")      # (nfexp.build.resolve is also the function)
+    rmod._RANGES.clear()
+    spans = []
+    for sets in (["controller.gains.K_F=0.5"], ["controller.gains.K_F=2"], ["reference.path.end_deg=60"]):
+        exp = load_experiment(HEADLINE, sets=sets)
+        got = rmod.signal_ranges(exp)
+        assert got == rmod._signal_ranges(controller_params(exp), exp.reference.path, None)
+        spans.append(got)
+    assert spans[0] == spans[1] and len(rmod._RANGES) == 2 and spans[2]["theta"] != spans[0]["theta"]
