@@ -152,6 +152,15 @@ class SweepSpec(Spec):
     set: list[str] = Field([], max_length=1000, description="overrides of every run, path=value as --set takes them")
     axes: list[Axis] = Field(min_length=1, max_length=100, description="the axes (their product is the sweep)")
     rank: Metric = Field(DEFAULT_RANK, description="the metric of the table of best runs (lowest first)")
+    keep: Literal["summary", "decimated", "full"] = Field(
+        "full", description="what a run leaves: full (a run folder each: every table, the record), decimated "
+                            "(one dataset: the summary and the time series at decimate_hz, no run folders), "
+                            "summary (the summary only)")
+    decimate_hz: float = Field(100.0, gt=0, le=1e9, description="keep: decimated: the rate of the stored time "
+                                                                 "series [Hz] (every k-th logged row)")
+    batch_runs: Optional[int] = Field(None, ge=1, le=MAX_RUNS, description="keep: summary or decimated: runs per "
+                                      "batch of the dataset (its files are written, and a resume restarts, a batch at "
+                                      "a time; default about 1 % of the runs, 16 to 256)")
 
 
 class TuneParam(Target):

@@ -8,6 +8,11 @@
     <folder>/runs/<name>/<run id>[-k]/    the run folders, as nfexp run makes them (attempt k >= 2
                                           when an earlier attempt was interrupted or went stale)
     <folder>/.lock                        held (flock) by the process running the study
+    <folder>/summary/, timeseries/, configs/
+                                          instead of summary.parquet and runs/, a sweep of keep summary
+                                          or decimated: one dataset written in batches
+                                          (:mod:`nfexp.studies.dataset`; its committed summary parts
+                                          are the truth there, :meth:`StudyFolder.read_table` reads them)
 
 The run folders are the truth: a run is *finished* when one of its attempts' ``run.json`` says
 ``ok``, ``diverged`` or ``failed`` (it is never recomputed); ``interrupted`` means it must be run
@@ -259,6 +264,14 @@ class StudyFolder:
     def read_table(self):
         import pandas as pd
 
+        if (self.path / "summary").is_dir():          # keep: summary | decimated: the dataset's batches
+            from .dataset import read_summary
+
+            try:
+                return read_summary(self.path)
+            except Exception as ex:  # noqa: BLE001 - a damaged part
+                why = f"{type(ex).__name__}: {ex}".replace("\n", " ")
+                raise DamagedFile(f"{self.path / 'summary'}: a part is not readable Parquet ({why})") from None
         if not self.table_path.exists():
             return pd.DataFrame()
         try:

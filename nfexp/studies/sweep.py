@@ -35,6 +35,9 @@ class Sweep:
     runs: list[RunSpec]
     rank: str
     source: str                    # the sweep file, or "command line"
+    keep: str = "full"
+    decimate_hz: float = 100.0
+    batch_runs: int | None = None
 
     @property
     def label_columns(self) -> list[str]:
@@ -44,7 +47,8 @@ class Sweep:
         """Everything needed to build the same runs again (stored in sweep.json)."""
         return {"source": self.source, "base_source": self.base.source, "base_text": self.base.text,
                 "set": list(self.fixed), "axes": [a.model_dump(mode="json") for a in self.axes],
-                "name": self.name, "description": self.description, "rank": self.rank}
+                "name": self.name, "description": self.description, "rank": self.rank,
+                "keep": self.keep, "decimate_hz": self.decimate_hz, "batch_runs": self.batch_runs}
 
     def axes_info(self) -> list[dict]:
         """``axes`` of sweep.json: one entry per column (name, paths, kind, values)."""
@@ -119,7 +123,9 @@ def _build(spec: SweepSpec, base: Base, fixed_blames: dict, axis_blame, source: 
                 pt.blames.update({p: b for p in c.paths})
     runs = build_runs(base, fixed, points, blames, progress=progress)
     name = spec.name or ""
-    return Sweep(name, spec.description, base, fixed, list(spec.axes), columns, runs, spec.rank, source)
+    return Sweep(name, spec.description, base, fixed, list(spec.axes), columns, runs, spec.rank, source,
+                 getattr(spec, "keep", "full"), float(getattr(spec, "decimate_hz", 100.0)),
+                 getattr(spec, "batch_runs", None))
 
 
 def load_sweep_file(path: Path, extra_sets: list[str] | None = None, shown: str | None = None,
@@ -229,7 +235,8 @@ def load_quick(base_file: Path, params: list[str], repeats: int | None = None, e
     if not axes:
         raise ConfigError([Note(str(base_file), "no axes: give -p PATH=VALUES (repeatable), or a sweep file")])
     spec = SweepSpec.model_construct(name=None, description="", base=str(base_file), set=[], axes=axes,
-                                     rank=DEFAULT_RANK)
+                                     rank=DEFAULT_RANK, keep="full", decimate_hz=100.0,
+                                     batch_runs=None)
     srcs = [f"-p {p}" for p in params] + (["-z " + " -z ".join(zips)] if zips else []) + (
         ["--repeats"] if repeats is not None else [])
     sw = _build(spec, base, {}, lambda i, j=0: Blame(srcs[i] if i < len(srcs) else "-p"), "command line",
@@ -249,7 +256,9 @@ def from_definition(defn: dict, shown: str) -> Sweep:
     try:
         spec = SweepSpec.model_validate({"name": defn.get("name"), "description": defn.get("description", ""),
                                          "base": defn.get("base_source") or "base", "set": defn.get("set", []),
-                                         "axes": defn.get("axes", []), "rank": defn.get("rank", DEFAULT_RANK)})
+                                         "axes": defn.get("axes", []), "rank": defn.get("rank", DEFAULT_RANK),
+                                         "keep": defn.get("keep", "full"), "decimate_hz": defn.get("decimate_hz", 100.0),
+                                         "batch_runs": defn.get("batch_runs")})
         base = Base(defn.get("base_source") or "base", defn["base_text"])
     except Exception as ex:  # noqa: BLE001 - a damaged or foreign sweep.json
         raise ConfigError([ConfigProblem("definition", MISSING, f"not a sweep definition nfexp can read ({ex})".replace("\n", " "),
@@ -277,10 +286,13 @@ def run_sweep(sweep: Sweep, folder: Path, opts, stop=None, progress=None, on_eve
     from .store import StudyFolder
 
     store = StudyFolder(folder, "sweep")
-    dh = definition_hash("sweep", sweep.label_columns, sweep.runs)
+    kept = {} if sweep.keep == "full" else {"keep": sweep.keep, **(
+        {"decimate_hz": sweep.decimate_hz} if sweep.keep == "decimated" else {})}
+    dh = definition_hash("sweep", sweep.label_columns, sweep.runs, kept)
     study = StudyRun("sweep", sweep.name, sweep.label_columns, dh, what="sweep", extra={
         "description": sweep.description, "axes": sweep.axes_info(), "rank": sweep.rank,
-        "definition": sweep.definition()})
+        "definition": sweep.definition(), "keep": sweep.keep}, keep=sweep.keep, decimate_hz=sweep.decimate_hz,
+        batch_runs=sweep.batch_runs)
     return run_study(store, study, sweep.runs, opts, stop=stop, progress=progress, on_event=on_event)
 
 
@@ -328,3 +340,64 @@ def best(table, metric: str, columns: list[str], top: int = 10):
     t = table.sort_values(metric, na_position="last", kind="stable")
     keep = [c for c in columns if c in t.columns] + [metric] + [c for c in ("status", "run_id") if c in t.columns]
     return t[list(dict.fromkeys(keep))].head(top)
+
+
+def find_run(folder: Path, run_id: str) -> tuple[str, str]:
+    """(the run's full id, its stored resolved config as JSON) of ``run_id`` (the id or a unique
+    prefix of it, as the table of best runs shows) in the sweep ``folder``: from the dataset
+    (``keep: summary | decimated``) or the run folder (``keep: full``).  :class:`LookupError`
+    with one line if there is no such run, or several."""
+    from .store import StudyFolder
+
+    folder = Path(folder)
+    if not (folder / "sweep.json").exists():
+        raise LookupError(f"{folder}: not a sweep folder (no sweep.json)")
+    table = StudyFolder(folder, "sweep").read_table()
+    ids = [str(i) for i in table["run_id"]] if "run_id" in table.columns else []
+    hits = [i for i in ids if i.startswith(run_id)] if run_id else []
+    if not hits:
+        raise LookupError(f"{folder}: no finished run {run_id!r} in its table (give a run_id of "
+                          f"summary, or a prefix of one)")
+    if len(set(hits)) > 1:
+        raise LookupError(f"{folder}: {run_id!r} is the start of {len(set(hits))} run ids ({', '.join(sorted(set(hits))[:3])}"
+                          f"{' ...' if len(set(hits)) > 3 else ''}): give more of it")
+    rid = hits[0]
+    from .dataset import read_config
+
+    cfg = read_config(folder, rid) if (folder / "configs").is_dir() else None
+    if cfg is None:                          # keep: full: the run folder's resolved config
+        row = table[table["run_id"].astype(str) == rid].iloc[0]
+        rd = str(row.get("run_dir") or "")
+        f = folder / rd / "config.resolved.yaml"
+        if not rd or not f.exists():
+            raise LookupError(f"{folder}: run {rid} has no stored config (no configs/ part, no run folder)")
+        import yaml
+
+        from ..config import Experiment
+
+        cfg = Experiment.model_validate(yaml.safe_load(f.read_text())).model_dump_json()
+    return rid, cfg
+
+
+def run_in_full(folder: Path, run_id: str, stop=None):
+    """Run ``run_id`` of the sweep in ``folder`` again from its stored config, in full: a run
+    folder ``<folder>/runs/<name>/<id>[-k]`` with every table and record (as ``keep: full`` makes
+    it).  Returns :class:`nfexp.runs.folder.Run`; :class:`LookupError` if the run cannot be found
+    or its config does not hash to its id."""
+    from ..config import Experiment
+    from ..review import run_to_folder
+    from .plan import run_id as id_of
+    from .worker import attempt_name, next_attempt
+
+    rid, cfg = find_run(folder, run_id)
+    exp = Experiment.model_validate_json(cfg)
+    if id_of(exp) != rid:
+        raise LookupError(f"{folder}: the stored config of run {rid} hashes to {id_of(exp)} "
+                          f"(written by another nfexp version?)")
+    runs = Path(folder) / "runs"
+    for _ in range(1000):
+        try:
+            return run_to_folder(exp, runs, stop=stop, run_id=attempt_name(rid, next_attempt(runs / exp.name, rid)))
+        except FileExistsError:
+            continue
+    raise LookupError(f"{folder}: no free run folder for {rid}")
