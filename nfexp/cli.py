@@ -148,6 +148,14 @@ def validate(file: str = typer.Argument(..., metavar="FILE", help="experiment YA
     from .runs.folder import estimate
 
     exp, _ = _prepare(file, set_ or [])
+    if exp.cosim.controller.fmu not in (None, "fmu", "python") or exp.cosim.plant.fmu not in (None, "fmu", "python"):
+        from .fmu.master import CosimError, check_sides   # the FMUs the cosim: section names, as cosim opens them
+
+        try:
+            check_sides(exp)
+        except CosimError as ex:
+            typer.echo(escape(f"error: {ex}"), err=True)
+            raise typer.Exit(2)
     if resolved:
         typer.echo(dump_yaml(exp), nl=False)
     else:

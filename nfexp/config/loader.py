@@ -232,6 +232,10 @@ def validate(data: dict, loc8: Locator) -> tuple[Experiment | None, list[ConfigP
 # ----------------------------------------------------------------------------- --set
 
 
+#: a --set path: names, [index], and "quoted" keys that hold any character but a double quote
+_PATH = r'[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z0-9_]+|\.("[^"]+")|\[[0-9]+\])*'
+
+
 def parse_set(items: list[str]) -> tuple[list[tuple[tuple, Any, str]], list[ConfigProblem]]:
     """Parse ``path.to.key=value`` items (values read as YAML, with the file's rules)."""
     out, probs = [], []
@@ -239,15 +243,19 @@ def parse_set(items: list[str]) -> tuple[list[tuple[tuple, Any, str]], list[Conf
         if "=" not in item:
             probs.append(ConfigProblem(item, MISSING, "expected path.to.key=value", source="--set"))
             continue
-        key, raw = item.split("=", 1)
-        key = key.strip()
+        # a key with dots (or any character but a double quote) is one segment in double quotes:
+        # cosim.plant.values."solver.substeps"=10 (the = after the quoted part ends the path)
+        lead = re.match(r'\s*((?:[^"=]|"[^"]*")*)=', item)
+        key = (lead.group(1) if lead else item.split("=", 1)[0]).strip()
+        raw = item[lead.end():] if lead else item.split("=", 1)[1]
         # ASCII only: \w and \d would take any letter or digit (plant.йm1 read as plant.m1)
-        if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z0-9_]+|\[[0-9]+\])*", key):
-            probs.append(ConfigProblem(key, raw, "not a valid path (use a.b.c or a.b[0])", source="--set"))
+        if not re.fullmatch(_PATH, key):
+            probs.append(ConfigProblem(key, raw, 'not a valid path (use a.b.c, a.b[0], or a."key.with.dots")',
+                                       source="--set"))
             continue
         parts: list[Any] = []
-        for tok in re.findall(r"[A-Za-z_][A-Za-z0-9_]*|[0-9]+", key):
-            parts.append(int(tok) if tok.isdigit() else tok)
+        for tok in re.findall(r'"[^"]+"|[A-Za-z_][A-Za-z0-9_]*|[0-9]+', key):
+            parts.append(tok[1:-1] if tok.startswith('"') else int(tok) if tok.isdigit() else tok)
         try:
             val = parse_value(raw)
         except ValueError as ex:

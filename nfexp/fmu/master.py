@@ -635,6 +635,8 @@ def check_variables(md, src: str, which: str, mapping: dict, write: list[str], r
         v = by.get(theirs)
         if v is None:
             continue
+        if v.type not in _REAL:
+            raise CosimError(f"{src}: {theirs!r} is a {v.type} in the FMU but the {which} exchanges {ours} as a Real")
         cz = str(getattr(v, "causality", "") or "")
         ok = cz == want or (want == "output" and cz in ("output", "local"))
         if not ok:
@@ -681,21 +683,82 @@ def check_sides(res, controller=None, plant=None) -> bool:
         need = (["q1", "q2", "dq1", "dq2", "lam", "u1", "u2"] if mapping else
                 (list(PLANT_READ) + list(PLANT_INPUTS.names) if which == "plant" else
                  list(CONTROLLER_INPUTS.names) + ["u1", "u2"]))
-        for ours in need:
+        for ours in need + [x for x in mapping if x not in need]:
             theirs = mapping.get(ours, ours) if not mapping else mapping.get(ours)
             if theirs is None:
                 raise CosimError(f"cosim.{which}.variables: {ours!r} is not mapped to a variable of {p.name}")
             if theirs not in names:
                 raise CosimError(f"cosim.{which}.variables.{ours} = {theirs!r}: {p.name} has no such variable")
         sensed, acted = ["q1", "q2", "dq1", "dq2", "lam"], ["u1", "u2"]
+        if which == "plant":
+            acted, sensed = acted + [x for x in ("tau_d1", "tau_d2") if x in mapping], \
+                sensed + [x for x in PLANT_READ[5:] if x in mapping]
         check_variables(md, src, which, mapping, *((sensed, acted) if which == "controller" else (acted, sensed)))
-        for theirs in list(m.parameters.values()) + list(m.values):
+        for ours, theirs in m.parameters.items():
             if theirs not in names:
-                raise CosimError(f"cosim.{which}: {p.name} has no parameter {theirs!r}")
+                raise CosimError(f"cosim.{which}.parameters.{ours} = {theirs!r}: {p.name} has no such parameter")
+        for theirs in m.values:
+            if theirs not in names:
+                raise CosimError(f"cosim.{which}.values: {p.name} has no parameter {theirs!r}")
+        _check_parameter_map(res, which, m, md, p.name)
+        if which == "plant":
+            _check_events(res, m, names, p.name)
         if which == "plant" and mapping and _torques(res) and not {"tau_d1", "tau_d2"} <= set(mapping):
             raise CosimError("cosim.plant.variables: the experiment has disturbance torques but tau_d1 and "
                              f"tau_d2 are not both mapped to inputs of {p.name}")
     return build
+
+
+_REAL = ("Real", "Float64", "Float32")
+
+
+def _our_parameters(res, which: str) -> list[str]:
+    """The parameter names of our FMU of ``which`` for this experiment (what cosim.<which>.parameters
+    may map), from its interface (:mod:`nfexp.fmu.interface`)."""
+    pk = pack(res)
+    NOISE = noise_table(pk, 1)
+    spec = (plant_spec if which == "plant" else controller_spec)(res, pk, noise=NOISE)
+    return [v.name for v in spec.vars if v.causality == "parameter"]
+
+
+def _check_parameter_map(res, which: str, m, md, fmu_name: str) -> None:
+    """cosim.<which>.parameters: each key one of our parameters, each value a parameter of the FMU
+    that takes a number (a Real or an Integer); values: each a parameter of the FMU."""
+    if not m.parameters and not m.values:
+        return
+    ours = _our_parameters(res, which)
+    by = {v.name: v for v in md.modelVariables}
+    for our, theirs in m.parameters.items():
+        if our not in ours:
+            hint = " (our plant takes the lumped a1 .. a7 of eq. 2.5, not masses)" if which == "plant" and \
+                our in ("m1", "m2", "b1", "b2", "g") else ""
+            raise CosimError(f"cosim.{which}.parameters.{our}: {our!r} is not a parameter of our {which}{hint}; "
+                             f"one of {', '.join(ours)}")
+    for theirs in list(m.parameters.values()) + list(m.values):
+        v = by[theirs]
+        cz = str(getattr(v, "causality", "") or "")
+        if cz not in ("parameter", "input"):
+            raise CosimError(f"cosim.{which}: {theirs!r} is {cz or 'without causality'} in {fmu_name}: a value can "
+                             "be set on a parameter only")
+        if v.type not in _REAL + ("Integer", "Int32", "Int64", "UInt32", "Int16", "UInt16", "Int8", "UInt8"):
+            raise CosimError(f"cosim.{which}: {theirs!r} is a {v.type} in {fmu_name}: a number (Real or Integer) is set")
+
+
+def _check_events(res, m, names: set, fmu_name: str) -> None:
+    """A payload or parameter change reaches a plant FMU as the parameters change_<r>.t and
+    change_<r>.a1 .. a7 (our plant's segment table): a plant that has them (by our names, or mapped
+    in cosim.plant.parameters) takes the event; any other is refused, naming the event."""
+    changes = sorted([(d.t, i, d) for i, d in enumerate(res.disturbances) if d.type in ("payload", "parameter_change")],
+                     key=lambda z: (z[0], z[1]))
+    mapped = bool(m.variables or m.parameters or m.values)
+    for r, (t, i, d) in enumerate(changes, start=1):
+        want = [f"change_{r}.t"] + [f"change_{r}.a{j}" for j in range(1, 8)]
+        lack = [w for w in want if (m.parameters.get(w) if mapped else w) not in names]
+        if lack:
+            raise CosimError(f"disturbances[{i}] ({d.type} at t = {t:g} s): the plant FMU {fmu_name} cannot take it: "
+                             f"it has no parameter for {', '.join(lack)} (the segment table of true lumped parameters "
+                             "that switches a1 .. a7 at t); map them in cosim.plant.parameters, or co-simulate "
+                             "with our plant")
 
 
 def _torques(res) -> bool:
@@ -860,7 +923,7 @@ class CosimSimulation:
         self._co = order_ if order_ is not None else controller_positions(controller_read(ctl.n_sub))
         read = getattr(self.setup.plant, "layout_read", list(PLANT_READ))
         self._po_dst = [PLANT_OUTPUTS.position(x) for x in read]
-        self._po_src = [PLANT_READ.index(x) for x in read]
+        self._po_src = list(range(len(read)))      # the plant side's out holds `read`, in its order
         self._a, _, _, _, self._ylog, _ = workspace(ctl.n_rules, ctl.n_sub, 4 + ctl.z0.shape[0])
         self.status, self.reason, self.diverged_on = "running", "", ""
         self.t_reached = 0.0

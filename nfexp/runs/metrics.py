@@ -33,6 +33,15 @@ from ..layout import SG
 
 _NEEDED = ("t", "e", "lam_err", "lam_d", "u1", "u2", "h", "phi", "phi_d")
 
+#: the signals each metric needs (a signal never recorded - no finite sample in the whole table,
+#: such as an output a co-simulated third-party plant does not map - makes its metrics null, with
+#: that reason, rather than a number made of nothing)
+NEEDS = {"e_rms": ("e",), "e_max": ("e",), "e_rms_last": ("e",), "e_max_last": ("e",),
+         "tip_err_rms_last": ("phi", "phi_d"), "tip_err_max_last": ("phi", "phi_d"),
+         "force_err_rms_pct": ("lam_err", "lam_d"), "force_err_max_pct": ("lam_err", "lam_d"), "h_max": ("h",),
+         "effort_rms": ("u1", "u2"), "lam_peak": ("lam",), "penetration_max": ("penetration",),
+         "contact_time_s": ("contact",), "contact_losses": ("contact",)}
+
 
 class MetricsAccumulator:
     def __init__(self, last_window: float = 2.0, force_from: float = 2.0, columns=None):
@@ -51,6 +60,7 @@ class MetricsAccumulator:
         self.u_sq = 0.0
         self.t_last = math.nan
         self.nonfinite = False
+        self.recorded: dict[str, bool] = {}     # signal -> has had a finite sample
         self._tail: list[np.ndarray] = []      # rows (t, e, tip) of the trailing window
         # contact metrics (tables written before the contact columns existed have none: null)
         cols = list(columns) if columns is not None else None
@@ -67,6 +77,9 @@ class MetricsAccumulator:
         if rows.shape[0] == 0:
             return
         c = self.idx
+        for name, col in list(c.items()) + [(k, v) for k, v in self.cidx.items() if v is not None]:
+            if not self.recorded.get(name):
+                self.recorded[name] = bool(np.any(np.isfinite(rows[:, col])))
         t, e = rows[:, c["t"]], rows[:, c["e"]]
         self.n += len(t)
         self.e_sq += float(np.sum(e * e))
@@ -81,7 +94,7 @@ class MetricsAccumulator:
             self.f_d_max = max(self.f_d_max, float(np.max(np.abs(ld))))
         self.h_max = max(self.h_max, float(np.max(np.abs(rows[:, c["h"]]))))
         self.u_sq += float(np.sum(rows[:, c["u1"]] ** 2 + rows[:, c["u2"]] ** 2))
-        self.nonfinite |= not np.all(np.isfinite(rows[:, [c[k] for k in _NEEDED]]))
+        self.nonfinite |= not np.all(np.isfinite(rows[:, [c[k] for k in _NEEDED if self.recorded.get(k)]]))
         ci = self.cidx
         if ci["contact"] is not None:
             on = rows[:, ci["contact"]]
@@ -142,6 +155,12 @@ class MetricsAccumulator:
                 m["force_err_max_pct"] = 100.0 * self.f_err_max / self.f_d_max
             else:
                 nulls["force_err_max_pct"] = "lam_d is zero over the force window"
+        for k, needs in NEEDS.items():
+            lack = [x for x in needs if x in self.recorded and not self.recorded[x]]
+            if lack and k in m:
+                nulls[k] = (f"{' and '.join(lack)} not recorded (no finite sample in the run: a signal the "
+                            "co-simulated plant does not give)")
+                m[k] = math.nan
         out = {}
         for k, v in m.items():
             if isinstance(v, float) and not math.isfinite(v):
