@@ -31,6 +31,29 @@ NFEXP_API void nfexp_plant_segment(double t, const double *SEG, int n_seg, doubl
         a[j] = SEG[row * SEGC_N + 1 + j];
 }
 
+/* tau_d1, tau_d2 of the torque events (rows of layout DT: torque_step, torque_sine) at time t, into
+ * td: the twin of nfexp.models.disturbances.disturbance for these kinds (eq. 2.5), same operation order */
+NFEXP_API void nfexp_plant_torques(double t, const double *DIST, int n, double *td)
+{
+    double td1 = 0.0, td2 = 0.0, val;
+    int i;
+    for (i = 0; i < n; i++) {
+        const double *r = DIST + i * DT_N;
+        if (t < r[DT_t_start] || t >= r[DT_t_end])
+            continue;
+        if ((int)r[DT_kind] == DISTURBANCEKIND_torque_step)
+            val = r[DT_amplitude];
+        else
+            val = r[DT_amplitude] * sin(2.0 * M_PI * r[DT_frequency] * (t - r[DT_t_start]) + r[DT_phase]);
+        if ((int)r[DT_target] == DISTURBANCETARGET_joint1)
+            td1 += val;
+        else
+            td2 += val;
+    }
+    td[0] = td1;
+    td[1] = td2;
+}
+
 /* the KKT system above: out = (ddq1, ddq2, lam, h) */
 NFEXP_API void nfexp_plant_solve(const double *a, const double *P, double q1, double q2, double dq1, double dq2,
                                  double u1, double u2, double td1, double td2, double D1, double D2, double *out)
@@ -169,6 +192,7 @@ static int bad_lumped(const double *a, const char *which, char *buf, size_t n)
 /* ------------------------------------------------------------------ the model behind the FMU */
 
 #define MAX_SUBSTEPS 1000000   /* a bound, so that no parameter value makes a step hang */
+#define NTD_ALLOC (N_TD > 0 ? N_TD : 1)
 
 struct Model {
     double time;
@@ -178,8 +202,8 @@ struct Model {
     double xp[XP_N];             /* state q1, q2, dq1, dq2 */
     double in[PI_N];             /* inputs u1, u2, tau_d1, tau_d2 */
     double yp[PO_N];
-    double extra[2];             /* max_speed, max_force (simulation.limits) */
-    int substeps;
+    double extra[3];             /* max_speed, max_force (simulation.limits), dt (the RK4 step) */
+    double DIST[NTD_ALLOC * DT_N];  /* the torque events the plant evaluates itself (layout DT) */
     double a[7];
     int stale;
     model_log_fn log;
@@ -233,14 +257,18 @@ double *model_real(Model *m, int kind, int index)
     case KIND_START: return index < XP_N ? &m->xp0[index] : NULL;
     case KIND_INPUT: return index < PI_N ? &m->in[index] : NULL;
     case KIND_OUTPUT: return index < PO_N ? &m->yp[index] : NULL;
-    case KIND_EXTRA: return index < 2 ? &m->extra[index] : NULL;
+    case KIND_EXTRA: return index < 3 ? &m->extra[index] : NULL;
+    case KIND_DIST: return index < N_TD * DT_N ? &m->DIST[index] : NULL;
     default: return NULL;
     }
 }
 
 int *model_int(Model *m, int kind, int index)
 {
-    return (kind == KIND_INT && index == 0) ? &m->substeps : NULL;
+    (void)m;
+    (void)kind;
+    (void)index;
+    return NULL;
 }
 
 void model_parameters_changed(Model *m)
@@ -295,6 +323,19 @@ static int check_parameters(Model *m)
             return 1;
         }
     }
+    for (r = 0; r < N_TD; r++) {
+        const double *d = m->DIST + r * DT_N;
+        if ((d[DT_kind] != DISTURBANCEKIND_torque_step && d[DT_kind] != DISTURBANCEKIND_torque_sine) ||
+            (d[DT_target] != DISTURBANCETARGET_joint1 && d[DT_target] != DISTURBANCETARGET_joint2) ||
+            !isfinite(d[DT_amplitude]) || !isfinite(d[DT_frequency]) || !isfinite(d[DT_phase]) ||
+            !(d[DT_t_end] > d[DT_t_start])) {
+            snprintf(buf, sizeof buf, "torque_%d: kind = %g (0 step, 1 sine), target = %g (0, 1), amplitude = %g, "
+                     "frequency = %g, phase = %g, from %g s to %g s: not a torque event", r + 1, d[DT_kind],
+                     d[DT_target], d[DT_amplitude], d[DT_frequency], d[DT_phase], d[DT_t_start], d[DT_t_end]);
+            report(m, buf);
+            return 1;
+        }
+    }
     if (!(m->P[PP_alpha] >= 0.0) || !(m->P[PP_beta] >= 0.0)) {
         snprintf(buf, sizeof buf, "Baumgarte alpha = %g, beta = %g 1/s must not be negative", m->P[PP_alpha],
                  m->P[PP_beta]);
@@ -307,8 +348,10 @@ static int check_parameters(Model *m)
 int model_initialize(Model *m, double t0)
 {
     int i;
-    if (m->substeps < 1 || m->substeps > MAX_SUBSTEPS) {
-        report(m, "substeps must be between 1 and 1000000");
+    char buf[128];
+    if (!(m->extra[2] > 0.0) || !isfinite(m->extra[2])) {
+        snprintf(buf, sizeof buf, "dt = %g s: the RK4 step must be positive", m->extra[2]);
+        report(m, buf);
         return 1;
     }
     if (check_parameters(m))
@@ -325,7 +368,7 @@ int model_initialize(Model *m, double t0)
 int model_update(Model *m)
 {
     static const char *names[PI_N] = PI_NAMES;
-    double s[4];
+    double s[4], td[2];
     char buf[256];
     int i;
     if (!m->stale)
@@ -338,8 +381,9 @@ int model_update(Model *m)
         }
     }
     nfexp_plant_segment(m->time, m->SEG, N_SEG, m->a);
+    nfexp_plant_torques(m->time, m->DIST, N_TD, td);
     nfexp_plant_solve(m->a, m->P, m->xp[0], m->xp[1], m->xp[2], m->xp[3], m->in[PI_u1], m->in[PI_u2],
-                      m->in[PI_tau_d1], m->in[PI_tau_d2], 0.0, 0.0, s);
+                      td[0] + m->in[PI_tau_d1], td[1] + m->in[PI_tau_d2], 0.0, 0.0, s);
     nfexp_plant_outputs(m->xp, m->P, s[0], s[1], s[2], s[3], m->yp);
     if (!isfinite(m->yp[PO_lam])) {
         snprintf(buf, sizeof buf, "the contact force is not finite at t = %g s (singular constraint Jacobian)", m->time);
@@ -356,13 +400,24 @@ int model_update(Model *m)
     return 0;
 }
 
+/* doStep(t, h): RK4 steps of dt from t, at t_i = t + i dt (the time grid of nfexp run: a
+ * communication point t_k = k h, then its sub-steps t_k + i dt), when h is a multiple of dt;
+ * any other h in ceil(h / dt) equal steps.  The torque events are evaluated at each stage time
+ * t_i, t_i + dt/2, t_i + dt and added to the held tau_d inputs. */
 int model_do_step(Model *m, double t, double h)
 {
-    double td[6], dt;
-    int i, n = m->substeps;
-    if (n < 1 || n > MAX_SUBSTEPS) {
-        report(m, "substeps must be between 1 and 1000000");
+    double td[6], dt = m->extra[2], q = h / dt, tq;
+    int i, k, n;
+    if (!(q >= 0.5) || q > MAX_SUBSTEPS) {
+        char buf[160];
+        snprintf(buf, sizeof buf, "step h = %g s with dt = %g s: between 1 and 1000000 RK4 steps of dt per step", h, dt);
+        report(m, buf);
         return 1;
+    }
+    n = (int)floor(q + 0.5);
+    if (fabs(n * dt - h) > 1e-9 * h) {
+        n = (int)ceil(q);
+        dt = h / n;
     }
     for (i = 0; i < PI_N; i++) {
         if (!isfinite(m->in[i])) {
@@ -372,14 +427,16 @@ int model_do_step(Model *m, double t, double h)
             return 1;
         }
     }
-    for (i = 0; i < 3; i++) {
-        td[2 * i] = m->in[PI_tau_d1];
-        td[2 * i + 1] = m->in[PI_tau_d2];
-    }
-    dt = h / n;
     for (i = 0; i < n; i++) {
-        nfexp_plant_rk4_step(t + i * dt, dt, m->xp, m->in[PI_u1], m->in[PI_u2], td, m->P, m->SEG, N_SEG, m->a);
-        if (check_state(m, t + (i + 1) * dt))
+        double ti = t + i * dt;
+        for (k = 0; k < 3; k++) {
+            nfexp_plant_torques(ti + 0.5 * k * dt, m->DIST, N_TD, td + 2 * k);
+            td[2 * k] += m->in[PI_tau_d1];
+            td[2 * k + 1] += m->in[PI_tau_d2];
+        }
+        nfexp_plant_rk4_step(ti, dt, m->xp, m->in[PI_u1], m->in[PI_u2], td, m->P, m->SEG, N_SEG, m->a);
+        tq = t + (i + 1) * dt;
+        if (check_state(m, tq))
             return 1;
     }
     m->time = t + h;

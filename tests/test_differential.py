@@ -63,15 +63,15 @@ _K_D = st.one_of(st.just([0.0, 0.0]), st.tuples(_gain(0.5, 30.0), _gain(0.5, 30.
 
 
 @st.composite
-def _disturbance(draw, segments: bool, held: bool):
-    """One event; ``held``: only what a co-simulation can carry unchanged (see the cosim test)."""
-    kinds = (["torque_step", "force_noise"] if held else ["torque_step", "torque_sine", "torque_noise", "force_noise"]
-             ) + (["payload", "parameter_change"] if segments else [])
+def _disturbance(draw, segments: bool, cosim: bool):
+    """One event; ``cosim``: the kinds a co-simulation with our plant FMU reproduces exactly (the
+    plant evaluates torque steps and sines itself at its stage times; torque noise reaches it held
+    through tau_d, docs/fmu.md)."""
+    kinds = (["torque_step", "torque_sine", "force_noise"] if cosim else
+             ["torque_step", "torque_sine", "torque_noise", "force_noise"]) + (["payload", "parameter_change"] if segments else [])
     kind = draw(st.sampled_from(kinds))
     t0 = draw(st.sampled_from([0.0, 0.01, 0.0375, 0.05]))
     win = {"t_start": t0, "t_end": draw(st.sampled_from([None, t0 + 0.04]))}
-    if held and kind == "torque_step":
-        win = {"t_start": 0.0, "t_end": None}
     j = draw(st.sampled_from([1, 2]))
     if kind == "torque_step":
         return {"type": kind, "joint": j, "amplitude": draw(st.floats(-1.0, 1.0)), **win}
@@ -92,10 +92,10 @@ def _disturbance(draw, segments: bool, held: bool):
 
 
 @st.composite
-def experiments(draw, segments: bool = True, held: bool = False, t_end: float = 0.1):
+def experiments(draw, segments: bool = True, cosim: bool = False, t_end: float = 0.1):
     """A valid experiment (as a dict) of the headline-cosim rule-base structure (6 subsystems, 54 rules:
     the FMUs built once serve every example); ``segments``: payloads and parameter changes too;
-    ``held``: only disturbance torques constant over the run (the plant FMU holds tau_d over a step)."""
+    ``cosim``: the disturbances a co-simulation reproduces exactly (no torque noise)."""
     e = copy.deepcopy(BASE)
     e["name"] = "drawn"
     e["seed"] = draw(st.integers(0, 2**31))
@@ -129,7 +129,7 @@ def experiments(draw, segments: bool = True, held: bool = False, t_end: float = 
     if prof == "sine":
         force.update(amplitude=draw(st.floats(0.0, 5.0)), frequency=draw(st.floats(0.5, 40.0)))
     e["reference"] = {"path": path, "force": force}
-    e["disturbances"] = draw(st.lists(_disturbance(segments, held), max_size=3))
+    e["disturbances"] = draw(st.lists(_disturbance(segments, cosim), max_size=3))
     for i, d in enumerate(e["disturbances"]):
         if d["type"] in ("torque_noise", "force_noise"):
             d["seed"] = i                          # two noise events of one kind need their own seeds
@@ -167,6 +167,16 @@ OVER_AT_THE_END["controller"].update(
                 "weights": False, "centres": False, "widths": False},
     robust={"K_z": 0.0, "W_max": 0.0, "eps": 0.0625})
 OVER_AT_THE_END["simulation"].update(t_end=0.1, dt=0.001, controller_dt=0.001, delay=0)
+
+#: issue 15 §6: a torque step that ends and a sine inside the run, with controller_dt = 10 dt (the
+#: two time grids k (m dt) and (k m) dt first differed at k = 11)
+MULTIRATE = copy.deepcopy(BASE)
+MULTIRATE.update(name="multirate", disturbances=[
+    {"type": "torque_step", "joint": 1, "amplitude": 0.5, "t_start": 0.0375, "t_end": 0.0775},
+    {"type": "torque_sine", "joint": 2, "amplitude": 0.3, "frequency": 40.0, "phase": 0.4, "t_start": 0.01}])
+MULTIRATE["controller"]["gains"]["K_F"] = 0.5
+MULTIRATE["simulation"].update(t_end=0.2, dt=0.001, controller_dt=0.01, delay=0)
+MULTIRATE["output"] = {"dir": "results", "rulebase_every": 1}
 
 
 def _resolve(e):
@@ -222,6 +232,7 @@ def built(tmp_path_factory):
                                        dp, dp, ctypes.c_int, dp]
     p.nfexp_plant_segment.argtypes = [ctypes.c_double, dp, ctypes.c_int, dp]
     p.nfexp_plant_calculated_parameters.argtypes = [dp]
+    p.nfexp_plant_torques.argtypes = [ctypes.c_double, dp, ctypes.c_int, dp]
     out.update(c=c, p=p)
     return out
 
@@ -330,6 +341,16 @@ def test_c_plant_functions_equal_python_bit_for_bit(built, e, point):
         lib.nfexp_plant_rk4_step(t, dt, _p(x1_c), *u, _p(td), _p(pl.P), _p(SEG), SEG.shape[0], _p(a_c))
         _same(x1_c, x1, "RK4 step")
         assert np.all(np.isfinite(x1))
+    # the torque events the plant FMU evaluates itself (steps and sines), on and off their windows
+    from nfexp.fmu.interface import plant_torque_rows
+    from nfexp.models.disturbances import disturbance
+
+    di = pack(_resolve(e)).disturbances
+    D = np.ascontiguousarray(di.DIST[plant_torque_rows(di.DIST)])
+    for t in [0.0, 0.01, 0.0375, 0.05, 0.09, *rng.uniform(0.0, 0.1, 4)]:
+        td_c = np.zeros(2)
+        lib.nfexp_plant_torques(float(t), _p(D), D.shape[0], _p(td_c))
+        _same(td_c, disturbance(float(t), D, np.zeros((0, 1)), 1.0, 0.0)[:2], f"torques at t = {t}")
 
 
 # ----------------------------------------------------------------------------- co-simulation = nfexp run sampled
@@ -354,23 +375,42 @@ def _controller_fmu(built, res, held: bool, tmp_path_factory) -> Path:
 
 
 
+def _plant_fmu(built, res, tmp_path_factory) -> Path:
+    """The plant FMU for the drawn torque events: it takes them as parameters torque_<j>.*, so
+    one is built per number of events (from headline-cosim), once; the master sets their values."""
+    from nfexp.fmu.export import export_fmu
+    from nfexp.build import pack
+    from nfexp.fmu.interface import plant_torque_rows
+
+    from conftest import experiment
+
+    n = len(plant_torque_rows(pack(res).disturbances.DIST))
+    cache = built.setdefault("plants", {0: built["plant"]})
+    if n not in cache:
+        steps = ", ".join(["{type: torque_step, joint: 1, amplitude: 0.1, t_start: 1.0}"] * n)
+        d = tmp_path_factory.mktemp("plant")
+        cache[n] = export_fmu(experiment("headline-cosim", [f"disturbances=[{steps}]"]), "plant", d / "p.fmu", 2,
+                              platforms=("host",)).path
+    return cache[n]
+
+
 @_budget(12)
-@given(e=experiments(segments=False, held=True), sides=st.sampled_from([("fmu", "fmu"), ("fmu", "fmu"), ("fmu", "python"),
+@given(e=experiments(segments=False, cosim=True), sides=st.sampled_from([("fmu", "fmu"), ("fmu", "fmu"), ("fmu", "python"),
                                                              ("python", "fmu")]),
        held=st.booleans())
 @example(e=BUG, sides=("fmu", "fmu"), held=False)
 @example(e=OVER_AT_THE_END, sides=("fmu", "fmu"), held=False)
+@example(e=MULTIRATE, sides=("fmu", "fmu"), held=False)
+@example(e=MULTIRATE, sides=("python", "python"), held=False)
 def test_cosim_equals_sampled_run_bit_for_bit(built, tmp_path_factory, e, sides, held):
     """The FMUs were built from headline-cosim; the master sets every parameter of the drawn
-    experiment (gains, references, disturbances, substeps = controller_dt / dt).  A delay-1 draw runs
-    the held controller (Jacobi) or the feedthrough one (Gauss-Seidel, the master holding u).
+    experiment (gains, references, torque events, the RK4 step dt).  A delay-1 draw runs the held
+    controller (Jacobi) or the feedthrough one (Gauss-Seidel, the master holding u).
 
-    Disturbance torques are drawn constant over the run: the plant FMU holds its input tau_d over a
-    communication step (FMI), while ``nfexp run`` evaluates tau_d at each RK4 stage, so a sine, a
-    noise or a step edge inside the run makes the two differ (this test found it: 5e-7 rad after a
-    1 N m step ends; issue 13 §2's one wiring is where that is to be settled).  Payloads and
-    parameter changes would change the plant FMU's size (its segment table), so they are left to
-    the function test above."""
+    Torque steps and sines of any window are drawn: the plant FMU evaluates them itself at its
+    RK4 stage times, as ``nfexp run`` does, on the same time grid (docs/fmu.md "One time grid").
+    Payloads and parameter changes would change the plant FMU's size (its segment table), so they
+    are left to the function test above."""
     from hypothesis import assume
 
     from nfexp.fmu.master import cosimulate
@@ -380,7 +420,8 @@ def test_cosim_equals_sampled_run_bit_for_bit(built, tmp_path_factory, e, sides,
     ref = simulate(res)
     ctl = _controller_fmu(built, res, held and res.simulation.delay == 1, tmp_path_factory)
     got = cosimulate(res, str(ctl) if sides[0] == "fmu" else "python",
-                     str(built["plant"]) if sides[1] == "fmu" else "python", folder=tmp_path_factory.mktemp("c"))
+                     str(_plant_fmu(built, res, tmp_path_factory)) if sides[1] == "fmu" else "python",
+                     folder=tmp_path_factory.mktemp("c"))
     # both stop, or neither (CI found a force over simulation.limits.force at the last sample, under
     # the u just applied, that the plant FMU refused and nfexp run did not check)
     assert got.status == ref.status, (ref.message, got.message)

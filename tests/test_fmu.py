@@ -588,7 +588,7 @@ def test_a_2ms_master_against_the_1ms_controller_is_a_1khz_controller_with_a_2ms
     _init(c)
     p.setupExperiment(startTime=0.0)
     p.enterInitializationMode()
-    p.setInteger([vp["substeps"]], [2])         # RK4 at 1 ms inside the 2 ms step, as `nfexp run` integrates
+    assert p.getReal([vp["dt"]]) == [T]         # RK4 at 1 ms inside the 2 ms step (the plant's dt), as `nfexp run`
     p.exitInitializationMode()
     io = [vp[n] for n in ("q1", "q2", "dq1", "dq2", "lam")]
     ci = [vc[n] for n in ("q1", "q2", "dq1", "dq2", "lam")]

@@ -25,9 +25,10 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..build.pack import Packed
-from ..layout import (CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, CONTROLLER_PARAMS, CO, CO_N, GHAT_DOC, NF as NFC,
-                      PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMS, PLANT_SEGMENTS, PLANT_STATES, RULE_STATE,
-                      TRACKING, rulebase_names)
+from ..layout import (CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, CONTROLLER_PARAMS, CO, CO_N, DISTURBANCE_KINDS,
+                      DISTURBANCE_TABLE, DT, GHAT_DOC, NF as NFC, PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMS,
+                      PLANT_SEGMENTS, PLANT_STATES, RULE_STATE, TRACKING, rulebase_names)
+from ..models.disturbances import disturbance
 from ..models.plant import plant_segment, plant_solve
 from ..sim.loops import closed_loop, workspace
 from .units import inverse
@@ -197,6 +198,37 @@ def initial_exchange(pk: Packed, NOISE: np.ndarray | None = None) -> dict:
             "dq1": float(xp[2]), "dq2": float(xp[3]), "lam": float(lam + noise)}
 
 
+#: the disturbance kinds the plant FMU evaluates itself, from parameters, at its own RK4 stage times
+#: (as ``nfexp run`` does); the others (torque_noise) reach it through its tau_d inputs, held
+PLANT_TORQUE_KINDS = ("torque_step", "torque_sine")
+#: the columns of a torque event the plant FMU takes as parameters torque_<j>.<column>
+TORQUE_COLUMNS = tuple(c for c in DISTURBANCE_TABLE.names if c != "noise_row")
+_TORQUE_UNITS = {"kind": "", "target": "", "t_start": "s", "t_end": "s", "amplitude": "N m", "frequency": "Hz",
+                 "phase": "rad"}
+_TORQUE_DOC = {"kind": "code: 0 torque_step, 1 torque_sine", "target": "code: 0 joint 1 (tau_d1), 1 joint 2 (tau_d2)",
+               "t_start": "on from", "t_end": "off from (1.7976931348623157e308: never)",
+               "amplitude": "step value or sine amplitude", "frequency": "sine frequency",
+               "phase": "sine phase at t_start"}
+
+
+def plant_torque_rows(DIST: np.ndarray) -> list[int]:
+    """Rows of the disturbance table (layout DT) that the plant FMU evaluates itself."""
+    codes = {DISTURBANCE_KINDS[k] for k in PLANT_TORQUE_KINDS}
+    return [r for r in range(DIST.shape[0]) if int(DIST[r, DT.kind]) in codes]
+
+
+def held_disturbances(DIST: np.ndarray) -> np.ndarray:
+    """The disturbance table without the rows the plant FMU evaluates itself: what the master
+    still feeds to its tau_d inputs (noise torques) and adds to the measured force (force noise)."""
+    keep = [r for r in range(DIST.shape[0]) if r not in plant_torque_rows(DIST)]
+    return np.ascontiguousarray(DIST[keep]).reshape(len(keep), DIST.shape[1])
+
+
+def plant_torque_names(DIST: np.ndarray) -> list[str]:
+    """The plant FMU's parameters of its torque events (torque_<j>.<column>)."""
+    return [f"torque_{j + 1}.{c}" for j in range(len(plant_torque_rows(DIST))) for c in TORQUE_COLUMNS]
+
+
 def _token(identifier: str, vars_: list[FmuVar], sizes: dict, nf) -> str:
     h = hashlib.sha256(identifier.encode())
     h.update(json.dumps([(v.name, v.vr, v.type, v.causality, v.variability, v.kind, v.index) for v in vars_]).encode())
@@ -282,12 +314,19 @@ def _rule_units(NF) -> list[str]:
 
 def plant_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarray | None = None) -> ModelSpec:
     """The plant FMU's interface: inputs u, tau_d; outputs q, dq, lam, tip, h, F_tip; its parameters."""
-    pl = pk.plant
+    pl, di = pk.plant, pk.disturbances
+    if noise is None:
+        noise = noise_table(pk, 1)
     start = initial_exchange(pk, noise)
+    # the tau_d inputs take what the plant does not evaluate itself (torque noise): their start
+    held = held_disturbances(di.DIST)
+    start["tau_d1"], start["tau_d2"], _ = (float(x) for x in disturbance(0.0, held, noise, di.noise_dt, 0.0))
     b = _Builder(rename)
     b.add("time", "Real", "independent", "continuous", "TIME", 0, unit="s", description="time")
     for i, v in enumerate(PLANT_INPUTS):
-        b.add(v.name, "Real", "input", "continuous", "INPUT", i, start[v.name], v.unit, v.description)
+        desc = v.description + (" (added to the torque events the plant evaluates itself)"
+                                if v.name.startswith("tau_d") else "")
+        b.add(v.name, "Real", "input", "continuous", "INPUT", i, start[v.name], v.unit, desc)
     for i, v in enumerate(PLANT_OUTPUTS):
         b.add(v.name, "Real", "output", "continuous", "OUTPUT", i, None, v.unit, v.description,
               sorted(PLANT_DEPENDS[v.name]))
@@ -313,9 +352,17 @@ def plant_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarray | 
           "the step fails (error status) when |dq| exceeds this or the state turns non-finite")
     b.add("max_force", "Real", "parameter", "fixed", "EXTRA", 1, lim.force, "N/m",
           "an output evaluation fails (error status) when |lam| exceeds this")
-    b.add("substeps", "Integer", "parameter", "fixed", "INT", 0, pk.ctrl_every, "",
-          "RK4 steps per communication step")
-    sizes = {"N_SEG": nseg}
+    b.add("dt", "Real", "parameter", "fixed", "EXTRA", 2, pk.dt, "s",
+          "the RK4 step: doStep(t, h) steps from t on the grid t + i dt when h is a multiple of dt (the time "
+          "grid of nfexp run), else in ceil(h / dt) equal steps")
+    rows = plant_torque_rows(di.DIST)
+    for j, r in enumerate(rows):
+        for c in TORQUE_COLUMNS:
+            val = float(di.DIST[r, DISTURBANCE_TABLE.position(c)])
+            b.add(f"torque_{j + 1}.{c}", "Real", "parameter", "fixed", "DIST", j * len(DISTURBANCE_TABLE) + DISTURBANCE_TABLE.position(c),
+                  val if np.isfinite(val) else float(np.finfo(float).max), _TORQUE_UNITS[c],
+                  f"torque event {j + 1} (evaluated at every RK4 stage time, eq. 2.5): {_TORQUE_DOC[c]}")
+    sizes = {"N_SEG": nseg, "N_TD": len(rows)}
     spec = ModelSpec("plant", PLANT_ID,
                      f"nfexp constrained two-link arm of experiment {exp.name!r} (eqs. 2.1-2.6; KKT with "
                      "Baumgarte stabilisation, RK4)", _with_ranges(b.vars), sizes, None,

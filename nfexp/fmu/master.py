@@ -42,7 +42,8 @@ from ..models.plant import plant_outputs, plant_rk4_step, plant_segment, plant_s
 from ..sim.loops import log_row, workspace
 from ..sim.engine import Chunk
 from ..sim.result import SimResult
-from .interface import ModelSpec, controller_spec, initial_exchange, noise_table, plant_spec
+from .interface import (ModelSpec, controller_spec, held_disturbances, initial_exchange, noise_table, plant_spec,
+                        plant_torque_names, plant_torque_rows)
 
 #: what the master reads from the plant, in this order (the first five are the controller's inputs)
 PLANT_READ = ("q1", "q2", "dq1", "dq2", "lam") + tuple(n for n in PLANT_OUTPUTS.names
@@ -155,12 +156,19 @@ class PyController(_Side):
 
 
 class PyPlant(_Side):
-    """The Python plant (:mod:`nfexp.models.plant`): RK4 sub-steps under the held inputs."""
+    """The Python plant (:mod:`nfexp.models.plant`), the twin of the plant FMU: RK4 steps of dt from
+    the communication point under the held inputs, the torque events evaluated at each stage time
+    and added to the tau_d inputs."""
+
+    evaluates_torques = True
 
     def __init__(self, pk: Packed, limits):
         pl = pk.plant
         self.limits = limits
         self.P, self.SEG, self.xp = pl.P, pl.SEG, pl.xp0.copy()
+        di = pk.disturbances
+        self.DIST = np.ascontiguousarray(di.DIST[plant_torque_rows(di.DIST)]).reshape(-1, di.DIST.shape[1])
+        self.dt = pk.dt
         self.a = np.zeros(7)
         self.td = np.zeros((3, 2))
         self.work = np.zeros((5, 4))
@@ -178,7 +186,9 @@ class PyPlant(_Side):
     def get(self) -> None:
         u, xp = self.u, self.xp
         plant_segment(self.t, self.SEG, self.a)
-        ddq1, ddq2, lam, h = plant_solve(self.a, self.P, xp[0], xp[1], xp[2], xp[3], u[0], u[1], u[2], u[3], 0.0, 0.0)
+        td1, td2, _ = disturbance(self.t, self.DIST, _NO_NOISE, 1.0, 0.0)
+        ddq1, ddq2, lam, h = plant_solve(self.a, self.P, xp[0], xp[1], xp[2], xp[3], u[0], u[1], td1 + u[2],
+                                         td2 + u[3], 0.0, 0.0)
         plant_outputs(xp, self.P, ddq1, ddq2, lam, h, self.yp)
         if not abs(lam) <= self.limits.force:
             raise CosimError(f"the Python plant diverged at t = {self.t:g} s: |lam| = {abs(lam):g} N/m exceeds "
@@ -186,16 +196,22 @@ class PyPlant(_Side):
         self.out[:] = self.yp[self.order]
 
     def step(self, t: float, h: float, t_next: float) -> None:
-        u = self.u
-        self.td[:, 0] = u[2]
-        self.td[:, 1] = u[3]
-        dt = h / self.m
+        u, td = self.u, self.td
+        dt = self.dt
         for i in range(self.m):
-            plant_rk4_step(t + i * dt, dt, self.xp, u[0], u[1], self.td, self.P, self.SEG, self.a, self.work)
+            ti = t + i * dt
+            for k in range(3):
+                td1, td2, _ = disturbance(ti + 0.5 * k * dt, self.DIST, _NO_NOISE, 1.0, 0.0)
+                td[k, 0] = td1 + u[2]
+                td[k, 1] = td2 + u[3]
+            plant_rk4_step(ti, dt, self.xp, u[0], u[1], td, self.P, self.SEG, self.a, self.work)
         if not np.all(np.isfinite(self.xp)) or max(abs(self.xp[2]), abs(self.xp[3])) > self.limits.speed:
             raise CosimError(f"the Python plant diverged in the step to t = {t_next:g} s "
                              f"(non-finite state or |dq| > simulation.limits.speed = {self.limits.speed:g} rad/s)")
         self.t = t_next
+
+
+_NO_NOISE = np.zeros((0, 1))
 
 
 class FmuSide(_Side):
@@ -206,6 +222,7 @@ class FmuSide(_Side):
     """
 
     kind = "fmu"
+    evaluates_torques = False   # set by make_setup: the FMU has the torque_<j>.* parameters
 
     def __init__(self, path, instance: str, names: dict[str, str], read: list[str], write: list[str]):
         from fmpy import extract, read_model_description
@@ -454,9 +471,16 @@ class Master:
         self.s, self.pk = setup, pk
         n, h = setup.n, setup.h
         di = pk.disturbances
-        self.TDN = np.zeros((n + 1, 3))
+        self.TDN = np.zeros((n + 1, 3))           # every disturbance at t_k (logged)
         disturbance_table(n, h, di.DIST, setup.NOISE, di.noise_dt, self.TDN)
-        self.has_td = bool(np.any(self.TDN[:, :2]))
+        if getattr(setup.plant, "evaluates_torques", False):
+            # the plant evaluates its torque events itself at its stage times: its tau_d inputs
+            # take the rest (torque noise), held over the step
+            self.TIN = np.zeros((n + 1, 3))
+            disturbance_table(n, h, held_disturbances(di.DIST), setup.NOISE, di.noise_dt, self.TIN)
+        else:
+            self.TIN = self.TDN
+        self.has_td = bool(np.any(self.TIN[:, :2]))
         self.has_noise = bool(np.any(self.TDN[:, 2]))
         self.held = np.array(setup.controller.out, dtype=float)
         self.lm_prev = float(setup.controller.inp[4]) if hasattr(setup.controller, "inp") else 0.0
@@ -475,7 +499,7 @@ class Master:
         Yp = np.full((m, p.out.shape[0]), np.nan)
         AUX = np.full((m, 3), np.nan)
         RB = []
-        TDN, has_td, has_noise, held = self.TDN, self.has_td, self.has_noise, self.held
+        TDN, TIN, has_td, has_noise, held = self.TDN, self.TIN, self.has_td, self.has_noise, self.held
         cout, pin, pout = c.out, p.inp, p.out
         c_get, c_put, c_step = c.get, c.put, c.step
         p_get, p_put, p_step = p.get, p.put, p.step
@@ -488,8 +512,8 @@ class Master:
                 i = k - k0
                 t = k * h
                 if has_td:
-                    pin[2] = TDN[k, 0]
-                    pin[3] = TDN[k, 1]
+                    pin[2] = TIN[k, 0]
+                    pin[3] = TIN[k, 1]
                     p_put()
                 if jacobi:
                     c_get()                  # the controller's outputs before its inputs change
@@ -785,6 +809,10 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
     n = int(round(t_end / h))
     NOISE = noise_table(pk, pk.n_steps)
     start = initial_exchange(pk, NOISE)
+    di = pk.disturbances
+    # a plant that evaluates its torque events itself starts its tau_d inputs at the rest (torque noise)
+    held0 = dict(zip(("tau_d1", "tau_d2"), (float(x) for x in disturbance(0.0, held_disturbances(di.DIST), NOISE,
+                                                                           di.noise_dt, 0.0)[:2])))
     where = Path(folder) if folder is not None else Path(tempfile.mkdtemp(prefix="nfexp-cosim-"))
     record = {}
 
@@ -827,12 +855,17 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
         p_side = FmuSide(path, "plant", names, read, write)
         p_side.layout_read = read
         init = _start_values(plant_spec(res, pk, noise=NOISE), m, ours, names)
+        torque_pars = plant_torque_names(di.DIST)
+        mapped = bool(names or m.parameters or m.values)
+        p_side.evaluates_torques = all((m.parameters.get(x) if mapped else x) in p_side.vars for x in torque_pars)
+        if not p_side.evaluates_torques:   # it takes every torque through tau_d, held over a step
+            init = {k: v for k, v in init.items() if k not in torque_pars}
         for i in write:
-            init[names.get(i, i)] = start[i]
+            init[names.get(i, i)] = held0[i] if p_side.evaluates_torques and i in held0 else start[i]
         p_side.initialize(init, t_end)
         record["plant"] = {"kind": "fmu", "path": str(path), "sha256": p_side.sha256,
                            "fmi_version": p_side.fmi, "built_from_config": ours,
-                           "variables": names or "ours"}
+                           "variables": names or "ours", "evaluates_torques": bool(p_side.evaluates_torques)}
 
     # --- controller
     path, ours = fmu_path("controller", controller)
@@ -876,9 +909,12 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
         c_side.bind(cin_view)
         c_side.u[:] = [start[x] for x in CONTROLLER_INPUTS.names]
         c_side.initialize()
+    p_start = {**start, **(held0 if p_side.evaluates_torques else {})}
     if isinstance(p_side, PyPlant):
-        p_side.u[:] = [start[x] for x in PLANT_INPUTS.names]
-    p_side.inp[:] = [start[x] for x in PLANT_INPUTS.names]
+        p_side.u[:] = [p_start[x] for x in PLANT_INPUTS.names]
+        p_side.inp[:] = [p_start[x] for x in PLANT_INPUTS.names]
+    else:
+        p_side.inp[:] = [p_start[x] for x in p_side.write]
     cin_view[:] = [start[x] for x in CONTROLLER_INPUTS.names]
     ft = c_side.feedthrough
     if delay == 0 and not ft and order is None:

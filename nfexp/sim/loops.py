@@ -324,7 +324,9 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
       3. the rows of t_k are logged (the rule base the controller used at t_k);
       4. the controller takes one Euler step of its laws, z += T dz, with dz at (t_k, y_k, z_k),
          and u_k is held for the period.
-    Before the first tick the held u is the continuous-mode u at t = 0 (a consistent start, so
+    The time of step n = k m + i is t_k + i dt with t_k = k T, T = m dt (one grid for this loop and
+    the co-simulation: a master's communication point k T, the plant FMU's RK4 steps from it; with
+    m = 1 it is n dt).  Before the first tick the held u is the continuous-mode u at t = 0 (a consistent start, so
     lam(0) gets no kick).  Between ticks the logged tracking signals are the current ones (the
     error really made), the control and its parts those held.  Returns as :func:`run_continuous`.
     """
@@ -361,7 +363,7 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
     code = _OK
     n_end = min(n1, n_steps + 1)
     for n in range(n0, n_end):
-        t = n * dt
+        t = (n // m) * T + (n % m) * dt      # the time grid (docs/fmu.md): tick t_k = k T, then t_k + i dt
         tick = n % m == 0
         if tick:
             td1, td2, noise = disturbance(t, DIST, NOISE, noise_dt, noise_k0)
