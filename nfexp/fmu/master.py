@@ -725,11 +725,11 @@ def check_sides(res, controller=None, plant=None) -> bool:
             if theirs not in names:
                 raise CosimError(f"cosim.{which}.values: {p.name} has no parameter {theirs!r}")
         _check_parameter_map(res, which, m, md, p.name)
-        if which == "plant":
-            _check_events(res, m, names, p.name)
         if which == "plant" and mapping and _torques(res) and not {"tau_d1", "tau_d2"} <= set(mapping):
             raise CosimError("cosim.plant.variables: the experiment has disturbance torques but tau_d1 and "
                              f"tau_d2 are not both mapped to inputs of {p.name}")
+        if which == "plant":
+            _check_events(res, m, names, p.name)
     return build
 
 

@@ -1,0 +1,112 @@
+"""``nfexp cosim`` = ``nfexp run`` sampled on every shipped experiment the co-simulation supports,
+bit for bit, and on multi-rate cases (issue 15 §6).
+
+Two things made them differ: ``run`` evaluated tau_d at each RK4 stage while the plant FMU held
+its tau_d input over a step (headline-disturbed: 1.1e-6 rad in q1, 0.063 N/m in lam), and with
+controller_dt = m dt the time grids were k (m dt) against (k m) dt.  Now the plant FMU evaluates
+the torque events itself at its stage times, and one grid serves both (docs/fmu.md "One time grid").
+"""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import EXPERIMENTS, experiment
+
+SAMPLED = ["simulation.controller=sampled"]
+
+
+def _supported(name: str) -> bool:
+    """What nfexp cosim takes (fmu/cli.py refuses the rest: compliant contact, friction, the sensor
+    model, an approach phase)."""
+    e = experiment(name)
+    c = e.constraint
+    return (c.contact == "rigid" and c.friction.mu == 0.0 and c.friction.viscous == 0.0 and c.sensor_bandwidth == 0
+            and e.simulation.initial.gap == 0)
+
+
+SHIPPED = sorted(p.stem for p in EXPERIMENTS.glob("*.yaml"))
+COSIM = [n for n in SHIPPED if _supported(n)]
+
+
+def test_the_cosim_supports_most_shipped_experiments():
+    assert len(COSIM) >= len(SHIPPED) - 1 and "headline-disturbed" in COSIM, (SHIPPED, COSIM)
+
+
+def _same(name, sets, tmp_path, sides=("fmu", "fmu")):
+    from nfexp.fmu.master import cosimulate
+    from nfexp.sim import simulate
+
+    res = experiment(name, SAMPLED + list(sets))
+    ref = simulate(res)
+    got = cosimulate(res, *sides, folder=tmp_path)
+    assert ref.status == got.status == "ok", (ref.message, got.message)
+    m = ref.packed.ctrl_every
+    a, b = got.signals, ref.signals.iloc[::m]
+    assert list(a.columns) == list(b.columns) and len(a) == len(b)
+    x, y = a.to_numpy(), b.to_numpy()
+    bad = ~((x == y) | (np.isnan(x) & np.isnan(y)))
+    rows, cols = np.nonzero(bad)
+    assert not bad.any(), (f"{name}: first difference at t = {x[rows[0], 0]} in "
+                           f"{sorted(set(a.columns[cols[rows == rows[0]]]))}, max {np.nanmax(np.abs(x - y)):.3g}")
+    return got
+
+
+@pytest.mark.parametrize("name", COSIM)
+def test_cosim_equals_the_sampled_run_on_every_shipped_experiment(name, tmp_path):
+    """Both sides our FMUs (FMI 2), the experiment's own length, rates and delay."""
+    _same(name, [], tmp_path)
+
+
+@pytest.mark.parametrize("sides", [("fmu", "fmu"), ("python", "python")])
+@pytest.mark.parametrize("sets", [
+    ["simulation.controller_dt=0.01", "controller.gains.K_F=0.5", "simulation.t_end=6.0"],
+    ["simulation.controller_dt=0.004", "simulation.delay=1", "controller.gains.K_F=0.5", "simulation.t_end=2.0",
+     "disturbances=[{type: torque_sine, joint: 2, amplitude: 0.3, frequency: 3.0, t_start: 0.5, phase: 0.2}, "
+     "{type: torque_step, joint: 1, t_start: 1.0, t_end: 1.5, amplitude: 0.4}, {type: payload, t: 1.25, mass: 0.2}]"],
+], ids=["10dt-step-payload", "4dt-delay1-sine-window"])
+def test_multi_rate_cosim_equals_the_sampled_run(sides, sets, tmp_path):
+    """controller_dt = 10 dt (the grids first differed at k = 11) and 4 dt with delay 1, a sine,
+    a step that ends and a payload inside a communication step."""
+    got = _same("headline-disturbed", sets, tmp_path, sides)
+    s = got.signals
+    if "0.4" in " ".join(sets):    # the step's window is logged as the run logs it
+        on = s["tau_d1"].to_numpy() != 0.0
+        assert on.any() and s.t[on].min() >= 1.0 and s.t[on].max() < 1.5
+
+
+def test_the_tau_d_inputs_add_to_the_plant_fmus_own_torque_events(tmp_path):
+    """The plant FMU built for headline-disturbed evaluates its 0.5 N m step itself (tau_d inputs
+    0): driven by hand with a held u, its lam equals the KKT solve under tau_d1 = 0.5 from 4 s on,
+    and an input tau_d1 = -0.5 cancels the step."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    from nfexp.build import pack
+    from nfexp.fmu.export import export_fmu
+    from nfexp.models.plant import plant_segment, plant_solve
+
+    res = experiment("headline-disturbed", SAMPLED)
+    path = export_fmu(res, "plant", tmp_path / "p.fmu", 2, platforms=("host",)).path
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    assert {"torque_1.kind", "torque_1.amplitude", "torque_1.t_start", "dt"} <= set(vr)
+    p = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path), str(tmp_path / "x")),
+                  modelIdentifier=md.coSimulation.modelIdentifier, instanceName="p")
+    p.instantiate()
+    p.setupExperiment(startTime=3.99)
+    p.enterInitializationMode()
+    p.exitInitializationMode()
+    pl = pack(res).plant
+    a = np.zeros(7)
+    plant_segment(4.0, pl.SEG, a)
+    io = [vr[n] for n in ("q1", "q2", "dq1", "dq2", "lam")]
+    u = p.getReal([vr["u1"], vr["u2"]])
+    p.doStep(3.99, 0.01)                       # to t = 4.0: the step is on
+    q1, q2, dq1, dq2, lam = p.getReal(io)
+    assert lam == plant_solve(a, pl.P, q1, q2, dq1, dq2, *u, 0.5, 0.0, 0.0, 0.0)[2]
+    p.setReal([vr["tau_d1"]], [-0.5])
+    lam0 = p.getReal([vr["lam"]])[0]
+    assert lam0 == plant_solve(a, pl.P, q1, q2, dq1, dq2, *u, 0.0, 0.0, 0.0, 0.0)[2] and lam0 != lam
+    p.terminate()
+    p.freeInstance()
