@@ -258,7 +258,9 @@ double *model_real(Model *m, int kind, int index)
     case KIND_INPUT: return index < PI_N ? &m->in[index] : NULL;
     case KIND_OUTPUT: return index < PO_N ? &m->yp[index] : NULL;
     case KIND_EXTRA: return index < 3 ? &m->extra[index] : NULL;
-    case KIND_DIST: return index < N_TD * DT_N ? &m->DIST[index] : NULL;
+#if N_TD > 0
+    case KIND_DIST: return (index >= 0 && index < N_TD * DT_N) ? &m->DIST[index] : NULL;
+#endif
     default: return NULL;
     }
 }

@@ -104,6 +104,7 @@ def rule_base(z0, NR):
 #: commands): every test in them is marked ``slow``, so ``./tests/run -m "not slow"`` is the quick loop
 #: (the models, the physics, the configuration, the command line); CI runs everything.
 SLOW_FILES = ("test_studies_", "test_review_", "test_cosim.py", "test_cosim_grid.py", "test_cosim_mapping.py",
+              "test_cosim_convention.py",
               "test_fmu.py", "test_robust.py", "test_docs.py", "test_hostile", "test_differential.py", "test_hooks.py",
               "test_fmu_portable.py", "test_mutants.py")
 

@@ -710,6 +710,28 @@ class Output(Strict):
     rerun: bool = F(False, description="also write run.rrd, the Rerun recording of the run folder (nfexp view RUN_DIR opens it)")
 
 
+#: the units a plant signal may be given in, other than ours: which of our signals each fits
+SIGNAL_UNITS = {"deg": ("q1", "q2", "phi"), "deg/s": ("dq1", "dq2"), "deg/s2": ("ddq1", "ddq2"), "N": ("lam",)}
+
+
+class SignalConvention(Strict):
+    """How a plant FMU gives one of our signals: theirs = scale x (ours in ``unit``) + offset."""
+
+    unit: Optional[Literal[tuple(SIGNAL_UNITS)]] = F(
+        None, description="their unit, when not ours: deg (q1, q2, phi), deg/s (dq1, dq2), deg/s2 (ddq1, ddq2), "
+        "N (lam as the contact force F = 2 R lam, R = constraint.radius); null: ours (rad, N/m, ...)")
+    scale: float = F(1.0, "", description="their value = scale x ours (in their unit) + offset; -1: the opposite sign")
+    offset: float = F(0.0, "their unit", description="their zero (e.g. -90 for a shoulder angle from the vertical in deg)")
+
+    @model_validator(mode="after")
+    def _scale(self):
+        if not (math.isfinite(self.scale) and self.scale != 0.0):
+            raise PathError(("scale",), self.scale, "must be finite and not 0")
+        if not math.isfinite(self.offset):
+            raise PathError(("offset",), self.offset, "must be finite")
+        return self
+
+
 class CosimModel(Strict):
     """One side of a co-simulation (``nfexp cosim``): which FMU, and how its names map to ours."""
 
@@ -720,6 +742,15 @@ class CosimModel(Strict):
     parameters: dict[str, str] = F(default_factory=dict, description="our parameter name -> the FMU's parameter, "
                                    "set to this file's value (e.g. l1: arm.length1)")
     values: dict[str, float] = F(default_factory=dict, description="the FMU's parameter -> a value to set")
+    angles: Literal["absolute", "relative"] = F(
+        "absolute", description="plant only: relative: the FMU's second joint angle is the elbow's relative one, "
+        "q_rel2 = q2 - q1 (so q2 = q1 + q_rel2; rates and accelerations too; a mapped q2_0 is set as q2_0 - q1_0)")
+    torques: Literal["generalised", "motor"] = F(
+        "generalised", description="plant only: motor: the FMU's inputs are motor torques tau1 = u1 + u2, tau2 = u2 "
+        "(our generalised forces u1 = tau1 - tau2, u2 = tau2); tau_d1, tau_d2 likewise")
+    signals: dict[str, SignalConvention] = F(
+        default_factory=dict, description="plant only: our signal -> its unit, scale and offset in the FMU (signals "
+        "and the initial state q1_0 .. dq2_0 mapped in parameters)")
 
 
 class Cosim(Strict):
@@ -742,6 +773,18 @@ class Cosim(Strict):
             dup = {t for t in m.variables.values() if list(m.variables.values()).count(t) > 1}
             if dup:
                 raise PathError((side, "variables"), sorted(dup)[0], "two of our signals map to the same variable")
+        c = self.controller
+        for name, default in (("angles", "absolute"), ("torques", "generalised"), ("signals", {})):
+            if getattr(c, name) != default:
+                raise PathError(("controller", name), getattr(c, name), "a convention of the plant side only")
+        for ours, conv in self.plant.signals.items():
+            if ours not in known["plant"]:
+                raise PathError(("plant", "signals", ours), conv.unit,
+                                f"not a plant signal (one of {', '.join(sorted(known['plant']))})")
+            if conv.unit is not None and ours not in SIGNAL_UNITS[conv.unit]:
+                fits = [u for u, sig in SIGNAL_UNITS.items() if ours in sig]
+                raise PathError(("plant", "signals", ours, "unit"), conv.unit,
+                                f"not a unit of {ours} ({', '.join(fits) if fits else 'ours only'})")
         return self
 
 

@@ -34,7 +34,7 @@ import numpy as np
 
 from ..build.pack import Packed, pack
 from ..jit import jit
-from ..layout import (CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, NF as NFC, PLANT_INPUTS, PLANT_OUTPUTS, PO,
+from ..layout import (CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, NF as NFC, PLANT_INPUTS, PLANT_OUTPUTS, PO, PP,
                       SG_N, rulebase_names, signal_names)
 from ..models.controller import controller_derivative, controller_outputs, tracking_signals
 from ..models.disturbances import disturbance
@@ -414,6 +414,98 @@ class FmuSide(_Side):
         shutil.rmtree(self.unzip, ignore_errors=True)
 
 
+class Conventions:
+    """A plant FMU's conventions (``cosim.plant``: angles, torques, signals) between its values and ours.
+
+    Read (their outputs -> ours): per signal ours = (theirs - offset) / scale / factor (factor:
+    180/pi for deg, deg/s, deg/s2; 2 R for lam given as the force F = 2 R lam in N), then with
+    relative angles q2 = q1 + q_rel2, dq2 = dq1 + dq_rel2, ddq2 = ddq1 + ddq_rel2.  Write (our
+    inputs -> theirs): with motor torques tau1 = u1 + u2, tau2 = u2 (u1 = tau1 - tau2), tau_d
+    likewise, then theirs = scale x ours x factor + offset.
+    """
+
+    def __init__(self, m, read: list[str], write: list[str], R: float):
+        import math
+
+        def one(x):
+            c = m.signals.get(x)
+            if c is None:
+                return 1.0, 0.0, 1.0
+            f = 1.0 if c.unit is None else (2.0 * R if c.unit == "N" else 180.0 / math.pi)
+            return c.scale, c.offset, f
+
+        self.r = np.array([one(x) for x in read]).reshape(-1, 3)
+        self.w = np.array([one(x) for x in write]).reshape(-1, 3)
+        self.rel = [(read.index(a), read.index(b)) for a, b in (("q1", "q2"), ("dq1", "dq2"), ("ddq1", "ddq2"))
+                    if m.angles == "relative" and b in read]
+        self.motor = [(write.index(a), write.index(b)) for a, b in (("u1", "u2"), ("tau_d1", "tau_d2"))
+                      if m.torques == "motor" and a in write]
+        self.m, self.R = m, R
+
+    def to_ours(self, theirs: np.ndarray, ours: np.ndarray) -> None:
+        r = self.r
+        ours[:] = (theirs - r[:, 1]) / r[:, 0] / r[:, 2]
+        for i1, i2 in self.rel:
+            ours[i2] += ours[i1]
+
+    def to_theirs(self, ours: np.ndarray, theirs: np.ndarray) -> None:
+        v = np.array(ours, dtype=float)
+        for i1, i2 in self.motor:
+            v[i1] = ours[i1] + ours[i2]
+        w = self.w
+        theirs[:] = w[:, 0] * (v * w[:, 2]) + w[:, 1]
+
+    def start(self, xp0: np.ndarray) -> dict[str, float]:
+        """Our initial state q1_0 .. dq2_0 in their convention (relative angles, units, offsets)."""
+        import math
+
+        q = dict(zip(("q1", "q2", "dq1", "dq2"), (float(x) for x in xp0)))
+        if self.m.angles == "relative":
+            q["q2"], q["dq2"] = q["q2"] - q["q1"], q["dq2"] - q["dq1"]
+        out = {}
+        for x, v in q.items():
+            c = self.m.signals.get(x)
+            if c is None:
+                out[x] = v
+            else:
+                f = 1.0 if c.unit is None else 180.0 / math.pi
+                out[x] = c.scale * (v * f) + c.offset
+        return out
+
+    @staticmethod
+    def needed(m) -> bool:
+        return m.angles != "absolute" or m.torques != "generalised" or bool(m.signals)
+
+
+class ConvertedPlant(_Side):
+    """A plant FMU seen in our conventions (:class:`Conventions`): ``out`` and ``inp`` are ours."""
+
+    kind = "fmu"
+
+    def __init__(self, inner: FmuSide, conv: Conventions):
+        self.inner, self.conv = inner, conv
+        self.out = np.zeros(inner.out.shape[0])
+        self.inp = np.zeros(inner.inp.shape[0])
+        self.path, self.sha256, self.feedthrough = inner.path, inner.sha256, inner.feedthrough
+
+    def __getattr__(self, name):          # vars, fmi, read, write, evaluates_torques, layout_read ...
+        return getattr(self.__dict__["inner"], name)
+
+    def get(self) -> None:
+        self.inner.get()
+        self.conv.to_ours(self.inner.out, self.out)
+
+    def put(self) -> None:
+        self.conv.to_theirs(self.inp, self.inner.inp)
+        self.inner.put()
+
+    def step(self, t: float, h: float, t_next: float) -> None:
+        self.inner.step(t, h, t_next)
+
+    def close(self) -> None:
+        self.inner.close()
+
+
 # ----------------------------------------------------------------------------- the loop
 
 
@@ -562,6 +654,8 @@ def _start_values(spec: ModelSpec, m, ours: bool, names: dict) -> dict:
     init = {}
     if ours or not (m.parameters or m.values or names):
         init = {v.name: v.start for v in spec.vars if v.causality == "parameter"}
+    if ours:          # the maps are for a foreign FMU: ours takes our names
+        return init
     for our, theirs in m.parameters.items():
         try:
             init[theirs] = spec.by_name(our).start
@@ -730,6 +824,11 @@ def check_sides(res, controller=None, plant=None) -> bool:
                              f"tau_d2 are not both mapped to inputs of {p.name}")
         if which == "plant":
             _check_events(res, m, names, p.name)
+            for ours in m.signals:
+                if mapping and ours not in mapping:
+                    raise CosimError(f"cosim.plant.signals.{ours}: {ours} is not mapped in cosim.plant.variables")
+            if m.angles == "relative" and "ddq2" in mapping and "ddq1" not in mapping:
+                raise CosimError("cosim.plant.angles: relative: ddq2 = ddq1 + ddq_rel2 needs ddq1 mapped too")
     return build
 
 
@@ -856,16 +955,34 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
         p_side.layout_read = read
         init = _start_values(plant_spec(res, pk, noise=NOISE), m, ours, names)
         torque_pars = plant_torque_names(di.DIST)
-        mapped = bool(names or m.parameters or m.values)
+        mapped = not ours and bool(names or m.parameters or m.values)
         p_side.evaluates_torques = all((m.parameters.get(x) if mapped else x) in p_side.vars for x in torque_pars)
         if not p_side.evaluates_torques:   # it takes every torque through tau_d, held over a step
             init = {k: v for k, v in init.items() if k not in torque_pars}
-        for i in write:
-            init[names.get(i, i)] = held0[i] if p_side.evaluates_torques and i in held0 else start[i]
+        # an FMU of ours with torque events this experiment does not set (built for another, or
+        # taking them through tau_d): those built into it are switched off
+        j = 1 + (len(plant_torque_rows(di.DIST)) if p_side.evaluates_torques else 0)
+        while f"torque_{j}.amplitude" in p_side.vars:
+            init[f"torque_{j}.amplitude"] = 0.0
+            j += 1
+        conv = Conventions(m, read, write, float(pk.plant.P[PP.R])) if not ours and Conventions.needed(m) else None
+        ins = np.array([held0[i] if p_side.evaluates_torques and i in held0 else start[i] for i in write])
+        if conv is not None:              # their inputs and initial state in their convention
+            conv.to_theirs(ins.copy(), ins)
+            st = conv.start(pk.plant.xp0)
+            for x in ("q1", "q2", "dq1", "dq2"):
+                if f"{x}_0" in m.parameters:
+                    init[m.parameters[f"{x}_0"]] = st[x]
+        for i, v in zip(write, ins):
+            init[names.get(i, i)] = float(v)
         p_side.initialize(init, t_end)
         record["plant"] = {"kind": "fmu", "path": str(path), "sha256": p_side.sha256,
                            "fmi_version": p_side.fmi, "built_from_config": ours,
                            "variables": names or "ours", "evaluates_torques": bool(p_side.evaluates_torques)}
+        if conv is not None:
+            record["plant"]["conventions"] = {"angles": m.angles, "torques": m.torques,
+                                              "signals": {k: v.model_dump() for k, v in m.signals.items()}}
+            p_side = ConvertedPlant(p_side, conv)
 
     # --- controller
     path, ours = fmu_path("controller", controller)
