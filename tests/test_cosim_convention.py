@@ -105,6 +105,10 @@ def test_every_convention_of_the_mapping_is_needed(fmus, tmp_path, drop):
 def test_a_convention_on_an_unmapped_signal_or_a_wrong_unit_is_exit_2(fmus, tmp_path):
     theirs, _, _ = fmus
     for bad, says in (("cosim.plant.signals.h={scale: 2.0}", "cosim.plant.signals.h: h is not mapped"),
-                      ("cosim.plant.signals.lam={unit: deg}", "cosim.plant.signals.lam.unit")):
+                      ("cosim.plant.signals.lam={unit: deg}", "cosim.plant.signals.lam.unit"),
+                      ("cosim.plant.signals.q1={scale: 0}", "cosim.plant.signals.q1.scale"),
+                      ("cosim.controller.angles=relative", "a convention of the plant side only"),
+                      ("cosim.controller.torques=motor", "a convention of the plant side only"),
+                      ("cosim.controller.signals={q1: {unit: deg}}", "a convention of the plant side only")):
         r = _invoke("validate", EXP, "--set", f"cosim.plant.fmu={theirs}", "--set", bad)
         assert r.exit_code == 2 and says in r.stderr, r.stderr

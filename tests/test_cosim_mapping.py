@@ -87,6 +87,11 @@ def test_an_event_the_plant_cannot_take_is_refused_with_nothing_written(theirs, 
     assert r.exit_code == 2 and "disturbances[1] (payload at t = 5 s)" in r.stderr
     # a plant that has the segment parameters takes the event: mapped, the run is our plant's
     seg = {f"change_1.{c}": f"change_1.{c}" for c in ["t"] + [f"a{i}" for i in range(1, 8)]}
+    # and the torque step as the plant's own event, evaluated at its stage times (else it comes in
+    # through tau_d, held over a step, and differs from the Python plant at its edge)
+    from nfexp.fmu.interface import TORQUE_COLUMNS
+
+    seg.update({f"torque_1.{c}": f"torque_1.{c}" for c in TORQUE_COLUMNS})
     sets = _sets(theirs, variables, {**PARAMS, **seg}, ["simulation.t_end=5.1"])
     from nfexp.fmu.master import cosimulate
 
@@ -130,7 +135,6 @@ def test_a_parameter_map_our_plant_cannot_use_is_exit_2_with_nothing_written(the
     ({"h": "joint.qd[1x]"}, "cosim.plant.variables.h = 'joint.qd[1x]'"),      # an optional one too
     ({"q1": "drive.torque[1]", "u1": "joint.q[1]"}, "'joint.q[1]' is output in the FMU"),   # causality
     ({"h": "load.torque[1]", "tau_d1": None}, "'load.torque[1]' is input in the FMU"),
-    ({"h": "substeps"}, "'substeps' is a Integer in the FMU"),                  # type
 ])
 def test_validate_checks_the_mapped_fmu_as_cosim_does(theirs, tmp_path, bad, says):
     """validate passed a mistyped FMU variable name that cosim then rejected."""
@@ -165,3 +169,18 @@ def test_set_reaches_a_key_with_dots_in_double_quotes(theirs, tmp_path):
                    folder=tmp_path / "b")
     assert a.status == b.status == "ok"
     assert not np.array_equal(a.signals["q1"].to_numpy(), b.signals["q1"].to_numpy())
+
+
+def test_a_mapped_signal_must_be_a_real():
+    """The type check of check_variables (our plant FMU has no Integer to map by mistake: a
+    description made here)."""
+    from types import SimpleNamespace as V
+
+    from nfexp.fmu.master import CosimError, check_variables
+
+    md = V(modelVariables=[V(name="q", valueReference=0, type="Real", causality="output"),
+                           V(name="mode", valueReference=1, type="Integer", causality="output"),
+                           V(name="tau", valueReference=2, type="Float64", causality="input")])
+    check_variables(md, "x.fmu", "plant", {"q1": "q", "u1": "tau"}, ["u1"], ["q1"])
+    with pytest.raises(CosimError, match="'mode' is a Integer in the FMU but the plant exchanges h as a Real"):
+        check_variables(md, "x.fmu", "plant", {"q1": "q", "u1": "tau", "h": "mode"}, ["u1"], ["q1", "h"])

@@ -217,6 +217,12 @@ EXEMPT = {
     "cosim.controller.variables": "nfexp cosim: name map (test_a_controller_with_other_names_plugs_in_too)",
     "cosim.controller.parameters": "nfexp cosim: parameter map (the same test: K_F reaches gain.force)",
     "cosim.controller.values": "nfexp cosim: FMU parameter values (tests/test_cosim.py)",
+    "cosim.plant.angles": "nfexp cosim: relative angles (test_cosim_convention.py: without it the run differs)",
+    "cosim.plant.torques": "nfexp cosim: motor torques (test_cosim_convention.py: without it the run differs)",
+    "cosim.plant.signals": "nfexp cosim: per-signal unit, scale, offset (test_cosim_convention.py: each needed)",
+    "cosim.controller.angles": "a plant-side convention: refused on the controller (test_cosim_convention.py)",
+    "cosim.controller.torques": "a plant-side convention: refused on the controller (test_cosim_convention.py)",
+    "cosim.controller.signals": "a plant-side convention: refused on the controller (test_cosim_convention.py)",
 }
 
 
