@@ -775,8 +775,10 @@ class Cosim(Strict):
                 raise PathError((side, "variables"), sorted(dup)[0], "two of our signals map to the same variable")
         c = self.controller
         for name, default in (("angles", "absolute"), ("torques", "generalised"), ("signals", {})):
-            if getattr(c, name) != default:
-                raise PathError(("controller", name), getattr(c, name), "a convention of the plant side only")
+            v = getattr(c, name)
+            if v != default:
+                shown = {k: x.model_dump() for k, x in v.items()} if name == "signals" else v
+                raise PathError(("controller", name), shown, "a convention of the plant side only")
         for ours, conv in self.plant.signals.items():
             if ours not in known["plant"]:
                 raise PathError(("plant", "signals", ours), conv.unit,
