@@ -58,7 +58,7 @@ def _c_double(x: float) -> str:
 
 
 def _c_type(v) -> str:
-    """T_REAL, T_INTEGER (an int slot: substeps) or T_CODE (an Integer of the description kept in a
+    """T_REAL, T_INTEGER (an int slot of the model) or T_CODE (an Integer of the description kept in a
     Real slot of the model: the codes and the elbow branch)."""
     if v.type == "Real":
         return "T_REAL"

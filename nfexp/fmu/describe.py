@@ -125,7 +125,7 @@ def _var_attrs(v) -> dict:
 def _variable_step(spec: ModelSpec) -> str:
     """The controller is a sampled controller with a fixed period (DefaultExperiment stepSize; FMI 3:
     also fixedInternalStepSize): a doStep of n periods runs n of them, any other length is refused.
-    The plant integrates any step (its RK4 substeps divide it)."""
+    The plant integrates any step (RK4 steps of its parameter dt, or ceil(h / dt) equal ones)."""
     return "false" if spec.model == "controller" else "true"
 
 

@@ -69,8 +69,9 @@ def _timing(spec, fmi_version: int) -> str:
                 f"inside the step (the plant's outputs held over them); any other length is refused with an "
                 f"error status and a logged message naming the period. {fixed}</p>\n")
     out = (f"<p><b>Co-simulation</b>: <code>doStep(t, h)</code> advances the arm over [t, t + h] with the inputs "
-           f"u1, u2, tau_d1, tau_d2 held, by <code>substeps</code> fixed RK4 steps; any step length is "
-           f"accepted (the experiment's is {h!r} s). The outputs are evaluated from the current inputs, state and "
+           f"u1, u2, tau_d1, tau_d2 held (the torque events <code>torque_j.*</code> evaluated at every RK4 stage), by "
+           f"fixed RK4 steps of <code>dt</code> from t on (an h that is not a multiple of dt: in ceil(h / dt) equal "
+           f"steps); any step length is accepted (the experiment's is {h!r} s). The outputs are evaluated from the current inputs, state and "
            f"time when read: ddq1, ddq2, lam and F_tip depend directly on the inputs (the KKT solve), so a "
            f"Gauss-Seidel master that reads the controller's u first sees lam under the u it applies.</p>\n")
     if spec.me:

@@ -34,7 +34,7 @@ import numpy as np
 
 from ..build.pack import Packed, pack
 from ..jit import jit
-from ..layout import (CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, NF as NFC, PLANT_INPUTS, PLANT_OUTPUTS, PO,
+from ..layout import (CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, NF as NFC, PLANT_INPUTS, PLANT_OUTPUTS, PO, PP,
                       SG_N, rulebase_names, signal_names)
 from ..models.controller import controller_derivative, controller_outputs, tracking_signals
 from ..models.disturbances import disturbance
@@ -42,7 +42,8 @@ from ..models.plant import plant_outputs, plant_rk4_step, plant_segment, plant_s
 from ..sim.loops import log_row, workspace
 from ..sim.engine import Chunk
 from ..sim.result import SimResult
-from .interface import ModelSpec, controller_spec, initial_exchange, noise_table, plant_spec
+from .interface import (ModelSpec, controller_spec, held_disturbances, initial_exchange, noise_table, plant_spec,
+                        plant_torque_names, plant_torque_rows)
 
 #: what the master reads from the plant, in this order (the first five are the controller's inputs)
 PLANT_READ = ("q1", "q2", "dq1", "dq2", "lam") + tuple(n for n in PLANT_OUTPUTS.names
@@ -155,12 +156,19 @@ class PyController(_Side):
 
 
 class PyPlant(_Side):
-    """The Python plant (:mod:`nfexp.models.plant`): RK4 sub-steps under the held inputs."""
+    """The Python plant (:mod:`nfexp.models.plant`), the twin of the plant FMU: RK4 steps of dt from
+    the communication point under the held inputs, the torque events evaluated at each stage time
+    and added to the tau_d inputs."""
+
+    evaluates_torques = True
 
     def __init__(self, pk: Packed, limits):
         pl = pk.plant
         self.limits = limits
         self.P, self.SEG, self.xp = pl.P, pl.SEG, pl.xp0.copy()
+        di = pk.disturbances
+        self.DIST = np.ascontiguousarray(di.DIST[plant_torque_rows(di.DIST)]).reshape(-1, di.DIST.shape[1])
+        self.dt = pk.dt
         self.a = np.zeros(7)
         self.td = np.zeros((3, 2))
         self.work = np.zeros((5, 4))
@@ -178,7 +186,9 @@ class PyPlant(_Side):
     def get(self) -> None:
         u, xp = self.u, self.xp
         plant_segment(self.t, self.SEG, self.a)
-        ddq1, ddq2, lam, h = plant_solve(self.a, self.P, xp[0], xp[1], xp[2], xp[3], u[0], u[1], u[2], u[3], 0.0, 0.0)
+        td1, td2, _ = disturbance(self.t, self.DIST, _NO_NOISE, 1.0, 0.0)
+        ddq1, ddq2, lam, h = plant_solve(self.a, self.P, xp[0], xp[1], xp[2], xp[3], u[0], u[1], td1 + u[2],
+                                         td2 + u[3], 0.0, 0.0)
         plant_outputs(xp, self.P, ddq1, ddq2, lam, h, self.yp)
         if not abs(lam) <= self.limits.force:
             raise CosimError(f"the Python plant diverged at t = {self.t:g} s: |lam| = {abs(lam):g} N/m exceeds "
@@ -186,16 +196,22 @@ class PyPlant(_Side):
         self.out[:] = self.yp[self.order]
 
     def step(self, t: float, h: float, t_next: float) -> None:
-        u = self.u
-        self.td[:, 0] = u[2]
-        self.td[:, 1] = u[3]
-        dt = h / self.m
+        u, td = self.u, self.td
+        dt = self.dt
         for i in range(self.m):
-            plant_rk4_step(t + i * dt, dt, self.xp, u[0], u[1], self.td, self.P, self.SEG, self.a, self.work)
+            ti = t + i * dt
+            for k in range(3):
+                td1, td2, _ = disturbance(ti + 0.5 * k * dt, self.DIST, _NO_NOISE, 1.0, 0.0)
+                td[k, 0] = td1 + u[2]
+                td[k, 1] = td2 + u[3]
+            plant_rk4_step(ti, dt, self.xp, u[0], u[1], td, self.P, self.SEG, self.a, self.work)
         if not np.all(np.isfinite(self.xp)) or max(abs(self.xp[2]), abs(self.xp[3])) > self.limits.speed:
             raise CosimError(f"the Python plant diverged in the step to t = {t_next:g} s "
                              f"(non-finite state or |dq| > simulation.limits.speed = {self.limits.speed:g} rad/s)")
         self.t = t_next
+
+
+_NO_NOISE = np.zeros((0, 1))
 
 
 class FmuSide(_Side):
@@ -206,6 +222,7 @@ class FmuSide(_Side):
     """
 
     kind = "fmu"
+    evaluates_torques = False   # set by make_setup: the FMU has the torque_<j>.* parameters
 
     def __init__(self, path, instance: str, names: dict[str, str], read: list[str], write: list[str]):
         from fmpy import extract, read_model_description
@@ -397,6 +414,98 @@ class FmuSide(_Side):
         shutil.rmtree(self.unzip, ignore_errors=True)
 
 
+class Conventions:
+    """A plant FMU's conventions (``cosim.plant``: angles, torques, signals) between its values and ours.
+
+    Read (their outputs -> ours): per signal ours = (theirs - offset) / scale / factor (factor:
+    180/pi for deg, deg/s, deg/s2; 2 R for lam given as the force F = 2 R lam in N), then with
+    relative angles q2 = q1 + q_rel2, dq2 = dq1 + dq_rel2, ddq2 = ddq1 + ddq_rel2.  Write (our
+    inputs -> theirs): with motor torques tau1 = u1 + u2, tau2 = u2 (u1 = tau1 - tau2), tau_d
+    likewise, then theirs = scale x ours x factor + offset.
+    """
+
+    def __init__(self, m, read: list[str], write: list[str], R: float):
+        import math
+
+        def one(x):
+            c = m.signals.get(x)
+            if c is None:
+                return 1.0, 0.0, 1.0
+            f = 1.0 if c.unit is None else (2.0 * R if c.unit == "N" else 180.0 / math.pi)
+            return c.scale, c.offset, f
+
+        self.r = np.array([one(x) for x in read]).reshape(-1, 3)
+        self.w = np.array([one(x) for x in write]).reshape(-1, 3)
+        self.rel = [(read.index(a), read.index(b)) for a, b in (("q1", "q2"), ("dq1", "dq2"), ("ddq1", "ddq2"))
+                    if m.angles == "relative" and b in read]
+        self.motor = [(write.index(a), write.index(b)) for a, b in (("u1", "u2"), ("tau_d1", "tau_d2"))
+                      if m.torques == "motor" and a in write]
+        self.m, self.R = m, R
+
+    def to_ours(self, theirs: np.ndarray, ours: np.ndarray) -> None:
+        r = self.r
+        ours[:] = (theirs - r[:, 1]) / r[:, 0] / r[:, 2]
+        for i1, i2 in self.rel:
+            ours[i2] += ours[i1]
+
+    def to_theirs(self, ours: np.ndarray, theirs: np.ndarray) -> None:
+        v = np.array(ours, dtype=float)
+        for i1, i2 in self.motor:
+            v[i1] = ours[i1] + ours[i2]
+        w = self.w
+        theirs[:] = w[:, 0] * (v * w[:, 2]) + w[:, 1]
+
+    def start(self, xp0: np.ndarray) -> dict[str, float]:
+        """Our initial state q1_0 .. dq2_0 in their convention (relative angles, units, offsets)."""
+        import math
+
+        q = dict(zip(("q1", "q2", "dq1", "dq2"), (float(x) for x in xp0)))
+        if self.m.angles == "relative":
+            q["q2"], q["dq2"] = q["q2"] - q["q1"], q["dq2"] - q["dq1"]
+        out = {}
+        for x, v in q.items():
+            c = self.m.signals.get(x)
+            if c is None:
+                out[x] = v
+            else:
+                f = 1.0 if c.unit is None else 180.0 / math.pi
+                out[x] = c.scale * (v * f) + c.offset
+        return out
+
+    @staticmethod
+    def needed(m) -> bool:
+        return m.angles != "absolute" or m.torques != "generalised" or bool(m.signals)
+
+
+class ConvertedPlant(_Side):
+    """A plant FMU seen in our conventions (:class:`Conventions`): ``out`` and ``inp`` are ours."""
+
+    kind = "fmu"
+
+    def __init__(self, inner: FmuSide, conv: Conventions):
+        self.inner, self.conv = inner, conv
+        self.out = np.zeros(inner.out.shape[0])
+        self.inp = np.zeros(inner.inp.shape[0])
+        self.path, self.sha256, self.feedthrough = inner.path, inner.sha256, inner.feedthrough
+
+    def __getattr__(self, name):          # vars, fmi, read, write, evaluates_torques, layout_read ...
+        return getattr(self.__dict__["inner"], name)
+
+    def get(self) -> None:
+        self.inner.get()
+        self.conv.to_ours(self.inner.out, self.out)
+
+    def put(self) -> None:
+        self.conv.to_theirs(self.inp, self.inner.inp)
+        self.inner.put()
+
+    def step(self, t: float, h: float, t_next: float) -> None:
+        self.inner.step(t, h, t_next)
+
+    def close(self) -> None:
+        self.inner.close()
+
+
 # ----------------------------------------------------------------------------- the loop
 
 
@@ -454,9 +563,16 @@ class Master:
         self.s, self.pk = setup, pk
         n, h = setup.n, setup.h
         di = pk.disturbances
-        self.TDN = np.zeros((n + 1, 3))
+        self.TDN = np.zeros((n + 1, 3))           # every disturbance at t_k (logged)
         disturbance_table(n, h, di.DIST, setup.NOISE, di.noise_dt, self.TDN)
-        self.has_td = bool(np.any(self.TDN[:, :2]))
+        if getattr(setup.plant, "evaluates_torques", False):
+            # the plant evaluates its torque events itself at its stage times: its tau_d inputs
+            # take the rest (torque noise), held over the step
+            self.TIN = np.zeros((n + 1, 3))
+            disturbance_table(n, h, held_disturbances(di.DIST), setup.NOISE, di.noise_dt, self.TIN)
+        else:
+            self.TIN = self.TDN
+        self.has_td = bool(np.any(self.TIN[:, :2]))
         self.has_noise = bool(np.any(self.TDN[:, 2]))
         self.held = np.array(setup.controller.out, dtype=float)
         self.lm_prev = float(setup.controller.inp[4]) if hasattr(setup.controller, "inp") else 0.0
@@ -475,7 +591,7 @@ class Master:
         Yp = np.full((m, p.out.shape[0]), np.nan)
         AUX = np.full((m, 3), np.nan)
         RB = []
-        TDN, has_td, has_noise, held = self.TDN, self.has_td, self.has_noise, self.held
+        TDN, TIN, has_td, has_noise, held = self.TDN, self.TIN, self.has_td, self.has_noise, self.held
         cout, pin, pout = c.out, p.inp, p.out
         c_get, c_put, c_step = c.get, c.put, c.step
         p_get, p_put, p_step = p.get, p.put, p.step
@@ -488,8 +604,8 @@ class Master:
                 i = k - k0
                 t = k * h
                 if has_td:
-                    pin[2] = TDN[k, 0]
-                    pin[3] = TDN[k, 1]
+                    pin[2] = TIN[k, 0]
+                    pin[3] = TIN[k, 1]
                     p_put()
                 if jacobi:
                     c_get()                  # the controller's outputs before its inputs change
@@ -538,6 +654,8 @@ def _start_values(spec: ModelSpec, m, ours: bool, names: dict) -> dict:
     init = {}
     if ours or not (m.parameters or m.values or names):
         init = {v.name: v.start for v in spec.vars if v.causality == "parameter"}
+    if ours:          # the maps are for a foreign FMU: ours takes our names
+        return init
     for our, theirs in m.parameters.items():
         try:
             init[theirs] = spec.by_name(our).start
@@ -635,6 +753,8 @@ def check_variables(md, src: str, which: str, mapping: dict, write: list[str], r
         v = by.get(theirs)
         if v is None:
             continue
+        if v.type not in _REAL:
+            raise CosimError(f"{src}: {theirs!r} is a {v.type} in the FMU but the {which} exchanges {ours} as a Real")
         cz = str(getattr(v, "causality", "") or "")
         ok = cz == want or (want == "output" and cz in ("output", "local"))
         if not ok:
@@ -681,21 +801,87 @@ def check_sides(res, controller=None, plant=None) -> bool:
         need = (["q1", "q2", "dq1", "dq2", "lam", "u1", "u2"] if mapping else
                 (list(PLANT_READ) + list(PLANT_INPUTS.names) if which == "plant" else
                  list(CONTROLLER_INPUTS.names) + ["u1", "u2"]))
-        for ours in need:
+        for ours in need + [x for x in mapping if x not in need]:
             theirs = mapping.get(ours, ours) if not mapping else mapping.get(ours)
             if theirs is None:
                 raise CosimError(f"cosim.{which}.variables: {ours!r} is not mapped to a variable of {p.name}")
             if theirs not in names:
                 raise CosimError(f"cosim.{which}.variables.{ours} = {theirs!r}: {p.name} has no such variable")
         sensed, acted = ["q1", "q2", "dq1", "dq2", "lam"], ["u1", "u2"]
+        if which == "plant":
+            acted, sensed = acted + [x for x in ("tau_d1", "tau_d2") if x in mapping], \
+                sensed + [x for x in PLANT_READ[5:] if x in mapping]
         check_variables(md, src, which, mapping, *((sensed, acted) if which == "controller" else (acted, sensed)))
-        for theirs in list(m.parameters.values()) + list(m.values):
+        for ours, theirs in m.parameters.items():
             if theirs not in names:
-                raise CosimError(f"cosim.{which}: {p.name} has no parameter {theirs!r}")
+                raise CosimError(f"cosim.{which}.parameters.{ours} = {theirs!r}: {p.name} has no such parameter")
+        for theirs in m.values:
+            if theirs not in names:
+                raise CosimError(f"cosim.{which}.values: {p.name} has no parameter {theirs!r}")
+        _check_parameter_map(res, which, m, md, p.name)
         if which == "plant" and mapping and _torques(res) and not {"tau_d1", "tau_d2"} <= set(mapping):
             raise CosimError("cosim.plant.variables: the experiment has disturbance torques but tau_d1 and "
                              f"tau_d2 are not both mapped to inputs of {p.name}")
+        if which == "plant":
+            _check_events(res, m, names, p.name)
+            for ours in m.signals:
+                if mapping and ours not in mapping:
+                    raise CosimError(f"cosim.plant.signals.{ours}: {ours} is not mapped in cosim.plant.variables")
+            if m.angles == "relative" and "ddq2" in mapping and "ddq1" not in mapping:
+                raise CosimError("cosim.plant.angles: relative: ddq2 = ddq1 + ddq_rel2 needs ddq1 mapped too")
     return build
+
+
+_REAL = ("Real", "Float64", "Float32")
+
+
+def _our_parameters(res, which: str) -> list[str]:
+    """The parameter names of our FMU of ``which`` for this experiment (what cosim.<which>.parameters
+    may map), from its interface (:mod:`nfexp.fmu.interface`)."""
+    pk = pack(res)
+    NOISE = noise_table(pk, 1)
+    spec = (plant_spec if which == "plant" else controller_spec)(res, pk, noise=NOISE)
+    return [v.name for v in spec.vars if v.causality == "parameter"]
+
+
+def _check_parameter_map(res, which: str, m, md, fmu_name: str) -> None:
+    """cosim.<which>.parameters: each key one of our parameters, each value a parameter of the FMU
+    that takes a number (a Real or an Integer); values: each a parameter of the FMU."""
+    if not m.parameters and not m.values:
+        return
+    ours = _our_parameters(res, which)
+    by = {v.name: v for v in md.modelVariables}
+    for our, theirs in m.parameters.items():
+        if our not in ours:
+            hint = " (our plant takes the lumped a1 .. a7 of eq. 2.5, not masses)" if which == "plant" and \
+                our in ("m1", "m2", "b1", "b2", "g") else ""
+            raise CosimError(f"cosim.{which}.parameters.{our}: {our!r} is not a parameter of our {which}{hint}; "
+                             f"one of {', '.join(ours)}")
+    for theirs in list(m.parameters.values()) + list(m.values):
+        v = by[theirs]
+        cz = str(getattr(v, "causality", "") or "")
+        if cz not in ("parameter", "input"):
+            raise CosimError(f"cosim.{which}: {theirs!r} is {cz or 'without causality'} in {fmu_name}: a value can "
+                             "be set on a parameter only")
+        if v.type not in _REAL + ("Integer", "Int32", "Int64", "UInt32", "Int16", "UInt16", "Int8", "UInt8"):
+            raise CosimError(f"cosim.{which}: {theirs!r} is a {v.type} in {fmu_name}: a number (Real or Integer) is set")
+
+
+def _check_events(res, m, names: set, fmu_name: str) -> None:
+    """A payload or parameter change reaches a plant FMU as the parameters change_<r>.t and
+    change_<r>.a1 .. a7 (our plant's segment table): a plant that has them (by our names, or mapped
+    in cosim.plant.parameters) takes the event; any other is refused, naming the event."""
+    changes = sorted([(d.t, i, d) for i, d in enumerate(res.disturbances) if d.type in ("payload", "parameter_change")],
+                     key=lambda z: (z[0], z[1]))
+    mapped = bool(m.variables or m.parameters or m.values)
+    for r, (t, i, d) in enumerate(changes, start=1):
+        want = [f"change_{r}.t"] + [f"change_{r}.a{j}" for j in range(1, 8)]
+        lack = [w for w in want if (m.parameters.get(w) if mapped else w) not in names]
+        if lack:
+            raise CosimError(f"disturbances[{i}] ({d.type} at t = {t:g} s): the plant FMU {fmu_name} cannot take it: "
+                             f"it has no parameter for {', '.join(lack)} (the segment table of true lumped parameters "
+                             "that switches a1 .. a7 at t); map them in cosim.plant.parameters, or co-simulate "
+                             "with our plant")
 
 
 def _torques(res) -> bool:
@@ -722,6 +908,10 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
     n = int(round(t_end / h))
     NOISE = noise_table(pk, pk.n_steps)
     start = initial_exchange(pk, NOISE)
+    di = pk.disturbances
+    # a plant that evaluates its torque events itself starts its tau_d inputs at the rest (torque noise)
+    held0 = dict(zip(("tau_d1", "tau_d2"), (float(x) for x in disturbance(0.0, held_disturbances(di.DIST), NOISE,
+                                                                           di.noise_dt, 0.0)[:2])))
     where = Path(folder) if folder is not None else Path(tempfile.mkdtemp(prefix="nfexp-cosim-"))
     record = {}
 
@@ -764,12 +954,35 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
         p_side = FmuSide(path, "plant", names, read, write)
         p_side.layout_read = read
         init = _start_values(plant_spec(res, pk, noise=NOISE), m, ours, names)
-        for i in write:
-            init[names.get(i, i)] = start[i]
+        torque_pars = plant_torque_names(di.DIST)
+        mapped = not ours and bool(names or m.parameters or m.values)
+        p_side.evaluates_torques = all((m.parameters.get(x) if mapped else x) in p_side.vars for x in torque_pars)
+        if not p_side.evaluates_torques:   # it takes every torque through tau_d, held over a step
+            init = {k: v for k, v in init.items() if k not in torque_pars}
+        # an FMU of ours with torque events this experiment does not set (built for another, or
+        # taking them through tau_d): those built into it are switched off
+        j = 1 + (len(plant_torque_rows(di.DIST)) if p_side.evaluates_torques else 0)
+        while f"torque_{j}.amplitude" in p_side.vars:
+            init[f"torque_{j}.amplitude"] = 0.0
+            j += 1
+        conv = Conventions(m, read, write, float(pk.plant.P[PP.R])) if not ours and Conventions.needed(m) else None
+        ins = np.array([held0[i] if p_side.evaluates_torques and i in held0 else start[i] for i in write])
+        if conv is not None:              # their inputs and initial state in their convention
+            conv.to_theirs(ins.copy(), ins)
+            st = conv.start(pk.plant.xp0)
+            for x in ("q1", "q2", "dq1", "dq2"):
+                if f"{x}_0" in m.parameters:
+                    init[m.parameters[f"{x}_0"]] = st[x]
+        for i, v in zip(write, ins):
+            init[names.get(i, i)] = float(v)
         p_side.initialize(init, t_end)
         record["plant"] = {"kind": "fmu", "path": str(path), "sha256": p_side.sha256,
                            "fmi_version": p_side.fmi, "built_from_config": ours,
-                           "variables": names or "ours"}
+                           "variables": names or "ours", "evaluates_torques": bool(p_side.evaluates_torques)}
+        if conv is not None:
+            record["plant"]["conventions"] = {"angles": m.angles, "torques": m.torques,
+                                              "signals": {k: v.model_dump() for k, v in m.signals.items()}}
+            p_side = ConvertedPlant(p_side, conv)
 
     # --- controller
     path, ours = fmu_path("controller", controller)
@@ -813,9 +1026,12 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
         c_side.bind(cin_view)
         c_side.u[:] = [start[x] for x in CONTROLLER_INPUTS.names]
         c_side.initialize()
+    p_start = {**start, **(held0 if p_side.evaluates_torques else {})}
     if isinstance(p_side, PyPlant):
-        p_side.u[:] = [start[x] for x in PLANT_INPUTS.names]
-    p_side.inp[:] = [start[x] for x in PLANT_INPUTS.names]
+        p_side.u[:] = [p_start[x] for x in PLANT_INPUTS.names]
+        p_side.inp[:] = [p_start[x] for x in PLANT_INPUTS.names]
+    else:
+        p_side.inp[:] = [p_start[x] for x in p_side.write]
     cin_view[:] = [start[x] for x in CONTROLLER_INPUTS.names]
     ft = c_side.feedthrough
     if delay == 0 and not ft and order is None:
@@ -860,7 +1076,7 @@ class CosimSimulation:
         self._co = order_ if order_ is not None else controller_positions(controller_read(ctl.n_sub))
         read = getattr(self.setup.plant, "layout_read", list(PLANT_READ))
         self._po_dst = [PLANT_OUTPUTS.position(x) for x in read]
-        self._po_src = [PLANT_READ.index(x) for x in read]
+        self._po_src = list(range(len(read)))      # the plant side's out holds `read`, in its order
         self._a, _, _, _, self._ylog, _ = workspace(ctl.n_rules, ctl.n_sub, 4 + ctl.z0.shape[0])
         self.status, self.reason, self.diverged_on = "running", "", ""
         self.t_reached = 0.0
