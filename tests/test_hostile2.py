@@ -792,6 +792,30 @@ def test_a_resume_does_not_retry_a_run_that_failed_for_its_input(tmp_path, a_swe
     assert sorted(pd.read_parquet(s / "summary.parquet")["status"]) == ["failed", "ok"]
 
 
+def test_retry_failed_reruns_only_the_failed_runs(tmp_path, a_sweep):
+    """``--retry-failed`` runs a failed run again (whatever its reason) and keeps the others as they are."""
+    import pandas as pd
+
+    s = tmp_path / "s"
+    shutil.copytree(a_sweep, s)
+    recs = sorted(s.glob("runs/*/*/run.json"))
+    rec = json.loads(recs[0].read_text())
+    rec.update(status="failed", message="ValueError: something in the model")
+    recs[0].write_text(json.dumps(rec))
+    kept = recs[1].read_bytes(), recs[1].stat().st_mtime_ns
+    p = cli("sweep", "--resume", s, "--retry-failed")
+    assert p.returncode == 0, p.stderr
+    assert "1 found finished" in p.stdout, p.stdout
+    assert sorted(pd.read_parquet(s / "summary.parquet")["status"]) == ["ok", "ok"]
+    after = sorted(s.glob("runs/*/*/run.json"))
+    assert len(after) == 3                                  # the failed attempt is kept beside the retry
+    assert json.loads(recs[0].read_text())["status"] == "failed"
+    assert (recs[1].read_bytes(), recs[1].stat().st_mtime_ns) == kept    # the ok run is not recomputed
+    p = cli("sweep", "--resume", s, "--retry-failed", "-q")              # nothing failed: nothing runs again
+    assert p.returncode == 0 and len(list(s.glob("runs/*/*/run.json"))) == 3, p.stderr
+    one_error(cli("sweep", "--resume", s, "--retry-failed", "--force"), "--retry-failed with --force")
+
+
 def test_an_interrupted_cosimulation_removes_the_unzipped_fmu(tmp_path, plant_fmu, monkeypatch):
     """Was: the unzipped FMU stayed in $TMPDIR after SIGINT/SIGTERM of a co-simulation."""
     import tempfile

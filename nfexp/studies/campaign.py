@@ -295,14 +295,18 @@ class Campaign:
     ``write(rows)`` rewrites the table and the description (rows in order)."""
 
     def __init__(self, store: StudyFolder, executor, row_of, write, *, fail_fast: bool = False,
-                 stale_after: float = STALE_AFTER, min_write_s: float = 0.2, on_event=None, key_of=None):
+                 stale_after: float = STALE_AFTER, min_write_s: float = 0.2, on_event=None, key_of=None,
+                 retry_failed: bool = False):
         """``executor``: an executor, or a function of the specs to run that makes one (called
-        only when a run has to be started: a finished study starts no pool)."""
+        only when a run has to be started: a finished study starts no pool).  ``retry_failed``:
+        a run found failed in the folder is run again (``--retry-failed``; by default only a run
+        that failed for its surroundings is, see :data:`.store.ENVIRONMENTAL`)."""
         self.store = store
         self._make = executor if callable(executor) and not hasattr(executor, "submit") else None
         self._ex = None if self._make is not None else executor
         self.row_of, self.write_cb = row_of, write
         self.fail_fast, self.stale_after, self.min_write_s = fail_fast, stale_after, min_write_s
+        self.retry_failed = retry_failed
         self.on_event = on_event or (lambda kind, spec, result: None)
         self.key_of = key_of or (lambda spec: spec.run_id)      # a table row per key (tuning: per trial)
         self.rows: dict = {}                         # key -> table row
@@ -330,7 +334,7 @@ class Campaign:
 
     def lookup(self, spec: RunSpec) -> str:
         """Look a run up in the folder: ``finished`` (recorded now), ``live`` (watched) or ``todo``."""
-        att, states = self.store.finished(spec.name, spec.run_id, self.stale_after)
+        att, states = self.store.finished(spec.name, spec.run_id, self.stale_after, self.retry_failed)
         if att is not None:
             res = result_from_attempt(att, self.store)
             res.update(index=spec.index, run_id=spec.run_id)

@@ -163,7 +163,12 @@ def _on_event(quiet: bool):
     return event
 
 
-def _options(jobs, dask, dask_files, fail_fast, force, stale_after):
+RETRY_HELP = ("run again the runs the folder holds as failed (a resume always retries a run that failed for "
+              "its surroundings: a full disk, memory, a killed worker; this retries the others too); the "
+              "finished runs are kept")
+
+
+def _options(jobs, dask, dask_files, fail_fast, force, stale_after, retry_failed=False):
     from .runner import Options
 
     if dask_files not in ("shared", "return"):
@@ -176,8 +181,10 @@ def _options(jobs, dask, dask_files, fail_fast, force, stale_after):
         why = dask_problem(dask)            # within seconds, before anything is written
         if why:
             raise _bad([f"--dask {dask}: {why}"])
+    if retry_failed and force:
+        raise _bad(["--retry-failed with --force: --force starts over (every run is done again); give one of them"])
     return Options(jobs=jobs, dask=dask, dask_files=dask_files, fail_fast=fail_fast, force=force,
-                   stale_after=stale_after)
+                   stale_after=stale_after, retry_failed=retry_failed)
 
 
 def _status_cmd(folder: str, rank: Optional[str], top: int, metrics=None) -> None:
@@ -227,6 +234,7 @@ def sweep_cmd(
                                              help="resume the sweep in DIR from the definition it stores"),
         force: bool = typer.Option(False, "--force", help="start over: clear a folder that holds another (or the same) sweep"),
         fail_fast: bool = typer.Option(False, "--fail-fast", help="stop at the first failed or diverged run"),
+        retry_failed: bool = typer.Option(False, "--retry-failed", help=RETRY_HELP),
         rank: Optional[str] = typer.Option(None, "--rank", metavar="METRIC", help="rank the best runs by this metric "
                                            f"(default: the file's rank, {DEFAULT_RANK})"),
         top: int = typer.Option(10, "--top", min=0, metavar="N", help="rows of the table of best runs"),
@@ -253,7 +261,7 @@ def sweep_cmd(
     shown = _metrics_option(metrics)
     if rank is not None and rank not in METRICS:
         raise _bad([f"--rank {rank!r}: one of {', '.join(METRICS)}"])
-    opts = _options(jobs, dask, dask_files, fail_fast, force, stale_after)
+    opts = _options(jobs, dask, dask_files, fail_fast, force, stale_after, retry_failed)
     try:
         if resume is not None:
             if file or param or repeats is not None or set_:
@@ -347,6 +355,7 @@ def disturb_cmd(
         dask_files: str = typer.Option("shared", "--dask-files", metavar="shared|return", help=FILES_HELP),
         force: bool = typer.Option(False, "--force", help="start over: clear a folder that holds another (or the same) study"),
         fail_fast: bool = typer.Option(False, "--fail-fast", help="stop at the first failed or diverged run"),
+        retry_failed: bool = typer.Option(False, "--retry-failed", help=RETRY_HELP),
         status_dir: Optional[str] = typer.Option(None, "--status", metavar="DIR", help="show the progress of the study in DIR"),
         stale_after: float = typer.Option(3600.0, "--stale-after", metavar="SECONDS", min=0.0,
                                           help="a run another host says is running is taken as killed after this long"),
@@ -369,7 +378,7 @@ def disturb_cmd(
         return
     if base is None:
         raise _bad(["give the base experiment (or --status DIR, --show-battery)"])
-    opts = _options(jobs, dask, dask_files, fail_fast, force, stale_after)
+    opts = _options(jobs, dask, dask_files, fail_fast, force, stale_after, retry_failed)
     try:
         st = load_study(Path(base), scenarios, controllers, set_ or [])
     except ConfigError as err:

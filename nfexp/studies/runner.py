@@ -40,6 +40,7 @@ class Options:
     fail_fast: bool = False
     force: bool = False
     stale_after: float = 3600.0
+    retry_failed: bool = False
 
 
 #: the most local worker processes per core (more only cost memory)
@@ -180,7 +181,7 @@ def run_study(store: StudyFolder, study: StudyRun, specs, opts: Options, stop=No
         return ex
 
     camp = Campaign(store, make_tracked, row_of, write, fail_fast=opts.fail_fast, stale_after=opts.stale_after,
-                    on_event=on_event)
+                    on_event=on_event, retry_failed=opts.retry_failed)
     try:
         store.write_info(describe(camp.counts, "running"))
         if not (store.path / "plan.json").exists():

@@ -125,11 +125,12 @@ def environmental(record: dict | None) -> bool:
     return rec.get("status") == "failed" and any(w in str(rec.get("message", "")) for w in ENVIRONMENTAL)
 
 
-def state_of(att: Attempt, stale_after: float = STALE_AFTER) -> str:
+def state_of(att: Attempt, stale_after: float = STALE_AFTER, retry_failed: bool = False) -> str:
     """finished | live | stale | interrupted | retry (failed for its surroundings: a full disk,
-    memory, a killed worker) | incomplete (a folder without its record)."""
+    memory, a killed worker; with ``retry_failed`` every failed run) | incomplete (a folder without
+    its record)."""
     st = att.status
-    if st == "failed" and environmental(att.record):
+    if st == "failed" and (retry_failed or environmental(att.record)):
         return "retry"
     if st in FINISHED:
         return "finished"
@@ -232,10 +233,12 @@ class StudyFolder:
                 out.append(Attempt(parent / n, k, _read_json(parent / n / "run.json")))
         return sorted(out, key=lambda a: a.k)
 
-    def finished(self, name: str, run_id: str, stale_after: float = STALE_AFTER) -> tuple[Attempt | None, list[str]]:
-        """The finished attempt of a run (the last one if several), and the states of the others."""
+    def finished(self, name: str, run_id: str, stale_after: float = STALE_AFTER,
+                 retry_failed: bool = False) -> tuple[Attempt | None, list[str]]:
+        """The finished attempt of a run (the last one if several), and the states of the others
+        (``retry_failed``: a failed attempt is not taken as finished, so the run is done again)."""
         atts = self.attempts(name, run_id)
-        states = [state_of(a, stale_after) for a in atts]
+        states = [state_of(a, stale_after, retry_failed) for a in atts]
         done = [a for a, s in zip(atts, states) if s == "finished"]
         return (done[-1] if done else None), states
 
