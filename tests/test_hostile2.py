@@ -668,7 +668,46 @@ CRAFTED = {
     "zip-bomb": (lambda n, d: [(n, d)] + ([("resources/zeros.bin", bytes(64 * 2 ** 20))] if n == "modelDescription.xml"
                                           else []), "compressed"),
     "value-reference": (_vr_too_big, "4294967307"),
+    "guid-mismatch": (lambda n, d: [(n, _other_guid(d) if n == "modelDescription.xml" else d)],
+                      "was built for the GUID"),
 }
+
+
+def _other_guid(xml: bytes) -> bytes:
+    import re
+
+    return re.sub(rb'guid="[^"]*"', b'guid="{00000000-1111-2222-3333-444444444444}"', xml, count=1)
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_the_binary_refuses_another_guid(tmp_path, fmi):
+    """The C glue compares the GUID (FMI 3: instantiation token) it is given with its own: another
+    one is refused at instantiation (the archive check above finds it before anything runs)."""
+    import fmpy
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
+
+    path = tmp_path / "p.fmu"
+    p = cli("fmu", "export", "plant", COSIM, "-o", path, "--fmi", fmi)
+    assert p.returncode == 0, p.stderr
+    md = read_model_description(str(path))
+    unzip = extract(str(path))
+    try:
+        for guid, ok in ((md.guid, True), ("{00000000-1111-2222-3333-444444444444}", False)):
+            cls = FMU2Slave if fmi == 2 else FMU3Slave
+            s = cls(guid=guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="p")
+            if ok:
+                s.instantiate()
+                s.terminate() if False else None
+                s.freeInstance()
+            else:
+                with pytest.raises(Exception):
+                    s.instantiate()
+            s.freeLibrary()
+    finally:
+        shutil.rmtree(unzip, ignore_errors=True)
+    assert fmpy is not None
 
 
 @pytest.mark.parametrize("case", list(CRAFTED) + ["bare-xml", "plant-as-controller"])

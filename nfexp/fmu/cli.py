@@ -22,11 +22,11 @@ def _err(msg: str) -> typer.Exit:
     return typer.Exit(2)
 
 
-def _load(file: str, sets):
+def _load(file: str, sets, notice: bool = True):
     """The resolved experiment, checked as ``nfexp run`` checks it (the front door), or exit 2."""
     from ..runs import frontdoor
 
-    exp, _ = frontdoor.prepare(file, sets or [])
+    exp, _ = frontdoor.prepare(file, sets or [], notice=notice)
     return exp
 
 
@@ -132,12 +132,12 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
     from ..review import after_hooks
     from ..runs import frontdoor
     from .compile import FmuBuildError, compiler
-    from .master import CosimError, CosimSimulation, check_sides
+    from .master import CosimError, CosimSimulation, check_sides, cold_kernels
     from .scheme import force_loop_warnings
 
     if fmi is not None:
         _fmi(fmi)
-    exp = _load(file, set_)
+    exp = _load(file, set_, notice=False)        # the notice of the cosim's own kernels, after the checks
     _refuse_real_contact(exp, "nfexp cosim")
     for w in force_loop_warnings(exp, cosim=True):
         frontdoor.warn(w)
@@ -150,6 +150,8 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
     base = frontdoor.results_base(exp, out, file, create=not dry_run)
     if dry_run:
         raise frontdoor.dry_run(exp, base)
+    if cold_kernels(exp, controller, plant):
+        typer.echo("compiling the co-simulation kernels once (about 15 s); later runs start at once", err=True)
     extra: dict = {}
 
     def simulation(res, folder):

@@ -24,6 +24,7 @@ by one compiled kernel, with the same columns as ``nfexp run``.
 from __future__ import annotations
 
 import ctypes
+import re
 import shutil
 import tempfile
 import time
@@ -554,6 +555,24 @@ MAX_UNZIPPED = 512 * 2 ** 20
 MAX_RATIO = 200
 
 
+def cold_kernels(res, controller=None, plant=None) -> list:
+    """The kernels a co-simulation of ``res`` needs that are not compiled yet (the packing's, the
+    master's, and the Python side's model functions): ``nfexp cosim`` says so before the wait.
+    (``nfexp run``'s loop kernels are never called here: asking about them would announce a
+    compile that never comes, at every co-simulation.)"""
+    from ..jit import uncached
+    from ..models.controller import controller_calculated_parameters
+    from ..models.plant import plant_calculated_parameters
+    from ..models.reference import path_ref
+
+    ks = [path_ref, controller_calculated_parameters, plant_calculated_parameters, disturbance_table, assemble]
+    if (controller if controller is not None else (res.cosim.controller.fmu or "fmu")) == "python":
+        ks += [controller_outputs, controller_derivative]
+    if (plant if plant is not None else (res.cosim.plant.fmu or "fmu")) == "python":
+        ks += [plant_segment, plant_solve, plant_outputs]
+    return uncached(*ks)
+
+
 def check_archive(p: Path, src: str) -> None:
     """Check an FMU archive before anything runs: a zip whose entries stay inside the extraction
     folder (no absolute path, no ``..``, no link), at most :data:`MAX_ENTRIES` entries and
@@ -598,6 +617,53 @@ def check_archive(p: Path, src: str) -> None:
         os.fspath(p)
 
 
+def binary_entry(md) -> str:
+    """The archive entry of the FMU's binary for this platform."""
+    import fmpy
+
+    fmi = int(str(md.fmiVersion).split(".")[0])
+    plat = fmpy.platform if fmi == 2 else fmpy.platform_tuple
+    return f"binaries/{plat}/{md.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}"
+
+
+#: a GUID as FMI tools write it (ours: cgen's INSTANTIATION_TOKEN, compiled into the binary as a string)
+GUID_BYTES = re.compile(rb"\{[0-9A-Fa-f]{8}-[0-9A-Fa-f]{4}-[0-9A-Fa-f]{4}-[0-9A-Fa-f]{4}-[0-9A-Fa-f]{12}\}")
+
+
+def check_token(p: Path, src: str, md) -> None:
+    """The binary was built for the GUID (FMI 3: instantiation token) of its modelDescription.xml.
+
+    Read without running anything: the binary's strings are searched for the description's token.
+    An FMU's ``fmi2Instantiate`` compares the token it is given with the one it was compiled with
+    (ours do: fmu/fmi2.c, fmu/fmi3.c) and refuses another; an archive that mixes two builds would
+    only fail there, after the run folder is made.  Refused here when the description's token is
+    not in the binary but a GUID-shaped string is: any, for an FMU nfexp generated (its binary
+    always holds its token); exactly one, for another tool's (a binary holding several may use them
+    for something else).  A binary holding no GUID-shaped string is left to the FMU's own check."""
+    import zipfile
+
+    token = str(md.guid or "").encode()
+    entry = binary_entry(md)
+    found: set[bytes] = set()
+    with zipfile.ZipFile(p) as zf, zf.open(entry) as f:
+        tail = b""
+        while True:
+            chunk = f.read(1 << 22)
+            if not chunk:
+                break
+            buf = tail + chunk
+            if token and token in buf:
+                return
+            found.update(GUID_BYTES.findall(buf))
+            tail = buf[-64:]
+    ours = str(getattr(md, "generationTool", "") or "").startswith("nfexp")
+    if found and (ours or len(found) == 1):
+        built = ", ".join(sorted(g.decode() for g in found)[:3])
+        what = "GUID" if int(str(md.fmiVersion).split(".")[0]) == 2 else "instantiation token"
+        raise CosimError(f"{src}: the binary {entry} was built for the {what} {built} but modelDescription.xml "
+                         f"says {md.guid} (the archive mixes two builds: export the FMU again)")
+
+
 def check_binary(p: Path, src: str, md) -> None:
     """The FMU has a binary for this platform (binaries/<platform>/<modelIdentifier>.so), and it is
     a shared library of this system (not a garbage file)."""
@@ -605,10 +671,7 @@ def check_binary(p: Path, src: str, md) -> None:
 
     import fmpy
 
-    fmi = int(str(md.fmiVersion).split(".")[0])
-    plat = fmpy.platform if fmi == 2 else fmpy.platform_tuple
-    ident = md.coSimulation.modelIdentifier
-    entry = f"binaries/{plat}/{ident}{fmpy.sharedLibraryExtension}"
+    entry = binary_entry(md)
     with zipfile.ZipFile(p) as zf:
         names = zf.namelist()
         if entry not in names:
@@ -669,6 +732,7 @@ def check_sides(res, controller=None, plant=None) -> bool:
         if md.coSimulation is None:
             raise CosimError(f"{src}: the FMU has no co-simulation interface")
         check_binary(p, src, md)
+        check_token(p, src, md)
         names = {v.name for v in md.modelVariables}
         mapping = dict(m.variables)
         if which == "controller" and int(res.simulation.delay) == 0:
