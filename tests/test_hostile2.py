@@ -476,7 +476,7 @@ def _start_long_run(out: Path):
 
     e = dict(os.environ, PYTHONPATH=str(ROOT))
     p = subprocess.Popen([sys.executable, "-m", "nfexp.cli", "run", HEADLINE, "--out", out, "-q", *LONG], cwd=ROOT,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=e)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=e, start_new_session=True)
     deadline = time.time() + 120
     while time.time() < deadline:
         found = list(out.glob("*/*/timeseries.parquet.parts/part-*.parquet"))
@@ -518,8 +518,10 @@ def test_after_sigkill_the_written_rows_are_readable_and_the_stale_run_is_said(t
     later command did not say the run was dead."""
     import pandas as pd
 
+    import signal
+
     p, folder = _start_long_run(tmp_path / "out")
-    p.kill()
+    os.killpg(p.pid, signal.SIGKILL)          # the run and its watchdog (as a power cut would)
     p.communicate(timeout=60)
     ts = pd.read_parquet(folder / "timeseries.parquet.parts")
     _consecutive(ts)
@@ -528,6 +530,55 @@ def test_after_sigkill_the_written_rows_are_readable_and_the_stale_run_is_said(t
     (line,) = q.stderr.splitlines()
     assert line.startswith("warning: ") and f"pid {p.pid}" in line and "killed" in line
     assert (tmp_path / "fig" / "fig5_control.png").stat().st_size > 0
+
+
+def _record_once_settled(folder: Path, timeout: float = 60.0) -> dict:
+    import time
+
+    deadline = time.time() + timeout
+    while True:
+        rec = json.loads((folder / "run.json").read_text())
+        if rec["status"] != "running" or time.time() > deadline:
+            return rec
+        time.sleep(0.1)
+
+
+def test_a_run_whose_process_is_killed_says_so_in_its_record(tmp_path):
+    """Was: a SIGKILL of the run's process alone (the out-of-memory killer) left run.json 'running'."""
+    import pandas as pd
+
+    p, folder = _start_long_run(tmp_path / "out")
+    p.kill()
+    p.communicate(timeout=60)
+    rec = _record_once_settled(folder)
+    assert rec["status"] == "failed", rec
+    assert f"pid {p.pid}" in rec["message"] and "died without writing its status" in rec["message"]
+    assert "parts are kept" in rec["message"]
+    _consecutive(pd.read_parquet(folder / "timeseries.parquet.parts"))
+    from nfexp.studies.store import environmental
+
+    assert environmental(rec)              # a study's resume runs it again
+
+
+def test_a_run_aborted_under_a_memory_cap_never_stays_running(tmp_path):
+    """Was: under a 700 MB address-space cap a run aborted inside pyarrow (std::bad_alloc, or glibc's
+    "cannot allocate memory for thread-local data") and its run.json said 'running' for ever.  Where
+    the abort falls varies from one try to the next; whatever it is, the record says how it ended."""
+    import resource
+
+    def cap():
+        resource.setrlimit(resource.RLIMIT_AS, (700 * 2 ** 20, 700 * 2 ** 20))
+
+    e = dict(os.environ, PYTHONPATH=str(ROOT))
+    out = tmp_path / "out"
+    p = subprocess.run([sys.executable, "-m", "nfexp.cli", "run", HEADLINE, "--out", out, "-q",
+                        "--set", "simulation.t_end=0.5"], cwd=ROOT, capture_output=True, text=True, env=e,
+                       preexec_fn=cap, timeout=300)
+    recs = [_record_once_settled(f.parent) for f in out.glob("*/2*/run.json")]
+    assert len(recs) <= 1
+    for rec in recs:
+        assert rec["status"] in ("ok", "failed"), (p.returncode, rec)
+        assert (rec["status"] == "ok") == (p.returncode == 0), (p.returncode, rec["message"], p.stderr[-1000:])
 
 
 def test_a_second_ctrl_c_during_the_final_write_deletes_nothing(tmp_path, monkeypatch):
@@ -590,6 +641,50 @@ def test_a_failed_final_write_keeps_the_complete_parts(tmp_path, monkeypatch):
     ts = pd.read_parquet(r.folder / "timeseries.parquet")
     assert (r.folder / "timeseries.parquet").is_dir()
     _consecutive(ts, 1e-3)
+
+
+def test_a_failed_runs_parts_come_back_with_dask_files_return(tmp_path, monkeypatch):
+    """Was: with ``--dask-files return`` only a run folder's plain files were sent back: a failed
+    run's timeseries.parquet.parts (the rows it kept) was lost with the worker's temporary folder."""
+    import pandas as pd
+
+    from nfexp.build import prepare
+    from nfexp.runs import files
+    from nfexp.studies.plan import loop_mode, run_id
+    from nfexp.studies.store import StudyFolder, write_returned
+    from nfexp.studies.worker import execute
+
+    real = files.finish
+
+    def finish(tmp, final):
+        if Path(final).name == "timeseries.parquet":
+            raise OSError(28, "No space left on device")
+        return real(tmp, final)
+
+    monkeypatch.setattr(files, "JOIN_BYTES", 2 ** 40)
+    monkeypatch.setattr(files, "finish", finish)
+    exp, _ = prepare(HEADLINE, sets=["simulation.t_end=20"])
+    rid = run_id(exp)
+    res = execute({"index": 0, "run_id": rid, "config": exp.model_dump_json(), "mode": loop_mode(exp),
+                   "runs_dir": str(tmp_path / "unused"), "return_files": True})
+    assert res["status"] == "failed" and "No space left" in res["message"], res["message"]
+    assert any(k.startswith("timeseries.parquet/") or k.startswith("timeseries.parquet.parts/") for k in res["files"])
+    store = StudyFolder(tmp_path / "s", "sweep")
+    folder = write_returned(store, exp.name, rid, res["files"])
+    rec = json.loads((folder / "run.json").read_text())
+    assert rec["status"] == "failed"
+    kept = folder / "timeseries.parquet"
+    _consecutive(pd.read_parquet(kept if kept.exists() else folder / "timeseries.parquet.parts"), 1e-3)
+
+
+def test_returned_files_never_leave_their_run_folder(tmp_path):
+    from nfexp.studies.store import StudyFolder, write_returned
+
+    store = StudyFolder(tmp_path / "s", "sweep")
+    folder = write_returned(store, "x", "abc", {"run.json": b"{}", "../evil": b"x", "a/../../evil": b"x",
+                                                "a/b/c": b"x", "/abs": b"x", "p/part-0.parquet": b"y"})
+    assert sorted(str(p.relative_to(folder)) for p in folder.rglob("*")) == ["p", "p/part-0.parquet", "run.json"]
+    assert not list(tmp_path.rglob("evil"))
 
 
 def test_row_groups_are_bounded_by_bytes_whatever_the_width(tmp_path):

@@ -36,6 +36,7 @@ from ..layout import LIMITS
 from ..sim.engine import Simulation
 from ..version import __version__
 from .files import ParquetStream, jsonable, write_json, write_text
+from . import watchdog
 from .stop import protected
 from .metrics import MetricsAccumulator
 from .provenance import git_commit, package_versions
@@ -182,6 +183,7 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
     except BaseException:
         _remove_new(folder, made)
         raise
+    dog = watchdog.start(folder / "run.json")    # a process death that skips the code below is recorded too
     sim = ts = rb = None
     metrics: dict = {}
     try:
@@ -233,6 +235,7 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
             record["wall_s"] = time.perf_counter() - t_wall
             record["finished_utc"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
             _write_record_even_if_full(folder, record)
+            dog.release()
         if interrupted:
             raise
         return Run(folder, "failed", record["message"], {}, record)
@@ -247,7 +250,10 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
     record["wall_s"] = time.perf_counter() - t_wall
     record["finished_utc"] = datetime.now(timezone.utc).isoformat(timespec="seconds")
     with protected():
-        write_json(folder / "run.json", record)
+        try:
+            write_json(folder / "run.json", record)
+        finally:
+            dog.release()
     return Run(folder, record["status"], record["message"], metrics, record)
 
 

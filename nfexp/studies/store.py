@@ -116,7 +116,8 @@ class Attempt:
 #: what a failed run's message says when it failed for its surroundings, not for its input (a resume
 #: retries these: a full disk, memory, a killed worker)
 ENVIRONMENTAL = ("No space left on device", "[Errno 28]", "Disk quota exceeded", "[Errno 122]", "MemoryError",
-                 "Cannot allocate memory", "[Errno 12]", "KilledWorker", "worker died", "BrokenProcessPool")
+                 "Cannot allocate memory", "[Errno 12]", "KilledWorker", "worker died", "BrokenProcessPool",
+                 "process died without writing its status")
 
 
 def environmental(record: dict | None) -> bool:
@@ -298,7 +299,10 @@ def write_returned(store: StudyFolder, name: str, run_id: str, files: dict) -> P
         except FileExistsError:
             continue
     for fname, data in sorted(files.items(), key=lambda kv: kv[0] == "run.json"):
-        if "/" in fname or fname in (".", ".."):
-            continue
-        write_bytes(folder / fname, data)
+        parts = fname.split("/")
+        if len(parts) > 2 or any(q in ("", ".", "..") or "\\" in q for q in parts):
+            continue                 # a file and a file in a sub-folder (a run's kept parts), nothing else
+        if len(parts) == 2:
+            (folder / parts[0]).mkdir(exist_ok=True)
+        write_bytes(folder.joinpath(*parts), data)
     return folder

@@ -197,12 +197,29 @@ def execute(task: dict, stop=None) -> dict:
                "wall_s": run.record.get("wall_s"), "kernel_wall_s": run.metrics.get("wall_s"),
                "folder": str(run.folder), "name": exp.name}
         if ret:
-            out["files"] = {p.name: p.read_bytes() for p in sorted(run.folder.iterdir()) if p.is_file()}
+            out["files"] = returned_files(run.folder)
             out["folder"] = None
         return out
     finally:
         if ret:
             shutil.rmtree(runs_dir, ignore_errors=True)
+
+
+def returned_files(folder: Path) -> dict[str, bytes]:
+    """A run folder's files to send back (``--dask-files return``): every regular file, and the
+    files of its sub-folders as ``sub/name`` (the ``timeseries.parquet.parts`` of a failed or
+    interrupted run: the rows it kept)."""
+    out = {}
+    for p in sorted(folder.iterdir()):
+        if p.is_symlink():
+            continue
+        if p.is_file():
+            out[p.name] = p.read_bytes()
+        elif p.is_dir():
+            for q in sorted(p.iterdir()):
+                if q.is_file() and not q.is_symlink():
+                    out[f"{p.name}/{q.name}"] = q.read_bytes()
+    return out
 
 
 def next_attempt(parent: Path, run_id: str) -> int:
