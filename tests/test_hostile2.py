@@ -698,7 +698,7 @@ def test_row_groups_are_bounded_by_bytes_whatever_the_width(tmp_path):
     # (the same ratio as 99 001 columns against 16 MB, at a cost a test can pay: the writer's time
     # grows with groups x columns)
     cols = [f"c{i}" for i in range(1000)]
-    s = ParquetStream(tmp_path / "w.parquet", cols, group_bytes=2 ** 15)
+    s = ParquetStream(tmp_path / "w.parquet", cols, group_bytes=2 ** 15, min_rows=1)
     x = np.arange(60 * len(cols), dtype=float).reshape(60, len(cols))
     s.write(x[:30])
     s.write(x[30:])
@@ -708,6 +708,57 @@ def test_row_groups_are_bounded_by_bytes_whatever_the_width(tmp_path):
               [pq.ParquetFile(q).metadata.num_rows for q in sorted(out.glob("part-*.parquet"))])
     assert max(groups) * len(cols) * 8 <= 2 ** 15 and sum(groups) == 60 and len(groups) >= 15
     np.testing.assert_array_equal(pq.read_table(out).to_pandas().to_numpy(), x)
+
+
+def _groups(out: Path) -> list[int]:
+    import pyarrow.parquet as pq
+
+    if out.is_file():
+        f = pq.ParquetFile(out)
+        return [f.metadata.row_group(i).num_rows for i in range(f.num_row_groups)]
+    return [pq.ParquetFile(q).metadata.num_rows for q in sorted(out.glob("part-*.parquet"))]
+
+
+@pytest.mark.parametrize("max_bytes, want", [(2 ** 20, 16), (2 ** 16, 8)])
+def test_a_wide_tables_row_groups_have_a_minimum_of_rows_within_the_memory_cap(tmp_path, max_bytes, want):
+    """Was: bounded by bytes alone, a 99 001-column rule base had 21-row parts, each paying a footer
+    of its width (16 MB): a 0.3 s run took 175 s.  Now at least ``min_rows`` rows a group, unless
+    that would exceed ``max_bytes`` (the same ratios on 1000 columns, scaled down)."""
+    import numpy as np
+    import pyarrow.parquet as pq
+
+    from nfexp.runs.files import ParquetStream
+
+    cols = [f"c{i}" for i in range(1000)]
+    s = ParquetStream(tmp_path / "w.parquet", cols, group_bytes=2 ** 15, min_rows=16, max_bytes=max_bytes)
+    x = np.arange(60 * len(cols), dtype=float).reshape(60, len(cols))
+    for i in range(0, 60, 5):
+        s.write(x[i:i + 5])
+    out = s.close()
+    g = _groups(out)
+    assert g[:-1] == [want] * (len(g) - 1) and sum(g) == 60 and g[-1] <= want
+    assert max(g) * len(cols) * 8 <= max_bytes
+    np.testing.assert_array_equal(pq.read_table(out).to_pandas().to_numpy(), x)
+
+
+@pytest.mark.parametrize("wide", [False, True])
+def test_the_time_flush_of_a_wide_table_waits_for_its_minimum_of_rows(tmp_path, monkeypatch, wide):
+    """A narrow table is flushed by time whatever its rows (the rows of the last seconds on disk);
+    a wide one only once it holds its minimum (else a slow wide run writes nothing but footers)."""
+    import numpy as np
+
+    from nfexp.runs import files
+
+    monkeypatch.setattr(files, "FLUSH_SECONDS", 0.0)                   # every write is "late"
+    monkeypatch.setattr(files, "WIDE_COLUMNS", 100 if wide else 10 ** 9)
+    cols = [f"c{i}" for i in range(200)]
+    s = files.ParquetStream(tmp_path / "w.parquet", cols, group_bytes=2 ** 30, min_rows=10)
+    x = np.arange(40 * len(cols), dtype=float).reshape(40, len(cols))
+    for i in range(0, 40, 2):
+        s.write(x[i:i + 2])
+    out = s.close()
+    assert s.n_parts == (4 if wide else 20)           # the parts as written (the close may join them)
+    assert sum(_groups(out)) == 40
 
 
 def test_a_disk_full_at_the_start_leaves_nothing(tmp_path, monkeypatch):

@@ -166,6 +166,19 @@ def _unlink(p: Path) -> None:
 #: a row group is also written when its oldest buffered row is this old (wall time): after a
 #: SIGKILL the rows up to the last few seconds are on disk, whatever the run's speed
 FLUSH_SECONDS = 5.0
+#: a row group has at least this many rows whatever the table's width (memory permitting:
+#: :data:`MAX_GROUP_BYTES`).  Each part is a Parquet file whose footer holds about 160 bytes a
+#: column whatever its rows (16 MB for a 99 001-column rule base, measured), and writing and reading
+#: it costs about 55 us a column: with groups bounded by bytes alone a 99 001-column table had
+#: 21-row parts (16 MB of data, 16 MB of footer, ~5 s each) and a 0.3 s run took 175 s instead
+#: of 18 s.  At 128 rows the footer is under a sixth of the data.
+MIN_GROUP_ROWS = 128
+#: ... but a row group never holds more than this (a table wider than 131 072 columns gets fewer rows)
+MAX_GROUP_BYTES = 128 * 2 ** 20
+#: a table at least this wide is flushed by time (FLUSH_SECONDS) only once it holds MIN_GROUP_ROWS
+#: rows (a part of it costs seconds: flushed every few seconds, a slow wide run would write
+#: nothing but footers); a narrower one is flushed by time whatever its rows
+WIDE_COLUMNS = 10_000
 
 PARTS = ".parts"
 
@@ -177,10 +190,13 @@ JOIN_BYTES = 16 * 2 ** 20
 class ParquetStream:
     """Rows of float64 columns streamed to ``path`` in row groups, each committed as it is written.
 
-    Memory is bounded by ``group_bytes`` whatever the table's width (a row group is written when
-    that much is buffered: 16 MB is 38 000 rows of the 54-column signal table, 7 700 of the
-    271-column rule base, 21 rows of a 99 001-column one), or when its oldest row is
-    :data:`FLUSH_SECONDS` old.  Each row group is written by one background thread while the
+    A row group is written when ``group_bytes`` are buffered (16 MB is 38 000 rows of the
+    54-column signal table, 7 700 of the 271-column rule base) but never with fewer than
+    ``min_rows`` rows (:data:`MIN_GROUP_ROWS`: 128 rows, 101 MB, of a 99 001-column rule base,
+    whose 16 MB would be 21 rows, each part costing a footer of its width), nor more than
+    :data:`MAX_GROUP_BYTES`; or when its oldest row is :data:`FLUSH_SECONDS` old (for a table of
+    :data:`WIDE_COLUMNS` columns or more, once it holds ``min_rows`` rows).  Memory is bounded by a
+    few groups whatever the width.  Each row group is written by one background thread while the
     caller goes on (the compiled loops release the GIL, so the two overlap) as a complete Parquet
     file ``<path>.parts/part-NNNNN.parquet`` (temporary name, fsync, rename): whatever happens to
     the process, the rows of every finished part are readable (``pandas.read_parquet`` of the
@@ -196,7 +212,8 @@ class ParquetStream:
     read as the file would be; only rows never completely written are lost.
     """
 
-    def __init__(self, path: Path, columns: list[str], group_bytes: int = 16 * 2 ** 20):
+    def __init__(self, path: Path, columns: list[str], group_bytes: int = 16 * 2 ** 20,
+                 min_rows: int = MIN_GROUP_ROWS, max_bytes: int = MAX_GROUP_BYTES):
         import pyarrow as pa
 
         self.path = Path(path)
@@ -204,7 +221,9 @@ class ParquetStream:
         self.parts = self.path.with_name(self.path.name + PARTS)
         self.columns = list(columns)
         self.schema = pa.schema([(c, pa.float64()) for c in self.columns])
-        self.group_rows = max(1, int(group_bytes) // (8 * max(1, len(self.columns))))
+        row_bytes = 8 * max(1, len(self.columns))
+        self.group_rows = max(1, min(max(int(group_bytes) // row_bytes, int(min_rows)), int(max_bytes) // row_bytes))
+        self.time_rows = min(self.group_rows, int(min_rows)) if len(self.columns) >= WIDE_COLUMNS else 1
         self._buf: list[np.ndarray] = []
         self._n_buf = 0
         self._t_buf = 0.0              # wall time of the oldest buffered row
@@ -231,7 +250,7 @@ class ParquetStream:
             i += take
             if self._n_buf >= self.group_rows:
                 self.flush()
-        if self._buf and time.monotonic() - self._t_buf >= FLUSH_SECONDS:
+        if self._n_buf >= self.time_rows and time.monotonic() - self._t_buf >= FLUSH_SECONDS:
             self.flush()
 
     def _wait(self) -> None:
