@@ -72,12 +72,18 @@ rec["message"] = (f"{died} (pid {pid}): killed (SIGKILL, the out-of-memory kille
                   f"code (e.g. out of memory under a memory cap); {kept}")
 rec["finished_utc"] = time.strftime("%Y-%m-%dT%H:%M:%S+00:00", time.gmtime())
 tmp = path + ".watchdog"
-with open(tmp, "w") as f:
-    json.dump(rec, f, indent=2)
-    f.write("\n")
-    f.flush()
-    os.fsync(f.fileno())
-os.replace(tmp, path)
+try:
+    with open(tmp, "w") as f:
+        json.dump(rec, f, indent=2)
+        f.write("\n")
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+except OSError:                      # a full disk, a folder removed: the record stays as it was
+    try:
+        os.unlink(tmp)
+    except OSError:
+        pass
 '''
 
 
