@@ -122,7 +122,8 @@ def run(file: str = typer.Argument(..., metavar="FILE", help="experiment YAML fi
     from .runs import frontdoor
 
     # every problem is reported before anything is written
-    exp, _ = frontdoor.prepare(file, (set_ or []) + (["output.rerun=true"] if rerun else []))
+    # (a dry run compiles no loop: no notice of a compile that does not come)
+    exp, _ = frontdoor.prepare(file, (set_ or []) + (["output.rerun=true"] if rerun else []), notice=not dry_run)
     for w in force_loop_warnings(exp):
         frontdoor.warn(w)
     base = frontdoor.results_base(exp, out, file, create=not dry_run)

@@ -30,6 +30,16 @@ def _load(file: str, sets, notice: bool = True):
     return exp
 
 
+def _packing_cold() -> list:
+    """The kernels an export calls (the packing of the parameters) that are not compiled yet."""
+    from ..jit import uncached
+    from ..models.controller import controller_calculated_parameters
+    from ..models.plant import plant_calculated_parameters
+    from ..models.reference import path_ref
+
+    return uncached(path_ref, controller_calculated_parameters, plant_calculated_parameters)
+
+
 def _refuse_real_contact(exp, what: str) -> None:
     """The C plant (fmu/plant.c) has the rigid, frictionless contact only: a compliant contact or friction
     is refused (exit 2, located) until its C mirror exists."""
@@ -88,7 +98,9 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
         for p in problems:
             typer.echo(f"error: {p}", err=True)
         raise typer.Exit(2)
-    exp = _load(file, set_)
+    exp = _load(file, set_, notice=False)     # an export compiles no loop: only the packing's kernels
+    if not dry_run and _packing_cold():
+        typer.echo("compiling the model kernels once (a few seconds); later exports start at once", err=True)
     if model != "controller":
         _refuse_real_contact(exp, "the plant FMU")
     elif exp.simulation.initial.gap > 0:
