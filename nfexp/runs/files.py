@@ -171,8 +171,9 @@ FLUSH_SECONDS = 5.0
 #: column whatever its rows (16 MB for a 99 001-column rule base, measured), and writing and reading
 #: it costs about 55 us a column: with groups bounded by bytes alone a 99 001-column table had
 #: 21-row parts (16 MB of data, 16 MB of footer, ~5 s each) and a 0.3 s run took 175 s instead
-#: of 18 s.  At 128 rows the footer is under a sixth of the data.
-MIN_GROUP_ROWS = 128
+#: of 18 s (benchmarks/bench_wide.py: the writer alone, 300 rows, 160 s at 21 rows a group, 85 s
+#: at 128, 50 s at 169 on a loaded machine).  256, within MAX_GROUP_BYTES: 169 rows of that table.
+MIN_GROUP_ROWS = 256
 #: ... but a row group never holds more than this (a table wider than 131 072 columns gets fewer rows)
 MAX_GROUP_BYTES = 128 * 2 ** 20
 #: a table at least this wide is flushed by time (FLUSH_SECONDS) only once it holds MIN_GROUP_ROWS
@@ -192,9 +193,9 @@ class ParquetStream:
 
     A row group is written when ``group_bytes`` are buffered (16 MB is 38 000 rows of the
     54-column signal table, 7 700 of the 271-column rule base) but never with fewer than
-    ``min_rows`` rows (:data:`MIN_GROUP_ROWS`: 128 rows, 101 MB, of a 99 001-column rule base,
-    whose 16 MB would be 21 rows, each part costing a footer of its width), nor more than
-    :data:`MAX_GROUP_BYTES`; or when its oldest row is :data:`FLUSH_SECONDS` old (for a table of
+    ``min_rows`` rows (:data:`MIN_GROUP_ROWS`; a 99 001-column rule base, whose 16 MB would be
+    21 rows, each part costing a footer of its width, gets 169), nor more than
+    :data:`MAX_GROUP_BYTES` (128 MiB); or when its oldest row is :data:`FLUSH_SECONDS` old (for a table of
     :data:`WIDE_COLUMNS` columns or more, once it holds ``min_rows`` rows).  Memory is bounded by a
     few groups whatever the width.  Each row group is written by one background thread while the
     caller goes on (the compiled loops release the GIL, so the two overlap) as a complete Parquet
