@@ -9,8 +9,9 @@ Not a test (minutes on a loaded machine; numbers in docs/runs.md).  Two measurem
   rows a group (``--min-rows``; 1 is the bound by bytes alone: 21 rows a group); wall time, parts,
   rows a group, and the writer's peak memory above the table held in memory (the process's peak
   RSS, in a fresh subprocess each, minus the same process's RSS before the writer starts);
-* with ``--run``: ``nfexp run`` end to end of an experiment with 88 subsystems of 15 x 15 rules
-  (19 800 rules: 99 001 rule-base columns), ``output.rulebase_every: 1``, ``t_end`` 0.3 s.
+* with ``--run``: ``nfexp run`` end to end of the headline with 88 subsystems of 15 x 15 rules
+  (19 800 rules: 99 001 rule-base columns), ``output.rulebase_every: 1``, ``t_end`` 0.3 s, for
+  each ``--min-rows`` too.
 """
 from __future__ import annotations
 
@@ -66,14 +67,17 @@ def main() -> None:
                 f"[{{signal: {('theta', 'dtheta', 'theta')[k % 3]}, n: 15}}, "
                 f"{{signal: {('dv', 'v', 'dtheta')[k % 3]}, n: 15}}]}}" for k in range(88)) + "]"]
             env = dict(os.environ, PYTHONPATH=str(ROOT))
-            t0 = time.perf_counter()
-            p = subprocess.run([sys.executable, "-m", "nfexp.cli", "run", str(ROOT / "experiments" / "headline.yaml"),
-                                "--out", d, "-q", *sum((["--set", s] for s in sets), []),
-                                "--set", f"controller.compensator.subsystems={sub[0]}"],
-                               capture_output=True, text=True, env=env)
-            wall = time.perf_counter() - t0
-            print(f"nfexp run, 19 800 rules, rule base every step, 0.3 s: exit {p.returncode}, {wall:.1f} s wall"
-                  + (f" ({p.stderr.strip()[-300:]})" if p.returncode else ""))
+            args = ["run", str(ROOT / "experiments" / "headline.yaml"), "--out", d, "-q",
+                    *sum((["--set", s] for s in sets), []), "--set", f"controller.compensator.subsystems={sub[0]}"]
+            for m in [int(v) for v in a.min_rows.split(",")]:
+                # the run as `nfexp run` does it, with MIN_GROUP_ROWS set first (1: the bound by bytes alone)
+                code = (f"import sys; import nfexp.runs.files as f; f.MIN_GROUP_ROWS = {m}; from nfexp.cli import main; "
+                        f"sys.argv = ['nfexp'] + {args!r}; main()")
+                t0 = time.perf_counter()
+                p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+                wall = time.perf_counter() - t0
+                print(f"nfexp run, 19 800 rules, rule base every step, 0.3 s, min_rows {m}: exit {p.returncode}, "
+                      f"{wall:.1f} s wall" + (f" ({p.stderr.strip()[-300:]})" if p.returncode else ""))
 
 
 if __name__ == "__main__":

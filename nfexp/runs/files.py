@@ -214,7 +214,7 @@ class ParquetStream:
     """
 
     def __init__(self, path: Path, columns: list[str], group_bytes: int = 16 * 2 ** 20,
-                 min_rows: int = MIN_GROUP_ROWS, max_bytes: int = MAX_GROUP_BYTES):
+                 min_rows: int | None = None, max_bytes: int | None = None):
         import pyarrow as pa
 
         self.path = Path(path)
@@ -222,6 +222,8 @@ class ParquetStream:
         self.parts = self.path.with_name(self.path.name + PARTS)
         self.columns = list(columns)
         self.schema = pa.schema([(c, pa.float64()) for c in self.columns])
+        min_rows = MIN_GROUP_ROWS if min_rows is None else min_rows
+        max_bytes = MAX_GROUP_BYTES if max_bytes is None else max_bytes
         row_bytes = 8 * max(1, len(self.columns))
         self.group_rows = max(1, min(max(int(group_bytes) // row_bytes, int(min_rows)), int(max_bytes) // row_bytes))
         self.time_rows = min(self.group_rows, int(min_rows)) if len(self.columns) >= WIDE_COLUMNS else 1
