@@ -15,9 +15,26 @@ import sys
 from pathlib import Path
 from typing import List, Optional
 
-import typer
 
-from .text import escape
+def _interrupted_while_loading(signum, frame):   # noqa: ARG001 - a signal handler's signature
+    os.write(2, b"interrupted\n")
+    os._exit(130)
+
+
+# a Ctrl-C while the command line loads (typer, click: most of the start-up) ends as a Ctrl-C before
+# a run starts (main: "interrupted", exit 130, nothing written), not with an import's traceback; the
+# handler is the default again once this module is loaded (a library importing it keeps its Ctrl-C)
+_SIGINT_BEFORE = signal.getsignal(signal.SIGINT)
+_QUIET_LOAD = _SIGINT_BEFORE is signal.default_int_handler
+if _QUIET_LOAD:
+    try:
+        signal.signal(signal.SIGINT, _interrupted_while_loading)
+    except ValueError:            # not the main thread: leave it
+        _QUIET_LOAD = False
+
+import typer  # noqa: E402
+
+from .text import escape  # noqa: E402
 
 # Nothing heavy is imported here or by the commands' registration (numba, pandas, pyarrow, scipy,
 # matplotlib, dask, optuna, fmpy, rerun, even pydantic): each command imports what it needs when it
@@ -190,6 +207,9 @@ _register_fmu(app)
 from .studies.cli import register as _register_studies  # noqa: E402  (sweep, tune, disturb)
 
 _register_studies(app)
+
+if _QUIET_LOAD and signal.getsignal(signal.SIGINT) is _interrupted_while_loading:
+    signal.signal(signal.SIGINT, _SIGINT_BEFORE)
 
 def main() -> None:
     """The ``nfexp`` program: records the command line, then runs the app."""

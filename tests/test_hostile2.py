@@ -1030,3 +1030,32 @@ def test_an_interrupted_cosimulation_removes_the_unzipped_fmu(tmp_path, plant_fm
     assert r.status == "interrupted", r.message
     assert seen, "the FMU was not unzipped into the temporary folder"
     assert os.listdir(tmpdir) == []
+
+
+# ============================================================================ the held-out pass, again
+
+_SIGINT_ON_IMPORT = """
+import os, signal, sys
+class Hook:
+    def find_spec(self, name, path=None, target=None):
+        if name == "typer":
+            sys.meta_path.remove(self)
+            os.kill(os.getpid(), signal.SIGINT)        # Ctrl-C while the command line loads
+        return None
+sys.meta_path.insert(0, Hook())
+from nfexp.cli import main
+sys.argv = ["nfexp", "--help"]
+main()
+"""
+
+
+def test_a_ctrl_c_while_the_command_line_loads_is_one_line():
+    """Was: a Ctrl-C in the first second of any command (typer loading) printed an import's traceback
+    and the process died of SIGINT."""
+    e = dict(os.environ, PYTHONPATH=str(ROOT))
+    p = subprocess.run([sys.executable, "-c", _SIGINT_ON_IMPORT], capture_output=True, text=True, env=e, timeout=60)
+    assert p.returncode == 130 and p.stderr == "interrupted\n", (p.returncode, p.stderr[-2000:])
+    q = subprocess.run([sys.executable, "-c", "import signal, nfexp.cli; "
+                        "assert signal.getsignal(signal.SIGINT) is signal.default_int_handler"],
+                       capture_output=True, text=True, env=e, timeout=60)
+    assert q.returncode == 0, q.stderr                 # a library importing the CLI keeps its Ctrl-C
