@@ -1059,3 +1059,14 @@ def test_a_ctrl_c_while_the_command_line_loads_is_one_line():
                         "assert signal.getsignal(signal.SIGINT) is signal.default_int_handler"],
                        capture_output=True, text=True, env=e, timeout=60)
     assert q.returncode == 0, q.stderr                 # a library importing the CLI keeps its Ctrl-C
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["--scenarios", ""], "--scenarios : give a battery file or scenario names"),
+    (["--controllers", " , "], "--controllers  , : give a battery file or controller names"),
+    (["--controllers", "pd,nf-force,pd"], "controller pd given more than once"),
+])
+def test_a_battery_selection_that_is_empty_or_duplicated_is_refused(args, fragment):
+    """Was: ``--scenarios ''`` read the current folder as the battery file ("error: .: is a folder");
+    ``--controllers pd,pd`` silently ran one controller."""
+    one_error(cli("disturb", HEADLINE, *args, "--dry-run"), fragment)

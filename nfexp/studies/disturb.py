@@ -79,14 +79,20 @@ def _read_battery(path: Path, shown: str) -> tuple[Battery, dict]:
 
 def _select(known: dict, names: str, what: str, source: str) -> dict:
     want = [n.strip() for n in names.split(",") if n.strip()]
+    if not want:
+        raise ConfigError([Note(source, f"give a battery file or {what} names (known: {', '.join(known)})", names)])
     bad = [n for n in want if n not in known]
-    if bad or not want:
-        raise ConfigError([Note(source, f"no such {what} (known: {', '.join(known)})", ", ".join(bad) or names)])
-    return {n: known[n] for n in dict.fromkeys(want)}
+    if bad:
+        raise ConfigError([Note(source, f"no such {what} (known: {', '.join(known)})", ", ".join(bad))])
+    twice = [n for n in dict.fromkeys(want) if want.count(n) > 1]
+    if twice:
+        raise ConfigError([Note(source, f"{what} {', '.join(twice)} given more than once", names)])
+    return {n: known[n] for n in want}
 
 
 def _is_file(arg: str) -> bool:
-    return Path(arg).exists() or arg.endswith((".yaml", ".yml"))
+    """A battery file, not names (an empty argument is neither: it is not the current folder)."""
+    return bool(arg.strip()) and (Path(arg).exists() or arg.endswith((".yaml", ".yml")))
 
 
 def load_study(base_file: Path, scenarios: str | None = None, controllers: str | None = None,
