@@ -171,8 +171,8 @@ FLUSH_SECONDS = 5.0
 #: column whatever its rows (16 MB for a 99 001-column rule base, measured), and writing and reading
 #: it costs about 55 us a column: with groups bounded by bytes alone a 99 001-column table had
 #: 21-row parts (16 MB of data, 16 MB of footer, ~5 s each) and a 0.3 s run took 175 s instead
-#: of 18 s (benchmarks/bench_wide.py: the writer alone, 300 rows, 160 s at 21 rows a group, 85 s
-#: at 128, 50 s at 169 on a loaded machine).  256, within MAX_GROUP_BYTES: 169 rows of that table.
+#: of 18 s (benchmarks/bench_wide.py: the writer alone, 300 rows, 160 s / 389 s at 21 rows a
+#: group, 85 s at 128, 50 s / 44 s at 169, two sessions on a loaded machine).  256, within MAX_GROUP_BYTES: 169 rows of that table.
 MIN_GROUP_ROWS = 256
 #: ... but a row group never holds more than this (a table wider than 131 072 columns gets fewer rows)
 MAX_GROUP_BYTES = 128 * 2 ** 20
