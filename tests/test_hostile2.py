@@ -1001,6 +1001,11 @@ def test_retry_failed_reruns_only_the_failed_runs(tmp_path, a_sweep):
     one_error(cli("sweep", "--resume", s, "--retry-failed", "--force"), "--retry-failed with --force")
 
 
+@pytest.mark.parametrize("verb", ["sweep", "disturb"])
+def test_status_with_retry_failed_is_refused_not_ignored(tmp_path, verb):
+    one_error(cli(verb, "--status", tmp_path, "--retry-failed"), "--status DIR", "--retry-failed")
+
+
 def test_an_interrupted_cosimulation_removes_the_unzipped_fmu(tmp_path, plant_fmu, monkeypatch):
     """Was: the unzipped FMU stayed in $TMPDIR after SIGINT/SIGTERM of a co-simulation."""
     import tempfile

@@ -254,8 +254,8 @@ def sweep_cmd(
     from .sweep import default_folder, from_definition, load_quick, run_sweep
 
     if status_dir is not None:
-        if file or param or zip_ or resume:
-            raise _bad(["--status DIR: give no sweep file, -p or --resume with it"])
+        if file or param or zip_ or resume or retry_failed:
+            raise _bad(["--status DIR: give no sweep file, -p, --resume or --retry-failed with it"])
         _status_cmd(status_dir, rank, top, _metrics_option(metrics))
         return
     shown = _metrics_option(metrics)
@@ -372,8 +372,8 @@ def disturb_cmd(
         typer.echo(DEFAULT_BATTERY.read_text(), nl=False)
         return
     if status_dir is not None:
-        if base:
-            raise _bad(["--status DIR: give no base experiment with it"])
+        if base or retry_failed:
+            raise _bad(["--status DIR: give no base experiment or --retry-failed with it"])
         _status_cmd(status_dir, None, 10)
         return
     if base is None:
