@@ -136,3 +136,23 @@ def test_the_compile_line_comes_before_the_wait(tmp_path, monkeypatch):
     from nfexp.config import load_experiment
 
     assert real(resolve(load_experiment(ROOT / "experiments/headline.yaml"))) == []
+
+
+def test_commands_that_run_no_loop_never_announce_its_compile(tmp_path, monkeypatch):
+    """Was: `fmu export`, `run --dry-run` and `cosim` asked whether `nfexp run`'s loop kernel was
+    compiled -- a kernel they never call -- so with it cold every one of them said "compiling the
+    simulation kernels once", each time (and cosim before its one error line)."""
+    from typer.testing import CliRunner
+
+    import nfexp.sim.loops as loops
+    from nfexp.cli import app
+
+    monkeypatch.setattr(loops, "cold_kernels", lambda exp: ["k"])        # the run's loop: never compiled here
+    cosim = str(ROOT / "experiments/headline-cosim.yaml")
+    for args in (["run", str(ROOT / "experiments/headline.yaml"), "--dry-run"],
+                 ["fmu", "export", "plant", cosim, "-o", str(tmp_path / "p.fmu")],
+                 ["cosim", cosim, "--plant", "python", "--controller", "python", "--out", str(tmp_path / "c"),
+                  "--set", "simulation.t_end=0.01", "-q"]):
+        r = CliRunner().invoke(app, args)
+        assert r.exit_code == 0, (args, r.output)
+        assert "compiling the simulation kernels" not in r.stderr, (args, r.stderr)
