@@ -476,7 +476,7 @@ def _start_long_run(out: Path):
 
     e = dict(os.environ, PYTHONPATH=str(ROOT))
     p = subprocess.Popen([sys.executable, "-m", "nfexp.cli", "run", HEADLINE, "--out", out, "-q", *LONG], cwd=ROOT,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=e)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=e, start_new_session=True)
     deadline = time.time() + 120
     while time.time() < deadline:
         found = list(out.glob("*/*/timeseries.parquet.parts/part-*.parquet"))
@@ -518,8 +518,10 @@ def test_after_sigkill_the_written_rows_are_readable_and_the_stale_run_is_said(t
     later command did not say the run was dead."""
     import pandas as pd
 
+    import signal
+
     p, folder = _start_long_run(tmp_path / "out")
-    p.kill()
+    os.killpg(p.pid, signal.SIGKILL)          # the run and its watchdog (as a power cut would)
     p.communicate(timeout=60)
     ts = pd.read_parquet(folder / "timeseries.parquet.parts")
     _consecutive(ts)
@@ -541,6 +543,55 @@ def test_a_run_killed_before_its_first_rule_base_part_plots(tmp_path):
     q = cli("plot", folder, "-o", tmp_path / "fig")
     assert q.returncode == 0, q.stderr[-2000:]
     assert (tmp_path / "fig" / "fig5_control.png").stat().st_size > 0
+
+
+def _record_once_settled(folder: Path, timeout: float = 60.0) -> dict:
+    import time
+
+    deadline = time.time() + timeout
+    while True:
+        rec = json.loads((folder / "run.json").read_text())
+        if rec["status"] != "running" or time.time() > deadline:
+            return rec
+        time.sleep(0.1)
+
+
+def test_a_run_whose_process_is_killed_says_so_in_its_record(tmp_path):
+    """Was: a SIGKILL of the run's process alone (the out-of-memory killer) left run.json 'running'."""
+    import pandas as pd
+
+    p, folder = _start_long_run(tmp_path / "out")
+    p.kill()
+    p.communicate(timeout=60)
+    rec = _record_once_settled(folder)
+    assert rec["status"] == "failed", rec
+    assert f"pid {p.pid}" in rec["message"] and "died without writing its status" in rec["message"]
+    assert "parts are kept" in rec["message"]
+    _consecutive(pd.read_parquet(folder / "timeseries.parquet.parts"))
+    from nfexp.studies.store import environmental
+
+    assert environmental(rec)              # a study's resume runs it again
+
+
+def test_a_run_aborted_under_a_memory_cap_never_stays_running(tmp_path):
+    """Was: under a 700 MB address-space cap a run aborted inside pyarrow (std::bad_alloc, or glibc's
+    "cannot allocate memory for thread-local data") and its run.json said 'running' for ever.  Where
+    the abort falls varies from one try to the next; whatever it is, the record says how it ended."""
+    import resource
+
+    def cap():
+        resource.setrlimit(resource.RLIMIT_AS, (700 * 2 ** 20, 700 * 2 ** 20))
+
+    e = dict(os.environ, PYTHONPATH=str(ROOT))
+    out = tmp_path / "out"
+    p = subprocess.run([sys.executable, "-m", "nfexp.cli", "run", HEADLINE, "--out", out, "-q",
+                        "--set", "simulation.t_end=0.5"], cwd=ROOT, capture_output=True, text=True, env=e,
+                       preexec_fn=cap, timeout=300)
+    recs = [_record_once_settled(f.parent) for f in out.glob("*/2*/run.json")]
+    assert len(recs) <= 1
+    for rec in recs:
+        assert rec["status"] in ("ok", "failed"), (p.returncode, rec)
+        assert (rec["status"] == "ok") == (p.returncode == 0), (p.returncode, rec["message"], p.stderr[-1000:])
 
 
 def test_a_second_ctrl_c_during_the_final_write_deletes_nothing(tmp_path, monkeypatch):
@@ -605,6 +656,50 @@ def test_a_failed_final_write_keeps_the_complete_parts(tmp_path, monkeypatch):
     _consecutive(ts, 1e-3)
 
 
+def test_a_failed_runs_parts_come_back_with_dask_files_return(tmp_path, monkeypatch):
+    """Was: with ``--dask-files return`` only a run folder's plain files were sent back: a failed
+    run's timeseries.parquet.parts (the rows it kept) was lost with the worker's temporary folder."""
+    import pandas as pd
+
+    from nfexp.build import prepare
+    from nfexp.runs import files
+    from nfexp.studies.plan import loop_mode, run_id
+    from nfexp.studies.store import StudyFolder, write_returned
+    from nfexp.studies.worker import execute
+
+    real = files.finish
+
+    def finish(tmp, final):
+        if Path(final).name == "timeseries.parquet":
+            raise OSError(28, "No space left on device")
+        return real(tmp, final)
+
+    monkeypatch.setattr(files, "JOIN_BYTES", 2 ** 40)
+    monkeypatch.setattr(files, "finish", finish)
+    exp, _ = prepare(HEADLINE, sets=["simulation.t_end=20"])
+    rid = run_id(exp)
+    res = execute({"index": 0, "run_id": rid, "config": exp.model_dump_json(), "mode": loop_mode(exp),
+                   "runs_dir": str(tmp_path / "unused"), "return_files": True})
+    assert res["status"] == "failed" and "No space left" in res["message"], res["message"]
+    assert any(k.startswith("timeseries.parquet/") or k.startswith("timeseries.parquet.parts/") for k in res["files"])
+    store = StudyFolder(tmp_path / "s", "sweep")
+    folder = write_returned(store, exp.name, rid, res["files"])
+    rec = json.loads((folder / "run.json").read_text())
+    assert rec["status"] == "failed"
+    kept = folder / "timeseries.parquet"
+    _consecutive(pd.read_parquet(kept if kept.exists() else folder / "timeseries.parquet.parts"), 1e-3)
+
+
+def test_returned_files_never_leave_their_run_folder(tmp_path):
+    from nfexp.studies.store import StudyFolder, write_returned
+
+    store = StudyFolder(tmp_path / "s", "sweep")
+    folder = write_returned(store, "x", "abc", {"run.json": b"{}", "../evil": b"x", "a/../../evil": b"x",
+                                                "a/b/c": b"x", "/abs": b"x", "p/part-0.parquet": b"y"})
+    assert sorted(str(p.relative_to(folder)) for p in folder.rglob("*")) == ["p", "p/part-0.parquet", "run.json"]
+    assert not list(tmp_path.rglob("evil"))
+
+
 def test_row_groups_are_bounded_by_bytes_whatever_the_width(tmp_path):
     """Was: at least 256 rows a row group: ~200 MB groups for a 99 001-column rule base."""
     import numpy as np
@@ -616,7 +711,7 @@ def test_row_groups_are_bounded_by_bytes_whatever_the_width(tmp_path):
     # (the same ratio as 99 001 columns against 16 MB, at a cost a test can pay: the writer's time
     # grows with groups x columns)
     cols = [f"c{i}" for i in range(1000)]
-    s = ParquetStream(tmp_path / "w.parquet", cols, group_bytes=2 ** 15)
+    s = ParquetStream(tmp_path / "w.parquet", cols, group_bytes=2 ** 15, min_rows=1)
     x = np.arange(60 * len(cols), dtype=float).reshape(60, len(cols))
     s.write(x[:30])
     s.write(x[30:])
@@ -626,6 +721,57 @@ def test_row_groups_are_bounded_by_bytes_whatever_the_width(tmp_path):
               [pq.ParquetFile(q).metadata.num_rows for q in sorted(out.glob("part-*.parquet"))])
     assert max(groups) * len(cols) * 8 <= 2 ** 15 and sum(groups) == 60 and len(groups) >= 15
     np.testing.assert_array_equal(pq.read_table(out).to_pandas().to_numpy(), x)
+
+
+def _groups(out: Path) -> list[int]:
+    import pyarrow.parquet as pq
+
+    if out.is_file():
+        f = pq.ParquetFile(out)
+        return [f.metadata.row_group(i).num_rows for i in range(f.num_row_groups)]
+    return [pq.ParquetFile(q).metadata.num_rows for q in sorted(out.glob("part-*.parquet"))]
+
+
+@pytest.mark.parametrize("max_bytes, want", [(2 ** 20, 16), (2 ** 16, 8)])
+def test_a_wide_tables_row_groups_have_a_minimum_of_rows_within_the_memory_cap(tmp_path, max_bytes, want):
+    """Was: bounded by bytes alone, a 99 001-column rule base had 21-row parts, each paying a footer
+    of its width (16 MB): a 0.3 s run took 175 s.  Now at least ``min_rows`` rows a group, unless
+    that would exceed ``max_bytes`` (the same ratios on 1000 columns, scaled down)."""
+    import numpy as np
+    import pyarrow.parquet as pq
+
+    from nfexp.runs.files import ParquetStream
+
+    cols = [f"c{i}" for i in range(1000)]
+    s = ParquetStream(tmp_path / "w.parquet", cols, group_bytes=2 ** 15, min_rows=16, max_bytes=max_bytes)
+    x = np.arange(60 * len(cols), dtype=float).reshape(60, len(cols))
+    for i in range(0, 60, 5):
+        s.write(x[i:i + 5])
+    out = s.close()
+    g = _groups(out)
+    assert g[:-1] == [want] * (len(g) - 1) and sum(g) == 60 and g[-1] <= want
+    assert max(g) * len(cols) * 8 <= max_bytes
+    np.testing.assert_array_equal(pq.read_table(out).to_pandas().to_numpy(), x)
+
+
+@pytest.mark.parametrize("wide", [False, True])
+def test_the_time_flush_of_a_wide_table_waits_for_its_minimum_of_rows(tmp_path, monkeypatch, wide):
+    """A narrow table is flushed by time whatever its rows (the rows of the last seconds on disk);
+    a wide one only once it holds its minimum (else a slow wide run writes nothing but footers)."""
+    import numpy as np
+
+    from nfexp.runs import files
+
+    monkeypatch.setattr(files, "FLUSH_SECONDS", 0.0)                   # every write is "late"
+    monkeypatch.setattr(files, "WIDE_COLUMNS", 100 if wide else 10 ** 9)
+    cols = [f"c{i}" for i in range(200)]
+    s = files.ParquetStream(tmp_path / "w.parquet", cols, group_bytes=2 ** 30, min_rows=10)
+    x = np.arange(40 * len(cols), dtype=float).reshape(40, len(cols))
+    for i in range(0, 40, 2):
+        s.write(x[i:i + 2])
+    out = s.close()
+    assert s.n_parts == (4 if wide else 20)           # the parts as written (the close may join them)
+    assert sum(_groups(out)) == 40
 
 
 def test_a_disk_full_at_the_start_leaves_nothing(tmp_path, monkeypatch):
@@ -681,7 +827,46 @@ CRAFTED = {
     "zip-bomb": (lambda n, d: [(n, d)] + ([("resources/zeros.bin", bytes(64 * 2 ** 20))] if n == "modelDescription.xml"
                                           else []), "compressed"),
     "value-reference": (_vr_too_big, "4294967307"),
+    "guid-mismatch": (lambda n, d: [(n, _other_guid(d) if n == "modelDescription.xml" else d)],
+                      "was built for the GUID"),
 }
+
+
+def _other_guid(xml: bytes) -> bytes:
+    import re
+
+    return re.sub(rb'guid="[^"]*"', b'guid="{00000000-1111-2222-3333-444444444444}"', xml, count=1)
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_the_binary_refuses_another_guid(tmp_path, fmi):
+    """The C glue compares the GUID (FMI 3: instantiation token) it is given with its own: another
+    one is refused at instantiation (the archive check above finds it before anything runs)."""
+    import fmpy
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
+
+    path = tmp_path / "p.fmu"
+    p = cli("fmu", "export", "plant", COSIM, "-o", path, "--fmi", fmi)
+    assert p.returncode == 0, p.stderr
+    md = read_model_description(str(path))
+    unzip = extract(str(path))
+    try:
+        for guid, ok in ((md.guid, True), ("{00000000-1111-2222-3333-444444444444}", False)):
+            cls = FMU2Slave if fmi == 2 else FMU3Slave
+            s = cls(guid=guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="p")
+            if ok:
+                s.instantiate()
+                s.terminate() if False else None
+                s.freeInstance()
+            else:
+                with pytest.raises(Exception):
+                    s.instantiate()
+            s.freeLibrary()
+    finally:
+        shutil.rmtree(unzip, ignore_errors=True)
+    assert fmpy is not None
 
 
 @pytest.mark.parametrize("case", list(CRAFTED) + ["bare-xml", "plant-as-controller"])
@@ -805,6 +990,43 @@ def test_a_resume_does_not_retry_a_run_that_failed_for_its_input(tmp_path, a_swe
     assert sorted(pd.read_parquet(s / "summary.parquet")["status"]) == ["failed", "ok"]
 
 
+def test_retry_failed_reruns_only_the_failed_runs(tmp_path, a_sweep):
+    """``--retry-failed`` runs a failed run again (whatever its reason) and keeps the others as they are."""
+    import pandas as pd
+
+    s = tmp_path / "s"
+    shutil.copytree(a_sweep, s)
+    recs = sorted(s.glob("runs/*/*/run.json"))
+    rec = json.loads(recs[0].read_text())
+    rec.update(status="failed", message="ValueError: something in the model")
+    recs[0].write_text(json.dumps(rec))
+    kept = recs[1].read_bytes(), recs[1].stat().st_mtime_ns
+    p = cli("sweep", "--resume", s, "--retry-failed")
+    assert p.returncode == 0, p.stderr
+    assert "1 found finished" in p.stdout, p.stdout
+    assert sorted(pd.read_parquet(s / "summary.parquet")["status"]) == ["ok", "ok"]
+    after = sorted(s.glob("runs/*/*/run.json"))
+    assert len(after) == 3                                  # the failed attempt is kept beside the retry
+    assert json.loads(recs[0].read_text())["status"] == "failed"
+    assert (recs[1].read_bytes(), recs[1].stat().st_mtime_ns) == kept    # the ok run is not recomputed
+    p = cli("sweep", "--resume", s, "--retry-failed", "-q")              # nothing failed: nothing runs again
+    assert p.returncode == 0 and len(list(s.glob("runs/*/*/run.json"))) == 3, p.stderr
+    one_error(cli("sweep", "--resume", s, "--retry-failed", "--force"), "--retry-failed with --force")
+
+
+@pytest.mark.parametrize("verb", ["sweep", "disturb"])
+def test_status_with_retry_failed_is_refused_not_ignored(tmp_path, verb):
+    one_error(cli(verb, "--status", tmp_path, "--retry-failed"), "--status DIR", "--retry-failed")
+
+
+def test_retry_failed_is_refused_for_a_dataset_study(tmp_path):
+    """A dataset's rows are committed once (issue 17): --retry-failed cannot replace one, so it is
+    refused before anything is written, pointing at --full-run."""
+    one_error(cli("sweep", HEADLINE, "-p", "controller.gains.K_F=1,2", *SHORT, "--keep", "summary",
+                  "--out", tmp_path / "s", "--retry-failed"), "--retry-failed", "keep: summary", "--full-run")
+    assert not (tmp_path / "s").exists() or not any((tmp_path / "s").iterdir())
+
+
 def test_an_interrupted_cosimulation_removes_the_unzipped_fmu(tmp_path, plant_fmu, monkeypatch):
     """Was: the unzipped FMU stayed in $TMPDIR after SIGINT/SIGTERM of a co-simulation."""
     import tempfile
@@ -834,3 +1056,43 @@ def test_an_interrupted_cosimulation_removes_the_unzipped_fmu(tmp_path, plant_fm
     assert r.status == "interrupted", r.message
     assert seen, "the FMU was not unzipped into the temporary folder"
     assert os.listdir(tmpdir) == []
+
+
+# ============================================================================ the held-out pass, again
+
+_SIGINT_ON_IMPORT = """
+import os, signal, sys
+class Hook:
+    def find_spec(self, name, path=None, target=None):
+        if name == "typer":
+            sys.meta_path.remove(self)
+            os.kill(os.getpid(), signal.SIGINT)        # Ctrl-C while the command line loads
+        return None
+sys.meta_path.insert(0, Hook())
+from nfexp.cli import main
+sys.argv = ["nfexp", "--help"]
+main()
+"""
+
+
+def test_a_ctrl_c_while_the_command_line_loads_is_one_line():
+    """Was: a Ctrl-C in the first second of any command (typer loading) printed an import's traceback
+    and the process died of SIGINT."""
+    e = dict(os.environ, PYTHONPATH=str(ROOT))
+    p = subprocess.run([sys.executable, "-c", _SIGINT_ON_IMPORT], capture_output=True, text=True, env=e, timeout=60)
+    assert p.returncode == 130 and p.stderr == "interrupted\n", (p.returncode, p.stderr[-2000:])
+    q = subprocess.run([sys.executable, "-c", "import signal, nfexp.cli; "
+                        "assert signal.getsignal(signal.SIGINT) is signal.default_int_handler"],
+                       capture_output=True, text=True, env=e, timeout=60)
+    assert q.returncode == 0, q.stderr                 # a library importing the CLI keeps its Ctrl-C
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["--scenarios", ""], "--scenarios : give a battery file or scenario names"),
+    (["--controllers", " , "], "--controllers  , : give a battery file or controller names"),
+    (["--controllers", "pd,nf-force,pd"], "controller pd given more than once"),
+])
+def test_a_battery_selection_that_is_empty_or_duplicated_is_refused(args, fragment):
+    """Was: ``--scenarios ''`` read the current folder as the battery file ("error: .: is a folder");
+    ``--controllers pd,pd`` silently ran one controller."""
+    one_error(cli("disturb", HEADLINE, *args, "--dry-run"), fragment)

@@ -22,12 +22,22 @@ def _err(msg: str) -> typer.Exit:
     return typer.Exit(2)
 
 
-def _load(file: str, sets):
+def _load(file: str, sets, notice: bool = True):
     """The resolved experiment, checked as ``nfexp run`` checks it (the front door), or exit 2."""
     from ..runs import frontdoor
 
-    exp, _ = frontdoor.prepare(file, sets or [])
+    exp, _ = frontdoor.prepare(file, sets or [], notice=notice)
     return exp
+
+
+def _packing_cold() -> list:
+    """The kernels an export calls (the packing of the parameters) that are not compiled yet."""
+    from ..jit import uncached
+    from ..models.controller import controller_calculated_parameters
+    from ..models.plant import plant_calculated_parameters
+    from ..models.reference import path_ref
+
+    return uncached(path_ref, controller_calculated_parameters, plant_calculated_parameters)
 
 
 def _refuse_real_contact(exp, what: str) -> None:
@@ -108,7 +118,9 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
         for p in problems:
             typer.echo(f"error: {p}", err=True)
         raise typer.Exit(2)
-    exp = _load(file, set_)
+    exp = _load(file, set_, notice=False)     # an export compiles no loop: only the packing's kernels
+    if not dry_run and _packing_cold():
+        typer.echo("compiling the model kernels once (a few seconds); later exports start at once", err=True)
     if model != "controller":
         _refuse_real_contact(exp, "the plant FMU")
     if model != "plant":
@@ -159,12 +171,12 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
     from ..review import after_hooks
     from ..runs import frontdoor
     from .compile import FmuBuildError, compiler
-    from .master import CosimError, CosimSimulation, check_sides
+    from .master import CosimError, CosimSimulation, check_sides, cold_kernels
     from .scheme import force_loop_warnings
 
     if fmi is not None:
         _fmi(fmi)
-    exp = _load(file, set_)
+    exp = _load(file, set_, notice=False)        # the notice of the cosim's own kernels, after the checks
     _refuse_real_contact(exp, "nfexp cosim")
     for w in force_loop_warnings(exp, cosim=True):
         frontdoor.warn(w)
@@ -177,6 +189,8 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
     base = frontdoor.results_base(exp, out, file, create=not dry_run)
     if dry_run:
         raise frontdoor.dry_run(exp, base)
+    if cold_kernels(exp, controller, plant):
+        typer.echo("compiling the co-simulation kernels once (about 15 s); later runs start at once", err=True)
     extra: dict = {}
 
     def simulation(res, folder):

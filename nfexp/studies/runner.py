@@ -42,6 +42,7 @@ class Options:
     fail_fast: bool = False
     force: bool = False
     stale_after: float = 3600.0
+    retry_failed: bool = False
 
 
 #: the most local worker processes per core (more only cost memory)
@@ -155,6 +156,9 @@ def run_study(store: StudyFolder, study: StudyRun, specs, opts: Options, stop=No
     Connects to Dask (if asked), opens the folder (:func:`open_folder`: :class:`Refused` if it
     cannot take the study) and unlocks it at the end.
     """
+    if opts.retry_failed and study.keep != "full":
+        raise Refused(f"--retry-failed: not with keep: {study.keep} (its rows are committed once; re-run a "
+                      f"failed run with --full-run RUN_ID, or keep: full)")
     ready = connect(opts)
     try:
         open_folder(store, study.definition_hash, opts.force, study.what)
@@ -196,7 +200,7 @@ def run_study(store: StudyFolder, study: StudyRun, specs, opts: Options, stop=No
         return ex
 
     camp = Campaign(store, make_tracked, row_of, write, fail_fast=opts.fail_fast, stale_after=opts.stale_after,
-                    on_event=on_event, dataset=dataset,
+                    on_event=on_event, dataset=dataset, retry_failed=opts.retry_failed,
                     lean={"keep": study.keep, "decimate_hz": study.decimate_hz} if dataset is not None else None)
     try:
         store.write_info(describe(camp.counts, "running"))
