@@ -51,10 +51,10 @@ def _me_and_cs(path, rtol, t_end, out=(*STATES, "lam")):
     out = list(out)
     me = simulate_fmu(str(path), fmi_type="ModelExchange", solver="CVode", relative_tolerance=rtol, stop_time=t_end,
                       output_interval=0.01, output=out)
-    # the co-simulation plant with 10 RK4 substeps in each 1 ms step: its own error (~1e-11) is far
+    # the co-simulation plant with 10 RK4 steps (dt = 0.1 ms) in each 1 ms step: its own error (~1e-11) is far
     # below the solver tolerances compared here
     cs = simulate_fmu(str(path), fmi_type="CoSimulation", stop_time=t_end, step_size=0.001, output_interval=0.01,
-                      output=out, start_values={"substeps": 10})
+                      output=out, start_values={"dt": 1e-4})
     # at a time event ME records the instant twice (before and after the event): keep the row after
     t = me["time"]
     keep = np.append(t[1:] != t[:-1], True)
@@ -88,7 +88,7 @@ def test_a_payload_is_a_time_event_of_the_model_exchange_plant(built, fmi):
     """headline-disturbed with its payload at 0.4 s: the event update announces the change (the
     solver stops there).  Up to the change ME agrees with the co-simulation plant as above; across it
     the co-simulation plant's RK4 step that ends at 0.4 s takes its last stage with the new a1..a7 (as
-    `nfexp run` does), a first-order error: 9.0e-4, 9.0e-5, 9.0e-6 rad/s in dq1 with 1, 10, 100 substeps
+    `nfexp run` does), a first-order error: 9.0e-4, 9.0e-5, 9.0e-6 rad/s in dq1 with 1, 10, 100 RK4 steps a millisecond (dt = 1, 0.1, 0.01 ms)
     (measured), converging to the model-exchange solution."""
     from fmpy import extract, read_model_description, simulate_fmu
     from fmpy.fmi2 import FMU2Model
@@ -113,12 +113,12 @@ def test_a_payload_is_a_time_event_of_the_model_exchange_plant(built, fmi):
     assert float(np.max(np.abs(me["dq1"][before] - cs["dq1"][before]))) < 1e-6
     d10 = float(np.max(np.abs(me["dq1"] - cs["dq1"])))
     fine = simulate_fmu(str(path), fmi_type="CoSimulation", stop_time=0.8, step_size=0.001, output_interval=0.01,
-                        output=["dq1"], start_values={"substeps": 100})
+                        output=["dq1"], start_values={"dt": 1e-5})
     d100 = float(np.max(np.abs(me["dq1"] - fine["dq1"])))
     assert d100 < d10 / 5 and d100 < 2e-5, (d10, d100)
     # the payload changed the motion: the same FMU with the change beyond the end departs
     no_payload = simulate_fmu(str(path), fmi_type="CoSimulation", stop_time=0.8, step_size=0.001,
-                              output_interval=0.01, output=["dq1"], start_values={"substeps": 10, "change_1.t": 5.0})
+                              output_interval=0.01, output=["dq1"], start_values={"dt": 1e-4, "change_1.t": 5.0})
     assert float(np.max(np.abs(no_payload["dq1"] - cs["dq1"]))) > 1e-3
 
 
@@ -295,7 +295,7 @@ def test_the_model_exchange_dependencies_name_the_states(built):
     assert by["lam"] == sorted(STATES + ["u1", "u2", "tau_d1", "tau_d2"])
     assert by["der(q1)"] == ["dq1"] and by["x"] == ["q1", "q2"] and by["q1"] == ["q1"]
     assert [d.variable.name for d in md.derivatives] == [f"der({x})" for x in STATES]
-    assert all(names.index(f"der({x})") > names.index("substeps") for x in STATES)   # appended
+    assert names[-4:] == [f"der({x})" for x in STATES]   # appended: the other value references are CS's
 
 
 @pytest.mark.parametrize("key", KEYS)

@@ -1,7 +1,7 @@
 """``documentation/index.html`` of an FMU, from the same :class:`ModelSpec` as its modelDescription.xml.
 
 Every variable with its unit (as the description writes it) and meaning, the exchange timing (the
-controller's delay and period; the plant's held inputs, RK4 substeps and, with model exchange, its
+controller's delay and period; the plant's held inputs, its RK4 step dt and, with model exchange, its
 states), the conventions (absolute joint angles, generalised forces u1 = tau1 - tau2, lam in N/m with
 the tip force F = 2 R lam) and a minimal wiring example.  Nothing in it depends on the time or the
 machine of the export, so an export stays byte-reproducible.
