@@ -228,7 +228,7 @@ def build_third_party(exp, out: Path, build: Path) -> Path:
     from nfexp.fmu.describe import model_description
     from nfexp.fmu.interface import FmuVar, ModelSpec, _token, plant_spec
 
-    spec = plant_spec(exp, pack(exp))
+    spec = plant_spec(exp, pack(exp), kinds=("cs",))          # their arm: co-simulation only
     start = their_start(pack(exp).plant.xp0)
     vars_: list[FmuVar] = []
 

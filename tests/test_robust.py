@@ -140,12 +140,12 @@ def test_signal_stops_at_the_next_chunk_and_keeps_the_rows(tmp_path, sig, code):
 
 def test_sigkill_leaves_no_broken_file_under_a_final_name(tmp_path):
     out = tmp_path / "out"
-    p = _cli("run", HEADLINE, "--out", out, "-q", "--set", "simulation.t_end=2000")
+    p = _cli("run", HEADLINE, "--out", out, "-q", "--set", "simulation.t_end=2000", start_new_session=True)
     deadline = time.time() + 120
     while time.time() < deadline and not list(out.glob("*/*/timeseries.parquet.parts/part-*.parquet")):
         time.sleep(0.05)
     time.sleep(0.7)
-    p.kill()
+    os.killpg(p.pid, signal.SIGKILL)     # the run and its watchdog, as a power cut (the run alone: test_hostile2)
     p.communicate(timeout=60)
     folder = _folder(out)
     _assert_final_files_read(folder)

@@ -6,6 +6,7 @@ the same overrides), never read back from the code under test.
 """
 from __future__ import annotations
 
+import copy
 import itertools
 import json
 import math
@@ -356,10 +357,15 @@ def test_the_readme_examples_are_valid():
     from nfexp.studies.schemas import Battery
 
     sec = (ROOT / "docs" / "studies.md").read_text()
-    sweep, battery = re.findall(r"```yaml\n(.*?)```", sec, re.S)
+    blocks = re.findall(r"```yaml\n(.*?)```", sec, re.S)
+    sweep = blocks[0]
+    (battery,) = [b for b in blocks if b.startswith("baseline:")]
+    (keep,) = [b for b in blocks if b.startswith("keep:")]        # the dataset's fields of a sweep file
     d = yaml.safe_load(sweep)
     for a in d["axes"]:
         a.setdefault("type", "grid")
+    kept = SweepSpec.model_validate({**copy.deepcopy(d), **yaml.safe_load(keep)})
+    assert (kept.keep, kept.decimate_hz, kept.batch_runs) == ("decimated", 100, 64)
     spec = SweepSpec.model_validate(d)
     cols, pts, probs = expand(spec.axes, 0)
     assert not probs and len(pts) == 4 * 4 * 2 * 32 * 5
