@@ -263,21 +263,11 @@ def _typed(vals: list, kind: str):
 
 def _fsync_dir(fs, d: str) -> None:
     """fsync a local folder after a rename (other filesystems have no such thing)."""
-    import os
+    from ..runs.files import fsync_dir
 
     proto = fs.protocol if isinstance(fs.protocol, (tuple, list)) else (fs.protocol,)
-    if "file" not in proto:
-        return
-    try:
-        fd = os.open(d, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)
+    if "file" in proto:
+        fsync_dir(d)
 
 
 def _read_part(fs, path: str):
