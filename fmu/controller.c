@@ -501,7 +501,7 @@ struct Model {
     double in[CI_N];         /* inputs q1, q2, dq1, dq2, lam (measured) */
     double y[CO_N + NSUB_ALLOC];   /* the outputs at (time, inputs, state) */
     double yh[CO_N + NSUB_ALLOC];  /* CONTROLLER_DELAY 1: the outputs computed in the last step, held */
-    double extra[2];               /* max_control, max_weights (simulation.limits) */
+    double LIM[LM_N];              /* the divergence limits (layout LM: simulation.limits); the controller checks control, weights */
     int stale;
     model_log_fn log;
     void *env;
@@ -558,7 +558,7 @@ double *model_real(Model *m, int kind, int index)
     case KIND_STATE: return index < 5 * N_RULES ? &m->z[index] : NULL;
     case KIND_INPUT: return index < CI_N ? &m->in[index] : NULL;
     case KIND_OUTPUT: return index < CO_N + N_SUB ? (CONTROLLER_DELAY ? &m->yh[index] : &m->y[index]) : NULL;
-    case KIND_EXTRA: return index < 2 ? &m->extra[index] : NULL;
+    case KIND_LIMIT: return (index >= 0 && index < LM_N) ? &m->LIM[index] : NULL;
     default: return NULL;
     }
 }
@@ -651,12 +651,12 @@ static int evaluate(Model *m)
             return 1;
         }
     }
-    if (fmax(fabs(m->y[CO_u1]), fabs(m->y[CO_u2])) > m->extra[0]) {
+    if (fmax(fabs(m->y[CO_u1]), fabs(m->y[CO_u2])) > m->LIM[LM_control]) {
         report(m, "the controller diverged: |%s| = %g N m exceeds max_control", "u",
                fmax(fabs(m->y[CO_u1]), fabs(m->y[CO_u2])));
         return 1;
     }
-    if (m->y[CO_W_norm] > m->extra[1]) {
+    if (m->y[CO_W_norm] > m->LIM[LM_weights]) {
         report(m, "the rule base diverged: %s = %g N m exceeds max_weights", "||W||", m->y[CO_W_norm]);
         return 1;
     }

@@ -16,7 +16,7 @@ enum { T_REAL = 0, T_INTEGER = 1 };
 enum { C_INDEPENDENT = 0, C_PARAMETER, C_CALCULATED, C_INPUT, C_OUTPUT, C_LOCAL };
 enum { V_CONSTANT = 0, V_FIXED, V_TUNABLE, V_DISCRETE, V_CONTINUOUS };
 /* where a variable lives in the model's struct */
-enum { KIND_TIME = 0, KIND_PARAM, KIND_START, KIND_STATE, KIND_INPUT, KIND_OUTPUT, KIND_SEG, KIND_EXTRA, KIND_INT, KIND_DER, KIND_DIST };
+enum { KIND_TIME = 0, KIND_PARAM, KIND_START, KIND_STATE, KIND_INPUT, KIND_OUTPUT, KIND_SEG, KIND_EXTRA, KIND_INT, KIND_DER, KIND_DIST, KIND_LIMIT };
 /* T_CODE: an Integer of the description (a code or the elbow branch) kept in a Real slot of the model */
 enum { T_CODE = 2 };
 

@@ -203,7 +203,8 @@ struct Model {
     double xp[XP_N];             /* state q1, q2, dq1, dq2 */
     double in[PI_N];             /* inputs u1, u2, tau_d1, tau_d2 */
     double yp[PO_N];
-    double extra[3];             /* max_speed, max_force (simulation.limits), dt (the RK4 step) */
+    double LIM[LM_N];            /* the divergence limits (layout LM: simulation.limits); the plant checks speed, force */
+    double extra[1];             /* dt (the RK4 step) */
     double DIST[NTD_ALLOC * DT_N];  /* the torque events the plant evaluates itself (layout DT) */
     double a[7];
     int stale;
@@ -258,7 +259,8 @@ double *model_real(Model *m, int kind, int index)
     case KIND_START: return index < XP_N ? &m->xp0[index] : NULL;
     case KIND_INPUT: return index < PI_N ? &m->in[index] : NULL;
     case KIND_OUTPUT: return index < PO_N ? &m->yp[index] : NULL;
-    case KIND_EXTRA: return index < 3 ? &m->extra[index] : NULL;
+    case KIND_EXTRA: return index < 1 ? &m->extra[index] : NULL;
+    case KIND_LIMIT: return (index >= 0 && index < LM_N) ? &m->LIM[index] : NULL;
 #if N_TD > 0
     case KIND_DIST: return (index >= 0 && index < N_TD * DT_N) ? &m->DIST[index] : NULL;
 #endif
@@ -294,9 +296,9 @@ static int check_state(Model *m, double t)
             return 1;
         }
     }
-    if (fabs(m->xp[2]) > m->extra[0] || fabs(m->xp[3]) > m->extra[0]) {
+    if (fabs(m->xp[2]) > m->LIM[LM_speed] || fabs(m->xp[3]) > m->LIM[LM_speed]) {
         snprintf(buf, sizeof buf, "the plant diverged at t = %g s: |dq| = %g rad/s > max_speed = %g rad/s",
-                 t, fmax(fabs(m->xp[2]), fabs(m->xp[3])), m->extra[0]);
+                 t, fmax(fabs(m->xp[2]), fabs(m->xp[3])), m->LIM[LM_speed]);
         report(m, buf);
         return 1;
     }
@@ -352,8 +354,8 @@ int model_initialize(Model *m, double t0)
 {
     int i;
     char buf[128];
-    if (!(m->extra[2] > 0.0) || !isfinite(m->extra[2])) {
-        snprintf(buf, sizeof buf, "dt = %g s: the RK4 step must be positive", m->extra[2]);
+    if (!(m->extra[0] > 0.0) || !isfinite(m->extra[0])) {
+        snprintf(buf, sizeof buf, "dt = %g s: the RK4 step must be positive", m->extra[0]);
         report(m, buf);
         return 1;
     }
@@ -393,9 +395,9 @@ int model_update(Model *m)
         report(m, buf);
         return 1;
     }
-    if (fabs(m->yp[PO_lam]) > m->extra[1]) {
+    if (fabs(m->yp[PO_lam]) > m->LIM[LM_force]) {
         snprintf(buf, sizeof buf, "the plant diverged at t = %g s: |lam| = %g N/m > max_force = %g N/m",
-                 m->time, fabs(m->yp[PO_lam]), m->extra[1]);
+                 m->time, fabs(m->yp[PO_lam]), m->LIM[LM_force]);
         report(m, buf);
         return 1;
     }
@@ -409,7 +411,7 @@ int model_update(Model *m)
  * t_i, t_i + dt/2, t_i + dt and added to the held tau_d inputs. */
 int model_do_step(Model *m, double t, double h)
 {
-    double td[6], dt = m->extra[2], q = h / dt, tq;
+    double td[6], dt = m->extra[0], q = h / dt, tq;
     int i, k, n;
     if (!(q >= 0.5) || q > MAX_SUBSTEPS) {
         char buf[160];

@@ -785,3 +785,27 @@ def test_the_regressor_gains_are_tunable_between_steps(recorded_inputs, tmp_path
     np.testing.assert_array_equal(a2, a1)
     s.terminate()
     s.freeInstance()
+
+
+def test_the_fmu_limits_are_the_one_declaration(fmus):
+    """Issue 13 §2: the divergence limits are nfexp.layout.LIMITS, read by nfexp run's loops and by
+    the C models (slot LM_<name> of their LIM array, in the generated header); each FMU's parameters
+    max_<name> are the limits it checks, and together the two check every declared limit."""
+    from fmpy import read_model_description
+
+    from nfexp.fmu.interface import LIMITS_CHECKED
+    from nfexp.layout import LIMITS
+
+    assert sorted(LIMITS_CHECKED["controller"] + LIMITS_CHECKED["plant"]) == sorted(LIMITS.names)
+    for model in ("controller", "plant"):
+        path, build = fmus[(model, 2)]
+        md = read_model_description(str(path))
+        got = {v.name: v for v in md.modelVariables if v.name.startswith("max_")}
+        assert sorted(got) == sorted(f"max_{n}" for n in LIMITS_CHECKED[model])
+        exp = experiment("headline", ["simulation.controller=sampled"])
+        for n in LIMITS_CHECKED[model]:
+            assert float(got[f"max_{n}"].start) == float(getattr(exp.simulation.limits, n))
+        header = (build / "sources" / "nfexp_layout.h").read_text()
+        assert all(f"LM_{n}" in header for n in LIMITS.names)
+        src = (build / "sources" / f"{model}.c").read_text()
+        assert all(f"m->LIM[LM_{n}]" in src for n in LIMITS_CHECKED[model])

@@ -611,7 +611,9 @@ def test_a_second_ctrl_c_during_the_final_write_deletes_nothing(tmp_path, monkey
         return real(self)
 
     monkeypatch.setattr(files.ParquetStream, "close", close)
-    exp, _ = prepare(HEADLINE, sets=["simulation.t_end=100"])
+    # long enough that the fifth chunk (0.1 s of wall time each) comes however fast the machine is
+    # (100 s simulated ended in fewer chunks on an idle one)
+    exp, _ = prepare(HEADLINE, sets=["simulation.t_end=3000", "output.rulebase_every=1000"])
     chunks = [0]
 
     def progress(sim):

@@ -26,7 +26,7 @@ import numpy as np
 
 from ..build.pack import Packed
 from ..layout import (CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, CONTROLLER_PARAMS, CO, CO_N, DISTURBANCE_KINDS,
-                      DISTURBANCE_TABLE, DT, GHAT_DOC, NF as NFC, PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMS,
+                      DISTURBANCE_TABLE, DT, GHAT_DOC, LIMITS, NF as NFC, PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMS,
                       PLANT_SEGMENTS, PLANT_STATES, RULE_STATE, TRACKING, rulebase_names)
 from ..models.disturbances import disturbance
 from ..models.plant import plant_segment, plant_solve
@@ -106,7 +106,7 @@ class FmuVar:
     type: str                  # Real | Integer
     causality: str             # independent | parameter | calculatedParameter | input | output | local
     variability: str           # fixed | tunable | continuous
-    kind: str                  # TIME PARAM START STATE INPUT OUTPUT SEG EXTRA INT (the C slot kind)
+    kind: str                  # TIME PARAM START STATE INPUT OUTPUT SEG EXTRA INT DER DIST LIMIT (the C slot kind)
     index: int
     start: float | None = None
     unit: str = ""
@@ -311,11 +311,7 @@ def controller_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarr
         calc = v.causality == "calculatedParameter"
         var = "tunable" if (v.name in CONTROLLER_TUNABLE or calc) else "fixed"
         b.add(v.name, "Real", v.causality, var, "PARAM", i, None if calc else ctl.P[i], v.unit, v.description)
-    lim = exp.simulation.limits
-    b.add("max_control", "Real", "parameter", "fixed", "EXTRA", 0, lim.control, "N m",
-          "an output evaluation fails (error status) when |u1| or |u2| exceeds this")
-    b.add("max_weights", "Real", "parameter", "fixed", "EXTRA", 1, lim.weights, "N m",
-          "an output evaluation fails (error status) when ||W|| exceeds this")
+    _add_limits(b, "controller", exp.simulation.limits)
     NR = ctl.n_rules
     sizes_r = [int(r[NFC.n1] * r[NFC.n2]) for r in ctl.NF]
     names = rulebase_names(sizes_r)[1:]
@@ -338,6 +334,23 @@ def controller_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarr
                      experiment=_experiment(exp, pk))
     spec.token = _token(spec.identifier, spec.vars, sizes, spec.nf)
     return spec
+
+
+#: the divergence limits each FMU checks, of :data:`nfexp.layout.LIMITS` (the declaration the loops
+#: of nfexp run read too): FMU parameter ``max_<name>``, slot ``LM_<name>`` of the C model's LIM array
+LIMITS_CHECKED = {"controller": ("control", "weights"), "plant": ("speed", "force")}
+_LIMIT_WHEN = {"control": "an output evaluation fails (error status) when |u1| or |u2| exceeds this",
+               "weights": "an output evaluation fails (error status) when ||W|| exceeds this",
+               "speed": "the step fails (error status) when |dq| exceeds this or the state turns non-finite",
+               "force": "an output evaluation fails (error status) when |lam| exceeds this"}
+
+
+def _add_limits(b, model: str, limits) -> None:
+    """The FMU parameters ``max_<name>`` of the limits ``model`` checks, from simulation.limits."""
+    for name in LIMITS_CHECKED[model]:
+        v = LIMITS.vars[LIMITS.position(name)]
+        b.add(f"max_{name}", "Real", "parameter", "fixed", "LIMIT", LIMITS.position(name),
+              float(getattr(limits, name)), v.unit, f"{v.description} ({v.source}): {_LIMIT_WHEN[name]}")
 
 
 def _rule_units(NF) -> list[str]:
@@ -393,12 +406,8 @@ def plant_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarray | 
             b.add(name, "Real", "parameter", "fixed", "SEG", r * ncol + c, pl.SEG[r, c], col.unit, desc)
     for i, v in enumerate(PLANT_STATES):
         b.add(f"{v.name}_0", "Real", "parameter", "fixed", "START", i, pl.xp0[i], v.unit, f"initial {v.description}")
-    lim = exp.simulation.limits
-    b.add("max_speed", "Real", "parameter", "fixed", "EXTRA", 0, lim.speed, "rad/s",
-          "the step fails (error status) when |dq| exceeds this or the state turns non-finite")
-    b.add("max_force", "Real", "parameter", "fixed", "EXTRA", 1, lim.force, "N/m",
-          "an output evaluation fails (error status) when |lam| exceeds this")
-    b.add("dt", "Real", "parameter", "fixed", "EXTRA", 2, pk.dt, "s",
+    _add_limits(b, "plant", exp.simulation.limits)
+    b.add("dt", "Real", "parameter", "fixed", "EXTRA", 0, pk.dt, "s",
           "the RK4 step: doStep(t, h) steps from t on the grid t + i dt when h is a multiple of dt (the time "
           "grid of nfexp run), else in ceil(h / dt) equal steps")
     rows = plant_torque_rows(di.DIST)
