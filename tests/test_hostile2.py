@@ -11,6 +11,7 @@ import json
 import os
 import shutil
 import stat
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -1081,11 +1082,15 @@ def test_a_ctrl_c_while_the_command_line_loads_is_one_line():
     """Was: a Ctrl-C in the first second of any command (typer loading) printed an import's traceback
     and the process died of SIGINT."""
     e = dict(os.environ, PYTHONPATH=str(ROOT))
-    p = subprocess.run([sys.executable, "-c", _SIGINT_ON_IMPORT], capture_output=True, text=True, env=e, timeout=60)
+    # as from a terminal: a Ctrl-C-able start (a worker that ignores SIGINT would hand its children an
+    # ignored SIGINT, and then there is nothing to catch: CI saw exit 0 with the help printed)
+    p = subprocess.run([sys.executable, "-c", _SIGINT_ON_IMPORT], capture_output=True, text=True, env=e, timeout=60,
+                       preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     assert p.returncode == 130 and p.stderr == "interrupted\n", (p.returncode, p.stderr[-2000:])
     q = subprocess.run([sys.executable, "-c", "import signal, nfexp.cli; "
                         "assert signal.getsignal(signal.SIGINT) is signal.default_int_handler"],
-                       capture_output=True, text=True, env=e, timeout=60)
+                       capture_output=True, text=True, env=e, timeout=60,
+                       preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     assert q.returncode == 0, q.stderr                 # a library importing the CLI keeps its Ctrl-C
 
 
