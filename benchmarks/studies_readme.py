@@ -3,6 +3,7 @@
     python benchmarks/studies_readme.py frontier [--trials 100] [--update]
     python benchmarks/studies_readme.py disturb [--update]
     python benchmarks/studies_readme.py sampling [--update]
+    python benchmarks/studies_readme.py laws [--update]
 
 ``frontier`` runs ``experiments/sweeps/tune-sampled.yaml`` (Optuna, resumable) at each controller
 rate of RATES and each delay of DELAYS into ``results/tune/frontier/<rate>hz-delay<d>/``, then draws
@@ -12,12 +13,18 @@ style) and prints the table (``--update`` writes it into docs/studies.md between
 ``disturb`` runs ``nfexp disturb experiments/headline.yaml`` (the default battery) into
 ``results/studies/headline-disturb/`` and prints two of its tables (``--update``: into docs/studies.md).
 
+``laws`` runs (resumes) the three per-law tuning studies of issue 19, ``experiments/sweeps/tune-{neuro-fuzzy,
+regressor,rbf}.yaml``, into ``results/tune/<name>/`` (the folders ``nfexp tune FILE`` uses) and prints their
+table (``--update``: into docs/studies.md between the laws-table markers); each best trial's gains are
+what experiments/regressor.yaml and rbf.yaml ship (the neuro-fuzzy headline keeps the paper's set-up).
+
 ``sampling`` runs ``experiments/sweeps/sampling.yaml`` into ``results/sweeps/sampling/`` and prints
 the force error against the controller rate and K_F (``--update``: into docs/studies.md).
 """
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import sys
 from pathlib import Path
@@ -133,6 +140,46 @@ def disturb(update: bool, jobs: int | None, force: bool = False) -> None:
         _replace_block("disturb-table", text)
 
 
+#: issue 19's per-law tuning studies: (law, shipped experiment, study file, its adaptation-rate parameter)
+LAWS = [("neuro-fuzzy", "headline", "tune-neuro-fuzzy", "controller.adaptation.F_W", "F_W"),
+        ("regressor", "regressor", "tune-regressor", "controller.regressor.Gamma", "Gamma"),
+        ("rbf", "rbf", "tune-rbf", "controller.adaptation.F_W", "F_W")]
+
+
+def laws(update: bool, jobs: int | None, force: bool = False) -> None:
+    import statistics
+    import time
+
+    from nfexp.studies.runner import Options
+    from nfexp.studies.tables import fmt, markdown_table
+    from nfexp.studies.tune import load_tune, run_tune
+
+    header = ["law", "feasible / trials", "best force err RMS [%] (trial)", "its e RMS last 2 s [mrad]",
+              "shipped gains (trial 0) [%]", "median of the trials [%]", "best K_F", "force_gain", "K_D", "Lambda",
+              "rate", "K_z", "runs' wall time [s]"]
+    body = []
+    os.chdir(ROOT)              # the study's definition holds the file's path as given: as `nfexp tune` from the root
+    for law, exp, name, rate, short in LAWS:
+        tn = load_tune(Path("experiments") / "sweeps" / f"{name}.yaml")
+        t0 = time.perf_counter()
+        outcome, rows, best = run_tune(tn, ROOT / "results" / "tune" / name, Options(jobs=jobs, force=force))
+        print(f"{name}: {outcome.state} in {time.perf_counter() - t0:.1f} s this call")
+        base = next(r for r in rows if r["trial"] == 0)         # the shipped gains (start_from_base)
+        b = best or {}
+        body.append([f"{law} (`{exp}.yaml`)", f"{sum(1 for r in rows if r['feasible'])} / {len(rows)}",
+                     f"{fmt(b.get('objective'), 3)} ({b.get('trial', '-')})",
+                     fmt(1e3 * b["e_rms_last"], 2) if b else "-", fmt(base["force_err_rms_pct"], 3),
+                     fmt(statistics.median(r["objective"] for r in rows if r["objective"] is not None), 3),
+                     fmt(b.get("controller.gains.K_F"), 4), fmt(b.get("controller.adaptation.force_gain"), 4),
+                     fmt(b.get("K_D"), 4), fmt(b.get("controller.gains.Lambda"), 4),
+                     f"{short} {fmt(b.get(rate), 4)}", fmt(b.get("controller.robust.K_z"), 4),
+                     fmt(sum(r.get("wall_s") or 0.0 for r in rows), 3)])
+    text = markdown_table(header, body)
+    print(text)
+    if update:
+        _replace_block("laws-table", text)
+
+
 def sampling(update: bool, jobs: int | None, force: bool = False) -> None:
     from nfexp.studies.runner import Options
     from nfexp.studies.sweep import load_sweep_file, run_sweep
@@ -161,7 +208,7 @@ def sampling(update: bool, jobs: int | None, force: bool = False) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("what", choices=["frontier", "disturb", "sampling"])
+    ap.add_argument("what", choices=["frontier", "disturb", "sampling", "laws"])
     ap.add_argument("--trials", type=int, default=100)
     ap.add_argument("--jobs", type=int, default=None)
     ap.add_argument("--update", action="store_true", help="write the table into docs/studies.md")
@@ -172,6 +219,8 @@ def main() -> None:
         frontier(a.trials, a.update, a.jobs, a.force)
     elif a.what == "disturb":
         disturb(a.update, a.jobs, a.force)
+    elif a.what == "laws":
+        laws(a.update, a.jobs, a.force)
     else:
         sampling(a.update, a.jobs, a.force)
 
