@@ -11,12 +11,17 @@ the best feasible force error against the sample rate (``docs/studies/frontier.p
 style) and prints the table (``--update`` writes it into docs/studies.md between the frontier markers).
 
 ``disturb`` runs ``nfexp disturb experiments/headline.yaml`` (the default battery) into
-``results/studies/headline-disturb/`` and prints two of its tables (``--update``: into docs/studies.md).
+``results/studies/headline-disturb/``, prints two of its tables and issue 19's goal table (the
+force-augmented neuro-fuzzy law over the force-augmented regressor law, per scenario, with where the
+regressor's model structure is exact) and draws the study's figure (``docs/studies/disturb.png``,
+as ``nfexp plot`` draws it); ``--update`` writes the tables into docs/studies.md and the ratios into README.md.
 
 ``laws`` runs (resumes) the three per-law tuning studies of issue 19, ``experiments/sweeps/tune-{neuro-fuzzy,
 regressor,rbf}.yaml``, into ``results/tune/<name>/`` (the folders ``nfexp tune FILE`` uses) and prints their
 table (``--update``: into docs/studies.md between the laws-table markers); each best trial's gains are
-what experiments/regressor.yaml and rbf.yaml ship (the neuro-fuzzy headline keeps the paper's set-up).
+what experiments/regressor.yaml and rbf.yaml ship (the neuro-fuzzy headline keeps the paper's set-up). A study's
+definition holds its base's text: the table in docs/studies.md was measured with the bases before they took
+the best gains (commit 7b983b3), so run now (with --force) the regressor and RBF searches start from those gains.
 
 ``sampling`` runs ``experiments/sweeps/sampling.yaml`` into ``results/sweeps/sampling/`` and prints
 the force error against the controller rate and K_F (``--update``: into docs/studies.md).
@@ -37,15 +42,15 @@ DELAYS = [0, 1]                     # controller periods between measurement and
 TUNE = ROOT / "experiments" / "sweeps" / "tune-sampled.yaml"
 
 
-def _replace_block(name: str, text: str) -> None:
-    readme = ROOT / "docs" / "studies.md"
+def _replace_block(name: str, text: str, file: str = "docs/studies.md") -> None:
+    readme = ROOT / file
     src = readme.read_text()
     start, end = f"<!-- {name}:start -->", f"<!-- {name}:end -->"
     if start not in src or end not in src:
-        raise SystemExit(f"docs/studies.md has no {start} ... {end} block")
+        raise SystemExit(f"{file} has no {start} ... {end} block")
     new = re.sub(re.escape(start) + r".*?" + re.escape(end), lambda _: f"{start}\n{text}{end}", src, flags=re.S)
     readme.write_text(new)
-    print(f"docs/studies.md: {name} updated")
+    print(f"{file}: {name} updated")
 
 
 def frontier(trials: int, update: bool, jobs: int | None, force: bool = False) -> None:
@@ -135,9 +140,74 @@ def disturb(update: bool, jobs: int | None, force: bool = False) -> None:
         if title.startswith(("tip error", "force error RMS")):
             parts.append(f"**{title}** (in parentheses: the ratio to `{st.baseline}`)\n\n" + markdown_table(header, body))
     text = "\n".join(parts)
-    print(text)
+    goal = goal_table(rows)
+    print(text + "\n" + goal)
+    from nfexp.review.figures import save_figures, study_figures
+    from nfexp.review.folders import TableFolder
+
+    figs = study_figures(TableFolder.read(folder), ["tip_err_rms_last", "force_err_rms_pct"])
+    fig = save_figures(figs, ROOT / "docs" / "studies")[0]
+    fig.replace(ROOT / "docs" / "studies" / "disturb.png")
+    print(f"docs/studies/disturb.png written (nfexp plot {folder.relative_to(ROOT)})")
     if update:
         _replace_block("disturb-table", text)
+        _replace_block("disturb-ratios", ratio_table(rows, list(st.scenarios), list(st.controllers), st.baseline),
+                       "README.md")
+        _replace_block("goal-table", goal)
+
+
+def ratio_table(rows, scenarios, controllers, baseline) -> str:
+    """The README's compact table: per scenario and controller, the tip and the force error RMS as
+    ratios to the baseline's (2 significant digits; the values are docs/studies.md's tables)."""
+    from nfexp.studies.disturb import cell
+    from nfexp.studies.tables import markdown_table
+
+    def q(s, c, m):
+        a, b = cell(rows, s, c, m), cell(rows, s, baseline, m)
+        return "-" if a is None or not b else f"{a / b:.2g}"
+
+    def both(s, c):
+        r = next((r for r in rows if r["scenario"] == s and r["controller"] == c), {})
+        if r.get("status") not in (None, "ok"):                  # diverged, failed: no ratio to show
+            return str(r["status"])
+        return f"{q(s, c, 'tip_err_rms_last')}; {q(s, c, 'force_err_rms_pct')}"
+
+    others = [c for c in controllers if c != baseline]
+    body = [[s] + [both(s, c) for c in others] for s in scenarios]
+    return markdown_table(["scenario"] + others, body)
+
+
+#: issue 19's goal: the force-augmented neuro-fuzzy law against the force-augmented regressor law, within 2x
+#: where the regressor's model structure (Y a of eq. 2.5 on a rigid circle) is exact and better where it is not
+GOAL = ("nf-force-tuned", "nf-force", "regressor-force")
+NOT_EXACT = {"link-calibration": "no: a kinematic error (l1), outside Y",
+             "compliant-1e5": "no: compliant contact, not the rigid constraint",
+             "friction-0.2": "no: Coulomb friction along the surface, not in Y",
+             "approach-impact": "no: compliant contact and an impact"}
+
+
+def goal_table(rows) -> str:
+    from nfexp.studies.disturb import cell
+    from nfexp.studies.tables import fmt, markdown_table
+
+    tuned, hand, reg = GOAL
+    metrics = [("tip_err_rms_last", "tip"), ("force_err_rms_pct", "force")]
+    header = (["scenario", "regressor structure exact"]
+              + [f"{c} / {reg}: {short}" for c in (tuned, hand) for _, short in metrics] + ["goal met (tuned)"])
+    body = []
+    for s in dict.fromkeys(r["scenario"] for r in rows):
+        exact = s not in NOT_EXACT
+        line, met = [s, "yes" if exact else NOT_EXACT[s]], []
+        for c in (tuned, hand):
+            for m, _ in metrics:
+                a, b = cell(rows, s, c, m), cell(rows, s, reg, m)
+                q = a / b if (a is not None and b) else None
+                line.append(fmt(q, 3))
+                if c == tuned:
+                    met.append(q is not None and (q <= 2.0 if exact else q < 1.0))
+        line.append({(True, True): "both", (True, False): "tip only", (False, True): "force only"}.get(tuple(met), "no"))
+        body.append(line)
+    return markdown_table(header, body)
 
 
 #: issue 19's per-law tuning studies: (law, shipped experiment, study file, its adaptation-rate parameter)

@@ -219,3 +219,26 @@ def test_too_large_rbf_grid_is_refused(tmp_path):
     assert p.returncode == 2 and "Traceback" not in p.stderr
     assert "controller.compensator.subsystems" in p.stderr and f"more than {MAX_RULES} rules" in p.stderr, p.stderr
     assert not list(tmp_path.iterdir())
+
+
+def test_the_three_tuning_studies_are_the_same_study():
+    """Issue 19's fairness: tune-neuro-fuzzy, tune-regressor and tune-rbf search the same gains over the
+    same ranges with the same objective, constraints, budget and seed, and differ only in the law's
+    own rate (F_W or Gamma), so the shipped regressor.yaml and rbf.yaml (their best trials) were
+    tuned as the headline's law would be."""
+    from nfexp.studies.tune import load_tune
+
+    rates = {"tune-neuro-fuzzy": "controller.adaptation.F_W", "tune-regressor": "controller.regressor.Gamma",
+             "tune-rbf": "controller.adaptation.F_W"}
+    specs = {}
+    for name, rate in rates.items():
+        tn = load_tune(EXP / "sweeps" / f"{name}.yaml")
+        d = tn.spec.model_dump(mode="json")
+        params = [p for p in d.pop("params") if p["path"] not in ([rate], rate)]
+        assert len(params) == len(tn.spec.params) - 1, name          # the rate is searched, once
+        for k in ("description", "name", "base"):
+            d.pop(k, None)
+        specs[name] = {**d, "params": params}
+        assert tn.spec.start_from_base and tn.spec.trials == 40 and not tn.spec.set
+    first = next(iter(specs.values()))
+    assert all(s == first for s in specs.values())

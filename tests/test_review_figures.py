@@ -534,3 +534,19 @@ def test_fig6_shows_what_each_competitor_adapts(law, tmp_path):
         assert len(wl) == len(Wcols) and max(np.ptp(ln.get_ydata()) for ln in wl) > 0
         for ln in _axes(f6, "d)").get_lines():
             assert np.ptp(ln.get_ydata()) == 0.0             # centres held
+
+
+def test_the_default_batterys_controllers_have_distinct_colours():
+    """The README's study figure (issue 19): every controller of the default battery its own colour."""
+    import yaml
+
+    from nfexp.review.figures import colors_for, paper_style
+    from nfexp.studies.disturb import DEFAULT_BATTERY
+
+    ctrl = list(yaml.safe_load(DEFAULT_BATTERY.read_text())["controllers"])
+    assert len(ctrl) > 8                                  # more than the style's cycle
+    with paper_style() as plt:
+        from matplotlib.colors import to_hex
+
+        cols = [to_hex(c) for c in colors_for(plt, ctrl)]
+    assert len(set(cols)) == len(ctrl), dict(zip(ctrl, cols))

@@ -34,9 +34,14 @@ def test_default_battery_gives_every_scenario_and_controller(tmp_path):
     assert r.exit_code == 0, (r.output, r.exception)
     battery = yaml.safe_load(DEFAULT_BATTERY.read_text())
     t = pd.read_parquet(out / "study.parquet")
-    assert len(t) == len(battery["scenarios"]) * len(battery["controllers"]) == 117
+    assert len(t) == len(battery["scenarios"]) * len(battery["controllers"]) == 130
     assert set(zip(t.scenario, t.controller)) == {(s, c) for s in battery["scenarios"] for c in battery["controllers"]}
-    assert set(t.status) == {"ok"} and t.run_id.is_unique
+    # a controller may diverge under a scenario (at the tuned gains, the regressor law with the paper's
+    # signal does on the compliant surface: docs/studies.md): then a located message, not a failure
+    assert set(t.status) <= {"ok", "diverged"} and t.run_id.is_unique
+    assert all("diverged at t = " in m for m in t.message[t.status == "diverged"])
+    n_ok = int((t.status == "ok").sum())
+    assert n_ok >= len(t) - len(battery["scenarios"])
     info = json.loads((out / "study.json").read_text())
     assert info["kind"] == "study" and info["baseline"] == "pd" and info["state"] == "complete"
     md = (out / "study.md").read_text()
@@ -50,7 +55,7 @@ def test_default_battery_gives_every_scenario_and_controller(tmp_path):
     r = invoke("plot", out, "-o", tmp_path / "fig")
     assert r.exit_code == 0 and (tmp_path / "fig" / "study_bars.png").exists()
     r = invoke("report", out, "-o", tmp_path / "r.html")
-    assert r.exit_code == 0 and "117 runs, 117 ok" in (tmp_path / "r.html").read_text()
+    assert r.exit_code == 0 and f"130 runs, {n_ok} ok" in (tmp_path / "r.html").read_text()
 
 
 BATTERY = {
@@ -164,3 +169,54 @@ def test_show_battery_prints_the_default():
     head = [c.strip() for c in rows[0]]
     assert head[0] == "scenario" and head[1:] == list(b["controllers"]) and head[1] == b["baseline"]
     assert [c[0].strip() for c in rows[1:] if c[0].strip() != "scenario"][:len(b["scenarios"])] == list(b["scenarios"])
+
+
+def _controller_of(path, sets=()):
+    from nfexp.build import resolve
+    from nfexp.config import dump_yaml, load_experiment
+
+    return yaml.safe_load(dump_yaml(resolve(load_experiment(path, sets=list(sets)))))["controller"]
+
+
+def _changed(a, b, prefix=""):
+    """The dotted paths at which two nested dicts differ (lists compared whole)."""
+    out = set()
+    for k in set(a) | set(b):
+        p = f"{prefix}.{k}" if prefix else str(k)
+        if isinstance(a.get(k), dict) and isinstance(b.get(k), dict):
+            out |= _changed(a[k], b[k], p)
+        elif a.get(k) != b.get(k):
+            out.add(p)
+    return out
+
+
+def test_the_batterys_tuned_controllers_are_the_shipped_experiments_and_studies():
+    """Issue 19's head to head at tuned gains: the battery's regressor-force and rbf-force on the
+    headline base resolve to exactly experiments/regressor.yaml's and rbf.yaml's controller (the
+    gains their tuning studies found); the plain variants differ only in force_gain = 0 (the paper's
+    signal); nf-force-tuned changes the headline's controller only where tune-neuro-fuzzy.yaml searches."""
+    battery = yaml.safe_load(DEFAULT_BATTERY.read_text())["controllers"]
+    exps = ROOT / "experiments"
+    # the regressor law does not read F_W (its rate is Gamma: nfexp.models.controller.regressor_derivative),
+    # which the headline sets and regressor.yaml leaves at its default
+    unread = {"regressor": {"adaptation.F_W"}, "rbf": set()}
+    for law in ("regressor", "rbf"):
+        shipped = _controller_of(exps / f"{law}.yaml")
+        force = _controller_of(HEADLINE, fragment_sets(battery[f"{law}-force"]))
+        assert _changed(force, shipped) == unread[law], law
+        plain = _controller_of(HEADLINE, fragment_sets(battery[law]))
+        assert _changed(plain, force) == {"adaptation.force_gain"} and plain["adaptation"]["force_gain"] == 0.0
+    tune = yaml.safe_load((exps / "sweeps" / "tune-neuro-fuzzy.yaml").read_text())
+    searched = set()
+    for p in tune["params"]:
+        for path in (p["path"] if isinstance(p["path"], list) else [p["path"]]):
+            searched.add(path.removeprefix("controller.").split("[")[0])
+    tuned = _controller_of(HEADLINE, fragment_sets(battery["nf-force-tuned"]))
+    moved = _changed(tuned, _controller_of(HEADLINE))
+    assert moved and moved <= searched, moved - searched
+    for p in tune["params"]:                     # each tuned value inside the study's range
+        for path in (p["path"] if isinstance(p["path"], list) else [p["path"]]):
+            v = yaml.safe_load(yaml.safe_dump(tuned))
+            for tok in path.removeprefix("controller.").replace("[", ".").replace("]", "").split("."):
+                v = v[int(tok)] if tok.isdigit() else v[tok]
+            assert p["low"] <= v <= p["high"], (path, v)

@@ -66,7 +66,13 @@ def _palette(plt):
 #: controller has one colour in every figure: a study's bars, its runs overlaid, a report
 FIXED_COLORS = {"pd": 0, "baseline-pd": 0, "exact": 1, "computed-torque": 1, "nf-paper": 2, "paper": 2,
                 "nf-pretrained": 3, "paper-pretrained": 3, "nf-force": 4, "headline": 4,
-                "headline-disturbed": 5, "mismatch": 6, "headline-cosim": 7}
+                "headline-disturbed": 5, "mismatch": 6, "headline-cosim": 7,
+                "regressor": 5, "regressor-force": 7, "rbf": 9, "rbf-force": 6, "nf-force-tuned": 10}
+
+#: colours after the style's cycle, so that a figure of more labels than the cycle has (the default
+#: battery's ten controllers) still gives each its own: matplotlib's tab10 rest, then tab20's light ones
+EXTRA_COLORS = ["#7f7f7f", "#bcbd22", "#c5b0d5", "#98df8a", "#ffbb78", "#aec7e8", "#ff9896", "#c49c94",
+                "#f7b6d2", "#9edae5"]
 
 
 def color_key(label: str) -> str:
@@ -78,8 +84,9 @@ def color_key(label: str) -> str:
 def colors_for(plt, labels) -> list:
     """One colour per label, the same for the same controller or experiment in every figure: the
     shipped names have fixed colours, other names a colour from a hash of the name; labels that
-    would share a colour within one figure take the next free one."""
-    pal = _palette(plt)
+    would share a colour within one figure take the next free one (:data:`EXTRA_COLORS` extend the
+    style's cycle, so up to 18 labels have distinct colours)."""
+    pal = _palette(plt) + EXTRA_COLORS
     keys = [color_key(lb) for lb in labels]
     if len(set(keys)) < len(keys):                   # the same controller twice (several scenarios): by label
         keys = [str(lb) for lb in labels]

@@ -7,8 +7,10 @@ description: >
   The headline experiment under torque steps, a sinusoidal torque, torque noise, force-sensor
   noise, a payload, a +-20 % error of the nominal model, a link-length calibration error, and on
   real contact (a compliant one-sided surface, friction, an approach with impact), for
-  PD + force control, the exact model, three neuro-fuzzy laws, and the two competitors (Slotine and
-  Li's regressor law, a Gaussian RBF network), each with the paper's and the force-augmented signal.
+  PD + force control, the exact model, three neuro-fuzzy laws at the headline's gains, the
+  force-augmented one at its tuned gains too, and the two competitors (Slotine and Li's regressor
+  law, a Gaussian RBF network) at their tuned gains (regressor.yaml, rbf.yaml), each with the
+  paper's and the force-augmented signal.
 baseline: pd
 scenarios:
   none: {}
@@ -52,11 +54,38 @@ controllers:
     controller: {compensator: {type: neuro_fuzzy, initial_weights: fit}, adaptation: {force_gain: 0.0}}
   nf-force:                          # the force-augmented law (gamma = 30, the headline's)
     controller: {compensator: {type: neuro_fuzzy, initial_weights: zeros}, adaptation: {force_gain: 30.0}}
-  regressor:                         # Slotine-Li, f_hat = Y a_hat, a_hat from zeros, Gamma = 100 I (regressor.yaml)
-    controller: {compensator: {type: regressor}, regressor: {Gamma: 100.0, initial: zeros}, adaptation: {force_gain: 0.0}}
-  regressor-force:                   # ... with the force-augmented signal (gamma = 30)
-    controller: {compensator: {type: regressor}, regressor: {Gamma: 100.0, initial: zeros}, adaptation: {force_gain: 30.0}}
-  rbf:                               # Gaussian RBF network on the subsystems' grids, centres and widths held (rbf.yaml)
-    controller: {compensator: {type: rbf, initial_weights: zeros}, adaptation: {force_gain: 0.0}}
-  rbf-force:                         # ... with the force-augmented signal (gamma = 30)
-    controller: {compensator: {type: rbf, initial_weights: zeros}, adaptation: {force_gain: 30.0}}
+  nf-force-tuned:                    # ... at the best gains of experiments/sweeps/tune-neuro-fuzzy.yaml (trial 26
+    controller:                      # of 40, issue 19's per-law study; headline.yaml keeps the paper's set-up)
+      compensator: {type: neuro_fuzzy, initial_weights: zeros}
+      gains: {K_D: [6.714, 6.714], Lambda: 2.798, K_F: 1.029}
+      adaptation: {F_W: 59.99, force_gain: 27.39}
+      robust: {K_z: 0.06641}
+  # The competitors at their tuned gains, those of experiments/regressor.yaml and rbf.yaml (the best
+  # trials of tune-regressor.yaml and tune-rbf.yaml; tests/test_studies_disturb.py checks they agree),
+  # the plain variant with the paper's signal (force_gain 0) at the same gains.
+  regressor:                         # Slotine-Li, f_hat = Y a_hat, a_hat from zeros, the paper's signal
+    controller:
+      compensator: {type: regressor}
+      gains: {K_D: [18.22, 18.22], Lambda: 5.882, K_F: 0.1023}
+      regressor: {Gamma: 872.3, initial: zeros}
+      adaptation: {force_gain: 0.0}
+      robust: {K_z: 0.02738}
+  regressor-force:                   # ... with the force-augmented signal: experiments/regressor.yaml
+    controller:
+      compensator: {type: regressor}
+      gains: {K_D: [18.22, 18.22], Lambda: 5.882, K_F: 0.1023}
+      regressor: {Gamma: 872.3, initial: zeros}
+      adaptation: {force_gain: 35.56}
+      robust: {K_z: 0.02738}
+  rbf:                               # Gaussian RBF network on the subsystems' grids, centres and widths held
+    controller:
+      compensator: {type: rbf, initial_weights: zeros}
+      gains: {K_D: [7.909, 7.909], Lambda: 5.204, K_F: 1.270}
+      adaptation: {F_W: 51.04, force_gain: 0.0}
+      robust: {K_z: 0.01303}
+  rbf-force:                         # ... with the force-augmented signal: experiments/rbf.yaml
+    controller:
+      compensator: {type: rbf, initial_weights: zeros}
+      gains: {K_D: [7.909, 7.909], Lambda: 5.204, K_F: 1.270}
+      adaptation: {F_W: 51.04, force_gain: 52.39}
+      robust: {K_z: 0.01303}
