@@ -550,3 +550,24 @@ def test_the_default_batterys_controllers_have_distinct_colours():
 
         cols = [to_hex(c) for c in colors_for(plt, ctrl)]
     assert len(set(cols)) == len(ctrl), dict(zip(ctrl, cols))
+
+
+def test_a_run_that_did_not_end_ok_is_marked_in_the_study_bars(study, tmp_path):
+    """A diverged run's metrics are those of its samples up to the stop: its bar is cross-hatched and
+    the legend says so; the others are drawn as before."""
+    import shutil
+
+    from nfexp.review.figures import study_figures
+    from nfexp.review.folders import TableFolder
+
+    copy = tmp_path / "s"
+    shutil.copytree(study, copy)
+    tab = pd.read_parquet(copy / "study.parquet")
+    tab.loc[(tab.scenario == "torque-step") & (tab.controller == "headline"), "status"] = "diverged"
+    tab.to_parquet(copy / "study.parquet", index=False)
+    for folder, marked in ((study, False), (copy, True)):
+        (fig,) = study_figures(TableFolder.read(folder)).values()
+        (bars,) = [b for ax in fig.axes for b in ax.containers if b.patches[0].get_gid() == "force_err_rms_pct|headline"]
+        assert [b.get_hatch() for b in bars] == [None, "xxxx" if marked else None]
+        labels = [t.get_text() for t in fig.legends[0].get_texts()]
+        assert ("did not end ok (up to its stop)" in labels) == marked

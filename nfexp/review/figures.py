@@ -797,11 +797,22 @@ def study_ratios(study: TableFolder, metric: str):
     return scen, ctrl, base, R
 
 
+def study_not_ok(study: TableFolder) -> set:
+    """The (controller, scenario) pairs whose run did not end ok (diverged, failed): their metrics, if
+    any, are of the samples up to the stop."""
+    tab = study.table
+    if "status" not in tab.columns:
+        return set()
+    bad = tab[tab["status"].astype(str) != "ok"]
+    return set(zip(bad["controller"].astype(str), bad["scenario"].astype(str)))
+
+
 @_quiet
 def study_figures(study: TableFolder, metrics=None) -> dict:
     """``study_bars``: per metric (those of ``study.md``), each controller's value relative to the
     baseline's under the same scenario, on a log axis with the baseline at 1; ratios at or below
-    :data:`RATIO_FLOOR` (round-off) are drawn there, hatched."""
+    :data:`RATIO_FLOOR` (round-off) are drawn there, hatched; a run that did not end ok is drawn
+    cross-hatched (its metrics are those of the samples up to the stop)."""
     have = study.metrics
     if metrics:
         bad = [m for m in metrics if m not in have]
@@ -823,6 +834,8 @@ def study_figures(study: TableFolder, metrics=None) -> dict:
             ax.remove()
         height = 0.8 / max(1, len(others))
         clipped_any = False
+        not_ok = study_not_ok(study)
+        not_ok_drawn = False
         y = np.arange(len(scen))
         for ax, m in zip(axs.flat, metrics):
             _, _, _, R = study_ratios(study, m)
@@ -834,12 +847,16 @@ def study_figures(study: TableFolder, metrics=None) -> dict:
                 allv += list(hd[np.isfinite(hd)])
                 bars = ax.barh(y + (j - (len(others) - 1) / 2) * height, np.nan_to_num(hd, nan=0.0), height * 0.92,
                                color=colors[c])
-                for b_, cl in zip(bars, clipped):
+                for b_, cl, s_ in zip(bars, clipped, scen):
                     b_.set_gid(f"{m}|{c}")
                     if cl:
                         b_.set_hatch("////")
                         b_.set_edgecolor("w")
                         clipped_any = True
+                    elif (c, s_) in not_ok and b_.get_width() > 0:
+                        b_.set_hatch("xxxx")
+                        b_.set_edgecolor("k")
+                        not_ok_drawn = True
             ln = ax.axvline(1.0, color=colors[base], linestyle="--", linewidth=1.0)
             ln.set_gid(f"baseline|{m}|{base}")
             ax.set_xscale("log")
@@ -857,6 +874,8 @@ def study_figures(study: TableFolder, metrics=None) -> dict:
         handles.append(Line2D([], [], color=colors[base], linestyle="--", label=f"{base} (baseline) = 1"))
         if clipped_any:
             handles.append(Patch(facecolor="0.6", hatch="////", edgecolor="w", label=f"\u2264 {RATIO_FLOOR:g} (round-off)"))
+        if not_ok_drawn:
+            handles.append(Patch(facecolor="0.6", hatch="xxxx", edgecolor="k", label="did not end ok (up to its stop)"))
         fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 4))
         fig.suptitle(f"{study.name}: each controller relative to {base}, per scenario", fontsize=8)
         return {"study_bars": fig}
