@@ -81,10 +81,12 @@ def test_cosim_equals_sampled_run_for_every_pairing(pair, tmp_path, name, delay)
 @pytest.mark.parametrize("name", ["regressor", "rbf"])
 def test_the_competitor_laws_cosimulate_as_the_sampled_run(pair, tmp_path, name):
     """Issue 19: the same controller FMU binary (its compensator code a parameter) runs the regressor
-    law and the RBF network; 3 s at 1 kHz equal the Python sampled run, a_hat / weights included."""
+    law and the RBF network; 3 s at 1 kHz equal the Python sampled run, a_hat / weights included.
+    The regressor law at Gamma = 100 I: its shipped Gamma = 872 I, tuned in continuous time, makes
+    the loop sampled at 1 kHz diverge in 24 ms (docs/studies.md), in Python and in the FMU alike."""
     from nfexp.fmu.master import cosimulate
 
-    extra = ["simulation.t_end=3.0"]
+    extra = ["simulation.t_end=3.0"] + (["controller.regressor.Gamma=100"] if name == "regressor" else [])
     ref = _reference(name, 0, extra)
     res = experiment(name, SAMPLED + ["simulation.delay=0", *extra])
     got = cosimulate(res, str(pair[("feedthrough", 2)]), str(pair[("plant", 2)]), folder=tmp_path / "f", fmi_version=2)
