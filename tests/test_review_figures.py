@@ -534,3 +534,40 @@ def test_fig6_shows_what_each_competitor_adapts(law, tmp_path):
         assert len(wl) == len(Wcols) and max(np.ptp(ln.get_ydata()) for ln in wl) > 0
         for ln in _axes(f6, "d)").get_lines():
             assert np.ptp(ln.get_ydata()) == 0.0             # centres held
+
+
+def test_the_default_batterys_controllers_have_distinct_colours():
+    """The README's study figure (issue 19): every controller of the default battery its own colour."""
+    import yaml
+
+    from nfexp.review.figures import colors_for, paper_style
+    from nfexp.studies.disturb import DEFAULT_BATTERY
+
+    ctrl = list(yaml.safe_load(DEFAULT_BATTERY.read_text())["controllers"])
+    assert len(ctrl) > 8                                  # more than the style's cycle
+    with paper_style() as plt:
+        from matplotlib.colors import to_hex
+
+        cols = [to_hex(c) for c in colors_for(plt, ctrl)]
+    assert len(set(cols)) == len(ctrl), dict(zip(ctrl, cols))
+
+
+def test_a_run_that_did_not_end_ok_is_marked_in_the_study_bars(study, tmp_path):
+    """A diverged run's metrics are those of its samples up to the stop: its bar is cross-hatched and
+    the legend says so; the others are drawn as before."""
+    import shutil
+
+    from nfexp.review.figures import study_figures
+    from nfexp.review.folders import TableFolder
+
+    copy = tmp_path / "s"
+    shutil.copytree(study, copy)
+    tab = pd.read_parquet(copy / "study.parquet")
+    tab.loc[(tab.scenario == "torque-step") & (tab.controller == "headline"), "status"] = "diverged"
+    tab.to_parquet(copy / "study.parquet", index=False)
+    for folder, marked in ((study, False), (copy, True)):
+        (fig,) = study_figures(TableFolder.read(folder)).values()
+        (bars,) = [b for ax in fig.axes for b in ax.containers if b.patches[0].get_gid() == "force_err_rms_pct|headline"]
+        assert [b.get_hatch() for b in bars] == [None, "xxxx" if marked else None]
+        labels = [t.get_text() for t in fig.legends[0].get_texts()]
+        assert ("did not end ok (up to its stop)" in labels) == marked

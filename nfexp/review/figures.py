@@ -66,7 +66,13 @@ def _palette(plt):
 #: controller has one colour in every figure: a study's bars, its runs overlaid, a report
 FIXED_COLORS = {"pd": 0, "baseline-pd": 0, "exact": 1, "computed-torque": 1, "nf-paper": 2, "paper": 2,
                 "nf-pretrained": 3, "paper-pretrained": 3, "nf-force": 4, "headline": 4,
-                "headline-disturbed": 5, "mismatch": 6, "headline-cosim": 7}
+                "headline-disturbed": 5, "mismatch": 6, "headline-cosim": 7,
+                "regressor": 5, "regressor-force": 7, "rbf": 9, "rbf-force": 6, "nf-force-tuned": 10}
+
+#: colours after the style's cycle, so that a figure of more labels than the cycle has (the default
+#: battery's ten controllers) still gives each its own: matplotlib's tab10 rest, then tab20's light ones
+EXTRA_COLORS = ["#7f7f7f", "#bcbd22", "#c5b0d5", "#98df8a", "#ffbb78", "#aec7e8", "#ff9896", "#c49c94",
+                "#f7b6d2", "#9edae5"]
 
 
 def color_key(label: str) -> str:
@@ -78,8 +84,9 @@ def color_key(label: str) -> str:
 def colors_for(plt, labels) -> list:
     """One colour per label, the same for the same controller or experiment in every figure: the
     shipped names have fixed colours, other names a colour from a hash of the name; labels that
-    would share a colour within one figure take the next free one."""
-    pal = _palette(plt)
+    would share a colour within one figure take the next free one (:data:`EXTRA_COLORS` extend the
+    style's cycle, so up to 18 labels have distinct colours)."""
+    pal = _palette(plt) + EXTRA_COLORS
     keys = [color_key(lb) for lb in labels]
     if len(set(keys)) < len(keys):                   # the same controller twice (several scenarios): by label
         keys = [str(lb) for lb in labels]
@@ -790,11 +797,22 @@ def study_ratios(study: TableFolder, metric: str):
     return scen, ctrl, base, R
 
 
+def study_not_ok(study: TableFolder) -> set:
+    """The (controller, scenario) pairs whose run did not end ok (diverged, failed): their metrics, if
+    any, are of the samples up to the stop."""
+    tab = study.table
+    if "status" not in tab.columns:
+        return set()
+    bad = tab[tab["status"].astype(str) != "ok"]
+    return set(zip(bad["controller"].astype(str), bad["scenario"].astype(str)))
+
+
 @_quiet
 def study_figures(study: TableFolder, metrics=None) -> dict:
     """``study_bars``: per metric (those of ``study.md``), each controller's value relative to the
     baseline's under the same scenario, on a log axis with the baseline at 1; ratios at or below
-    :data:`RATIO_FLOOR` (round-off) are drawn there, hatched."""
+    :data:`RATIO_FLOOR` (round-off) are drawn there, hatched; a run that did not end ok is drawn
+    cross-hatched (its metrics are those of the samples up to the stop)."""
     have = study.metrics
     if metrics:
         bad = [m for m in metrics if m not in have]
@@ -816,6 +834,8 @@ def study_figures(study: TableFolder, metrics=None) -> dict:
             ax.remove()
         height = 0.8 / max(1, len(others))
         clipped_any = False
+        not_ok = study_not_ok(study)
+        not_ok_drawn = False
         y = np.arange(len(scen))
         for ax, m in zip(axs.flat, metrics):
             _, _, _, R = study_ratios(study, m)
@@ -827,12 +847,16 @@ def study_figures(study: TableFolder, metrics=None) -> dict:
                 allv += list(hd[np.isfinite(hd)])
                 bars = ax.barh(y + (j - (len(others) - 1) / 2) * height, np.nan_to_num(hd, nan=0.0), height * 0.92,
                                color=colors[c])
-                for b_, cl in zip(bars, clipped):
+                for b_, cl, s_ in zip(bars, clipped, scen):
                     b_.set_gid(f"{m}|{c}")
                     if cl:
                         b_.set_hatch("////")
                         b_.set_edgecolor("w")
                         clipped_any = True
+                    elif (c, s_) in not_ok and b_.get_width() > 0:
+                        b_.set_hatch("xxxx")
+                        b_.set_edgecolor("k")
+                        not_ok_drawn = True
             ln = ax.axvline(1.0, color=colors[base], linestyle="--", linewidth=1.0)
             ln.set_gid(f"baseline|{m}|{base}")
             ax.set_xscale("log")
@@ -850,6 +874,8 @@ def study_figures(study: TableFolder, metrics=None) -> dict:
         handles.append(Line2D([], [], color=colors[base], linestyle="--", label=f"{base} (baseline) = 1"))
         if clipped_any:
             handles.append(Patch(facecolor="0.6", hatch="////", edgecolor="w", label=f"\u2264 {RATIO_FLOOR:g} (round-off)"))
+        if not_ok_drawn:
+            handles.append(Patch(facecolor="0.6", hatch="xxxx", edgecolor="k", label="did not end ok (up to its stop)"))
         fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 4))
         fig.suptitle(f"{study.name}: each controller relative to {base}, per scenario", fontsize=8)
         return {"study_bars": fig}
