@@ -17,6 +17,8 @@ the *measured* force).
 """
 from __future__ import annotations
 
+import functools
+
 from dataclasses import dataclass, replace
 from enum import IntEnum
 
@@ -427,9 +429,15 @@ def rulebase_names(sizes) -> list[str]:
 
     ``sizes`` lists each subsystem's number of rules.
     """
-    sub_of = [(k + 1, j + 1) for k, n in enumerate(sizes) for j in range(int(n))]
+    return list(_rulebase_names(tuple(int(n) for n in sizes)))
+
+
+@functools.lru_cache(maxsize=64)
+def _rulebase_names(sizes: tuple) -> tuple:
+    # (made once per shape: a study's runs share it)
+    sub_of = [(k + 1, j + 1) for k, n in enumerate(sizes) for j in range(n)]
     pat = {"W": "W_{k}_{j}", "c1": "c_{k}_{j}_1", "c2": "c_{k}_{j}_2", "r1": "r_{k}_{j}_1", "r2": "r_{k}_{j}_2"}
-    return ["t"] + [pat[b].format(k=k, j=j) for b in RULE_STATE.names for k, j in sub_of]
+    return tuple(["t"] + [pat[b].format(k=k, j=j) for b in RULE_STATE.names for k, j in sub_of])
 
 
 def signals_markdown() -> str:

@@ -95,17 +95,16 @@ def resolve(exp: Experiment, locator=None) -> Experiment:
     (and evaluates no reference).  ``locator`` (from :func:`nfexp.config.loader.read_experiment`)
     places a problem in the user's file.
     """
-    exp = exp.model_copy(deep=True)
-    comp = exp.controller.compensator
-    if comp.subsystems is None:
-        comp.subsystems = paper_subsystems()
-    open_inputs = [inp for sub in comp.subsystems for inp in sub.inputs
-                   if inp.range is None and inp.centres is None]
+    data = exp.model_dump()                  # a new tree: the given experiment is left as it is
+    comp = data["controller"]["compensator"]
+    if comp["subsystems"] is None:
+        comp["subsystems"] = [s.model_dump() for s in paper_subsystems()]
+    open_inputs = [inp for sub in comp["subsystems"] for inp in sub["inputs"]
+                   if inp["range"] is None and inp["centres"] is None]
     if open_inputs:
         ranges = signal_ranges(exp, locator)
         for inp in open_inputs:
-            inp.range = ranges[inp.signal]
-    data = exp.model_dump()
+            inp["range"] = ranges[inp["signal"]]
     try:
         return Experiment.model_validate(data)
     except ValidationError as err:

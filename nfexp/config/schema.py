@@ -37,6 +37,7 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", allow_inf_nan=False)
     _ANY: typing.ClassVar[tuple] = ()
     _KEEP_ITEMS: typing.ClassVar[tuple] = ()
+    _bool_kinds: typing.ClassVar[Optional[dict]] = None      # per class, by _kinds_of_fields
 
     @model_validator(mode="before")
     @classmethod
@@ -44,18 +45,38 @@ class Strict(BaseModel):
         # YAML reads true/false/yes/no/on/off as booleans, which pydantic would take as 1/0:
         # outside bool fields, wrap them so that they fail validation (reported as such)
         if isinstance(data, dict):
-            data = dict(data)
+            kinds = cls.__dict__.get("_bool_kinds") or cls._kinds_of_fields()
+            out = None
             for name, v in data.items():
-                fld = cls.model_fields.get(name) if isinstance(name, str) else None
-                if fld is None or fld.annotation is bool or name in cls._ANY:
+                kind = kinds.get(name) if isinstance(name, str) else None
+                if kind is None:
                     continue
+                items, values = kind
                 if isinstance(v, bool):
-                    data[name] = _Bool(v)
-                elif isinstance(v, (list, tuple)) and name not in cls._KEEP_ITEMS:
-                    data[name] = [_Bool(x) if isinstance(x, bool) else x for x in v]
-                elif isinstance(v, dict) and typing.get_origin(fld.annotation) is dict:
-                    data[name] = {k: _Bool(x) if isinstance(x, bool) else x for k, x in v.items()}
+                    new = _Bool(v)
+                elif items and isinstance(v, (list, tuple)) and any(isinstance(x, bool) for x in v):
+                    new = [_Bool(x) if isinstance(x, bool) else x for x in v]
+                elif values and isinstance(v, dict) and any(isinstance(x, bool) for x in v.values()):
+                    new = {k: _Bool(x) if isinstance(x, bool) else x for k, x in v.items()}
+                else:
+                    continue
+                if out is None:
+                    out = dict(data)
+                out[name] = new
+            return data if out is None else out
         return data
+
+    @classmethod
+    def _kinds_of_fields(cls) -> dict:
+        """What :meth:`_no_bool` checks of each field, once per class: nothing for a bool field or
+        one that takes anything (absent), else (its list items?, its mapping's values?)."""
+        kinds = {}
+        for name, fld in cls.__pydantic_fields__.items():
+            if fld.annotation is bool or name in cls._ANY:
+                continue
+            kinds[name] = (name not in cls._KEEP_ITEMS, typing.get_origin(fld.annotation) is dict)
+        cls._bool_kinds = kinds
+        return kinds
 
 
 @dataclass(frozen=True)

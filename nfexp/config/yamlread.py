@@ -208,7 +208,20 @@ def parse(text: str) -> Parsed:
     Memoised on the text (a sweep builds hundreds of runs from one file): each call returns its own
     copy, which the caller may change.
     """
-    return copy.deepcopy(_parse(text))
+    p = _parse(text)
+    return Parsed(_copy_tree(p.data), dict(p.lines), list(p.problems))
+
+
+def _copy_tree(x):
+    """A copy of parsed YAML data: its mappings and lists new, the scalars (immutable) shared;
+    anything else deep-copied (several times faster than ``copy.deepcopy`` of the whole tree)."""
+    if isinstance(x, dict):
+        return {k: _copy_tree(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_copy_tree(v) for v in x]
+    if x is None or isinstance(x, (str, int, float, bool)):
+        return x
+    return copy.deepcopy(x)
 
 
 @functools.lru_cache(maxsize=16)

@@ -30,6 +30,7 @@ import os
 import signal
 import time
 import uuid
+from collections import deque
 from dataclasses import dataclass, field
 
 from ..metricdefs import TABLE_ORDER
@@ -328,6 +329,7 @@ class Campaign:
         self.dataset, self.lean = dataset, dict(lean or {})
         self.committed: dict[str, dict] = dataset.recover() if dataset is not None else {}
         self.retry: dict[str, str] = {}                # run id -> why it failed (environmental; not committed)
+        self.queue: deque[RunSpec] = deque()           # to run, not submitted yet (run_all's window)
 
     @property
     def ex(self):
@@ -373,6 +375,21 @@ class Campaign:
         task.update(self.lean)
         self.inflight[self.ex.submit(task)] = spec
         self.counts.running = len(self.inflight)
+
+    def window(self) -> int:
+        """How many runs are submitted at a time: enough to keep every worker busy (and the next
+        ones queued), few enough that waiting on them costs nothing (waiting on every run of a
+        10 000-run study at each result is quadratic)."""
+        return max(16, 4 * int(getattr(self.ex, "jobs", 1) or 1))
+
+    def fill(self) -> None:
+        """Submit queued runs up to :meth:`window` in flight (none once stopping)."""
+        if self.stopping is not None:
+            self.queue.clear()
+            return
+        n = self.window() if self.queue else 0
+        while self.queue and len(self.inflight) < n:
+            self.submit(self.queue.popleft())
 
     def _record(self, spec: RunSpec, res: dict) -> None:
         st = res.get("status")
@@ -458,6 +475,7 @@ class Campaign:
         """Start no more runs, stop the running ones at their next chunk, keep what finished."""
         self.stopping = reason
         self.watch.clear()
+        self.queue.clear()
         if not self.started:
             self.flush(force=True)
             return
@@ -487,18 +505,19 @@ class Campaign:
         self.counts.total = len(specs)
         todo = [s for s in specs if self.lookup(s) == "todo"]
         self._pending_specs = todo + list(self.watch.values())
-        for s in todo:                   # the runs start first; the table is written while they run
-            self.submit(s)
+        self.queue.extend(todo)
+        self.fill()                      # the runs start first; the table is written while they run
         self.flush(force=True)
         outcome = Outcome("complete")
         try:
-            while self.inflight or self.watch:
+            while self.inflight or self.watch or self.queue:
                 why = stop() if stop is not None else None
                 if why:
                     self.stop(why)
                     outcome = Outcome("interrupted", why)
                     break
                 ended = self.poll(0.2)
+                self.fill()
                 if progress is not None:
                     progress(self.counts)
                 if self.fail_fast:
@@ -511,6 +530,7 @@ class Campaign:
             if self.started:
                 self.ex.cancel(list(self.inflight))
             self.inflight.clear()
+            self.queue.clear()
             outcome = Outcome("worker-died", str(ex))
         self.counts.running = len(self.inflight)
         self.flush(force=True)

@@ -5,14 +5,14 @@
     <folder>/summary/part-NNNNNN.parquet      one row per run of batch N (the run id, every swept
                                                value, every metric, status, message, times)
     <folder>/timeseries/part-NNNNNN.parquet   the signal table of every run of batch N, decimated
-                                               to ``decimate_hz``; column ``run_id`` first, one row
-                                               group per run (keep: decimated only)
+                                               to ``decimate_hz``; column ``run_id`` first, the
+                                               runs one after the other (keep: decimated only)
     <folder>/configs/part-NNNNNN.parquet      ``run_id, config``: each run's resolved config (JSON),
                                                so that any run can be re-run in full
 
 ``pandas.read_parquet(folder / "summary")`` is the whole table; ``pandas.read_parquet(folder /
-"timeseries", filters=[("run_id", "==", ID)])`` one run's signals (the row groups of the other runs
-are skipped by their statistics).  The number of files grows with the batches, not with the runs.
+"timeseries", filters=[("run_id", "==", ID)])`` one run's signals (a batch's runs are one table,
+one after the other: the parts of other batches are skipped by their run_id statistics).  The number of files grows with the batches, not with the runs.
 
 **Commit.**  A batch is written as its timeseries part, its configs part, then its summary part,
 each under a hidden temporary name, fsynced and renamed (one fsync per file, three per batch, not
@@ -174,19 +174,9 @@ class Dataset:
         for r in self._rows:
             r["batch"] = k
         if self._series:
-            def write_series(f):
-                w = None
-                for rid, cols, arr in self._series:
-                    tab = pa.Table.from_arrays([pa.array(np.full(arr.shape[0], rid, dtype=object), pa.string())]
-                                               + [pa.array(np.ascontiguousarray(arr[:, j])) for j in range(arr.shape[1])],
-                                               names=["run_id"] + list(cols))
-                    if w is None:
-                        w = pq.ParquetWriter(f, tab.schema, use_dictionary=["run_id"],
-                                             write_statistics=["run_id", "t"])
-                    w.write_table(tab)           # one row group per run: a filter on run_id skips the rest
-                if w is not None:
-                    w.close()
-            self._put("timeseries", k, write_series)
+            tab = series_table(self._series)
+            self._put("timeseries", k, lambda f: pq.write_table(tab, f, use_dictionary=["run_id"],
+                                                                write_statistics=["run_id", "t"]))
         if self._configs:
             ctab = pa.table({"run_id": pa.array([c[0] for c in self._configs], pa.string()),
                              "config": pa.array([c[1] for c in self._configs], pa.string())})
@@ -245,6 +235,28 @@ class Dataset:
                 arrays.append(pa.array([math.nan if v is None else float(v) for v in vals], pa.float64()))
             names.append(c)
         return pa.Table.from_arrays(arrays, names=names)
+
+
+def series_table(series: list[tuple[str, list[str], np.ndarray]]):
+    """A batch's decimated series as one Arrow table: ``run_id``, then the signal columns, the
+    runs one after the other (written as one table: a row group per run costs ~20x as much)."""
+    import pyarrow as pa
+
+    cols = list(dict.fromkeys(c for _, cs, _ in series for c in cs))     # (runs of other rule bases: NaN elsewhere)
+    blocks = []
+    for _, cs, a in series:
+        if list(cs) != cols:
+            b = np.full((a.shape[0], len(cols)), np.nan)
+            b[:, [cols.index(c) for c in cs]] = a
+            a = b
+        blocks.append(a)
+    arr = np.concatenate(blocks)
+    counts = np.array([a.shape[0] for _, _, a in series])
+    ids = pa.DictionaryArray.from_arrays(pa.array(np.repeat(np.arange(len(series), dtype=np.int32), counts)),
+                                         pa.array([rid for rid, _, _ in series], pa.string()))
+    arr_t = np.ascontiguousarray(arr.T)
+    return pa.Table.from_arrays([ids.cast(pa.string())] + [pa.array(arr_t[j]) for j in range(arr_t.shape[0])],
+                                names=["run_id"] + list(cols))
 
 
 def _typed(vals: list, kind: str):
@@ -319,15 +331,8 @@ def read_series(root, run_id: str):
     if not fs.exists(p):
         return None
     with fs.open(p, "rb") as f:
-        pf = pq.ParquetFile(f)
-        for g in range(pf.num_row_groups):
-            st = pf.metadata.row_group(g).column(0).statistics
-            if st is not None and st.has_min_max and st.min != run_id:
-                continue
-            tab = pf.read_row_group(g).to_pandas()
-            if len(tab) and str(tab["run_id"].iloc[0]) == run_id:
-                return tab.drop(columns=["run_id"])
-    return None
+        tab = pq.read_table(f, filters=[("run_id", "==", str(run_id))]).to_pandas()
+    return tab.drop(columns=["run_id"]) if len(tab) else None
 
 
 def read_config(root, run_id: str) -> str | None:

@@ -220,7 +220,6 @@ def execute_lean(task: dict, stop=None, chunk_seconds: float = 0.1) -> dict:
     """
     import numpy as np
 
-    from ..build.resolve import resolve
     from ..config import Experiment
     from ..runs.metrics import MetricsAccumulator
     from ..sim.engine import Simulation
@@ -239,7 +238,7 @@ def execute_lean(task: dict, stop=None, chunk_seconds: float = 0.1) -> dict:
         if task.get("check_id", True) and id_of(exp) != rid:
             raise RuntimeError(f"the config does not hash to its planned id {rid} (another nfexp version on this worker?)")
         warm({task["mode"]: task["config"]})
-        res = resolve(exp)
+        res = exp                                    # resolved by the plan: resolving again changes nothing
         sim = Simulation(res)
         sim.rb_every = sim.n_steps + 2              # no rule-base rows: nobody reads them here
         acc = MetricsAccumulator(res.metrics.last_window, res.metrics.force_from)
