@@ -171,7 +171,7 @@ def main() -> None:
     after = load()
     print(f"load average after {after}")
     text = "\n".join(lines) + "\n\n" + "".join(f"* {x};\n" for x in notes) + (
-        f"* measured on the shared 2-core machine, load average {after.split()[2]} (1-minute) after.\n")
+        f"* measured on the shared 2-core machine, load average {after.split()[0]} (1-minute) after.\n")
     if a.update:
         doc = ROOT / "docs" / "studies.md"
         src = doc.read_text()

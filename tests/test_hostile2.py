@@ -253,7 +253,7 @@ def test_too_many_repeats_is_one_line(tmp_path):
 @pytest.fixture(scope="module")
 def a_sweep(tmp_path_factory) -> Path:
     base = tmp_path_factory.mktemp("sweeps")
-    p = cli("sweep", HEADLINE, "-p", "seed=1,2", *SHORT, "--out", base / "s", "-j", "1", "-q")
+    p = cli("sweep", HEADLINE, "-p", "seed=1,2", *SHORT, "--keep", "full", "--out", base / "s", "-j", "1", "-q")
     assert p.returncode == 0, p.stderr
     return base / "s"
 
@@ -922,7 +922,7 @@ def test_an_address_that_is_no_dask_scheduler_fails_fast(tmp_path, what):
                 time.sleep(0.1)
     try:
         t0 = time.time()
-        p = cli("sweep", HEADLINE, "-p", "seed=1,2", *SHORT, "--out", tmp_path / "s", "--dask",
+        p = cli("sweep", HEADLINE, "-p", "seed=1,2", *SHORT, "--keep", "full", "--out", tmp_path / "s", "--dask",
                 f"tcp://127.0.0.1:{port}", timeout=60)
         took = time.time() - t0
     finally:
@@ -941,7 +941,7 @@ def test_a_damaged_sweep_json_is_reported_and_force_starts_over(tmp_path, a_swee
     s = tmp_path / "s"
     shutil.copytree(a_sweep, s)
     (s / "sweep.json").write_text('{"broken')
-    args = ["sweep", HEADLINE, "-p", "seed=1,2", *SHORT, "--out", s, "-j", "1", "-q"]
+    args = ["sweep", HEADLINE, "-p", "seed=1,2", *SHORT, "--keep", "full", "--out", s, "-j", "1", "-q"]
     one_error(cli(*args), f"{s / 'sweep.json'}: damaged", "--force starts over")
     p = cli(*args, "--force")
     assert p.returncode == 0, p.stderr
@@ -954,7 +954,7 @@ def test_force_still_refuses_a_folder_holding_other_things(tmp_path):
     s.mkdir()
     (s / "sweep.json").write_text('{"broken')
     (s / "thesis.tex").write_text("mine")
-    p = cli("sweep", HEADLINE, "-p", "seed=1,2", *SHORT, "--out", s, "-q", "--force")
+    p = cli("sweep", HEADLINE, "-p", "seed=1,2", *SHORT, "--keep", "full", "--out", s, "-q", "--force")
     one_error(p, "not a sweep folder")
     assert (s / "thesis.tex").read_text() == "mine"
 

@@ -37,7 +37,7 @@ def cluster():
 @pytest.fixture(scope="module")
 def pool_summary(tmp_path_factory):
     out = tmp_path_factory.mktemp("pool") / "s"
-    r = invoke("sweep", HEADLINE, *ARGS, "--out", out, "--jobs", 2)
+    r = invoke("sweep", HEADLINE, *ARGS, "--keep", "full", "--out", out, "--jobs", 2)
     assert r.exit_code == 0, r.output
     return pd.read_parquet(out / "summary.parquet")
 
@@ -46,7 +46,7 @@ def pool_summary(tmp_path_factory):
 def test_dask_gives_the_same_summary_as_the_pool(cluster, pool_summary, tmp_path, files):
     out = tmp_path / "s"
     assert cluster.startswith("tcp://127.0.0.1:")
-    r = invoke("sweep", HEADLINE, *ARGS, "--out", out, "--dask", cluster, "--dask-files", files)
+    r = invoke("sweep", HEADLINE, *ARGS, "--keep", "full", "--out", out, "--dask", cluster, "--dask-files", files)
     assert r.exit_code == 0, (r.output, r.exception)
     got = pd.read_parquet(out / "summary.parquet")
     pd.testing.assert_frame_equal(got[SAME], pool_summary[SAME])

@@ -270,9 +270,9 @@ def test_full_run_of_a_sweep_kept_in_full_reads_its_run_folder(pair):
 
 def test_bad_keep_options_are_refused(tmp_path):
     r = invoke("sweep", HEADLINE, "-p", "controller.gains.K_F=1,2", "--keep", "folders")
-    assert r.exit_code == 2 and "--keep 'folders': one of summary, decimated, full" in r.output
+    assert r.exit_code == 2 and "--keep 'folders': Input should be 'summary', 'decimated' or 'full'" in r.output
     r = invoke("sweep", HEADLINE, "-p", "controller.gains.K_F=1,2", "--keep", "decimated", "--decimate-hz", "0")
-    assert r.exit_code == 2 and "--decimate-hz 0: must be a positive number" in r.output
+    assert r.exit_code == 2 and "--decimate-hz 0: Input should be greater than 0" in r.output
     r = invoke("sweep", sweep_file(tmp_path, keep="everything"), "--dry-run")
     assert r.exit_code == 2 and "keep" in r.output
     assert not any(tmp_path.glob("results*"))
@@ -296,3 +296,28 @@ def test_the_reference_spans_memo_is_the_uncached_computation():
         assert got == rmod._signal_ranges(controller_params(exp), exp.reference.path, None)
         spans.append(got)
     assert spans[0] == spans[1] and len(rmod._RANGES) == 2 and spans[2]["theta"] != spans[0]["theta"]
+
+
+def test_a_sweep_keeps_the_decimated_dataset_by_default(tmp_path):
+    """No keep in the file, none on the command line: one dataset (no run folder, no
+    summary.parquet), its series at the default 100 Hz: rows 0.01 s apart (the log's rows are
+    dt * every apart), and ``--keep full`` on the same file gives the run folders instead."""
+    from nfexp.build import prepare
+
+    f = sweep_file(tmp_path)
+    out = tmp_path / "o"
+    r = invoke("sweep", f, "--out", out, "--jobs", 1, "-q")
+    assert r.exit_code == 0, r.output
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == [
+        "configs", "plan.json", "summary", "sweep.json", "timeseries"]
+    assert json.loads((out / "sweep.json").read_text())["keep"] == "decimated"
+    s = read_summary(out)
+    assert len(s) == 6
+    exp, _ = prepare(HEADLINE, sets=SHORT)
+    ser = read_series(out, str(s["run_id"].iloc[0]))
+    assert np.allclose(np.diff(ser["t"].to_numpy()), 0.01) and exp.simulation.dt * exp.output.every < 0.01
+    full = tmp_path / "full"
+    r = invoke("sweep", f, "--keep", "full", "--out", full, "--jobs", 1, "-q")
+    assert r.exit_code == 0, r.output
+    assert (full / "summary.parquet").exists() and len(list(full.glob("runs/*/*/timeseries.parquet"))) == 6
+    assert not (full / "timeseries").exists()

@@ -164,3 +164,29 @@ def test_show_battery_prints_the_default():
     head = [c.strip() for c in rows[0]]
     assert head[0] == "scenario" and head[1:] == list(b["controllers"]) and head[1] == b["baseline"]
     assert [c[0].strip() for c in rows[1:] if c[0].strip() != "scenario"][:len(b["scenarios"])] == list(b["scenarios"])
+
+
+@pytest.mark.parametrize("keep", ["full", "decimated", "summary"])
+def test_keep_decides_what_a_disturbance_study_writes(tmp_path, keep):
+    """--keep as a sweep's: full, a run folder each and study.parquet; decimated, the dataset with
+    the series (at --decimate-hz: rows 1 / 50 s apart here); summary, the dataset's summary only.
+    The table (study.md's numbers) is the same whatever is kept."""
+    from nfexp.studies.dataset import read_series, read_summary
+
+    out = tmp_path / keep
+    r = invoke("disturb", HEADLINE, *SHORT, "--scenarios", "none,torque-sine", "--controllers", "pd,nf-paper",
+               "--keep", keep, "--decimate-hz", 50, "--out", out, "--jobs", 1, "-q")
+    assert r.exit_code == 0, (r.output, r.exception)
+    names = sorted(p.name for p in out.iterdir() if not p.name.startswith("."))
+    if keep == "full":
+        assert {"runs", "study.parquet"} <= set(names) and "summary" not in names
+        t = pd.read_parquet(out / "study.parquet")
+    else:
+        assert "runs" not in names and "study.parquet" not in names
+        assert ("timeseries" in names) == (keep == "decimated")
+        t = read_summary(out)
+        assert json.loads((out / "study.json").read_text())["keep"] == keep
+    assert len(t) == 4 and set(t.status) == {"ok"} and "| none |" in (out / "study.md").read_text()
+    if keep == "decimated":
+        ser = read_series(out, str(t["run_id"].iloc[0]))
+        assert np.allclose(np.diff(ser["t"].to_numpy()), 0.02)

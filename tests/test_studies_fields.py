@@ -66,7 +66,7 @@ def test_every_field_is_observed_somewhere():
 
 def test_sweep_description_and_rank(tmp_path):
     f = dump(tmp_path, {"description": "what this sweep asks", "base": str(HEADLINE), "set": TINY, "rank": "e_rms",
-                        "axes": [{"path": "controller.gains.Lambda", "values": [1.0, 8.0]}]}, "s.yaml")
+                        "keep": "full", "axes": [{"path": "controller.gains.Lambda", "values": [1.0, 8.0]}]}, "s.yaml")
     out = tmp_path / "o"
     r = invoke("sweep", f, "--out", out, "--jobs", 1)
     assert r.exit_code == 0, r.output

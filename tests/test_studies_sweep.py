@@ -1,7 +1,9 @@
 """Sweeps that run: the folder and its table against the run folders and the physics of the
 runs, resume (nothing finished recomputed), a changed definition refused, --force, the failure
 policy (diverged, raised, --fail-fast), Ctrl-C, SIGKILL and resume, --status, and the review's
-``nfexp plot`` / ``nfexp report`` on a real sweep.
+``nfexp plot`` / ``nfexp report`` on a real sweep.  These are sweeps of ``keep: full`` (a run
+folder each: ``--keep full``, see ``FULL``); the default, ``keep: decimated`` (one dataset), is
+tested in test_studies_dataset.py.
 
 Short runs (0.3 - 0.6 s simulated) keep this file fast.
 """
@@ -26,7 +28,8 @@ from nfexp.cli import app
 
 ROOT = Path(__file__).resolve().parents[1]
 HEADLINE = ROOT / "experiments" / "headline.yaml"
-SHORT = ["--set", "simulation.t_end=0.6", "--set", "reference.path.duration=1.0", "--set",
+FULL = ["--keep", "full"]
+SHORT = [*FULL, "--set", "simulation.t_end=0.6", "--set", "reference.path.duration=1.0", "--set",
          "reference.force.rise_time=0.2", "--set", "metrics.force_from=0.1", "--set", "metrics.last_window=0.2"]
 GRID = ["-p", "controller.gains.K_F=0.5,1", "-p", "controller.gains.Lambda=2,5"]
 runner = CliRunner()
@@ -231,7 +234,7 @@ def wait_for_rows(out: Path, n: int, proc, timeout: float = 120.0) -> None:
 
 
 N_SLOW = 16
-SLOW = ["-p", f"controller.gains.K_F=linspace(0.5,1.5,{N_SLOW})", "--set", "simulation.t_end=8.0"]
+SLOW = [*FULL, "-p", f"controller.gains.K_F=linspace(0.5,1.5,{N_SLOW})", "--set", "simulation.t_end=8.0"]
 
 
 def test_ctrl_c_keeps_the_finished_runs_and_starts_no_more(tmp_path):

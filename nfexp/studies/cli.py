@@ -213,6 +213,31 @@ def _status_cmd(folder: str, rank: Optional[str], top: int, metrics=None) -> Non
         typer.echo(escape(f"no column {metric} in the table"))
 
 
+def _check_keep(keep: str | None, decimate_hz: float | None) -> None:
+    """``--keep`` and ``--decimate-hz`` of any study command, checked as the study files' ``keep``
+    and ``decimate_hz`` fields are (:data:`nfexp.studies.schemas.KeepSpec`: the one definition)."""
+    from pydantic import ValidationError
+
+    from .schemas import KeepSpec
+
+    given = {k: v for k, v in (("keep", keep), ("decimate_hz", decimate_hz)) if v is not None}
+    try:
+        KeepSpec.model_validate(given)
+    except ValidationError as err:
+        shown = {k: f"{v:g}" if isinstance(v, float) else repr(v) for k, v in given.items()}
+        raise _bad([f"--{str(e['loc'][0]).replace('_', '-')} {shown[e['loc'][0]]}: {e['msg']}"
+                    for e in err.errors()]) from None
+
+
+def _keep_option(default: str):
+    return typer.Option(None, "--keep", metavar="summary|decimated|full",
+                        help=f"what a run leaves (default: {default}): full, a run folder each; decimated, one "
+                             f"dataset of the summary and the time series at --decimate-hz; summary, the summary only")
+
+
+DECIMATE_HELP = "with keep decimated: the rate of the stored time series [Hz] (default 100)"
+
+
 def sweep_cmd(
         file: Optional[str] = typer.Argument(None, metavar="SWEEP.yaml|EXPERIMENT.yaml",
                                              help="a sweep file, or with -p a base experiment (with --full-run: "
@@ -247,13 +272,10 @@ def sweep_cmd(
         stale_after: float = typer.Option(3600.0, "--stale-after", metavar="SECONDS", min=0.0,
                                           help="a run another host says is running is taken as killed after this long"),
         dry_run: bool = typer.Option(False, "--dry-run", help="build and check every run, print the count; run nothing"),
-        keep: Optional[str] = typer.Option(None, "--keep", metavar="summary|decimated|full",
-                                           help="what a run leaves (default: the file's keep, full): full, a run "
-                                                "folder each; decimated, one dataset of the summary and the time "
-                                                "series at --decimate-hz; summary, the summary only"),
+        keep: Optional[str] = _keep_option("the file's keep, decimated"),
         decimate_hz: Optional[float] = typer.Option(None, "--decimate-hz", metavar="HZ",
-                                                    help="with keep decimated: the rate of the stored time series "
-                                                         "(default: the file's decimate_hz, 100)"),
+                                                    help=DECIMATE_HELP.replace("(default 100)",
+                                                                               "(default: the file's decimate_hz, 100)")),
         full_run: Optional[str] = typer.Option(None, "--full-run", metavar="RUN_ID",
                                                help="with a sweep folder DIR as the argument: run RUN_ID (or a "
                                                     "unique prefix) again from its stored config, in full "
@@ -272,12 +294,7 @@ def sweep_cmd(
                         f"RUN_ID DIR), and no -p, --resume, --status, --keep or --decimate-hz"])
         _full_run(file, full_run, quiet)
         return
-    from .dataset import KEEPS
-
-    if keep is not None and keep not in KEEPS:
-        raise _bad([f"--keep {keep!r}: one of {', '.join(KEEPS)}"])
-    if decimate_hz is not None and not (decimate_hz > 0 and decimate_hz < float("inf")):
-        raise _bad([f"--decimate-hz {decimate_hz:g}: must be a positive number of Hz"])
+    _check_keep(keep, decimate_hz)
     if status_dir is not None:
         if file or param or zip_ or resume or retry_failed:
             raise _bad(["--status DIR: give no sweep file, -p, --resume or --retry-failed with it"])
@@ -406,6 +423,8 @@ def disturb_cmd(
         status_dir: Optional[str] = typer.Option(None, "--status", metavar="DIR", help="show the progress of the study in DIR"),
         stale_after: float = typer.Option(3600.0, "--stale-after", metavar="SECONDS", min=0.0,
                                           help="a run another host says is running is taken as killed after this long"),
+        keep: Optional[str] = _keep_option("full"),
+        decimate_hz: Optional[float] = typer.Option(None, "--decimate-hz", metavar="HZ", help=DECIMATE_HELP),
         show_battery: bool = typer.Option(False, "--show-battery", help="print the default battery (YAML) and exit"),
         dry_run: bool = typer.Option(False, "--dry-run", help="build and check every run, print the count; run nothing"),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="print only the study folder")):
@@ -425,11 +444,16 @@ def disturb_cmd(
         return
     if base is None:
         raise _bad(["give the base experiment (or --status DIR, --show-battery)"])
+    _check_keep(keep, decimate_hz)
     opts = _options(jobs, dask, dask_files, fail_fast, force, stale_after, retry_failed)
     try:
         st = load_study(Path(base), scenarios, controllers, set_ or [])
     except ConfigError as err:
         raise _bad([str(p) for p in err.problems])
+    if keep is not None:
+        st.keep = keep
+    if decimate_hz is not None:
+        st.decimate_hz = float(decimate_hz)
     folder = Path(out) if out is not None else default_folder(st, "studies")
     if dry_run:
         typer.echo(escape(f"ok: {len(st.runs)} runs ({len(st.scenarios)} scenarios x {len(st.controllers)} "

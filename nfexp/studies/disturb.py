@@ -23,7 +23,7 @@ from ..config.errors import ConfigError, ConfigProblem, MISSING
 from ..metricdefs import STUDY_DEFAULT, metric_scale, metric_title
 from .expand import Point, set_item
 from .plan import Base, Blame, Note, RunSpec, build_runs, line_of, read_spec
-from .schemas import Battery
+from .schemas import DEFAULT_DECIMATE_HZ, Battery
 
 DEFAULT_BATTERY = Path(__file__).with_name("battery.yaml")
 
@@ -61,13 +61,15 @@ class Study:
     baseline: str
     runs: list[RunSpec]
     sources: dict                 # "scenarios" / "controllers" -> the file each came from
+    keep: str = "full"            # what a run leaves (--keep): full | decimated | summary, as a sweep's
+    decimate_hz: float = DEFAULT_DECIMATE_HZ
 
     label_columns = ["scenario", "controller"]
 
     def definition(self) -> dict:
         return {"base_source": self.base.source, "base_text": self.base.text, "set": list(self.fixed),
                 "scenarios": self.scenarios, "controllers": self.controllers, "baseline": self.baseline,
-                "sources": self.sources}
+                "sources": self.sources, "keep": self.keep, "decimate_hz": self.decimate_hz}
 
 
 def _read_battery(path: Path, shown: str) -> tuple[Battery, dict]:
@@ -191,14 +193,15 @@ def _base_name(base: Base) -> str:
 
 def run_disturb(study: Study, folder: Path, opts, stop=None, progress=None, on_event=None):
     """Run (or resume) the study in ``folder``; writes study.md at the end; returns (outcome, rows)."""
-    from .runner import StudyRun, definition_hash, run_study
+    from .runner import StudyRun, definition_hash, kept_of, run_study
     from .store import StudyFolder
 
     store = StudyFolder(folder, "study")
-    dh = definition_hash("study", study.label_columns, study.runs)
+    dh = definition_hash("study", study.label_columns, study.runs, kept_of(study.keep, study.decimate_hz))
     sr = StudyRun("study", study.name, study.label_columns, dh, what="disturbance study", extra={
         "description": study.description, "scenarios": list(study.scenarios), "controllers": list(study.controllers),
-        "baseline": study.baseline, "definition": study.definition()})
+        "baseline": study.baseline, "definition": study.definition(), "keep": study.keep},
+        keep=study.keep, decimate_hz=study.decimate_hz)
     outcome, rows = run_study(store, sr, study.runs, opts, stop=stop, progress=progress, on_event=on_event)
     from ..runs.files import write_text
 

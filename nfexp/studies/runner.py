@@ -232,6 +232,12 @@ def dataset_info(camp) -> dict:
             "retry": [{"run_id": k, "message": v} for k, v in camp.retry.items()]}
 
 
+def kept_of(keep: str, decimate_hz: float) -> dict:
+    """What a study keeps, as its definition hash takes it (nothing for full, so that a folder of
+    run folders keeps its hash from before keep existed)."""
+    return {} if keep == "full" else {"keep": keep, **({"decimate_hz": decimate_hz} if keep == "decimated" else {})}
+
+
 def definition_hash(kind: str, label_columns: list[str], specs, kept: dict | None = None) -> str:
     """The hash of what a study runs: its kind, columns, and every run's swept values and id in
     order (and what it keeps, when not a run folder each: ``kept``)."""

@@ -152,15 +152,46 @@ class SweepSpec(Spec):
     set: list[str] = Field([], max_length=1000, description="overrides of every run, path=value as --set takes them")
     axes: list[Axis] = Field(min_length=1, max_length=100, description="the axes (their product is the sweep)")
     rank: Metric = Field(DEFAULT_RANK, description="the metric of the table of best runs (lowest first)")
-    keep: Literal["summary", "decimated", "full"] = Field(
-        "full", description="what a run leaves: full (a run folder each: every table, the record), decimated "
-                            "(one dataset: the summary and the time series at decimate_hz, no run folders), "
-                            "summary (the summary only)")
-    decimate_hz: float = Field(100.0, gt=0, le=1e9, description="keep: decimated: the rate of the stored time "
-                                                                 "series [Hz] (every k-th logged row)")
-    batch_runs: Optional[int] = Field(None, ge=1, le=MAX_RUNS, description="keep: summary or decimated: runs per "
-                                      "batch of the dataset (its files are written, and a resume restarts, a batch at "
-                                      "a time; default about 1 % of the runs, 16 to 256)")
+
+
+#: what a study keeps of each run, by default (sweeps; tuning and disturbance studies keep full runs)
+DEFAULT_KEEP = "decimated"
+#: the rate of the stored time series of keep: decimated, by default [Hz]
+DEFAULT_DECIMATE_HZ = 100.0
+
+
+def keep_fields(default: str) -> dict:
+    """The ``keep``, ``decimate_hz`` and ``batch_runs`` fields of every study (sweeps, tuning,
+    disturbance studies): one definition, ``default`` the study's own default ``keep``."""
+    return {
+        "keep": (Literal["summary", "decimated", "full"], Field(
+            default, description=f"what a run leaves (default {default}): full (a run folder each: every table, the "
+                                 "record), decimated (one dataset: the summary and the time series at decimate_hz, "
+                                 "no run folders), summary (the summary only)")),
+        "decimate_hz": (float, Field(DEFAULT_DECIMATE_HZ, gt=0, le=1e9,
+                                     description="keep: decimated: the rate of the stored time series [Hz] (every "
+                                                 "k-th logged row)")),
+        "batch_runs": (Optional[int], Field(None, ge=1, le=MAX_RUNS, description="keep: summary or decimated: runs "
+                                            "per batch of the dataset (its files are written, and a resume restarts, "
+                                            "a batch at a time; default about 1 % of the runs, 16 to 256)"))}
+
+
+def _with_keep(model, default: str):
+    """``model`` with the :func:`keep_fields` (pydantic's create_model: the fields are declared once)."""
+    from pydantic import create_model
+
+    return create_model(model.__name__, __base__=model, __module__=model.__module__, __doc__=model.__doc__,
+                        **keep_fields(default))
+
+
+SweepSpec = _with_keep(SweepSpec, DEFAULT_KEEP)
+
+
+class _NoFields(Spec):
+    """What a study keeps, alone: the command line's --keep and --decimate-hz are checked by it."""
+
+
+KeepSpec = _with_keep(_NoFields, "full")
 
 
 class TuneParam(Target):

@@ -21,7 +21,7 @@ from ..config.yamlread import Surprise, parse_value
 from ..metricdefs import DEFAULT_RANK
 from .expand import Column, expand
 from .plan import Base, Blame, Note, RunSpec, build_runs, check_overlaps, line_of, parse_set_key, read_spec
-from .schemas import MAX_RUNS, PATH_RE, GridAxis, RepeatsAxis, SweepSpec, split_values, values_expression
+from .schemas import DEFAULT_DECIMATE_HZ, DEFAULT_KEEP, MAX_RUNS, PATH_RE, GridAxis, RepeatsAxis, SweepSpec, split_values, values_expression
 
 
 @dataclass
@@ -35,8 +35,8 @@ class Sweep:
     runs: list[RunSpec]
     rank: str
     source: str                    # the sweep file, or "command line"
-    keep: str = "full"
-    decimate_hz: float = 100.0
+    keep: str = DEFAULT_KEEP
+    decimate_hz: float = DEFAULT_DECIMATE_HZ
     batch_runs: int | None = None
 
     @property
@@ -124,7 +124,7 @@ def _build(spec: SweepSpec, base: Base, fixed_blames: dict, axis_blame, source: 
     runs = build_runs(base, fixed, points, blames, progress=progress)
     name = spec.name or ""
     return Sweep(name, spec.description, base, fixed, list(spec.axes), columns, runs, spec.rank, source,
-                 getattr(spec, "keep", "full"), float(getattr(spec, "decimate_hz", 100.0)),
+                 getattr(spec, "keep", DEFAULT_KEEP), float(getattr(spec, "decimate_hz", DEFAULT_DECIMATE_HZ)),
                  getattr(spec, "batch_runs", None))
 
 
@@ -235,7 +235,7 @@ def load_quick(base_file: Path, params: list[str], repeats: int | None = None, e
     if not axes:
         raise ConfigError([Note(str(base_file), "no axes: give -p PATH=VALUES (repeatable), or a sweep file")])
     spec = SweepSpec.model_construct(name=None, description="", base=str(base_file), set=[], axes=axes,
-                                     rank=DEFAULT_RANK, keep="full", decimate_hz=100.0,
+                                     rank=DEFAULT_RANK, keep=DEFAULT_KEEP, decimate_hz=DEFAULT_DECIMATE_HZ,
                                      batch_runs=None)
     srcs = [f"-p {p}" for p in params] + (["-z " + " -z ".join(zips)] if zips else []) + (
         ["--repeats"] if repeats is not None else [])
@@ -257,7 +257,9 @@ def from_definition(defn: dict, shown: str) -> Sweep:
         spec = SweepSpec.model_validate({"name": defn.get("name"), "description": defn.get("description", ""),
                                          "base": defn.get("base_source") or "base", "set": defn.get("set", []),
                                          "axes": defn.get("axes", []), "rank": defn.get("rank", DEFAULT_RANK),
-                                         "keep": defn.get("keep", "full"), "decimate_hz": defn.get("decimate_hz", 100.0),
+                                         # (a sweep.json without keep was written before keep: a run folder each)
+                                         "keep": defn.get("keep", "full"),
+                                         "decimate_hz": defn.get("decimate_hz", DEFAULT_DECIMATE_HZ),
                                          "batch_runs": defn.get("batch_runs")})
         base = Base(defn.get("base_source") or "base", defn["base_text"])
     except Exception as ex:  # noqa: BLE001 - a damaged or foreign sweep.json
@@ -282,13 +284,11 @@ def default_folder(sweep: Sweep, kind: str = "sweeps") -> Path:
 def run_sweep(sweep: Sweep, folder: Path, opts, stop=None, progress=None, on_event=None):
     """Run (or resume) the sweep in ``folder``; returns (outcome, rows).  :class:`Refused` if the
     folder holds another sweep (``opts.force`` starts over) or something else."""
-    from .runner import StudyRun, definition_hash, run_study
+    from .runner import StudyRun, definition_hash, kept_of, run_study
     from .store import StudyFolder
 
     store = StudyFolder(folder, "sweep")
-    kept = {} if sweep.keep == "full" else {"keep": sweep.keep, **(
-        {"decimate_hz": sweep.decimate_hz} if sweep.keep == "decimated" else {})}
-    dh = definition_hash("sweep", sweep.label_columns, sweep.runs, kept)
+    dh = definition_hash("sweep", sweep.label_columns, sweep.runs, kept_of(sweep.keep, sweep.decimate_hz))
     study = StudyRun("sweep", sweep.name, sweep.label_columns, dh, what="sweep", extra={
         "description": sweep.description, "axes": sweep.axes_info(), "rank": sweep.rank,
         "definition": sweep.definition(), "keep": sweep.keep}, keep=sweep.keep, decimate_hz=sweep.decimate_hz,
