@@ -151,9 +151,10 @@ PRODUCES = [
     (r"^nfexp plot ", ["RUN/**/*.png|SWEEP/**/*.png|STUDY/**/*.png|W/**/*.png"], None),
     (r"^nfexp report ", ["RUN/**/*.html|SWEEP/**/*.html|STUDY/**/*.html|W/**/*.html"], None),
     (r"^nfexp sweep --status ", [], r"\S"),
-    (r"^nfexp sweep .*--keep decimated", ["W/**/summary/part-*.parquet", "W/**/timeseries/part-*.parquet",
-                                          "W/**/configs/part-*.parquet"], None),
-    (r"^nfexp sweep ", ["W/**/summary.parquet"], None),
+    (r"^nfexp sweep .*--keep full", ["W/**/summary.parquet"], None),
+    (r"^nfexp sweep .*--keep summary", ["W/**/summary/part-*.parquet", "W/**/configs/part-*.parquet"], None),
+    (r"^nfexp sweep ", ["W/**/summary/part-*.parquet", "W/**/timeseries/part-*.parquet",   # keep: decimated, the default
+                        "W/**/configs/part-*.parquet"], None),
     (r"^nfexp tune ", ["W/**/optuna.db", "W/**/best.yaml"], None),
     (r"^nfexp disturb ", ["W/**/study.parquet|W/**/summary.parquet"], None),
     (r"^nfexp run \S+ .*-q$", ["W/results/*/*/run.json"], r"^results/[^\n]+\n$"),
