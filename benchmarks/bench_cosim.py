@@ -28,7 +28,7 @@ def main() -> int:
     args = ap.parse_args()
     from nfexp import load_experiment, resolve, simulate
     from nfexp.fmu.export import export_fmu
-    from nfexp.fmu.master import cosimulate
+    from nfexp.fmu.cosim import cosimulate
 
     res = resolve(load_experiment(ROOT / "experiments/headline-cosim.yaml"))
     with tempfile.TemporaryDirectory() as tmp:

@@ -167,7 +167,8 @@ def validate(file: str = typer.Argument(..., metavar="FILE", help="experiment YA
 
     exp, _ = _prepare(file, set_ or [])
     if exp.cosim.controller.fmu not in (None, "fmu", "python") or exp.cosim.plant.fmu not in (None, "fmu", "python"):
-        from .fmu.master import CosimError, check_sides   # the FMUs the cosim: section names, as cosim opens them
+        from .fmu.checks import check_sides   # the FMUs the cosim: section names, as cosim opens them
+        from .fmu.sides import CosimError
 
         try:
             check_sides(exp)

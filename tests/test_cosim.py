@@ -58,7 +58,7 @@ def test_cosim_equals_sampled_run_for_every_pairing(pair, tmp_path, name, delay)
     needs the feedthrough controller (Gauss-Seidel); delay 1 runs with the held one (Jacobi) and
     with the feedthrough one (Gauss-Seidel, the master applying u one step later).
     """
-    from nfexp.fmu.master import cosimulate
+    from nfexp.fmu.cosim import cosimulate
 
     ref = _reference(name, delay)
     res = experiment(name, SAMPLED + [f"simulation.delay={delay}"])
@@ -82,7 +82,7 @@ def test_cosim_equals_sampled_run_for_every_pairing(pair, tmp_path, name, delay)
 def test_the_competitor_laws_cosimulate_as_the_sampled_run(pair, tmp_path, name):
     """Issue 19: the same controller FMU binary (its compensator code a parameter) runs the regressor
     law and the RBF network; 3 s at 1 kHz equal the Python sampled run, a_hat / weights included."""
-    from nfexp.fmu.master import cosimulate
+    from nfexp.fmu.cosim import cosimulate
 
     extra = ["simulation.t_end=3.0"]
     ref = _reference(name, 0, extra)
@@ -101,7 +101,7 @@ def test_the_competitor_laws_cosimulate_as_the_sampled_run(pair, tmp_path, name)
 def test_the_ramp_from_a_preload_cosimulates_as_the_sampled_run(pair, tmp_path):
     """reference.force.start_value is in the C controller too: its lam_d equals the Python one to the
     bit and the run the sampled run (2 s, the ramp from 2 N/m over 1 s)."""
-    from nfexp.fmu.master import cosimulate
+    from nfexp.fmu.cosim import cosimulate
 
     extra = ["simulation.t_end=2.0", "reference.force.start_value=2"]
     ref = _reference("headline", 0, extra)
@@ -134,7 +134,7 @@ def test_the_two_delays_differ_and_the_delayed_loop_needs_its_own_gains():
 
 def test_disturbances_feed_tau_d_and_payload_switches_inside_the_plant_fmu(tmp_path):
     """headline-disturbed co-simulates: the torque step reaches tau_d, the payload switches a1..a7."""
-    from nfexp.fmu.master import cosimulate
+    from nfexp.fmu.cosim import cosimulate
 
     res = experiment("headline-disturbed", SAMPLED + ["simulation.t_end=6.0"])
     got = cosimulate(res, "python", "fmu", folder=tmp_path)
@@ -205,7 +205,7 @@ def test_engine_is_jacobi(pair, engine, tmp_path):
     gives in Jacobi order, not the Gauss-Seidel (delay 0) run: the engine reads every output, then
     sets every input."""
     from nfexp.fmu import engines
-    from nfexp.fmu.master import cosimulate
+    from nfexp.fmu.cosim import cosimulate
 
     _engine(engine)
     res = experiment("headline-cosim", ["simulation.delay=0", "simulation.t_end=2.0"])
@@ -252,7 +252,7 @@ RENAME = {"u1": "drive.torque[1]", "u2": "drive.torque[2]", "tau_d1": "load.torq
 def test_a_plant_with_other_names_plugs_in_through_the_cosim_section(tmp_path):
     """Our plant rebuilt with other names and another arm's start values; the cosim: maps fix both."""
     from nfexp.fmu.export import export_fmu
-    from nfexp.fmu.master import cosimulate
+    from nfexp.fmu.cosim import cosimulate
 
     other = export_fmu(experiment("headline", ["plant.m2=1.3"]), "plant", tmp_path / "their.fmu", 2,
                        rename=RENAME).path
@@ -277,7 +277,7 @@ def test_a_plant_with_other_names_plugs_in_through_the_cosim_section(tmp_path):
 
 def test_a_controller_with_other_names_plugs_in_too(tmp_path):
     from nfexp.fmu.export import export_fmu
-    from nfexp.fmu.master import cosimulate
+    from nfexp.fmu.cosim import cosimulate
 
     ren = {"q1": "meas.q[1]", "q2": "meas.q[2]", "dq1": "meas.qd[1]", "dq2": "meas.qd[2]", "lam": "meas.f",
            "u1": "cmd.u[1]", "u2": "cmd.u[2]", "K_F": "gain.force"}

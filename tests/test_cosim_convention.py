@@ -45,7 +45,7 @@ def fmus(tmp_path_factory):
 def _ours_held(ours, ctl, sets=(), folder=None):
     """Our plant FMU by path with our names mapped one to one: it takes the torque step through
     tau_d, held over a step (its own torque events are switched off), as the foreign plant does."""
-    from nfexp.fmu.master import cosimulate
+    from nfexp.fmu.cosim import cosimulate
 
     res = experiment("third-party-plant", [f"cosim.plant.variables={json.dumps(IDENTITY)}", "cosim.plant.parameters={}",
                                            "cosim.plant.signals={}", "cosim.plant.angles=absolute",
@@ -88,7 +88,7 @@ def test_the_third_party_plant_cosimulates_through_the_mapping_alone(fmus, tmp_p
 def test_every_convention_of_the_mapping_is_needed(fmus, tmp_path, drop):
     """Without any one of them (the offset, the sign, the unit, relative angles, motor torques, the
     initial state set in their convention) the run is another one, or diverges."""
-    from nfexp.fmu.master import cosimulate
+    from nfexp.fmu.cosim import cosimulate
 
     theirs, ours, ctl = fmus
     sets = ["simulation.t_end=1.0", "disturbances=[]"]

@@ -34,7 +34,7 @@ def test_the_cosim_supports_most_shipped_experiments():
 
 
 def _same(name, sets, tmp_path, sides=("fmu", "fmu")):
-    from nfexp.fmu.master import cosimulate
+    from nfexp.fmu.cosim import cosimulate
     from nfexp.sim import simulate
 
     res = experiment(name, SAMPLED + list(sets))

@@ -53,7 +53,7 @@ def _sets(path, variables, params=PARAMS, extra=()):
 def test_any_combination_of_optional_plant_outputs_maps(theirs, tmp_path, optional):
     """h alone gave IndexError (index 9 ... size 6), x, y, h gave index 8 ... size 8: only a
     prefix of the read list worked.  Each mapped output equals our Python plant's; the others are NaN."""
-    from nfexp.fmu.master import cosimulate
+    from nfexp.fmu.cosim import cosimulate
 
     variables = {k: RENAME[k] for k in CORE + optional}
     end = ["simulation.t_end=0.3", "disturbances=[]"]
@@ -93,7 +93,7 @@ def test_an_event_the_plant_cannot_take_is_refused_with_nothing_written(theirs, 
 
     seg.update({f"torque_1.{c}": f"torque_1.{c}" for c in TORQUE_COLUMNS})
     sets = _sets(theirs, variables, {**PARAMS, **seg}, ["simulation.t_end=5.1"])
-    from nfexp.fmu.master import cosimulate
+    from nfexp.fmu.cosim import cosimulate
 
     got = cosimulate(experiment("headline-disturbed", sets), "python", None, folder=tmp_path / "a")
     ref = cosimulate(experiment("headline-disturbed", SAMPLED + ["simulation.t_end=5.1"]), "python", "python",
@@ -161,7 +161,7 @@ def test_set_reaches_a_key_with_dots_in_double_quotes(theirs, tmp_path):
     assert r.exit_code == 2 and "cosim.plant.values.solver" in r.stderr
     # the value set through a quoted key reaches the FMU: a8 does not exist, arm.a[2] does
     variables = {k: RENAME[k] for k in CORE}
-    from nfexp.fmu.master import cosimulate
+    from nfexp.fmu.cosim import cosimulate
 
     base = _sets(theirs, variables, extra=["simulation.t_end=0.2", "disturbances=[]"])
     a = cosimulate(experiment("headline", base), "python", None, folder=tmp_path / "a")
@@ -176,7 +176,8 @@ def test_a_mapped_signal_must_be_a_real():
     description made here)."""
     from types import SimpleNamespace as V
 
-    from nfexp.fmu.master import CosimError, check_variables
+    from nfexp.fmu.checks import check_variables
+    from nfexp.fmu.sides import CosimError
 
     md = V(modelVariables=[V(name="q", valueReference=0, type="Real", causality="output"),
                            V(name="mode", valueReference=1, type="Integer", causality="output"),

@@ -413,7 +413,7 @@ def test_cosim_equals_sampled_run_bit_for_bit(built, tmp_path_factory, e, sides,
     are left to the function test above."""
     from hypothesis import assume
 
-    from nfexp.fmu.master import cosimulate
+    from nfexp.fmu.cosim import cosimulate
     from nfexp.sim import simulate
 
     res = _resolve(e)

@@ -336,7 +336,7 @@ def test_two_instances_are_independent_and_reset_reproduces(fmus, recorded_input
     assert np.array_equal(ua3, ua2)
     # and the Python controller with those gains gives the same u (open loop, same semantics)
     from nfexp.build import pack
-    from nfexp.fmu.master import PyController
+    from nfexp.fmu.sides import PyController
 
     pc = PyController(pack(experiment("headline", ["simulation.controller=sampled", "controller.gains.K_F=0.5"])))
     u_py = []
@@ -425,7 +425,7 @@ def test_fmpy_compile_rebuilds_from_sources_with_identical_results(fmus, model, 
     from conftest import need
 
     need("make", "Debian: apt-get install -y make (fmpy compile drives CMake's Makefiles)")
-    from nfexp.fmu.master import cosimulate
+    from nfexp.fmu.cosim import cosimulate
 
     path = fmus[(model, fmi)][0]
     rebuilt = tmp_path / f"rebuilt-{model}.fmu"

@@ -262,7 +262,7 @@ for lib in sys.argv[1:3]:
     ctypes.CDLL(lib, mode=ctypes.RTLD_GLOBAL)
 sys.path.insert(0, sys.argv[5])
 from conftest import experiment
-from nfexp.fmu.master import cosimulate
+from nfexp.fmu.cosim import cosimulate
 res = experiment("headline", ["simulation.controller=sampled", "simulation.delay=0", "simulation.t_end=1.0"])
 r = cosimulate(res, sys.argv[3], sys.argv[4], fmi_version=2)
 print(r.status, r.message)

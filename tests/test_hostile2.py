@@ -1034,7 +1034,7 @@ def test_an_interrupted_cosimulation_removes_the_unzipped_fmu(tmp_path, plant_fm
     import tempfile
 
     from nfexp.build import prepare
-    from nfexp.fmu.master import CosimSimulation
+    from nfexp.fmu.cosim import CosimSimulation
     from nfexp.runs import run_to_folder
 
     tmpdir = tmp_path / "tmpdir"

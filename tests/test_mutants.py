@@ -175,7 +175,7 @@ def test_multi_rate_cosim_equals_sampled_run_with_controller_dt_4_dt(tmp_path):
 
     The master's Python sides step the rule base on their own (h = T); with controller_dt = 4 dt
     the sampled loop must give the same rule base and signals at every communication point."""
-    from nfexp.fmu.master import cosimulate
+    from nfexp.fmu.cosim import cosimulate
     from nfexp.sim import simulate
 
     res = experiment("headline-cosim", ["simulation.controller_dt=0.004", "simulation.t_end=0.4",
@@ -194,7 +194,7 @@ def test_plant_fmu_substeps_see_a_payload_inside_a_communication_step(tmp_path):
 
     controller_dt = 4 dt and a payload picked up at 0.0105 s, inside a communication step: the
     plant FMU's sub-steps must switch a1..a7 where the sampled loop does."""
-    from nfexp.fmu.master import cosimulate
+    from nfexp.fmu.cosim import cosimulate
     from nfexp.sim import simulate
 
     res = experiment("headline-disturbed", SAMPLED + ["simulation.controller_dt=0.004", "simulation.t_end=0.05",

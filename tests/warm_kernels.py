@@ -20,7 +20,7 @@ MODES = ([], ["simulation.controller=sampled"], ["simulation.integrator=solve_iv
 #: the kernels the loops enter from Python: when numba's cache has an index for each, the suite
 #: starts without warming (a stale index, sources changed since, is compiled by the workers as before)
 ENTRY = ("sim/__pycache__/loops.run_continuous-", "sim/__pycache__/loops.run_sampled-",
-         "sim/__pycache__/loops.rhs_continuous-", "fmu/__pycache__/master.assemble-")
+         "sim/__pycache__/loops.rhs_continuous-", "fmu/__pycache__/tables.assemble-")
 
 
 def cached() -> bool:
@@ -35,7 +35,7 @@ def warm() -> float:
     sys.path.insert(0, str(ROOT))
     from nfexp.build import resolve
     from nfexp.config import load_experiment
-    from nfexp.fmu.master import cosimulate
+    from nfexp.fmu.cosim import cosimulate
     from nfexp.sim import simulate
 
     base = ROOT / "experiments" / "headline.yaml"

@@ -170,9 +170,11 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
     """Co-simulate the controller and the plant (FMUs or Python) with a fixed-step master; write a run folder."""
     from ..review import after_hooks
     from ..runs import frontdoor
+    from .checks import check_sides
     from .compile import FmuBuildError, compiler
-    from .master import CosimError, CosimSimulation, check_sides, cold_kernels
+    from .cosim import CosimSimulation, cold_kernels
     from .scheme import force_loop_warnings
+    from .sides import CosimError
 
     if fmi is not None:
         _fmi(fmi)

@@ -1,7 +1,8 @@
 """The FMU pair in other FMI engines: Ecos (ecospy) and OSP libcosim (libcosimpy).
 
-Both are wired by name only (every controller input from the plant output of the same name and
-the other way round) and given nothing but the step size: the parameter values are the FMUs'
+Both are wired by the loop's declared connections (:mod:`nfexp.wiring`: the controller's inputs
+from the plant's outputs, the plant's control inputs from the controller) and given nothing but
+the step size: the parameter values are the FMUs'
 start values (the experiment's).  Both engines are Jacobi-style (they read every output, set
 every input, then step every FMU): with the controller exported with ``simulation.delay: 1``
 (outputs held over a step) they give the ``delay: 1`` run; with the feedthrough controller
@@ -19,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..wiring import model_pairs
+
 #: what is recorded from each engine (instance, variable)
 RECORD = (("plant", "q1"), ("plant", "q2"), ("plant", "dq1"), ("plant", "dq2"), ("plant", "lam"),
           ("controller", "u1"), ("controller", "u2"))
@@ -33,17 +36,18 @@ class EngineMissing(RuntimeError):
 
 
 def _connections(controller_fmu, plant_fmu) -> list[tuple[str, str, str, str]]:
-    """(source instance, variable, sink instance, variable): every input fed by the same-named output."""
+    """(source instance, variable, sink instance, variable): the declared connections between the two
+    models (:func:`nfexp.wiring.model_pairs`), each checked against the FMUs' descriptions (the
+    source an output, the sink an input)."""
     from fmpy import read_model_description
 
     mds = {"controller": read_model_description(str(controller_fmu), validate=False),
            "plant": read_model_description(str(plant_fmu), validate=False)}
-    outs = {k: {v.name for v in md.modelVariables if v.causality == "output"} for k, md in mds.items()}
-    conns = []
-    for sink, src in (("controller", "plant"), ("plant", "controller")):
-        for v in mds[sink].modelVariables:
-            if v.causality == "input" and v.name in outs[src]:
-                conns.append((src, v.name, sink, v.name))
+    causality = {k: {v.name: v.causality for v in md.modelVariables} for k, md in mds.items()}
+    conns = model_pairs()
+    for src, a, sink, b in conns:
+        if causality[src].get(a) != "output" or causality[sink].get(b) != "input":
+            raise ValueError(f"the FMU pair does not have the declared connection {src}.{a} -> {sink}.{b}")
     return conns
 
 

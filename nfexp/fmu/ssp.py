@@ -2,7 +2,8 @@
 
 ``loop.ssp`` holds SystemStructure.ssd and resources/NFController.fmu, resources/NFPlant.fmu:
 both components with their connectors (inputs, outputs, parameters, with units), every
-connection (each controller input from the plant output of the same name, u1 and u2 back) and
+connection (the loop's declared connections, :mod:`nfexp.wiring`: each controller input from a plant
+output, u1 and u2 back) and
 the experiment's parameter values as parameter bindings, so a tool that reads SSP gets the whole
 closed loop in one file.  Every unit a connector names is defined in ``ssd:Units`` (SI base-unit
 exponents; the same Modelica unit strings as the FMUs' descriptions).
@@ -14,6 +15,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 from ..runs.files import check_output
+from ..wiring import model_pairs
 from .compile import write_zip
 from .export import export_fmu
 from .interface import ModelSpec
@@ -31,11 +33,13 @@ def _q(prefix: str, tag: str) -> str:
 
 
 def connections(cspec: ModelSpec, pspec: ModelSpec) -> list[tuple[str, str, str, str]]:
-    """(start element, connector, end element, connector): inputs fed by same-named outputs."""
-    out = []
-    for sink, sspec, src, rspec in (("controller", cspec, "plant", pspec), ("plant", pspec, "controller", cspec)):
-        outs = {v.name for v in rspec.of("output")}
-        out += [(src, v.name, sink, v.name) for v in sspec.of("input") if v.name in outs]
+    """(start element, connector, end element, connector): the declared connections between the two
+    models (:func:`nfexp.wiring.model_pairs`), each checked against the components' connectors."""
+    kinds = {"controller": {v.name: v.causality for v in cspec.vars}, "plant": {v.name: v.causality for v in pspec.vars}}
+    out = model_pairs()
+    for src, a, sink, b in out:
+        if kinds[src].get(a) != "output" or kinds[sink].get(b) != "input":
+            raise ValueError(f"the components do not have the declared connection {src}.{a} -> {sink}.{b}")
     return out
 
 

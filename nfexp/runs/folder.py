@@ -33,6 +33,7 @@ from typing import Callable, Mapping, Optional
 from ..build.resolve import resolve
 from ..config.loader import dump_yaml
 from ..layout import LIMITS
+from ..sim.chunked import ChunkedSimulation
 from ..sim.engine import Simulation
 from ..version import __version__
 from .files import ParquetStream, jsonable, write_json, write_text
@@ -133,8 +134,9 @@ def estimate(exp) -> dict:
 
 def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None = None,
                   stop: Optional[Callable[[], Optional[str]]] = None,
-                  progress: Optional[Callable[[Simulation], None]] = None,
-                  chunk_seconds: float = 0.1, simulation=None, extra: dict | None = None,
+                  progress: Optional[Callable[[ChunkedSimulation], None]] = None,
+                  chunk_seconds: float = 0.1,
+                  simulation: Optional[Callable[[object, Path], ChunkedSimulation]] = None, extra: dict | None = None,
                   run_id: str | None = None, after: Mapping[str, AfterHook] | None = None) -> Run:
     """Resolve, simulate and write a run, streaming; returns :class:`Run`.
 
@@ -142,8 +144,8 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
     ``command`` is the command line the user typed (the CLI passes it); from Python it is absent.
     ``stop`` is asked between chunks (about every ``chunk_seconds`` of wall time): a string (the
     reason, e.g. "SIGINT") ends the run as ``interrupted``.  ``progress`` is called after each chunk.
-    ``simulation(resolved, folder)`` replaces :class:`nfexp.sim.Simulation` with an object of the
-    same interface (the co-simulation master, :mod:`nfexp.fmu.master`); what is in ``extra`` when
+    ``simulation(resolved, folder)`` replaces :class:`nfexp.sim.Simulation` with another
+    :class:`~nfexp.sim.chunked.ChunkedSimulation` (the co-simulation, :mod:`nfexp.fmu.cosim`); what is in ``extra`` when
     the run ends goes into ``run.json``.  ``run_id`` names the run folder instead of the time stamp
     (a sweep's content-hash id); the folder must not exist yet (:class:`FileExistsError`, before
     anything is written).  ``after`` holds the steps run once the files are written, ``key ->
@@ -218,7 +220,7 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
             write_json(folder / "metrics.json", metrics)
             record.update(status=status, message=message, t_stop=sim.t_stop, rows=ts.rows, rulebase_rows=rb.rows,
                           kernel_wall_s=sim.wall_s, n_rules=int(sim.pk.controller.n_rules),
-                          n_states=int(sim.x.shape[0]), lumped=_named_a(res.plant.lumped()),
+                          n_states=sim.n_states, lumped=_named_a(res.plant.lumped()),
                           nominal_lumped=_named_a(res.controller.model.lumped()))
             if status == "diverged":
                 record["diverged_on"] = sim.diverged_on
@@ -306,10 +308,9 @@ def _keep_rows(ts, rb) -> str:
 def _close(sim) -> None:
     """Release what a simulation holds (the co-simulation master's FMUs and their unzipped copies),
     also when it stopped early (interrupted, failed); the numba loop holds nothing."""
-    closer = getattr(sim, "close", None)
-    if closer is not None:
+    if sim is not None:
         try:
-            closer()
+            sim.close()
         except Exception:  # noqa: BLE001 - releasing must not hide why the run ended
             pass
 

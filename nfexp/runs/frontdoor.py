@@ -7,7 +7,7 @@ run loop with its stop flag, progress bar, summary and exit codes, written once.
   before a first compile; any problem is exit 2 with one ``error:`` line each, nothing written.
 * :func:`results_base`: where runs go (``--out`` or ``output.dir``) checked and made, or exit 2.
 * :func:`execute`: the run streamed to its folder (:func:`nfexp.runs.run_to_folder`, any
-  :class:`nfexp.sim.Simulation`-like ``simulation``), stopped by SIGINT / SIGTERM / SIGHUP at its
+  :class:`nfexp.sim.chunked.ChunkedSimulation` ``simulation``), stopped by SIGINT / SIGTERM / SIGHUP at its
   next chunk; exits 0 (ok), 1 (failed or diverged), 130 / 143 / 129 (interrupted).
 
 Exits are ``SystemExit`` with the code (the command line's framework passes them through), so this
@@ -103,7 +103,7 @@ def execute(exp, base: Path, *, quiet: bool = False, simulation=None, extra: dic
     """Run ``exp`` into a new folder under ``base`` and print what happened; the exit to raise
     (0 ok, 1 failed or diverged, 130 / 143 / 129 interrupted by SIGINT / SIGTERM / SIGHUP).
 
-    ``simulation(resolved, folder)``: another simulation of the same interface (the co-simulation
+    ``simulation(resolved, folder)``: another :class:`~nfexp.sim.chunked.ChunkedSimulation` (the co-simulation
     master); ``extra``: what goes into run.json; ``after``: the steps after the run
     (:func:`nfexp.review.after_hooks`)."""
     from .folder import estimate, free_bytes, run_to_folder

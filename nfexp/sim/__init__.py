@@ -3,16 +3,14 @@
 from __future__ import annotations
 
 from ..build.pack import Packed
-from .engine import Chunk, Simulation, run_in_memory
+from .chunked import Chunk, ChunkedSimulation, result_of
+from .engine import Simulation, run_in_memory
 from .result import SimResult
 
-__all__ = ["Chunk", "SimResult", "Simulation", "simulate"]
+__all__ = ["Chunk", "ChunkedSimulation", "SimResult", "Simulation", "simulate"]
 
 
 def simulate(exp, packed: Packed | None = None) -> SimResult:
     """Simulate a *resolved* experiment in memory; returns :class:`SimResult`."""
-    import pandas as pd
-
     s, sig, rb = run_in_memory(exp, packed)
-    return SimResult(pd.DataFrame(sig, columns=s.columns), pd.DataFrame(rb, columns=s.rb_columns), s.status,
-                     s.reason, s.t_stop, s.wall_s, max(s.last_step, 0), s.pk)
+    return result_of(s, sig, rb)

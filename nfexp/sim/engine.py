@@ -9,27 +9,18 @@ made in a single chunk, bit for bit.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..build.pack import Packed, pack
 from ..layout import DIVERGENCE, LIMITS, NF as NFC, SAMPLED_CARRY, rulebase_names, signal_names
+from .chunked import Chunk, ChunkedSimulation, empty_chunk, paced_steps, run_to_end
 from .ivp import IvpStalled, run_solve_ivp
 from .loops import run_continuous, run_sampled, workspace
 
 
-@dataclass
-class Chunk:
-    """The rows one call of :meth:`Simulation.advance` produced (arrays; columns as the tables')."""
-
-    signals: np.ndarray
-    rulebase: np.ndarray
-    t_reached: float          # the last simulated time whose row exists [s]
-
-
-class Simulation:
-    """One run of a *resolved* experiment, advanced in chunks.
+class Simulation(ChunkedSimulation):
+    """One run of a *resolved* experiment, advanced in chunks (:class:`~nfexp.sim.chunked.ChunkedSimulation`).
 
     ``status`` is "running" until the last step is done ("ok"), a limit is crossed ("diverged", with
     ``reason`` and ``diverged_on``) or the solver stalls ("failed"); ``wall_s`` sums the kernel's
@@ -68,8 +59,11 @@ class Simulation:
         return max(self.last_step, 0) * self.pk.dt
 
     @property
-    def done(self) -> bool:
-        return self.status != "running"
+    def n_states(self) -> int:
+        return int(self.x.shape[0])
+
+    def close(self) -> None:
+        """The compiled loop holds nothing to release."""
 
     def _noise(self, n0: int, n_end: int) -> np.ndarray:
         """The noise table of steps n0 <= n < n_end: grid points 2 n0 .. 2 n_end (spacing dt / 2)."""
@@ -116,7 +110,7 @@ class Simulation:
     def advance(self, max_steps: int) -> Chunk:
         """Run up to ``max_steps`` more steps; returns their rows.  Sets ``status`` when the run ends."""
         if self.done:
-            return Chunk(np.zeros((0, len(self.columns))), np.zeros((0, len(self.rb_columns))), self.t_reached)
+            return empty_chunk(self)
         self.warm_up()
         n0 = self.n
         n1 = n0 + max(1, int(max_steps))
@@ -152,20 +146,12 @@ class Simulation:
         """How many steps take about ``seconds`` of wall time, judged from the chunks so far."""
         if self.mode == "ivp":
             return max(1, int(round(0.1 / self.pk.dt)))     # fixed simulated time: DOP853 restarts per chunk
-        if self.n == 0 or self.wall_s <= 0:
-            return 2000
-        return int(min(200_000, max(200, seconds * self.n / self.wall_s)))
+        return paced_steps(seconds, self.n, self.wall_s)
 
 
 def run_in_memory(exp, packed: Packed | None = None, chunk_seconds: float = 0.1):
     """Run to the end, keeping every row: (Simulation, signals array, rulebase array)."""
     s = Simulation(exp, packed)
-    sigs, rbs = [], []
-    while not s.done:
-        c = s.advance(s.steps_for(chunk_seconds))
-        sigs.append(c.signals)
-        rbs.append(c.rulebase)
-    sig = np.concatenate(sigs) if sigs else np.zeros((0, len(s.columns)))
-    rb = np.concatenate(rbs) if rbs else np.zeros((0, len(s.rb_columns)))
+    sig, rb = run_to_end(s, chunk_seconds)
     return s, sig, rb
 

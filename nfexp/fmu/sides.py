@@ -1,0 +1,221 @@
+"""The two models as sides of a co-simulation: the error a side raises, what every side offers
+(:class:`Side`), and the Python models of :mod:`nfexp.models` with the FMUs' exchange semantics
+(:class:`PyController`, :class:`PyPlant`).  An FMU as a side is :mod:`nfexp.fmu.fmuside`.
+
+What each side reads and writes, in which order, comes from the loop's declared connections
+(:mod:`nfexp.wiring`).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..build.pack import Packed
+from ..layout import CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS
+from ..models.controller import controller_derivative, controller_outputs
+from ..models.disturbances import disturbance
+from ..models.plant import plant_outputs, plant_rk4_step, plant_segment, plant_solve
+from ..sim.loops import workspace
+from ..wiring import feeding
+from .interface import plant_torque_rows
+
+#: the plant outputs that feed the controller, in the controller's input order (the declared connections)
+MEASURED = tuple(o for _, o in feeding("controller", "plant"))
+#: the controller outputs that feed the plant (the control), in the plant's input order
+CONTROL = tuple(o for _, o in feeding("plant", "controller"))
+#: what the master reads from the plant, in this order: first the controller's inputs (the
+#: controller reads them there, no copy), then the plant's other outputs
+PLANT_READ = MEASURED + tuple(n for n in PLANT_OUTPUTS.names if n not in MEASURED)
+#: what any plant must exchange: the measured signals and the control
+REQUIRED_PLANT = MEASURED + tuple(i for i, _ in feeding("plant", "controller"))
+
+
+def controller_read(n_sub: int) -> list[str]:
+    """What the master reads from the controller, in this order: the control (u1, u2), its other
+    outputs, each ghat_k."""
+    return list(CONTROL) + [v for v in CONTROLLER_OUTPUTS.names if v not in CONTROL] + \
+        [f"ghat_{k + 1}" for k in range(n_sub)]
+
+
+def controller_positions(names: list[str]) -> list[int]:
+    """Positions of controller outputs (by name) in the controller's output vector (CO, then ghat_k)."""
+    return [CONTROLLER_OUTPUTS.position(x) if x in CONTROLLER_OUTPUTS else CO_N + int(x.split("_")[1]) - 1
+            for x in names]
+
+
+class CosimError(Exception):
+    """A side failed (error status, non-finite value, missing variable); ``k`` is the step reached."""
+
+    def __init__(self, message: str, k: int | None = None):
+        super().__init__(message)
+        self.k = k
+
+
+# ----------------------------------------------------------------------------- sides
+
+
+class Side:
+    """One model in the loop, as the master drives it.
+
+    ``read`` / ``write``: our names of what it gives and takes, in the order of the numpy views
+    ``out`` / ``inp``; get() refreshes ``out``, put() takes ``inp``, step(t, h, t_next) advances over
+    [t, t + h]; ``feedthrough``: do its outputs depend directly on its inputs; state(): the
+    controller's rule base now (NaN where unknown); close() releases what it holds.
+    """
+
+    path: Path | None = None
+    sha256: str | None = None
+    feedthrough: bool = True
+    read: list[str]
+    write: list[str]
+    inp: np.ndarray
+    out: np.ndarray
+
+    def get(self) -> None:
+        raise NotImplementedError
+
+    def put(self) -> None:
+        raise NotImplementedError
+
+    def step(self, t: float, h: float, t_next: float) -> None:
+        raise NotImplementedError
+
+    def state(self) -> np.ndarray:
+        return np.zeros(0)
+
+    def alias_inputs(self, view: np.ndarray) -> None:
+        """Take the inputs from ``view`` (another side's ``out``, in ``write`` order) without a copy."""
+        raise NotImplementedError
+
+    def close(self) -> None:
+        pass
+
+
+class PyController(Side):
+    """The Python controller (:mod:`nfexp.models.controller`) with the FMU's exchange semantics.
+
+    ``held`` False: outputs from the current inputs when read (the FMU exported with delay 0);
+    True: the outputs computed in the last step, held (exported with delay 1).
+    """
+
+    def __init__(self, pk: Packed, held: bool = False, limits=None):
+        from ..config.schema import Limits
+
+        ctl = pk.controller
+        self.limits = limits if limits is not None else Limits()
+        self.held = held
+        self.feedthrough = not held
+        self.P, self.NF, self.z = ctl.P.copy(), ctl.NF, ctl.z0.copy()
+        self.dz = np.zeros_like(self.z)
+        _, self.Rw, self.y, _, _, _ = workspace(ctl.n_rules, ctl.n_sub, 4 + self.z.shape[0])
+        self.u = np.zeros(len(CONTROLLER_INPUTS))
+        self.t = 0.0
+        self.stale = True
+        self.read, self.write = controller_read(ctl.n_sub), list(CONTROLLER_INPUTS.names)
+        self.order = np.array(controller_positions(self.read))
+        self.out = np.zeros(len(self.order))
+
+    def alias_inputs(self, view: np.ndarray) -> None:
+        self.inp = view
+
+    def put(self) -> None:
+        self.u[:] = self.inp
+        self.stale = True
+
+    def _evaluate(self) -> None:
+        if self.stale:
+            u = self.u
+            controller_outputs(self.t, u[0], u[1], u[2], u[3], u[4], self.z, self.P, self.NF, self.Rw, self.y)
+            self.stale = False
+            umax = max(abs(self.y[CO.u1]), abs(self.y[CO.u2]))
+            if not umax <= self.limits.control:
+                raise CosimError(f"the Python controller diverged at t = {self.t:g} s: |u| = {umax:g} N m "
+                                 f"exceeds simulation.limits.control")
+            if not self.y[CO.W_norm] <= self.limits.weights:
+                raise CosimError(f"the Python controller's rule base diverged at t = {self.t:g} s: ||W|| = "
+                                 f"{self.y[CO.W_norm]:g} N m exceeds simulation.limits.weights")
+
+    def initialize(self) -> None:
+        self._evaluate()
+        self.out[:] = self.y[self.order]
+
+    def get(self) -> None:
+        if not self.held:
+            self._evaluate()
+            self.out[:] = self.y[self.order]
+
+    def step(self, t: float, h: float, t_next: float) -> None:
+        if t != self.t:
+            self.t = t
+            self.stale = True
+        self._evaluate()
+        if self.held:
+            self.out[:] = self.y[self.order]
+        controller_derivative(self.z, self.P, self.NF, self.Rw, self.y, self.dz)
+        self.z += h * self.dz
+        if not np.all(np.isfinite(self.z)):
+            raise CosimError(f"the Python controller's rule base diverged in the step to t = {t_next:g} s")
+        self.t = t_next
+        self.stale = True
+
+    def state(self) -> np.ndarray:
+        return self.z
+
+
+class PyPlant(Side):
+    """The Python plant (:mod:`nfexp.models.plant`), the twin of the plant FMU: RK4 steps of dt from
+    the communication point under the held inputs, the torque events evaluated at each stage time
+    and added to the tau_d inputs."""
+
+    def __init__(self, pk: Packed, limits):
+        pl = pk.plant
+        self.limits = limits
+        self.P, self.SEG, self.xp = pl.P, pl.SEG, pl.xp0.copy()
+        di = pk.disturbances
+        self.DIST = np.ascontiguousarray(di.DIST[plant_torque_rows(di.DIST)]).reshape(-1, di.DIST.shape[1])
+        self.dt = pk.dt
+        self.a = np.zeros(7)
+        self.td = np.zeros((3, 2))
+        self.work = np.zeros((5, 4))
+        self.yp = np.zeros(len(PLANT_OUTPUTS))
+        self.read, self.write = list(PLANT_READ), list(PLANT_INPUTS.names)
+        self.order = np.array([PLANT_OUTPUTS.position(n) for n in PLANT_READ])
+        self.inp = np.zeros(len(PLANT_INPUTS))
+        self.u = np.zeros(len(PLANT_INPUTS))
+        self.out = np.zeros(len(PLANT_READ))
+        self.m = pk.ctrl_every
+        self.t = 0.0
+
+    def put(self) -> None:
+        self.u[:] = self.inp
+
+    def get(self) -> None:
+        u, xp = self.u, self.xp
+        plant_segment(self.t, self.SEG, self.a)
+        td1, td2, _ = disturbance(self.t, self.DIST, _NO_NOISE, 1.0, 0.0)
+        ddq1, ddq2, lam, h = plant_solve(self.a, self.P, xp[0], xp[1], xp[2], xp[3], u[0], u[1], td1 + u[2],
+                                         td2 + u[3], 0.0, 0.0)
+        plant_outputs(xp, self.P, ddq1, ddq2, lam, h, self.yp)
+        if not abs(lam) <= self.limits.force:
+            raise CosimError(f"the Python plant diverged at t = {self.t:g} s: |lam| = {abs(lam):g} N/m exceeds "
+                             f"simulation.limits.force")
+        self.out[:] = self.yp[self.order]
+
+    def step(self, t: float, h: float, t_next: float) -> None:
+        u, td = self.u, self.td
+        dt = self.dt
+        for i in range(self.m):
+            ti = t + i * dt
+            for k in range(3):
+                td1, td2, _ = disturbance(ti + 0.5 * k * dt, self.DIST, _NO_NOISE, 1.0, 0.0)
+                td[k, 0] = td1 + u[2]
+                td[k, 1] = td2 + u[3]
+            plant_rk4_step(ti, dt, self.xp, u[0], u[1], td, self.P, self.SEG, self.a, self.work)
+        if not np.all(np.isfinite(self.xp)) or max(abs(self.xp[2]), abs(self.xp[3])) > self.limits.speed:
+            raise CosimError(f"the Python plant diverged in the step to t = {t_next:g} s "
+                             f"(non-finite state or |dq| > simulation.limits.speed = {self.limits.speed:g} rad/s)")
+        self.t = t_next
+
+
+_NO_NOISE = np.zeros((0, 1))
