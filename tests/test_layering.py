@@ -15,7 +15,7 @@ PKG = Path(__file__).resolve().parents[1] / "nfexp"
 
 #: the layers, bottom first; a module may import its own layer's modules and those of lower layers
 LAYERS = [
-    {"nfexp.version", "nfexp.layout", "nfexp.metricdefs", "nfexp.jit", "nfexp.text"},
+    {"nfexp.version", "nfexp.layout", "nfexp.wiring", "nfexp.metricdefs", "nfexp.jit", "nfexp.text"},
     {"nfexp.config", "nfexp.models"},
     {"nfexp.build"},
     {"nfexp.sim"},
