@@ -341,7 +341,7 @@ def test_two_instances_are_independent_and_reset_reproduces(fmus, recorded_input
     pc = PyController(pack(experiment("headline", ["simulation.controller=sampled", "controller.gains.K_F=0.5"])))
     u_py = []
     for k, x in enumerate(recorded_inputs):
-        pc.bind(x)
+        pc.alias_inputs(x)
         pc.put()
         pc.get()
         u_py.append(pc.out[0])
