@@ -137,3 +137,30 @@ def test_a_swapped_argument_is_caught():
     bad = [name for name, arg in zip(_params(controller_outputs), call.args)
            if name in sources and name in PLANT_STATES and _signal(arg) != f"plant.{sources[name]}"]
     assert bad == ["dq1", "dq2"]
+
+
+def test_the_python_sides_exchange_is_the_declaration():
+    """The Python sides of the co-simulation (nfexp/fmu/sides.py) call the models with their input
+    vector u by position: u is in the order of the side's inputs, and each position passed is the
+    input the model function's parameter names (the controller's q1 .. lam, the plant's u1, u2 and
+    tau_d1, tau_d2 added to the torque events)."""
+    from nfexp.layout import PLANT_INPUTS
+    from nfexp.models.controller import controller_outputs
+    from nfexp.models.plant import plant_rk4_step, plant_solve
+
+    src = PKG / "fmu" / "sides.py"
+
+    def inputs_in(arg) -> list[int]:
+        return [n.slice.value for n in ast.walk(arg) if isinstance(n, ast.Subscript) and isinstance(n.value, ast.Name)
+                and n.value.id == "u" and isinstance(n.slice, ast.Constant)]
+
+    seen = 0
+    for fn, ins, alias in ((controller_outputs, CONTROLLER_INPUTS, {"lam_meas": "lam"}),
+                           (plant_solve, PLANT_INPUTS, {"td1": "tau_d1", "td2": "tau_d2"}),
+                           (plant_rk4_step, PLANT_INPUTS, {})):
+        for call in _calls(src, fn.__name__):
+            for name, arg in zip(_params(fn), call.args):
+                for j in inputs_in(arg):
+                    assert ins.names[j] == alias.get(name, name), (call.lineno, name, ast.unparse(arg))
+                    seen += 1
+    assert seen == 5 + 4 + 2

@@ -1,4 +1,4 @@
-"""``nfexp cosim``: a fixed-step co-simulation master on fmpy for the controller and the plant.
+"""``nfexp cosim``'s fixed-step master loop (:class:`Master`) over the controller and the plant sides.
 
 Each side is an FMU (ours, built from the experiment, or any FMU whose variables the ``cosim:``
 section maps to our names) or the Python model of :mod:`nfexp.models` (not a copy).  Both sides
@@ -17,9 +17,11 @@ At every communication point t_k = k h (computed from k, never summed), with ``d
 
 These equal ``nfexp run`` in sampled mode with the same ``simulation.delay`` (to round-off).  The
 disturbance torques of the experiment feed the plant's tau_d inputs (held over a step) and the
-force-sensor noise is added to the measured lam.  The buffers are preallocated ctypes arrays and
-the FMI calls go straight to the binary's functions; the signal table is assembled after the loop
-by one compiled kernel, with the same columns as ``nfexp run``.
+force-sensor noise is added to the measured lam (the connections of :mod:`nfexp.wiring`).  An FMU
+side's buffers are preallocated ctypes arrays and its FMI calls go straight to the binary's
+functions (:mod:`nfexp.fmu.fmuside`); the signal table is assembled after the loop by one compiled
+kernel (:mod:`nfexp.fmu.tables`), with the same columns as ``nfexp run``; the sides are set up and
+the loop is run chunk by chunk by :mod:`nfexp.fmu.cosim`.
 """
 from __future__ import annotations
 
