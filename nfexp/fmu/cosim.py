@@ -184,9 +184,8 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
         record["controller"] = {"kind": "fmu", "path": str(path), "sha256": c_side.sha256,
                                 "fmi_version": c_side.fmi, "built_from_config": ours,
                                 "variables": names or "ours"}
-    # the controller reads the measured signals where the plant puts them (no copy)
-    if p_side.read[:len(MEASURED)] != list(MEASURED) or c_side.write != [i for i, _ in feeding("controller", "plant")]:
-        raise CosimError("the plant's first outputs are not the controller's inputs (nfexp.wiring)")
+    # the controller reads the measured signals where the plant puts them (no copy): the plant's
+    # first outputs (read[:len(MEASURED)] == MEASURED, checked above) are the controller's inputs
     cin_view = p_side.out[:len(MEASURED)]
     c_side.alias_inputs(cin_view)
     if isinstance(c_side, PyController):

@@ -29,6 +29,9 @@ CONTROL = tuple(o for _, o in feeding("plant", "controller"))
 PLANT_READ = MEASURED + tuple(n for n in PLANT_OUTPUTS.names if n not in MEASURED)
 #: what any plant must exchange: the measured signals and the control
 REQUIRED_PLANT = MEASURED + tuple(i for i, _ in feeding("plant", "controller"))
+if [i for i, _ in feeding("controller", "plant")] != list(CONTROLLER_INPUTS.names):
+    # the master lets the controller read its inputs in the plant's outputs (no copy)
+    raise ValueError("nfexp.wiring: the plant must feed every controller input (in their order)")
 
 
 def controller_read(n_sub: int) -> list[str]:
