@@ -517,61 +517,25 @@ static void report(Model *m, const char *fmt, const char *name, double v)
 
 static int evaluate(Model *m);
 
-Model *model_new(model_log_fn log, void *env)
-{
-    Model *m = (Model *)calloc(1, sizeof(Model));
-    if (!m)
-        return NULL;
-    m->log = log;
-    m->env = env;
-    m->stale = 1;
-    return m;
-}
+/* where the glue finds each kind of variable (model_base.h); the outputs a master reads are those
+ * held from the last step when CONTROLLER_DELAY is 1 */
+static const ModelSlot SLOTS[] = {
+    {KIND_TIME, T_REAL, offsetof(Model, time), 1},
+    {KIND_PARAM, T_REAL, offsetof(Model, P), PC_N},
+    {KIND_START, T_REAL, offsetof(Model, z0), 5 * N_RULES},
+    {KIND_STATE, T_REAL, offsetof(Model, z), 5 * N_RULES},
+    {KIND_INPUT, T_REAL, offsetof(Model, in), CI_N},
+    {KIND_OUTPUT, T_REAL, CONTROLLER_DELAY ? offsetof(Model, yh) : offsetof(Model, y), CO_N + N_SUB},
+    {KIND_LIMIT, T_REAL, offsetof(Model, LIM), LM_N},
+};
 
-void model_free(Model *m) { free(m); }
-
-/* the FMU state (fmi2GetFMUstate ...): the struct's bytes, with the log callback left out */
-size_t model_state_size(void) { return sizeof(Model); }
-
-void model_state_get(const Model *m, void *buf)
-{
-    memcpy(buf, m, sizeof *m);
-    memset((char *)buf + offsetof(Model, log), 0, sizeof m->log);
-    memset((char *)buf + offsetof(Model, env), 0, sizeof m->env);
-}
-
-void model_state_set(Model *m, const void *buf)
-{
-    model_log_fn log = m->log;
-    void *env = m->env;
-    memcpy(m, buf, sizeof *m);
-    m->log = log;
-    m->env = env;
-}
-
-double *model_real(Model *m, int kind, int index)
-{
-    switch (kind) {
-    case KIND_TIME: return &m->time;
-    case KIND_PARAM: return index < PC_N ? &m->P[index] : NULL;
-    case KIND_START: return index < 5 * N_RULES ? &m->z0[index] : NULL;
-    case KIND_STATE: return index < 5 * N_RULES ? &m->z[index] : NULL;
-    case KIND_INPUT: return index < CI_N ? &m->in[index] : NULL;
-    case KIND_OUTPUT: return index < CO_N + N_SUB ? (CONTROLLER_DELAY ? &m->yh[index] : &m->y[index]) : NULL;
-    case KIND_LIMIT: return (index >= 0 && index < LM_N) ? &m->LIM[index] : NULL;
-    default: return NULL;
-    }
-}
-
-int *model_int(Model *m, int kind, int index) { (void)m; (void)kind; (void)index; return NULL; }
+#include "model_base.h"
 
 void model_parameters_changed(Model *m)
 {
     nfexp_controller_calculated_parameters(m->P);
     m->stale = 1;
 }
-
-void model_inputs_changed(Model *m) { m->stale = 1; }
 
 /* the parameters a master may have set, before the first step: each out of range is refused with
  * its name, value and range (before, an unreachable R was clamped and the arm tracked another circle) */

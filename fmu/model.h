@@ -1,5 +1,6 @@
-/* The interface between the FMI glue (fmi2.c, fmi3.c: written once) and one model
- * (controller.c or plant.c: the equations).  As in the Modelica Association's Reference FMUs,
+/* The interface between the FMI glue (instance.h, written once, behind the adapters fmi2.c and
+ * fmi3.c) and one model (controller.c or plant.c: the equations, with model_base.h: what every model
+ * does alike).  As in the Modelica Association's Reference FMUs,
  * the glue knows nothing of the equations and the model nothing of FMI.
  *
  * Every FMI variable is described by the generated table VARS of config.h (one row per value
@@ -30,6 +31,14 @@ typedef struct {
 typedef void (*model_log_fn)(void *env, int error, const char *message);
 
 typedef struct Model Model;
+
+/* one row of a model's slot table SLOTS (model_base.h): the variables of a kind are count values of
+ * type T_REAL (double) or T_INTEGER (int) at offset bytes into struct Model */
+typedef struct {
+    int kind, type;
+    size_t offset;
+    int count;
+} ModelSlot;
 
 /* Symbols.  An FMU exports its fmi2* / fmi3* functions only (their FMI2_Export / FMI3_Export:
  * __declspec(dllexport) on Windows, default visibility elsewhere).  Everything else is static or

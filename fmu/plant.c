@@ -218,63 +218,20 @@ static void report(Model *m, const char *msg)
         m->log(m->env, 1, msg);
 }
 
-Model *model_new(model_log_fn log, void *env)
-{
-    Model *m = (Model *)calloc(1, sizeof(Model));
-    if (!m)
-        return NULL;
-    m->log = log;
-    m->env = env;
-    m->stale = 1;
-    return m;
-}
+/* where the glue finds each kind of variable (model_base.h) */
+static const ModelSlot SLOTS[] = {
+    {KIND_TIME, T_REAL, offsetof(Model, time), 1},
+    {KIND_PARAM, T_REAL, offsetof(Model, P), PP_N},
+    {KIND_SEG, T_REAL, offsetof(Model, SEG), N_SEG * SEGC_N},
+    {KIND_START, T_REAL, offsetof(Model, xp0), XP_N},
+    {KIND_INPUT, T_REAL, offsetof(Model, in), PI_N},
+    {KIND_OUTPUT, T_REAL, offsetof(Model, yp), PO_N},
+    {KIND_EXTRA, T_REAL, offsetof(Model, extra), 1},
+    {KIND_LIMIT, T_REAL, offsetof(Model, LIM), LM_N},
+    {KIND_DIST, T_REAL, offsetof(Model, DIST), N_TD * DT_N},
+};
 
-void model_free(Model *m) { free(m); }
-
-/* the FMU state (fmi2GetFMUstate ...): the struct's bytes, with the log callback left out */
-size_t model_state_size(void) { return sizeof(Model); }
-
-void model_state_get(const Model *m, void *buf)
-{
-    memcpy(buf, m, sizeof *m);
-    memset((char *)buf + offsetof(Model, log), 0, sizeof m->log);
-    memset((char *)buf + offsetof(Model, env), 0, sizeof m->env);
-}
-
-void model_state_set(Model *m, const void *buf)
-{
-    model_log_fn log = m->log;
-    void *env = m->env;
-    memcpy(m, buf, sizeof *m);
-    m->log = log;
-    m->env = env;
-}
-
-double *model_real(Model *m, int kind, int index)
-{
-    switch (kind) {
-    case KIND_TIME: return &m->time;
-    case KIND_PARAM: return index < PP_N ? &m->P[index] : NULL;
-    case KIND_SEG: return index < N_SEG * SEGC_N ? &m->SEG[index] : NULL;
-    case KIND_START: return index < XP_N ? &m->xp0[index] : NULL;
-    case KIND_INPUT: return index < PI_N ? &m->in[index] : NULL;
-    case KIND_OUTPUT: return index < PO_N ? &m->yp[index] : NULL;
-    case KIND_EXTRA: return index < 1 ? &m->extra[index] : NULL;
-    case KIND_LIMIT: return (index >= 0 && index < LM_N) ? &m->LIM[index] : NULL;
-#if N_TD > 0
-    case KIND_DIST: return (index >= 0 && index < N_TD * DT_N) ? &m->DIST[index] : NULL;
-#endif
-    default: return NULL;
-    }
-}
-
-int *model_int(Model *m, int kind, int index)
-{
-    (void)m;
-    (void)kind;
-    (void)index;
-    return NULL;
-}
+#include "model_base.h"
 
 void model_parameters_changed(Model *m)
 {
@@ -282,8 +239,6 @@ void model_parameters_changed(Model *m)
     m->SEG[0] = -INFINITY;
     m->stale = 1;
 }
-
-void model_inputs_changed(Model *m) { m->stale = 1; }
 
 static int check_state(Model *m, double t)
 {

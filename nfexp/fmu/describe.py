@@ -19,7 +19,7 @@ from ..version import __version__
 from .interface import PLANT_STATE_DEPENDS, ModelSpec
 from .units import DISPLAY, exponents, modelica
 
-#: the log categories of fmu/fmi2.c and fmu/fmi3.c (a master enables them with fmi2SetDebugLogging)
+#: the log categories of the FMI glue, fmu/instance.h (a master enables them with fmi2SetDebugLogging)
 LOG_CATEGORIES = (("logAll", "information: instantiation, initialisation, termination"),
                   ("logStatusError", "every error status, with its reason (on by default)"))
 #: the description's metadata (FMI 2 and 3 attributes of fmiModelDescription)
@@ -28,7 +28,7 @@ META = {"author": "the nfexp developers", "version": __version__, "license": "MI
 
 #: the C sources of each model (in fmu/), besides the FMI glue of its version
 MODEL_SOURCES = {"controller": ["controller.c"], "plant": ["plant.c"]}
-HEADERS = ["model.h", "geometry.h", "arm.h"]
+HEADERS = ["model.h", "model_base.h", "instance.h", "geometry.h", "arm.h"]
 GENERATED = ["nfexp_layout.h", "config.h"]
 
 
