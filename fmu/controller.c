@@ -439,54 +439,6 @@ NFEXP_API void nfexp_controller_calculated_parameters(double *P)
     P[PC_kappa_F] = (gam != 0.0 && k_D > 0.0) ? gam * (1.0 + P[PC_K_F]) / k_D : 0.0;
 }
 
-/* ------------------------------------------------------------------ parameter ranges (at initialisation) */
-
-/* a code held in a Real parameter: an integer in [0, n) */
-static int bad_code(double v, int n) { return !(v >= 0.0 && v < (double)n && v == floor(v)); }
-
-/* the arm's geometry (eqs. 2.3, 2.7): positive lengths, a circle the tip can reach with the elbow
- * bent (|l1 - l2| < R < l1 + l2, else J = 0 at the start), a branch of +1 or -1; 0 ok, else the message */
-static int bad_geometry(double l1, double l2, double R, double elbow, char *buf, size_t n)
-{
-    if (!(l1 > 0.0) || !(l2 > 0.0)) {
-        snprintf(buf, n, "link lengths l1 = %g m, l2 = %g m: both must be positive", l1, l2);
-        return 1;
-    }
-    if (!(R > fabs(l1 - l2) && R < l1 + l2)) {
-        snprintf(buf, n, "R = %g m is out of reach: with l1 = %g m and l2 = %g m the tip reaches radii in "
-                 "(%g, %g) m", R, l1, l2, fabs(l1 - l2), l1 + l2);
-        return 1;
-    }
-    if (elbow != 1.0 && elbow != -1.0) {
-        snprintf(buf, n, "elbow = %g: the branch is +1 (down) or -1 (up)", elbow);
-        return 1;
-    }
-    return 0;
-}
-
-/* lumped parameters a1..a7 (eq. 2.5): M positive definite for every q (a1 > 0, a3 > 0,
- * a1 a3 > a2^2), friction b1 = a4, b2 = a5 not negative; 0 ok */
-static int bad_lumped(const double *a, const char *which, char *buf, size_t n)
-{
-    int j;
-    for (j = 0; j < 7; j++) {
-        if (!isfinite(a[j])) {
-            snprintf(buf, n, "%s: a%d = %g is not finite", which, j + 1, a[j]);
-            return 1;
-        }
-    }
-    if (!(a[0] > 0.0) || !(a[2] > 0.0) || !(a[0] * a[2] > a[1] * a[1])) {
-        snprintf(buf, n, "%s: a1 = %g, a2 = %g, a3 = %g kg m^2 give no positive definite inertia matrix (a mass or "
-                 "length not positive): needs a1 > 0, a3 > 0, a1 a3 > a2^2", which, a[0], a[1], a[2]);
-        return 1;
-    }
-    if (a[3] < 0.0 || a[4] < 0.0) {
-        snprintf(buf, n, "%s: friction a4 = %g, a5 = %g N m s/rad must not be negative", which, a[3], a[4]);
-        return 1;
-    }
-    return 0;
-}
-
 /* ------------------------------------------------------------------ the model behind the FMU */
 
 #define NZ (5 * NR_ALLOC)
