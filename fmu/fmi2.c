@@ -68,7 +68,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
                                fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
     (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
-    return R(setup_experiment(I(c), "fmi2SetupExperiment", startTime));
+    return R(setup_experiment(I(c), "fmi2SetupExperiment", "setupExperiment only after instantiate or reset", startTime));
 }
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component c) { return R(enter_initialization(I(c), "fmi2EnterInitializationMode")); }

@@ -96,7 +96,8 @@ void fmi3FreeInstance(fmi3Instance instance) { free_instance(I(instance)); }
 fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined, fmi3Float64 tolerance,
                                        fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime)
 {
-    Status s = setup_experiment(I(instance), "fmi3EnterInitializationMode", startTime);
+    Status s = setup_experiment(I(instance), "fmi3EnterInitializationMode", "not after instantiate or reset",
+                                startTime);
     (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
     return R(s ? s : enter_initialization(I(instance), "fmi3EnterInitializationMode"));
 }

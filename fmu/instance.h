@@ -198,12 +198,12 @@ static void free_instance(Instance *inst)
     free(inst);
 }
 
-/* the start time (FMI 2 setupExperiment, FMI 3 enterInitializationMode) */
-static Status setup_experiment(Instance *inst, const char *fn, double start_time)
+/* the start time (FMI 2 setupExperiment, FMI 3 enterInitializationMode); refused says why not now */
+static Status setup_experiment(Instance *inst, const char *fn, const char *refused, double start_time)
 {
     if (!inst) return S_ERROR;
     if (inst->at.state != ST_INSTANTIATED)
-        return fail(inst, "%s: not after instantiate or reset", fn);
+        return fail(inst, "%s: %s", fn, refused);
     inst->at.t_start = start_time;
     *model_real(inst->model, KIND_TIME, 0) = start_time;
     return S_OK;
@@ -213,7 +213,7 @@ static Status enter_initialization(Instance *inst, const char *fn)
 {
     if (!inst) return S_ERROR;
     if (inst->at.state != ST_INSTANTIATED)
-        return fail(inst, "%s: not after instantiate or reset", fn);
+        return fail(inst, "%s: not after instantiate", fn);
     inst->at.state = ST_INIT;
     logf_(inst, S_OK, "initialization mode (start time %g s)", inst->at.t_start);
     return S_OK;
