@@ -142,54 +142,6 @@ NFEXP_API void nfexp_plant_calculated_parameters(double *P)
                    &P[PP_delta], &P[PP_sin_delta], &P[PP_cos_delta], &P[PP_theta_offset]);
 }
 
-/* ------------------------------------------------------------------ parameter ranges (at initialisation) */
-
-/* a code held in a Real parameter: an integer in [0, n) */
-static int bad_code(double v, int n) { return !(v >= 0.0 && v < (double)n && v == floor(v)); }
-
-/* the arm's geometry (eqs. 2.3, 2.7): positive lengths, a circle the tip can reach with the elbow
- * bent (|l1 - l2| < R < l1 + l2, else J = 0 at the start), a branch of +1 or -1; 0 ok, else the message */
-static int bad_geometry(double l1, double l2, double R, double elbow, char *buf, size_t n)
-{
-    if (!(l1 > 0.0) || !(l2 > 0.0)) {
-        snprintf(buf, n, "link lengths l1 = %g m, l2 = %g m: both must be positive", l1, l2);
-        return 1;
-    }
-    if (!(R > fabs(l1 - l2) && R < l1 + l2)) {
-        snprintf(buf, n, "R = %g m is out of reach: with l1 = %g m and l2 = %g m the tip reaches radii in "
-                 "(%g, %g) m", R, l1, l2, fabs(l1 - l2), l1 + l2);
-        return 1;
-    }
-    if (elbow != 1.0 && elbow != -1.0) {
-        snprintf(buf, n, "elbow = %g: the branch is +1 (down) or -1 (up)", elbow);
-        return 1;
-    }
-    return 0;
-}
-
-/* lumped parameters a1..a7 (eq. 2.5): M positive definite for every q (a1 > 0, a3 > 0,
- * a1 a3 > a2^2), friction b1 = a4, b2 = a5 not negative; 0 ok */
-static int bad_lumped(const double *a, const char *which, char *buf, size_t n)
-{
-    int j;
-    for (j = 0; j < 7; j++) {
-        if (!isfinite(a[j])) {
-            snprintf(buf, n, "%s: a%d = %g is not finite", which, j + 1, a[j]);
-            return 1;
-        }
-    }
-    if (!(a[0] > 0.0) || !(a[2] > 0.0) || !(a[0] * a[2] > a[1] * a[1])) {
-        snprintf(buf, n, "%s: a1 = %g, a2 = %g, a3 = %g kg m^2 give no positive definite inertia matrix (a mass or "
-                 "length not positive): needs a1 > 0, a3 > 0, a1 a3 > a2^2", which, a[0], a[1], a[2]);
-        return 1;
-    }
-    if (a[3] < 0.0 || a[4] < 0.0) {
-        snprintf(buf, n, "%s: friction a4 = %g, a5 = %g N m s/rad must not be negative", which, a[3], a[4]);
-        return 1;
-    }
-    return 0;
-}
-
 /* ------------------------------------------------------------------ the model behind the FMU */
 
 #define MAX_SUBSTEPS 1000000   /* a bound, so that no parameter value makes a step hang */
@@ -218,63 +170,20 @@ static void report(Model *m, const char *msg)
         m->log(m->env, 1, msg);
 }
 
-Model *model_new(model_log_fn log, void *env)
-{
-    Model *m = (Model *)calloc(1, sizeof(Model));
-    if (!m)
-        return NULL;
-    m->log = log;
-    m->env = env;
-    m->stale = 1;
-    return m;
-}
+/* where the glue finds each kind of variable (model_base.h) */
+static const ModelSlot SLOTS[] = {
+    {KIND_TIME, T_REAL, offsetof(Model, time), 1},
+    {KIND_PARAM, T_REAL, offsetof(Model, P), PP_N},
+    {KIND_SEG, T_REAL, offsetof(Model, SEG), N_SEG * SEGC_N},
+    {KIND_START, T_REAL, offsetof(Model, xp0), XP_N},
+    {KIND_INPUT, T_REAL, offsetof(Model, in), PI_N},
+    {KIND_OUTPUT, T_REAL, offsetof(Model, yp), PO_N},
+    {KIND_EXTRA, T_REAL, offsetof(Model, extra), 1},
+    {KIND_LIMIT, T_REAL, offsetof(Model, LIM), LM_N},
+    {KIND_DIST, T_REAL, offsetof(Model, DIST), N_TD * DT_N},
+};
 
-void model_free(Model *m) { free(m); }
-
-/* the FMU state (fmi2GetFMUstate ...): the struct's bytes, with the log callback left out */
-size_t model_state_size(void) { return sizeof(Model); }
-
-void model_state_get(const Model *m, void *buf)
-{
-    memcpy(buf, m, sizeof *m);
-    memset((char *)buf + offsetof(Model, log), 0, sizeof m->log);
-    memset((char *)buf + offsetof(Model, env), 0, sizeof m->env);
-}
-
-void model_state_set(Model *m, const void *buf)
-{
-    model_log_fn log = m->log;
-    void *env = m->env;
-    memcpy(m, buf, sizeof *m);
-    m->log = log;
-    m->env = env;
-}
-
-double *model_real(Model *m, int kind, int index)
-{
-    switch (kind) {
-    case KIND_TIME: return &m->time;
-    case KIND_PARAM: return index < PP_N ? &m->P[index] : NULL;
-    case KIND_SEG: return index < N_SEG * SEGC_N ? &m->SEG[index] : NULL;
-    case KIND_START: return index < XP_N ? &m->xp0[index] : NULL;
-    case KIND_INPUT: return index < PI_N ? &m->in[index] : NULL;
-    case KIND_OUTPUT: return index < PO_N ? &m->yp[index] : NULL;
-    case KIND_EXTRA: return index < 1 ? &m->extra[index] : NULL;
-    case KIND_LIMIT: return (index >= 0 && index < LM_N) ? &m->LIM[index] : NULL;
-#if N_TD > 0
-    case KIND_DIST: return (index >= 0 && index < N_TD * DT_N) ? &m->DIST[index] : NULL;
-#endif
-    default: return NULL;
-    }
-}
-
-int *model_int(Model *m, int kind, int index)
-{
-    (void)m;
-    (void)kind;
-    (void)index;
-    return NULL;
-}
+#include "model_base.h"
 
 void model_parameters_changed(Model *m)
 {
@@ -282,8 +191,6 @@ void model_parameters_changed(Model *m)
     m->SEG[0] = -INFINITY;
     m->stale = 1;
 }
-
-void model_inputs_changed(Model *m) { m->stale = 1; }
 
 static int check_state(Model *m, double t)
 {
