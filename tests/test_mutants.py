@@ -351,3 +351,34 @@ def test_schema_bounds_are_enforced(setting, value, says):
     ok = {"reference.path.accel_fraction": "0.5", "simulation.controller_dt": "0.003",
           "controller.compensator.subsystems": value.replace("n: 16", "n: 15")}[setting]
     load_experiment(EXPERIMENTS / "headline.yaml", sets=[f"{setting}={ok}", *SAMPLED])
+
+
+# ----------------------------------------------------------------------------- the runner's list
+
+
+def test_every_listed_mutant_still_applies_and_names_existing_tests():
+    """benchmarks/mutants.py's list stays true to the tree: each mutant's original text occurs exactly
+    once in its file (a refactoring that moves it would otherwise drop the mutant from the kill rate
+    unseen: the W_norm check's did when the limits became nfexp.layout.LIMITS), and every test it names
+    is defined in the named test file."""
+    import ast
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("nfexp_mutants", root / "benchmarks" / "mutants.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod                      # its dataclass looks its module up there
+    spec.loader.exec_module(mod)
+    assert len(mod.MUTANTS) >= 20
+    defined = {}
+    for m in mod.MUTANTS:
+        assert (root / m.file).read_text().count(m.original) == 1, (m.id, m.file, m.original)
+        assert m.original != m.mutated, m.id
+        for t in m.tests:
+            path, name = t.split("::")
+            if path not in defined:
+                tree = ast.parse((root / path).read_text())
+                defined[path] = {n.name for n in ast.walk(tree) if isinstance(n, ast.FunctionDef)}
+            assert name in defined[path], (m.id, t)
