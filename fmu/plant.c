@@ -55,26 +55,96 @@ NFEXP_API void nfexp_plant_torques(double t, const double *DIST, int n, double *
     td[1] = td2;
 }
 
-/* the KKT system above: out = (ddq1, ddq2, lam, h) */
+/* d s / d q of the tip's arc length along its circle |tip| = r: T = r d phi / d q, and r (eq. 2.1):
+ * d phi / d q_i = (x dy/dq_i - y dx/dq_i) / r^2; T in m/rad, r in m */
+NFEXP_API void nfexp_plant_tangent_jacobian(double q1, double q2, double l1, double l2, double *T1, double *T2,
+                                            double *r)
+{
+    double x, y;
+    tip(q1, q2, l1, l2, &x, &y);
+    *r = sqrt(x * x + y * y);
+    *T1 = l1 * (x * cos(q1) + y * sin(q1)) / *r;
+    *T2 = l2 * (x * cos(q2) + y * sin(q2)) / *r;
+}
+
+/* the compliant surface's normal force F_n >= 0 [N] from the penetration delta = R - r [m] and its rate
+ * [m/s]: linear max(0, k delta + c delta'), Hunt-Crossley max(0, k delta^n (1 + 3/2 alpha delta')); 0 off it */
+NFEXP_API double nfexp_plant_normal_force(const double *P, double pen, double dpen)
+{
+    double f;
+    if (pen <= 0.0)
+        return 0.0;
+    if (P[PP_contact_law] == 0.0)
+        f = P[PP_stiffness] * pen + P[PP_damping] * dpen;
+    else
+        f = P[PP_stiffness] * pow(pen, P[PP_exponent]) * (1.0 + 1.5 * P[PP_dissipation] * dpen);
+    return f > 0.0 ? f : 0.0;
+}
+
+/* the plant solved at one instant: out = (ddq1, ddq2, lam, h); lam in N/m.
+ * Rigid contact: the KKT system above, with friction F_t = -(mu F_n tanh(v_t / v_stick) + c_v v_t),
+ * F_n = 2 r |lam|, along the tip's tangent (solved with lam >= 0 assumed, again with lam < 0 if wrong).
+ * Compliant contact: the free arm, M q'' = b + F_n dr/dq + F_t T + D lam, dr/dq = J / (2 r), lam = F_n / (2 R). */
 NFEXP_API void nfexp_plant_solve(const double *a, const double *P, double q1, double q2, double dq1, double dq2,
                                  double u1, double u2, double td1, double td2, double D1, double D2, double *out)
 {
-    double o[9], h, J1, J2, Jdq, b1, b2, al, be, c, det, y1, y2, K1, K2, z1, z2, lam;
+    double o[9], h, J1, J2, Jdq, b1, b2, al, be, c, det, y1, y2, K1, K2, z1, z2, lam, mu, cv, T1, T2, vt, r, sg, w;
+    int friction, it;
     dynamics_terms(a, q1, q2, dq1, dq2, o);
     circle(q1, q2, dq1, dq2, P[PP_l1], P[PP_l2], P[PP_R], &h, &J1, &J2, &Jdq);
     b1 = u1 - o[3] - o[5] - o[7] - td1;
     b2 = u2 - o[4] - o[6] - o[8] - td2;
+    det = o[0] * o[2] - o[1] * o[1];
+    mu = P[PP_mu];
+    cv = P[PP_viscous];
+    friction = mu > 0.0 || cv > 0.0;
+    T1 = T2 = vt = 0.0;
+    r = P[PP_R];
+    if (friction || P[PP_contact] != 0.0) {
+        nfexp_plant_tangent_jacobian(q1, q2, P[PP_l1], P[PP_l2], &T1, &T2, &r);
+        vt = T1 * dq1 + T2 * dq2;
+    }
+    if (P[PP_contact] != 0.0) {
+        double R = P[PP_R], pen = R - r, dpen = -(J1 * dq1 + J2 * dq2) / (2.0 * r), Fn, Ft = 0.0, Q1, Q2;
+        Fn = nfexp_plant_normal_force(P, pen, dpen);
+        lam = Fn / (2.0 * R);
+        if (friction && Fn > 0.0)
+            Ft = -(mu * Fn * tanh(vt / P[PP_v_stick]) + cv * vt);
+        Q1 = b1 + Fn * J1 / (2.0 * r) + Ft * T1 + D1 * lam;
+        Q2 = b2 + Fn * J2 / (2.0 * r) + Ft * T2 + D2 * lam;
+        out[0] = (o[2] * Q1 - o[1] * Q2) / det;
+        out[1] = (o[0] * Q2 - o[1] * Q1) / det;
+        out[2] = lam;
+        out[3] = h;
+        return;
+    }
     al = P[PP_alpha];
     be = P[PP_beta];
     c = -Jdq - 2.0 * al * (J1 * dq1 + J2 * dq2) - be * be * h;
-    det = o[0] * o[2] - o[1] * o[1];
-    y1 = (o[2] * b1 - o[1] * b2) / det;
-    y2 = (o[0] * b2 - o[1] * b1) / det;
     K1 = J1 + D1;
     K2 = J2 + D2;
-    z1 = (o[2] * K1 - o[1] * K2) / det;
-    z2 = (o[0] * K2 - o[1] * K1) / det;
-    lam = (c - (J1 * y1 + J2 * y2)) / (J1 * z1 + J2 * z2);
+    if (friction) {
+        b1 -= cv * vt * T1;
+        b2 -= cv * vt * T2;
+    }
+    /* y = M^-1 b, z = M^-1 (J^T + D - friction per unit lam) */
+    y1 = (o[2] * b1 - o[1] * b2) / det;
+    y2 = (o[0] * b2 - o[1] * b1) / det;
+    sg = 1.0;
+    z1 = z2 = lam = 0.0;
+    for (it = 0; it < 2; it++) {
+        if (friction) {
+            w = 2.0 * r * mu * tanh(vt / P[PP_v_stick]) * sg;
+            K1 = J1 + D1 - w * T1;
+            K2 = J2 + D2 - w * T2;
+        }
+        z1 = (o[2] * K1 - o[1] * K2) / det;
+        z2 = (o[0] * K2 - o[1] * K1) / det;
+        lam = (c - (J1 * y1 + J2 * y2)) / (J1 * z1 + J2 * z2);
+        if (!friction || mu == 0.0 || lam * sg >= 0.0)
+            break;
+        sg = -1.0;
+    }
     out[0] = y1 + lam * z1;
     out[1] = y2 + lam * z2;
     out[2] = lam;
@@ -99,6 +169,7 @@ NFEXP_API void nfexp_plant_outputs(const double *xp, const double *P, double ddq
     yp[PO_h] = h;
     yp[PO_phi] = atan2(yt, xt);
     yp[PO_F_tip] = 2.0 * P[PP_R] * lam;
+    yp[PO_lam_sensor] = lam;   /* an ideal sensor; the FMU's low-pass state replaces it (model_update) */
 }
 
 /* dxp of the plant alone (D = 0) */
@@ -133,6 +204,40 @@ NFEXP_API void nfexp_plant_rk4_step(double t, double dt, double *xp, double u1, 
     w = dt / 6.0;
     for (i = 0; i < 4; i++)
         xp[i] += w * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+}
+
+/* the plant's step over dt from t under u held (the twin of nfexp.models.plant.plant_step): one RK4 step,
+ * or constraint.compliant.substeps RK4 steps of dt / substeps (a stiff contact), each with tau_d at its
+ * own stage times: the torque events DIST (n rows of layout DT) plus the held inputs tdin[0..1] */
+NFEXP_API void nfexp_plant_step(double t, double dt, double *xp, double u1, double u2, const double *P,
+                                const double *SEG, int n_seg, double *a, const double *DIST, int n,
+                                const double *tdin)
+{
+    double td[6], hs, tj;
+    int ns = (int)P[PP_contact_substeps], j, k;
+    if (ns <= 1) {
+        ns = 1;
+        hs = dt;
+    } else {
+        hs = dt / ns;
+    }
+    for (j = 0; j < ns; j++) {
+        tj = ns == 1 ? t : t + j * hs;
+        for (k = 0; k < 3; k++) {
+            nfexp_plant_torques(tj + 0.5 * k * hs, DIST, n, td + 2 * k);
+            td[2 * k] += tdin[0];
+            td[2 * k + 1] += tdin[1];
+        }
+        nfexp_plant_rk4_step(tj, hs, xp, u1, u2, td, P, SEG, n_seg, a);
+    }
+}
+
+/* the force sensor's first-order low-pass over one step dt with lam held (exact): s' = a s + (1 - a) lam,
+ * a = exp(-2 pi f_b dt), f_b = constraint.sensor_bandwidth [Hz] */
+NFEXP_API double nfexp_plant_sensor(const double *P, double dt, double s, double lam)
+{
+    double as = exp(-2.0 * M_PI * P[PP_sensor_bandwidth] * dt);
+    return as * s + (1.0 - as) * lam;
 }
 
 /* delta, sin, cos, offset of the initial branch (eq. 2.7) */
@@ -190,6 +295,40 @@ static int bad_lumped(const double *a, const char *which, char *buf, size_t n)
     return 0;
 }
 
+/* the real contact's parameters (constraint.contact, .compliant, .friction, .sensor_bandwidth: the ranges of
+ * the config schema): codes, a positive stiffness, no negative damping, dissipation or friction, an exponent
+ * in [1, 3], a positive v_stick, whole sub-steps in [1, 1000], a sensor bandwidth >= 0; 0 ok */
+static int bad_contact(const double *P, char *buf, size_t n)
+{
+    double ns = P[PP_contact_substeps];
+    if (bad_code(P[PP_contact], CONTACT_N) || bad_code(P[PP_contact_law], CONTACTLAW_N)) {
+        snprintf(buf, n, "contact = %g (0 rigid, 1 compliant), contact_law = %g (0 linear, 1 hunt_crossley): "
+                 "not a code", P[PP_contact], P[PP_contact_law]);
+        return 1;
+    }
+    if (!(P[PP_stiffness] > 0.0) || !isfinite(P[PP_stiffness]) || !(P[PP_damping] >= 0.0) ||
+        !(P[PP_dissipation] >= 0.0) || !(P[PP_exponent] >= 1.0 && P[PP_exponent] <= 3.0)) {
+        snprintf(buf, n, "stiffness = %g N/m must be positive, damping = %g N s/m and dissipation = %g s/m not "
+                 "negative, exponent = %g in [1, 3]", P[PP_stiffness], P[PP_damping], P[PP_dissipation],
+                 P[PP_exponent]);
+        return 1;
+    }
+    if (!(ns >= 1.0 && ns <= 1000.0 && ns == floor(ns))) {
+        snprintf(buf, n, "contact_substeps = %g: a whole number of RK4 sub-steps in [1, 1000]", ns);
+        return 1;
+    }
+    if (!(P[PP_mu] >= 0.0) || !(P[PP_viscous] >= 0.0) || !(P[PP_v_stick] > 0.0)) {
+        snprintf(buf, n, "friction mu = %g and viscous = %g N s/m must not be negative, v_stick = %g m/s must be "
+                 "positive", P[PP_mu], P[PP_viscous], P[PP_v_stick]);
+        return 1;
+    }
+    if (!(P[PP_sensor_bandwidth] >= 0.0) || !isfinite(P[PP_sensor_bandwidth])) {
+        snprintf(buf, n, "sensor_bandwidth = %g Hz must not be negative", P[PP_sensor_bandwidth]);
+        return 1;
+    }
+    return 0;
+}
+
 /* ------------------------------------------------------------------ the model behind the FMU */
 
 #define MAX_SUBSTEPS 1000000   /* a bound, so that no parameter value makes a step hang */
@@ -207,6 +346,7 @@ struct Model {
     double extra[1];             /* dt (the RK4 step) */
     double DIST[NTD_ALLOC * DT_N];  /* the torque events the plant evaluates itself (layout DT) */
     double a[7];
+    double lam_s;                /* the force sensor's low-pass output (constraint.sensor_bandwidth > 0), N/m */
     int stale;
     model_log_fn log;
     void *env;
@@ -347,6 +487,10 @@ static int check_parameters(Model *m)
         report(m, buf);
         return 1;
     }
+    if (bad_contact(m->P, buf, sizeof buf)) {
+        report(m, buf);
+        return 1;
+    }
     return 0;
 }
 
@@ -367,7 +511,12 @@ int model_initialize(Model *m, double t0)
     model_parameters_changed(m);
     if (check_state(m, t0))
         return 1;
-    return model_update(m);
+    m->lam_s = 0.0;
+    if (model_update(m))
+        return 1;
+    m->lam_s = m->yp[PO_lam];    /* the sensor starts settled on the force at t0 (under the inputs set) */
+    m->yp[PO_lam_sensor] = m->lam_s;
+    return 0;
 }
 
 int model_update(Model *m)
@@ -390,6 +539,8 @@ int model_update(Model *m)
     nfexp_plant_solve(m->a, m->P, m->xp[0], m->xp[1], m->xp[2], m->xp[3], m->in[PI_u1], m->in[PI_u2],
                       td[0] + m->in[PI_tau_d1], td[1] + m->in[PI_tau_d2], 0.0, 0.0, s);
     nfexp_plant_outputs(m->xp, m->P, s[0], s[1], s[2], s[3], m->yp);
+    if (m->P[PP_sensor_bandwidth] > 0.0)
+        m->yp[PO_lam_sensor] = m->lam_s;
     if (!isfinite(m->yp[PO_lam])) {
         snprintf(buf, sizeof buf, "the contact force is not finite at t = %g s (singular constraint Jacobian)", m->time);
         report(m, buf);
@@ -405,14 +556,15 @@ int model_update(Model *m)
     return 0;
 }
 
-/* doStep(t, h): RK4 steps of dt from t, at t_i = t + i dt (the time grid of nfexp run: a
+/* doStep(t, h): plant steps of dt from t, at t_i = t + i dt (the time grid of nfexp run: a
  * communication point t_k = k h, then its sub-steps t_k + i dt), when h is a multiple of dt;
- * any other h in ceil(h / dt) equal steps.  The torque events are evaluated at each stage time
- * t_i, t_i + dt/2, t_i + dt and added to the held tau_d inputs. */
+ * any other h in ceil(h / dt) equal steps.  Each is one RK4 step or contact_substeps of them
+ * (nfexp_plant_step); the torque events are evaluated at each stage time and added to the held
+ * tau_d inputs; the force sensor's low-pass advances over each step from the force at t_i. */
 int model_do_step(Model *m, double t, double h)
 {
-    double td[6], dt = m->extra[0], q = h / dt, tq;
-    int i, k, n;
+    double td[2], dt = m->extra[0], q = h / dt, tq;
+    int i, n;
     if (!(q >= 0.5) || q > MAX_SUBSTEPS) {
         char buf[160];
         snprintf(buf, sizeof buf, "step h = %g s with dt = %g s: between 1 and 1000000 RK4 steps of dt per step", h, dt);
@@ -434,12 +586,16 @@ int model_do_step(Model *m, double t, double h)
     }
     for (i = 0; i < n; i++) {
         double ti = t + i * dt;
-        for (k = 0; k < 3; k++) {
-            nfexp_plant_torques(ti + 0.5 * k * dt, m->DIST, N_TD, td + 2 * k);
-            td[2 * k] += m->in[PI_tau_d1];
-            td[2 * k + 1] += m->in[PI_tau_d2];
+        if (m->P[PP_sensor_bandwidth] > 0.0) {   /* the sensor sees lam at the step's start under the held u */
+            double s[4];
+            nfexp_plant_segment(ti, m->SEG, N_SEG, m->a);
+            nfexp_plant_torques(ti, m->DIST, N_TD, td);
+            nfexp_plant_solve(m->a, m->P, m->xp[0], m->xp[1], m->xp[2], m->xp[3], m->in[PI_u1], m->in[PI_u2],
+                              td[0] + m->in[PI_tau_d1], td[1] + m->in[PI_tau_d2], 0.0, 0.0, s);
+            m->lam_s = nfexp_plant_sensor(m->P, dt, m->lam_s, s[2]);
         }
-        nfexp_plant_rk4_step(ti, dt, m->xp, m->in[PI_u1], m->in[PI_u2], td, m->P, m->SEG, N_SEG, m->a);
+        nfexp_plant_step(ti, dt, m->xp, m->in[PI_u1], m->in[PI_u2], m->P, m->SEG, N_SEG, m->a, m->DIST, N_TD,
+                         m->in + PI_tau_d1);
         tq = t + (i + 1) * dt;
         if (check_state(m, tq))
             return 1;

@@ -97,6 +97,8 @@ _Q = [
     Var("ddq2", "rad/s^2", "acceleration 2, solved together with lam at this instant"),
     Var("lam", "N/m", "Lagrange multiplier: the contact force (tip force 2 R lam)"),
     Var("lam_meas", "N/m", "force the controller measured (lam plus sensor noise; sampled mode: at the last tick)"),
+    Var("lam_sensor", "N/m", "the force sensor's output: lam through its first-order low-pass "
+        "(constraint.sensor_bandwidth; lam itself when 0), before the sensor noise"),
     Var("x", "m", "tip x"),
     Var("y", "m", "tip y"),
     Var("h", "m^2", "constraint residual h(q) (drift)"),
@@ -312,7 +314,7 @@ RW = RULE_WORK.index
 
 PLANT_INPUTS = Layout("PlantInput", _pick("u1 u2 tau_d1 tau_d2", "input"))
 PLANT_STATES = Layout("PlantState", _pick("q1 q2 dq1 dq2", "state"))
-PLANT_OUTPUTS = Layout("PlantOutput", _pick("q1 q2 dq1 dq2 ddq1 ddq2 lam x y h phi F_tip", "output"))
+PLANT_OUTPUTS = Layout("PlantOutput", _pick("q1 q2 dq1 dq2 ddq1 ddq2 lam x y h phi F_tip lam_sensor", "output"))
 PO = PLANT_OUTPUTS.index
 XP = PLANT_STATES.index
 
@@ -328,7 +330,7 @@ PLANT_PARAMS = Layout("PlantParam", [
     _p("sin_delta", "", "sin(delta)", causality="calculatedParameter"),
     _p("cos_delta", "", "cos(delta) = hc", causality="calculatedParameter"),
     _p("theta_offset", "rad", "q1 - phi on the constraint", causality="calculatedParameter"),
-    # real contact (docs/model.md, "Compliant contact and friction"); the C plant does not read them yet
+    # real contact (docs/model.md, "Compliant contact and friction"); fmu/plant.c mirrors them
     _p("contact", "", "0 rigid (KKT, the paper's), 1 compliant (unconstrained arm, normal force from the penetration)",
        "constraint.contact", codes=CONTACTS),
     _p("contact_law", "", "compliant normal force: 0 linear spring-damper, 1 Hunt-Crossley",

@@ -266,6 +266,78 @@ def test_c_plant_equals_python_on_random_states(fmus):
         assert np.max(np.abs(x1 - xp)) > 0
 
 
+CONTACTS = {   # (name, --set overrides): issue 18's contact models the C plant mirrors
+    "linear": ["constraint.contact=compliant", "constraint.compliant.damping=150"],
+    "linear+friction": ["constraint.contact=compliant", "constraint.compliant.damping=150",
+                        "constraint.friction.mu=0.3", "constraint.friction.viscous=2.0"],
+    "hunt_crossley": ["constraint.contact=compliant", "constraint.compliant.law=hunt_crossley",
+                      "constraint.compliant.stiffness=3e6", "constraint.compliant.dissipation=0.4",
+                      "constraint.compliant.exponent=1.5"],
+    "hunt_crossley+friction": ["constraint.contact=compliant", "constraint.compliant.law=hunt_crossley",
+                               "constraint.compliant.stiffness=3e6", "constraint.compliant.dissipation=0.4",
+                               "constraint.friction.mu=0.2", "constraint.friction.v_stick=0.01"],
+    "rigid+friction": ["constraint.friction.mu=0.2", "constraint.friction.viscous=1.0"],
+}
+
+
+@pytest.mark.parametrize("name", sorted(CONTACTS))
+def test_c_plant_contact_and_friction_equal_python_bit_for_bit(fmus, name):
+    """Issue 18 §4: tangent_jacobian, normal_force, the compliant and the frictional solve (with a lam
+    feedthrough D) and the plant step with contact sub-steps, C against Python on random states around
+    the surface (in and out of contact, sliding both ways); bit for bit, as the same operation order gives."""
+    from nfexp.build import pack
+    from nfexp.fmu.interface import plant_torque_rows
+    from nfexp.layout import PP
+    from nfexp.models.disturbances import disturbance
+    from nfexp.models.plant import normal_force, plant_segment, plant_solve, plant_step, tangent_jacobian
+
+    lib = _lib(fmus[("plant", 3)][1], 3, "NFPlant")
+    dp = ctypes.POINTER(ctypes.c_double)
+    lib.nfexp_plant_solve.argtypes = [dp, dp] + [ctypes.c_double] * 10 + [dp]
+    lib.nfexp_plant_normal_force.argtypes = [dp, ctypes.c_double, ctypes.c_double]
+    lib.nfexp_plant_normal_force.restype = ctypes.c_double
+    lib.nfexp_plant_tangent_jacobian.argtypes = [ctypes.c_double] * 4 + [dp] * 3
+    lib.nfexp_plant_step.argtypes = [ctypes.c_double, ctypes.c_double, dp, ctypes.c_double, ctypes.c_double, dp, dp,
+                                     ctypes.c_int, dp, dp, ctypes.c_int, dp]
+    pk = pack(experiment("headline-disturbed", CONTACTS[name] + ["constraint.compliant.substeps=3"]))
+    pl = pk.plant
+    P = pl.P
+    SEG = np.ascontiguousarray(pl.SEG)
+    D = np.ascontiguousarray(pk.disturbances.DIST[plant_torque_rows(pk.disturbances.DIST)])
+    rng = np.random.default_rng(18)
+    seen = {"in": 0, "out": 0, "slide+": 0, "slide-": 0}
+    for _ in range(40):
+        t = float(rng.uniform(3.5, 5.5))                    # around the torque step (4 s) and the payload (5 s)
+        xp = pl.xp0 + rng.normal(0, 0.004, 4) * np.array([1.0, 1.0, 200.0, 200.0])
+        u = rng.normal(0, 2.0, 2)
+        Dl = rng.normal(0, 0.3, 2) * rng.integers(0, 2)
+        T = np.zeros(3)
+        lib.nfexp_plant_tangent_jacobian(*xp[:2], P[PP.l1], P[PP.l2], _p(T[0:]), _p(T[1:]), _p(T[2:]))
+        assert np.array_equal(T, tangent_jacobian(xp[0], xp[1], P[PP.l1], P[PP.l2]))
+        pen, dpen = P[PP.R] - T[2], float(rng.normal(0, 0.05))
+        assert lib.nfexp_plant_normal_force(_p(P), pen, dpen) == normal_force(P, pen, dpen)
+        seen["in" if pen > 0 else "out"] += 1
+        vt = T[0] * xp[2] + T[1] * xp[3]
+        seen["slide+" if vt > 0 else "slide-"] += 1
+        a = np.zeros(7)
+        plant_segment(t, SEG, a)
+        td = rng.normal(0, 0.5, 2)
+        s = np.array(plant_solve(a, P, *xp, *u, *td, *Dl))
+        s_c = np.zeros(4)
+        lib.nfexp_plant_solve(_p(a), _p(P), *xp, *u, *td, *Dl, _p(s_c))
+        assert np.array_equal(s_c, s), (s_c, s)
+        x1, x1_c = xp.copy(), xp.copy()
+        tdh = np.ascontiguousarray(rng.normal(0, 0.2, 2))
+        tds = np.array([[e + h for e, h in zip(disturbance(t + 0.5 * k * 1e-3, D, np.zeros((0, 1)), 1.0, 0.0)[:2],
+                                                tdh)] for k in range(3)])
+        plant_step(t, 1e-3, x1, *u, tds, P, SEG, a, np.zeros((5, 4)), D, np.zeros((0, 1)), 1.0, 0.0, *tdh)
+        lib.nfexp_plant_step(t, 1e-3, _p(x1_c), *u, _p(P), _p(SEG), SEG.shape[0], _p(np.zeros(7)), _p(D),
+                             D.shape[0], _p(tdh))
+        assert np.array_equal(x1_c, x1), (x1_c, x1)
+        assert np.max(np.abs(x1 - xp)) > 0
+    assert min(seen.values()) > 0, seen
+
+
 # ----------------------------------------------------------------------------- FMI behaviour
 
 

@@ -161,6 +161,62 @@ def test_the_derivatives_are_the_python_models_kkt_solve(built, fmi):
     assert abs(der[2] - ddq1) <= 1e-12 * max(1, abs(ddq1)) and abs(der[3] - ddq2) <= 1e-12 * max(1, abs(ddq2))
 
 
+#: issue 18's contact models, as plant parameters set by the importer: (name, {parameter: value})
+ME_CONTACTS = {
+    "linear+friction": {"contact": 1.0, "stiffness": 2e5, "damping": 150.0, "mu": 0.3, "viscous": 2.0},
+    "hunt_crossley": {"contact": 1.0, "contact_law": 1.0, "stiffness": 3e6, "dissipation": 0.4, "exponent": 1.5},
+    "rigid+friction": {"mu": 0.2, "viscous": 1.0, "v_stick": 0.01},
+}
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+@pytest.mark.parametrize("name", sorted(ME_CONTACTS))
+def test_the_contact_derivatives_are_the_python_models(built, fmi, name):
+    """Issue 18 §4: the model-exchange plant with a compliant contact or friction (parameters set in
+    initialisation mode, the tip 1 mm inside the circle and sliding): der(dq1), der(dq2) and lam equal
+    nfexp.models.plant.plant_solve bit for bit at the same state and inputs."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Model
+    from fmpy.fmi3 import FMU3Model
+
+    from nfexp.build import pack
+    from nfexp.layout import PP
+    from nfexp.models.plant import plant_segment, plant_solve
+
+    path = built[("plant", fmi)]
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    start = {v.name: v.start for v in md.modelVariables}
+    pk = pack(experiment("headline", ["simulation.controller=sampled"]))
+    P = pk.plant.P.copy()
+    pars = dict(ME_CONTACTS[name])
+    for k, v in pars.items():
+        P[PP[k]] = v
+    xp = pk.plant.xp0 + np.array([0.004, -0.002, 0.3, 0.5])      # into the surface (r < R) and sliding
+    pars.update({f"{x}_0": float(v) for x, v in zip(STATES, xp)})
+    m = (FMU2Model if fmi == 2 else FMU3Model)(guid=md.guid, unzipDirectory=extract(str(path)),
+                                               modelIdentifier=md.modelExchange.modelIdentifier, instanceName="me")
+    m.instantiate()
+    if fmi == 2:
+        m.setupExperiment(startTime=0.0)
+    m.enterInitializationMode()
+    (m.setReal if fmi == 2 else m.setFloat64)([vr[k] for k in pars], list(pars.values()))
+    m.exitInitializationMode()
+    get = m.getReal if fmi == 2 else m.getFloat64
+    der = get([vr[f"der({x})"] for x in STATES])
+    lam = get([vr["lam"]])[0]
+    m.terminate()
+    m.freeInstance()
+    a = np.zeros(7)
+    plant_segment(0.0, pk.plant.SEG, a)
+    u = [float(start[n]) for n in ("u1", "u2", "tau_d1", "tau_d2")]
+    ddq1, ddq2, lam_py, _ = plant_solve(a, P, *xp, *u, 0.0, 0.0)
+    assert (der[2], der[3], lam) == (ddq1, ddq2, lam_py)
+    assert der[0] == xp[2] and der[1] == xp[3]
+    if P[PP.contact]:
+        assert lam_py > 0.0       # in contact: the surface pushes
+
+
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_fmpy_validates_the_model_exchange_plant(built, fmi):
     from fmpy.validation import validate_fmu

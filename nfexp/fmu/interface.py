@@ -72,6 +72,7 @@ _KKT = {"u1", "u2", "tau_d1", "tau_d2"}
 PLANT_DEPENDS: dict[str, set[str]] = {
     "q1": set(), "q2": set(), "dq1": set(), "dq2": set(), "ddq1": _KKT, "ddq2": _KKT, "lam": _KKT,
     "x": set(), "y": set(), "h": set(), "phi": set(), "F_tip": _KKT,
+    "lam_sensor": _KKT,   # lam itself with an ideal sensor (constraint.sensor_bandwidth 0)
 }
 
 #: controller parameters that may change during a run (FMI variability "tunable"): the gains,
@@ -92,7 +93,7 @@ _X = set(PLANT_ME_STATES)
 #: states (the FMI knowns); each state output is its own state
 PLANT_STATE_DEPENDS: dict[str, set[str]] = {
     "q1": {"q1"}, "q2": {"q2"}, "dq1": {"dq1"}, "dq2": {"dq2"}, "ddq1": _X, "ddq2": _X, "lam": _X,
-    "x": {"q1", "q2"}, "y": {"q1", "q2"}, "h": {"q1", "q2"}, "phi": {"q1", "q2"}, "F_tip": _X,
+    "x": {"q1", "q2"}, "y": {"q1", "q2"}, "h": {"q1", "q2"}, "phi": {"q1", "q2"}, "F_tip": _X, "lam_sensor": _X,
     "der(q1)": {"dq1"}, "der(q2)": {"dq2"}, "der(dq1)": _X | _KKT, "der(dq2)": _X | _KKT,
 }
 

@@ -39,7 +39,7 @@ from ..layout import (CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, NF as NFC
                       SG_N, rulebase_names, signal_names)
 from ..models.controller import controller_derivative, controller_outputs, tracking_signals
 from ..models.disturbances import disturbance
-from ..models.plant import plant_outputs, plant_rk4_step, plant_segment, plant_solve
+from ..models.plant import plant_outputs, plant_segment, plant_solve, plant_step, sensor_lowpass
 from ..sim.loops import log_row, workspace
 from ..sim.engine import Chunk
 from ..sim.result import SimResult
@@ -50,6 +50,15 @@ from .interface import (ModelSpec, controller_spec, held_disturbances, initial_e
 PLANT_READ = ("q1", "q2", "dq1", "dq2", "lam") + tuple(n for n in PLANT_OUTPUTS.names
                                                       if n not in ("q1", "q2", "dq1", "dq2", "lam"))
 REQUIRED_PLANT = ("q1", "q2", "dq1", "dq2", "lam", "u1", "u2")
+
+
+def plant_read(read, sensed: bool) -> list[str]:
+    """The plant outputs ``read`` (in :data:`PLANT_READ` order), with a force-sensor model
+    (constraint.sensor_bandwidth > 0) the sensor's output lam_sensor moved to fifth place: what the
+    controller measures (the true lam is still read and logged)."""
+    if not sensed:
+        return list(read)
+    return list(PLANT_READ[:4]) + ["lam_sensor"] + [n for n in read if n not in PLANT_READ[:4] and n != "lam_sensor"]
 
 
 def controller_read(n_sub: int) -> list[str]:
@@ -165,6 +174,7 @@ class PyPlant(_Side):
 
     def __init__(self, pk: Packed, limits):
         pl = pk.plant
+        self.layout_read = plant_read(PLANT_READ, pl.P[PP.sensor_bandwidth] > 0.0)
         self.limits = limits
         self.P, self.SEG, self.xp = pl.P, pl.SEG, pl.xp0.copy()
         di = pk.disturbances
@@ -174,23 +184,32 @@ class PyPlant(_Side):
         self.td = np.zeros((3, 2))
         self.work = np.zeros((5, 4))
         self.yp = np.zeros(len(PLANT_OUTPUTS))
-        self.order = np.array([PLANT_OUTPUTS.position(n) for n in PLANT_READ])
+        self.order = np.array([PLANT_OUTPUTS.position(n) for n in self.layout_read])
         self.inp = np.zeros(len(PLANT_INPUTS))
         self.u = np.zeros(len(PLANT_INPUTS))
         self.out = np.zeros(len(PLANT_READ))
         self.m = pk.ctrl_every
         self.t = 0.0
+        self.lam_s = None          # the force sensor's low-pass output (settled on lam at the first read)
 
     def put(self) -> None:
         self.u[:] = self.inp
 
-    def get(self) -> None:
+    def _lam(self, t: float):
+        """(ddq1, ddq2, lam, h) at t under the held inputs, the torque events added to tau_d."""
         u, xp = self.u, self.xp
-        plant_segment(self.t, self.SEG, self.a)
-        td1, td2, _ = disturbance(self.t, self.DIST, _NO_NOISE, 1.0, 0.0)
-        ddq1, ddq2, lam, h = plant_solve(self.a, self.P, xp[0], xp[1], xp[2], xp[3], u[0], u[1], td1 + u[2],
-                                         td2 + u[3], 0.0, 0.0)
+        plant_segment(t, self.SEG, self.a)
+        td1, td2, _ = disturbance(t, self.DIST, _NO_NOISE, 1.0, 0.0)
+        return plant_solve(self.a, self.P, xp[0], xp[1], xp[2], xp[3], u[0], u[1], td1 + u[2], td2 + u[3], 0.0, 0.0)
+
+    def get(self) -> None:
+        xp = self.xp
+        ddq1, ddq2, lam, h = self._lam(self.t)
         plant_outputs(xp, self.P, ddq1, ddq2, lam, h, self.yp)
+        if self.lam_s is None:
+            self.lam_s = lam
+        if self.P[PP.sensor_bandwidth] > 0.0:
+            self.yp[PO.lam_sensor] = self.lam_s
         if not abs(lam) <= self.limits.force:
             raise CosimError(f"the Python plant diverged at t = {self.t:g} s: |lam| = {abs(lam):g} N/m exceeds "
                              f"simulation.limits.force")
@@ -201,11 +220,14 @@ class PyPlant(_Side):
         dt = self.dt
         for i in range(self.m):
             ti = t + i * dt
+            if self.P[PP.sensor_bandwidth] > 0.0:   # the sensor sees lam at the step's start (as the FMU)
+                self.lam_s = sensor_lowpass(self.P, dt, self.lam_s, self._lam(ti)[2])
             for k in range(3):
                 td1, td2, _ = disturbance(ti + 0.5 * k * dt, self.DIST, _NO_NOISE, 1.0, 0.0)
                 td[k, 0] = td1 + u[2]
                 td[k, 1] = td2 + u[3]
-            plant_rk4_step(ti, dt, self.xp, u[0], u[1], td, self.P, self.SEG, self.a, self.work)
+            plant_step(ti, dt, self.xp, u[0], u[1], td, self.P, self.SEG, self.a, self.work, self.DIST, _NO_NOISE,
+                       1.0, 0.0, u[2], u[3])
         if not np.all(np.isfinite(self.xp)) or max(abs(self.xp[2]), abs(self.xp[3])) > self.limits.speed:
             raise CosimError(f"the Python plant diverged in the step to t = {t_next:g} s "
                              f"(non-finite state or |dq| > simulation.limits.speed = {self.limits.speed:g} rad/s)")
@@ -1015,6 +1037,11 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
                 raise CosimError(f"cosim.plant.variables: the plant FMU needs a variable for {req!r}")
         if read[:5] != list(PLANT_READ[:5]):
             raise CosimError("cosim.plant.variables: q1, q2, dq1, dq2 and lam must all be mapped")
+        if pk.plant.P[PP.sensor_bandwidth] > 0.0:   # the controller measures the plant's force sensor
+            if "lam_sensor" not in read:
+                raise CosimError(f"constraint.sensor_bandwidth: {pk.plant.P[PP.sensor_bandwidth]:g}: the plant FMU "
+                                 "has no force-sensor output lam_sensor (map it in cosim.plant.variables)")
+            read = plant_read(read, True)
         p_side = FmuSide(path, "plant", names, read, write)
         p_side.layout_read = read
         init = _start_values(plant_spec(res, pk, noise=NOISE), m, ours, names)

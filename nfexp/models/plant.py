@@ -148,6 +148,7 @@ def plant_outputs(xp, P, ddq1, ddq2, lam, h, yp):
     yp[PO.h] = h
     yp[PO.phi] = math.atan2(yt, xt)
     yp[PO.F_tip] = 2.0 * P[PP.R] * lam
+    yp[PO.lam_sensor] = lam    # an ideal sensor; its low-pass state is the loop's (run_sampled) or the FMU's
 
 
 @jit
@@ -187,9 +188,10 @@ def plant_rk4_step(t, dt, xp, u1, u2, td, P, SEG, a, work):
 
 
 @jit
-def plant_step(t, dt, xp, u1, u2, td, P, SEG, a, work, DIST, NOISE, noise_dt, noise_k0):
+def plant_step(t, dt, xp, u1, u2, td, P, SEG, a, work, DIST, NOISE, noise_dt, noise_k0, tdh1, tdh2):
     """The plant's step over dt under u held: one RK4 step (td given), or constraint.compliant.substeps
-    RK4 steps of dt / substeps with tau_d at their own stage times (a stiff contact)."""
+    RK4 steps of dt / substeps with tau_d at their own stage times (a stiff contact): the disturbances
+    of DIST, NOISE plus the held tau_d inputs tdh1, tdh2 (a co-simulation plant's; 0 in nfexp run)."""
     ns = int(P[PP.contact_substeps])
     if ns <= 1:
         plant_rk4_step(t, dt, xp, u1, u2, td, P, SEG, a, work)
@@ -198,8 +200,18 @@ def plant_step(t, dt, xp, u1, u2, td, P, SEG, a, work, DIST, NOISE, noise_dt, no
     for j in range(ns):
         tj = t + j * hs
         for k in range(3):
-            td[k, 0], td[k, 1], _ = disturbance(tj + 0.5 * k * hs, DIST, NOISE, noise_dt, noise_k0)
+            td1, td2, _ = disturbance(tj + 0.5 * k * hs, DIST, NOISE, noise_dt, noise_k0)
+            td[k, 0] = td1 + tdh1
+            td[k, 1] = td2 + tdh2
         plant_rk4_step(tj, hs, xp, u1, u2, td, P, SEG, a, work)
+
+
+@jit
+def sensor_lowpass(P, dt, lam_s, lam):
+    """The force sensor over one step dt with lam held (exact for a first-order low-pass of bandwidth
+    f_b = constraint.sensor_bandwidth, Hz): lam_s' = a lam_s + (1 - a) lam, a = exp(-2 pi f_b dt)."""
+    a_s = math.exp(-2.0 * math.pi * P[PP.sensor_bandwidth] * dt)
+    return a_s * lam_s + (1.0 - a_s) * lam
 
 
 @jit

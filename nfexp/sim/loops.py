@@ -26,7 +26,7 @@ from ..models.arm import g_functions
 from ..models.controller import (controller_derivative, controller_force, controller_motion,
                                  controller_outputs, force_feedthrough, tracking_signals)
 from ..models.disturbances import disturbance
-from ..models.plant import plant_outputs, plant_segment, plant_solve, plant_step
+from ..models.plant import plant_outputs, plant_segment, plant_solve, plant_step, sensor_lowpass
 
 _FIXED = (int(COMPENSATORS.code.none), int(COMPENSATORS.code.exact))
 # DIVERGENCE codes as plain ints (a variable that holds several IntEnum members does not type in numba)
@@ -352,7 +352,6 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
         carry[SC.lam_sensor] = plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], carry[SC.u1], carry[SC.u2],
                                            td1, td2, 0.0, 0.0)[2]
     fb = Pp[PP.sensor_bandwidth]
-    a_s = math.exp(-2.0 * math.pi * fb * dt)       # first-order low-pass, exact for lam held over a step
     lam_s = carry[SC.lam_sensor]
     ff = Pc[PC.force_filter]                       # the force law's own low-pass, at the ticks (T = m dt)
     b_f = math.exp(-2.0 * math.pi * ff * m * dt)
@@ -435,9 +434,9 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
             td[k, 0], td[k, 1], _ = disturbance(t + 0.5 * k * dt, DIST, NOISE, noise_dt, noise_k0)
         if fb > 0.0:   # the sensor sees lam at the step's start under the u applied over it
             plant_segment(t, SEG, a)
-            lam_s = a_s * lam_s + (1.0 - a_s) * plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], u1, u2,
-                                                            td[0, 0], td[0, 1], 0.0, 0.0)[2]
-        plant_step(t, dt, xp, u1, u2, td, Pp, SEG, a, work, DIST, NOISE, noise_dt, noise_k0)
+            lam_s = sensor_lowpass(Pp, dt, lam_s, plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], u1, u2,
+                                                              td[0, 0], td[0, 1], 0.0, 0.0)[2])
+        plant_step(t, dt, xp, u1, u2, td, Pp, SEG, a, work, DIST, NOISE, noise_dt, noise_k0, 0.0, 0.0)
     carry[SC.u1] = u1
     carry[SC.u2] = u2
     carry[SC.lam_meas] = lam_meas
