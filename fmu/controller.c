@@ -357,6 +357,7 @@ static void controller_force(double lam_meas, const double *P, double *y)
     double ur2 = -gain * s;
     double k;
     y[CO_lam_tilde] = lam_t;
+    y[CO_lam_meas] = lam_meas;
     y[CO_upd1] = upd1;
     y[CO_upd2] = upd2;
     y[CO_uf1] = uf1;
@@ -424,6 +425,14 @@ NFEXP_API void nfexp_controller_derivative(const double *z, const double *P, con
         dc1[j] = fc * (B1[j] * w * E[j] - ke * c1[j]);
         dc2[j] = fc * (B2[j] * w * E[j] - ke * c2[j]);
     }
+}
+
+/* the force law's first-order low-pass (controller.force_filter f_c, Hz) at ticks of period T [s]:
+ * f_k = b f_(k-1) + (1 - b) lam_meas,k, b = exp(-2 pi f_c T); the twin of nfexp.models.controller.force_lowpass */
+NFEXP_API double nfexp_controller_force_lowpass(const double *P, double T, double lam_f, double lam_meas)
+{
+    double b = exp(-2.0 * M_PI * P[PC_force_filter] * T);
+    return b * lam_f + (1.0 - b) * lam_meas;
 }
 
 /* delta, sin, cos, theta offset (eq. 2.7, nominal geometry), the mean K_D and kappa_F
@@ -502,6 +511,9 @@ struct Model {
     double y[CO_N + NSUB_ALLOC];   /* the outputs at (time, inputs, state) */
     double yh[CO_N + NSUB_ALLOC];  /* CONTROLLER_DELAY 1: the outputs computed in the last step, held */
     double LIM[LM_N];              /* the divergence limits (layout LM: simulation.limits); the controller checks control, weights */
+    double lam_f;                  /* controller.force_filter > 0: the filter's output at the last tick (N/m) */
+    double lam_f_now;              /* ... and at this evaluation (committed by doStep) */
+    int filter_started;            /* 0 until the first tick: the filter starts settled on the first lam */
     int stale;
     model_log_fn log;
     void *env;
@@ -589,6 +601,13 @@ static int check_parameters(Model *m)
             m->log(m->env, 1, buf);
         return 1;
     }
+    if (!(m->P[PC_force_filter] >= 0.0) || !(m->P[PC_force_filter] < 0.5 / CONTROLLER_PERIOD)) {
+        snprintf(buf, sizeof buf, "force_filter = %g Hz: not negative and below the Nyquist frequency %g Hz of the "
+                 "controller's period", m->P[PC_force_filter], 0.5 / CONTROLLER_PERIOD);
+        if (m->log)
+            m->log(m->env, 1, buf);
+        return 1;
+    }
     for (i = 0; i < sizeof codes / sizeof codes[0]; i++) {
         if (bad_code(m->P[codes[i].slot], codes[i].n)) {
             snprintf(buf, sizeof buf, "%s = %g is not one of its codes (0 .. %d)", codes[i].name, m->P[codes[i].slot],
@@ -614,6 +633,7 @@ int model_initialize(Model *m, double t0)
         m->z[i] = m->z0[i];
     }
     m->time = t0;
+    m->filter_started = 0;
     model_parameters_changed(m);
     if (evaluate(m))
         return 1;
@@ -642,7 +662,10 @@ static int evaluate(Model *m)
             return 1;
         }
     }
-    nfexp_controller_outputs(m->time, m->in[CI_q1], m->in[CI_q2], m->in[CI_dq1], m->in[CI_dq2], m->in[CI_lam],
+    m->lam_f_now = m->in[CI_lam];
+    if (m->P[PC_force_filter] > 0.0 && m->filter_started)
+        m->lam_f_now = nfexp_controller_force_lowpass(m->P, CONTROLLER_PERIOD, m->lam_f, m->in[CI_lam]);
+    nfexp_controller_outputs(m->time, m->in[CI_q1], m->in[CI_q2], m->in[CI_dq1], m->in[CI_dq2], m->lam_f_now,
                              m->z, m->P, NF_TABLE, N_SUB, m->Rw, NR_ALLOC, m->y);
     for (i = 0; i < CO_N + N_SUB; i++) {
         if (!isfinite(m->y[i])) {
@@ -694,6 +717,8 @@ int model_do_step(Model *m, double t, double h)
             return 1;
         if (CONTROLLER_DELAY)
             memcpy(m->yh, m->y, sizeof m->y);
+        m->lam_f = m->lam_f_now;     /* the tick is taken: the force filter moves on */
+        m->filter_started = 1;
         nfexp_controller_derivative(m->z, m->P, NF_TABLE, N_SUB, m->Rw, NR_ALLOC, m->y, m->dz);
         for (i = 0; i < 5 * N_RULES; i++)
             m->z[i] += T * m->dz[i];

@@ -615,6 +615,11 @@ double *model_states(Model *m) { return m->xp; }
  * co-simulation step */
 int model_derivatives(Model *m, double *dx)
 {
+    if (m->P[PP_sensor_bandwidth] > 0.0) {   /* its low-pass advances per co-simulation RK4 step only */
+        report(m, "sensor_bandwidth > 0: the model-exchange plant has no force-sensor state (use co-simulation, "
+               "or a bandwidth of 0)");
+        return 1;
+    }
     if (model_update(m))
         return 1;
     dx[0] = m->xp[2];

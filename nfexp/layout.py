@@ -179,7 +179,8 @@ CONTROLLER_INPUTS = Layout("ControllerInput", _pick(
 
 #: controller outputs, in this order; then one ghat_k per subsystem (``CO_N`` onwards)
 CONTROLLER_OUTPUTS = Layout("ControllerOutput", list(TRACKING) + _pick(
-    "phi_d lam_d lam_tilde u1 u2 uc1 uc2 upd1 upd2 uf1 uf2 ur1 ur2 E1 E2 W_norm J1 J2", "output"))
+    "phi_d lam_d lam_tilde u1 u2 uc1 uc2 upd1 upd2 uf1 uf2 ur1 ur2 E1 E2 W_norm J1 J2 lam_meas", "output",
+    lam_meas="the force the control law read: the measured lam through controller.force_filter (lam when 0)"))
 CO = CONTROLLER_OUTPUTS.index
 CO_N = len(CONTROLLER_OUTPUTS)
 GHAT_DOC = ("N m", "output of neuro-fuzzy subsystem k (k = 1..n_sub; exact compensator: its g_k; rbf: its network; "
@@ -261,7 +262,7 @@ CONTROLLER_PARAMS = Layout("ControllerParam", [
     _p("contact_threshold", "N/m", "contact detection threshold on the measured lam", "controller.approach.threshold"),
     _p("contact_debounce", "s", "contact detection debounce time", "controller.approach.debounce"),
     _p("blend", "s", "bumpless transfer time constant", "controller.approach.blend"),
-    # the force law's low-pass (nfexp.sim.loops.run_sampled; the C controller has none yet)
+    # the force law's low-pass (nfexp.models.controller.force_lowpass; fmu/controller.c mirrors it)
     _p("force_filter", "Hz", "bandwidth of the force law's first-order low-pass on the measured force (0: none)",
        "controller.force_filter"),
     # the approach phase's own state (set and kept by the loops, reset at t = 0)

@@ -212,12 +212,18 @@ def test_bad_contact_input_is_located(setting, message, tmp_path):
     assert len(lines) == 1 and message in lines[0] and "Traceback" not in res.output
 
 
-@pytest.mark.parametrize("argv", [["cosim"], ["fmu", "export", "plant"]])
-@pytest.mark.parametrize("setting,path", [("constraint.contact=compliant", "constraint.contact"),
-                                          ("constraint.friction.mu=0.2", "constraint.friction.mu"),
-                                          ("simulation.controller=sampled\nconstraint.sensor_bandwidth=50",
-                                           "constraint.sensor_bandwidth")])
-def test_fmus_refuse_real_contact_until_the_c_mirror_exists(argv, setting, path, tmp_path):
+@pytest.mark.parametrize("argv,setting,path", [
+    (["cosim"], "constraint.contact=compliant\nsimulation.initial.gap=0.005", "simulation.initial.gap"),
+    (["fmu", "export", "controller"], "constraint.contact=compliant\nsimulation.initial.gap=0.005",
+     "simulation.initial.gap"),
+    (["fmu", "export", "plant", "--kind", "me"], "simulation.controller=sampled\nconstraint.sensor_bandwidth=50",
+     "--kind me: constraint.sensor_bandwidth"),
+    (["fmu", "export", "plant", "--kind", "both"], "simulation.controller=sampled\nconstraint.sensor_bandwidth=50",
+     "--kind both: constraint.sensor_bandwidth"),
+])
+def test_the_fmus_refuse_what_has_no_c_mirror(argv, setting, path, tmp_path):
+    """The approach phase has no C mirror yet (the controller FMU and nfexp cosim refuse a gap), and the
+    force sensor has no model-exchange state: each a located error, exit 2, nothing written."""
     from typer.testing import CliRunner
 
     from nfexp.cli import app
@@ -227,7 +233,7 @@ def test_fmus_refuse_real_contact_until_the_c_mirror_exists(argv, setting, path,
     sets = [a for s_ in setting.split("\n") for a in ("--set", s_)]
     res = CliRunner().invoke(app, [*argv, str(EXPERIMENTS / "headline.yaml"), *sets, *extra])
     assert res.exit_code == 2, res.output
-    assert f"error: {path}" in res.output
+    assert f"error: {path}" in res.output and "Traceback" not in res.output
     assert not any(tmp_path.iterdir())
 
 

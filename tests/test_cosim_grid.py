@@ -17,12 +17,8 @@ SAMPLED = ["simulation.controller=sampled"]
 
 
 def _supported(name: str) -> bool:
-    """What nfexp cosim takes (fmu/cli.py refuses the rest: compliant contact, friction, the sensor
-    model, an approach phase)."""
-    e = experiment(name)
-    c = e.constraint
-    return (c.contact == "rigid" and c.friction.mu == 0.0 and c.friction.viscous == 0.0 and c.sensor_bandwidth == 0
-            and e.simulation.initial.gap == 0)
+    """What nfexp cosim takes (fmu/cli.py refuses the rest: an approach phase, a gap)."""
+    return experiment(name).simulation.initial.gap == 0
 
 
 SHIPPED = sorted(p.stem for p in EXPERIMENTS.glob("*.yaml"))
@@ -110,3 +106,56 @@ def test_the_tau_d_inputs_add_to_the_plant_fmus_own_torque_events(tmp_path):
     assert lam0 == plant_solve(a, pl.P, q1, q2, dq1, dq2, *u, 0.0, 0.0, 0.0, 0.0)[2] and lam0 != lam
     p.terminate()
     p.freeInstance()
+
+
+#: issue 18 §4: the real contact in the co-simulation, one case per kind (the battery's contact scenarios
+#: on the headline, and the rest of the models: Hunt-Crossley with sub-steps, the force sensor, the filter)
+CONTACT_CASES = {
+    "battery-compliant-1e5": ["constraint.contact=compliant", "constraint.compliant.stiffness=1e5",
+                              "constraint.compliant.damping=200", "reference.force.start_value=2.0",
+                              "controller.gains.K_F=0.2"],
+    "battery-friction-0.2": ["constraint.friction.mu=0.2"],
+    "hunt-crossley-friction-substeps": [
+        "constraint.contact=compliant", "constraint.compliant.law=hunt_crossley", "constraint.compliant.stiffness=1e6",
+        "constraint.compliant.dissipation=1.0", "constraint.compliant.substeps=4", "reference.force.start_value=2.0",
+        "constraint.friction.mu=0.1", "constraint.friction.viscous=0.5", "controller.gains.K_F=0.2"],
+    "sensor-and-force-filter": ["constraint.contact=compliant", "constraint.compliant.stiffness=1e5",
+                                "constraint.compliant.damping=200", "reference.force.start_value=2.0",
+                                "constraint.sensor_bandwidth=300", "controller.force_filter=200",
+                                "disturbances=[{type: force_noise, rms: 0.3}]", "controller.gains.K_F=0.2"],
+}
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+@pytest.mark.parametrize("delay", [0, 1])
+@pytest.mark.parametrize("case", sorted(CONTACT_CASES))
+def test_cosim_equals_the_sampled_run_with_real_contact(case, delay, fmi, tmp_path):
+    """Compliant contact, friction, the contact sub-steps, the sensor (the plant FMU's low-pass) and the
+    force filter (the controller FMU's): our FMUs (FMI 2 and 3) give nfexp run sampled bit for bit, every
+    column of every row.  Measured: the Hunt-Crossley case (k = 1e6 N/m^1.5) and the sensor case with
+    delay 1 diverge at 0.13-0.16 s with the headline's gains (the sampled force loop on a compliant
+    surface, docs/model.md); then both stop at the same sample, with the same rows."""
+    from nfexp.fmu.master import cosimulate
+    from nfexp.sim import simulate
+
+    res = experiment("headline", SAMPLED + CONTACT_CASES[case] + [f"simulation.delay={delay}", "simulation.t_end=1.0"])
+    ref = simulate(res)
+    got = cosimulate(res, "fmu", "fmu", fmi_version=fmi, folder=tmp_path)
+    assert ref.status == got.status, (ref.message, got.message)
+    if case.startswith("battery") or (case.startswith("sensor") and delay == 0):
+        assert ref.status == "ok", ref.message
+    a, b = got.signals, ref.signals.iloc[::ref.packed.ctrl_every]
+    assert list(a.columns) == list(b.columns) and len(a) > 100
+    if ref.status == "ok":
+        assert len(a) == len(b)
+    else:      # the plant FMU refuses the diverging step itself; nfexp run logs the sample that shows it
+        assert abs(len(a) - len(b)) <= 1, (len(a), len(b))
+        n = min(len(a), len(b)) - 1
+        a, b = a.iloc[:n], b.iloc[:n]
+    x, y = a.to_numpy(), b.to_numpy()
+    bad = ~((x == y) | (np.isnan(x) & np.isnan(y)))
+    assert not bad.any(), (case, sorted(set(a.columns[np.nonzero(bad)[1]])))
+    if "contact=compliant" in " ".join(CONTACT_CASES[case]):
+        assert (b["penetration"] > 0).any() and b["lam"].max() > 1.0       # the surface really pushed
+    if "sensor_bandwidth" in " ".join(CONTACT_CASES[case]):
+        assert np.abs(b["lam_meas"] - b["lam"]).max() > 0.01                 # the sensor and the filter lag

@@ -40,35 +40,14 @@ def _packing_cold() -> list:
     return uncached(path_ref, controller_calculated_parameters, plant_calculated_parameters)
 
 
-def _refuse_real_contact(exp, what: str) -> None:
-    """The C plant (fmu/plant.c) has the rigid, frictionless contact only: a compliant contact or friction
-    is refused (exit 2, located) until its C mirror exists."""
-    c = exp.constraint
-    probs = []
-    if c.contact != "rigid":
-        probs.append(f"constraint.contact: {c.contact!r}: {what} has the rigid contact only (the compliant "
-                     f"model's C mirror is not written yet); use nfexp run")
-    for f in ("mu", "viscous"):
-        v = getattr(c.friction, f)
-        if v != 0.0:
-            probs.append(f"constraint.friction.{f}: {v:g}: {what} has no friction yet (its C mirror is not "
-                         f"written yet); use nfexp run")
-    if c.sensor_bandwidth > 0:
-        probs.append(f"constraint.sensor_bandwidth: {c.sensor_bandwidth:g}: {what} has no force-sensor model yet; "
-                     f"use nfexp run")
-    _refuse_force_filter(exp, what, probs)
-    if probs:
-        for p in probs:
-            typer.echo(f"error: {p}", err=True)
-        raise typer.Exit(2)
-
-
-def _refuse_force_filter(exp, what: str, probs: list) -> None:
-    """The C controller (fmu/controller.c) has no force filter (controller.force_filter) yet."""
-    ff = exp.controller.force_filter
-    if ff > 0 and "plant FMU" not in what:
-        probs.append(f"controller.force_filter: {ff:g}: {what} has no force filter yet (the C controller's "
-                     f"mirror is not written); use nfexp run")
+def _refuse_approach(exp, what: str) -> None:
+    """The C controller (fmu/controller.c) has no approach phase (issue 18 §2) yet: a run that starts off
+    the surface (simulation.initial.gap > 0) is refused (exit 2, located).  The compliant contact, friction,
+    the force sensor (the plant FMU's) and the force filter (the controller FMU's) are mirrored in C."""
+    gap = exp.simulation.initial.gap
+    if gap > 0:
+        raise _err(f"simulation.initial.gap: {gap:g}: {what} has no approach phase yet (the controller FMU's C "
+                   f"mirror of it is not written); use nfexp run")
 
 
 def _fmi(v: int) -> int:
@@ -93,7 +72,7 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
     """Build a native C FMI co-simulation FMU of the experiment's controller or plant, or the loop as SSP."""
     from ..runs.files import output_problem
     from .compile import FmuBuildError, build_dir_problem, compiler
-    from .export import default_kind, kind_problem
+    from .export import default_kind, kind_problem, sensor_kind_problem
 
     problems = []
     if model not in ("controller", "plant", "system"):
@@ -121,19 +100,13 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
     exp = _load(file, set_, notice=False)     # an export compiles no loop: only the packing's kernels
     if not dry_run and _packing_cold():
         typer.echo("compiling the model kernels once (a few seconds); later exports start at once", err=True)
-    if model != "controller":
-        _refuse_real_contact(exp, "the plant FMU")
     if model != "plant":
-        probs = []
-        _refuse_force_filter(exp, "the controller FMU", probs)
-        if probs:
-            raise _err(probs[0])
-    if model == "controller" and exp.simulation.initial.gap > 0:
-        raise _err(f"simulation.initial.gap: {exp.simulation.initial.gap:g}: the controller FMU has no approach phase "
-                   f"yet (its C mirror is not written); use nfexp run")
+        _refuse_approach(exp, "the controller FMU")
+    if model == "plant" and kind is not None and sensor_kind_problem(exp, kind):
+        raise _err(f"--kind {kind}: {sensor_kind_problem(exp, kind)}")
     if dry_run:
         typer.echo(f"ok: {file} ({exp.name}): would write {out} ({model}, FMI {fmi}, "
-                   f"{kind or ('both' if model == 'system' else default_kind(model))})")
+                   f"{kind or ('both' if model == 'system' else default_kind(model, exp))})")
         raise typer.Exit(0)
     try:
         compiler()
@@ -177,7 +150,7 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
     if fmi is not None:
         _fmi(fmi)
     exp = _load(file, set_, notice=False)        # the notice of the cosim's own kernels, after the checks
-    _refuse_real_contact(exp, "nfexp cosim")
+    _refuse_approach(exp, "nfexp cosim")
     for w in force_loop_warnings(exp, cosim=True):
         frontdoor.warn(w)
     try:

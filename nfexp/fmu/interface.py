@@ -50,7 +50,7 @@ CONTROLLER_DEPENDS: dict[str, set[str]] = {
     "uf1": {"q1", "q2", "lam"}, "uf2": {"q1", "q2", "lam"}, "ur1": {"q1", "dq1"}, "ur2": {"q1", "dq1"},
     "u1": {"q1", "q2", "dq1", "lam"}, "u2": {"q1", "q2", "dq1", "lam"},
     "E1": {"q1", "q2", "dq1", "lam"}, "E2": {"q1", "q2", "dq1", "lam"},
-    "W_norm": set(), "J1": {"q1", "q2"}, "J2": {"q1", "q2"},
+    "W_norm": set(), "J1": {"q1", "q2"}, "J2": {"q1", "q2"}, "lam_meas": {"lam"},
 }
 GHAT_DEPENDS = _COMP
 

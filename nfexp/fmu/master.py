@@ -35,9 +35,9 @@ import numpy as np
 
 from ..build.pack import Packed, pack
 from ..jit import jit
-from ..layout import (CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, NF as NFC, PLANT_INPUTS, PLANT_OUTPUTS, PO, PP,
+from ..layout import (CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, NF as NFC, PC, PLANT_INPUTS, PLANT_OUTPUTS, PO, PP,
                       SG_N, rulebase_names, signal_names)
-from ..models.controller import controller_derivative, controller_outputs, tracking_signals
+from ..models.controller import controller_derivative, controller_outputs, force_lowpass, tracking_signals
 from ..models.disturbances import disturbance
 from ..models.plant import plant_outputs, plant_segment, plant_solve, plant_step, sensor_lowpass
 from ..sim.loops import log_row, workspace
@@ -117,6 +117,9 @@ class PyController(_Side):
         self.stale = True
         self.order = np.array(controller_positions(controller_read(ctl.n_sub)))
         self.out = np.zeros(len(self.order))
+        self.T = pk.dt * pk.ctrl_every     # the period of the force filter (controller.force_filter)
+        self.lam_f = None                  # the filter's output at the last tick (None: not started)
+        self.lam_now = 0.0
 
     def bind(self, inp: np.ndarray) -> None:
         self.inp = inp
@@ -128,7 +131,10 @@ class PyController(_Side):
     def _evaluate(self) -> None:
         if self.stale:
             u = self.u
-            controller_outputs(self.t, u[0], u[1], u[2], u[3], u[4], self.z, self.P, self.NF, self.Rw, self.y)
+            self.lam_now = u[4]
+            if self.P[PC.force_filter] > 0.0 and self.lam_f is not None:
+                self.lam_now = force_lowpass(self.P, self.T, self.lam_f, u[4])
+            controller_outputs(self.t, u[0], u[1], u[2], u[3], self.lam_now, self.z, self.P, self.NF, self.Rw, self.y)
             self.stale = False
             umax = max(abs(self.y[CO.u1]), abs(self.y[CO.u2]))
             if not umax <= self.limits.control:
@@ -154,6 +160,7 @@ class PyController(_Side):
         self._evaluate()
         if self.held:
             self.out[:] = self.y[self.order]
+        self.lam_f = self.lam_now          # the tick is taken: the force filter moves on
         controller_derivative(self.z, self.P, self.NF, self.Rw, self.y, self.dz)
         self.z += h * self.dz
         if not np.all(np.isfinite(self.z)):
@@ -1218,6 +1225,9 @@ class CosimSimulation:
         Ycl[:, self._co] = Yc
         Ypl = np.full((rows, len(PLANT_OUTPUTS)), np.nan)
         Ypl[:, self._po_dst] = Yp[:, self._po_src]
+        # the force the law read (controller.force_filter), where the controller gives it: what nfexp run logs
+        lm = Ycl[:, CO.lam_meas]
+        AUX[:, 0] = np.where(np.isnan(lm), AUX[:, 0], lm)
         log = np.full((rows, SG_N + 2 * self.n_sub), np.nan)
         if rows:
             assemble(rows, k0, self.setup.h, Ycl, Ypl, AUX, ctl.P, ctl.NF, pl.P, pl.SEG, self._a, self._ylog, log)

@@ -181,6 +181,15 @@ def controller_motion(t, q1, q2, dq1, dq2, z, P, NF, Rw, y):
 
 
 @jit
+def force_lowpass(P, T, lam_f, lam_meas):
+    """The force law's first-order low-pass (controller.force_filter f_c, Hz) at the controller's ticks
+    of period T (s): f_k = b f_(k-1) + (1 - b) lam_meas,k with b = exp(-2 pi f_c T) (exact for lam held
+    over a period); the law reads f_k in place of lam_meas (N/m).  The filter starts settled, f_0 = lam_meas,0."""
+    b = math.exp(-2.0 * math.pi * P[PC.force_filter] * T)
+    return b * lam_f + (1.0 - b) * lam_meas
+
+
+@jit
 def controller_force(lam_meas, P, y):
     """Stage 2 of the outputs: eq. 3.5 and the learning signal, from stage 1 and the measured force.
 
@@ -206,6 +215,7 @@ def controller_force(lam_meas, P, y):
     ur1 = -gain * s
     ur2 = -gain * s
     y[CO.lam_tilde] = lam_t
+    y[CO.lam_meas] = lam_meas
     y[CO.upd1] = upd1
     y[CO.upd2] = upd2
     y[CO.uf1] = uf1

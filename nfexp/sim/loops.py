@@ -24,7 +24,7 @@ from ..layout import (CO, CO_N, COMPENSATORS, CONTROLLER_OUTPUTS, DIVERGENCE, LM
                       PO, PP, RULE_WORK, SC, SG, SG_N, SIG_FROM_CO, SIG_FROM_PO)
 from ..models.arm import g_functions
 from ..models.controller import (controller_derivative, controller_force, controller_motion,
-                                 controller_outputs, force_feedthrough, tracking_signals)
+                                 controller_outputs, force_feedthrough, force_lowpass, tracking_signals)
 from ..models.disturbances import disturbance
 from ..models.plant import plant_outputs, plant_segment, plant_solve, plant_step, sensor_lowpass
 
@@ -354,7 +354,6 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
     fb = Pp[PP.sensor_bandwidth]
     lam_s = carry[SC.lam_sensor]
     ff = Pc[PC.force_filter]                       # the force law's own low-pass, at the ticks (T = m dt)
-    b_f = math.exp(-2.0 * math.pi * ff * m * dt)
     lam_f = carry[SC.lam_filter]
     u1 = carry[SC.u1]
     u2 = carry[SC.u2]
@@ -373,7 +372,7 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
             lam_prev = plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], u1, u2, td1, td2, 0.0, 0.0)[2]
             lam_now = (lam_s if fb > 0.0 else lam_prev) + noise
             if ff > 0.0:   # f_k = beta f_(k-1) + (1 - beta) lam_meas,k (started settled): what the law reads
-                lam_f = lam_now if n == 0 else b_f * lam_f + (1.0 - b_f) * lam_now
+                lam_f = lam_now if n == 0 else force_lowpass(Pc, T, lam_f, lam_now)
                 lam_now = lam_f
             if delay == 0:
                 lam_meas = lam_now
