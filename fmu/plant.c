@@ -4,7 +4,9 @@
  *   [ M    -(J^T + D) ] [q''] = [ u - C q' - F - G - tau_d          ]
  *   [ J     0         ] [lam]   [ -J'q' - 2 alpha J q' - beta^2 h    ]
  *
- * with D = 0 (the plant alone: the input u is held over a communication step).  P has layout
+ * with D = 0 (the plant alone: the input u is held over a communication step), friction along the
+ * surface, or the compliant one-sided contact (issue 18: the free arm pushed by F_n(delta, delta') >= 0,
+ * RK4 sub-steps), and the force sensor's low-pass (its state in the Model).  P has layout
  * PP, SEG rows (t, a1..a7) of the true lumped parameters from t on (payloads, parameter changes).
  */
 #include <float.h>

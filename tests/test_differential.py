@@ -3,7 +3,8 @@
 A Hypothesis strategy draws experiments from the schema around ``headline-cosim`` (compensator
 type, gains with zeros, adaptation gains and switches, force-augmented gain, robust term, path and
 force references, disturbances, the plant's geometry and masses, payloads and parameter changes,
-dt, controller_dt = m dt and the delay) and checks, *bit for bit*:
+dt, controller_dt = m dt and the delay; issue 18's contact: compliant linear or Hunt-Crossley with
+sub-steps, friction, the force sensor and the force filter) and checks, *bit for bit*:
 
 * the controller's functions (calculated parameters, outputs, derivative, workspace) through
   ctypes, at random points near the constraint and a perturbed rule base;
@@ -116,6 +117,7 @@ def experiments(draw, segments: bool = True, cosim: bool = False, t_end: float =
               m2=draw(st.floats(0.3, 1.5)), b1=draw(_gain(0.05, 0.5)), b2=draw(_gain(0.05, 0.5)))
     e["constraint"] = {"type": "circle", "radius": draw(st.floats(0.45, 0.6)),
                        "elbow": draw(st.sampled_from(["down", "up"]))}
+    e["constraint"].update(draw(_contact()))
     motion = draw(st.sampled_from(["point_to_point", "periodic"]))
     path = {"start_deg": draw(st.floats(20.0, 60.0)), "end_deg": draw(st.floats(70.0, 130.0)),
             "profile": draw(st.sampled_from(["quintic", "trapezoidal", "cycloidal"])),
@@ -140,7 +142,27 @@ def experiments(draw, segments: bool = True, cosim: bool = False, t_end: float =
                        "baumgarte": {"alpha": draw(st.floats(5.0, 40.0)), "beta": draw(st.floats(5.0, 40.0))},
                        "initial": {"theta_error": draw(st.floats(-0.05, 0.05)), "dtheta": draw(st.floats(-0.2, 0.2))}}
     e["output"] = {"dir": "results", "rulebase_every": 1}
+    T = every * dt                     # the sensor and the force filter: below the controller's Nyquist frequency
+    if draw(st.booleans()):
+        e["constraint"]["sensor_bandwidth"] = draw(st.floats(0.0, 0.45 / T))
+    if draw(st.booleans()):
+        c["force_filter"] = draw(st.floats(0.0, 0.45 / T))
     return e
+
+
+@st.composite
+def _contact(draw):
+    """Issue 18's contact: rigid or compliant (linear or Hunt-Crossley, sub-steps), with or without friction."""
+    out = {"contact": draw(st.sampled_from(["rigid", "rigid", "compliant"]))}
+    if out["contact"] == "compliant":
+        law = draw(st.sampled_from(["linear", "hunt_crossley"]))
+        out["compliant"] = {"law": law, "stiffness": draw(st.sampled_from([1e3, 1e5, 1e6])),
+                            "damping": draw(_gain(1.0, 300.0)), "dissipation": draw(_gain(0.01, 2.0)),
+                            "exponent": draw(st.floats(1.0, 2.0)), "substeps": draw(st.sampled_from([1, 2, 5]))}
+    if draw(st.booleans()):
+        out["friction"] = {"mu": draw(_gain(0.01, 0.5)), "viscous": draw(_gain(0.1, 3.0)),
+                           "v_stick": draw(st.sampled_from([1e-3, 1e-2]))}
+    return out
 
 
 #: the bug of issue 13 §1: no compensator, K_D = 0, gamma > 0 (the C controller divided by k_D = 0)
@@ -233,8 +255,17 @@ def built(tmp_path_factory):
     p.nfexp_plant_segment.argtypes = [ctypes.c_double, dp, ctypes.c_int, dp]
     p.nfexp_plant_calculated_parameters.argtypes = [dp]
     p.nfexp_plant_torques.argtypes = [ctypes.c_double, dp, ctypes.c_int, dp]
+    p.nfexp_plant_step.argtypes = [ctypes.c_double, ctypes.c_double, dp, ctypes.c_double, ctypes.c_double, dp, dp,
+                                   ctypes.c_int, dp, dp, ctypes.c_int, dp]
+    p.nfexp_plant_sensor.argtypes = [dp, ctypes.c_double, ctypes.c_double, ctypes.c_double]
+    p.nfexp_plant_sensor.restype = ctypes.c_double
+    c.nfexp_controller_force_lowpass.argtypes = [dp, ctypes.c_double, ctypes.c_double, ctypes.c_double]
+    c.nfexp_controller_force_lowpass.restype = ctypes.c_double
     out.update(c=c, p=p)
     return out
+
+
+_NO_DIST = np.zeros((0, 8))
 
 
 def _p(a, t=ctypes.c_double):
@@ -262,8 +293,8 @@ def _calc_slots(layout):
 @example(e=BUG, point=None)
 def test_c_controller_functions_equal_python_bit_for_bit(built, e, point):
     from nfexp.build import pack
-    from nfexp.layout import CO_N, CONTROLLER_PARAMS, PC
-    from nfexp.models.controller import controller_derivative, controller_outputs
+    from nfexp.layout import CO, CO_N, CONTROLLER_PARAMS, PC
+    from nfexp.models.controller import controller_derivative, controller_outputs, force_lowpass
     from nfexp.sim.loops import workspace
 
     ctl = pack(_resolve(e)).controller
@@ -297,6 +328,9 @@ def test_c_controller_functions_equal_python_bit_for_bit(built, e, point):
         controller_derivative(z, ctl.P, ctl.NF, Rw, y, dz)
         lib.nfexp_controller_derivative(_p(z), _p(ctl.P), _p(NF, ctypes.c_int64), n_sub, _p(Rw_c), NR, _p(y_c), _p(dz_c))
         _same(y_c[:CO_N + n_sub], y[:CO_N + n_sub], "outputs")
+        Tc = float(e["simulation"]["controller_dt"])
+        _same(np.array([lib.nfexp_controller_force_lowpass(_p(ctl.P), Tc, y[CO.lam_d], args[5])]),
+              np.array([force_lowpass(ctl.P, Tc, y[CO.lam_d], args[5])]), "force filter")
         _same(dz_c, dz, "derivative")
         _same(Rw_c, Rw, "workspace")
         assert np.all(np.isfinite(y[:CO_N + n_sub])), "a valid experiment gave non-finite outputs"
@@ -307,7 +341,8 @@ def test_c_controller_functions_equal_python_bit_for_bit(built, e, point):
 def test_c_plant_functions_equal_python_bit_for_bit(built, e, point):
     from nfexp.build import pack
     from nfexp.layout import PLANT_OUTPUTS, PLANT_PARAMS
-    from nfexp.models.plant import plant_outputs, plant_rk4_step, plant_segment, plant_solve
+    from nfexp.layout import PP
+    from nfexp.models.plant import plant_outputs, plant_rk4_step, plant_segment, plant_solve, plant_step, sensor_lowpass
 
     pl = pack(_resolve(e)).plant
     lib = built["p"]
@@ -341,6 +376,16 @@ def test_c_plant_functions_equal_python_bit_for_bit(built, e, point):
         lib.nfexp_plant_rk4_step(t, dt, _p(x1_c), *u, _p(td), _p(pl.P), _p(SEG), SEG.shape[0], _p(a_c))
         _same(x1_c, x1, "RK4 step")
         assert np.all(np.isfinite(x1))
+        # the plant step with the contact sub-steps (no torque events here: td held), the force sensor
+        x2, x2_c = xp.copy(), xp.copy()
+        tdh = np.ascontiguousarray(td[0])
+        plant_step(t, dt, x2, *u, td.copy(), pl.P, SEG, a, np.zeros((5, 4)), _NO_DIST, np.zeros((0, 1)), 1.0, 0.0,
+                   *tdh)
+        lib.nfexp_plant_step(t, dt, _p(x2_c), *u, _p(pl.P), _p(SEG), SEG.shape[0], _p(a_c), _p(_NO_DIST), 0, _p(tdh))
+        if pl.P[PP.contact_substeps] > 1:
+            _same(x2_c, x2, "plant step (sub-steps)")
+        _same(np.array([lib.nfexp_plant_sensor(_p(pl.P), dt, s[2], 2.0 * s[2])]),
+              np.array([sensor_lowpass(pl.P, dt, s[2], 2.0 * s[2])]), "force sensor")
     # the torque events the plant FMU evaluates itself (steps and sines), on and off their windows
     from nfexp.fmu.interface import plant_torque_rows
     from nfexp.models.disturbances import disturbance
