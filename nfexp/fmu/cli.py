@@ -63,7 +63,8 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
            fmi: int = typer.Option(2, "--fmi", metavar="2|3", help="FMI version"),
            kind: Optional[str] = typer.Option(None, "--kind", metavar="cs|me|both",
                                               help="the FMI interfaces: co-simulation, model exchange or both in one "
-                                                   "archive (default: both for the plant, cs for the controller)"),
+                                                   "archive (default: both for the plant, cs with a force sensor; cs for "
+                                                   "the controller)"),
            set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
            build_dir: Optional[str] = typer.Option(None, "--build-dir", metavar="DIR",
                                                    help="keep the unzipped FMU tree (generated header, XML) here"),

@@ -372,7 +372,7 @@ def _rule_units(NF) -> list[str]:
 
 def plant_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarray | None = None,
                kinds: tuple[str, ...] = KINDS) -> ModelSpec:
-    """The plant FMU's interface: inputs u, tau_d; outputs q, dq, lam, tip, h, F_tip; its parameters;
+    """The plant FMU's interface: inputs u, tau_d; outputs q, dq, lam, tip, h, F_tip, lam_sensor; its parameters;
     with model exchange (``"me" in kinds``) the derivatives der(q1) .. der(dq2) of its states q1 .. dq2."""
     pl, di = pk.plant, pk.disturbances
     if noise is None:
