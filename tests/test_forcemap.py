@@ -104,18 +104,37 @@ def test_bad_force_filter_is_located(setting, message):
     assert len(lines) == 1 and message in lines[0] and "Traceback" not in res.output
 
 
-@pytest.mark.parametrize("argv", [["cosim"], ["fmu", "export", "controller"]])
-def test_fmus_refuse_the_force_filter(argv, tmp_path):
+def test_the_controller_fmu_carries_the_force_filter_and_checks_its_range(tmp_path):
+    """The filter is the controller FMU's (issue 18 §4; cosim = run bit for bit: tests/test_cosim_grid.py):
+    the export carries controller.force_filter as the parameter force_filter, and an importer that sets it
+    at or above the controller's Nyquist frequency (500 Hz at 1 ms) gets an error at initialisation."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
     from typer.testing import CliRunner
 
     from nfexp.cli import app
 
-    extra = ["-o", str(tmp_path / "c.fmu")] if argv[0] == "fmu" else ["--out", str(tmp_path / "res")]
-    res = CliRunner().invoke(app, [*argv, str(H), "--set", "simulation.controller=sampled",
-                                   "--set", "controller.force_filter=50", *extra])
-    assert res.exit_code == 2, res.output
-    assert "error: controller.force_filter" in res.output
-    assert not (tmp_path / "c.fmu").exists() and not (tmp_path / "res").exists()
+    out = tmp_path / "c.fmu"
+    res = CliRunner().invoke(app, ["fmu", "export", "controller", str(H), "--set", "simulation.controller=sampled",
+                                   "--set", "controller.force_filter=50", "-o", str(out)])
+    assert res.exit_code == 0, res.output
+    md = read_model_description(str(out))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    assert float({v.name: v.start for v in md.modelVariables}["force_filter"]) == 50.0
+    for value, ok in ((499.0, True), (500.0, False)):
+        s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(out)), modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName="c")
+        s.instantiate()
+        s.setupExperiment(startTime=0.0)
+        s.enterInitializationMode()
+        s.setReal([vr["force_filter"]], [value])
+        try:
+            s.exitInitializationMode()
+            passed = True
+        except Exception:
+            passed = False
+        assert passed == ok, value
+        s.freeInstance()
 
 
 def test_the_force_loop_warning_knows_the_filter():
