@@ -99,6 +99,8 @@ _Q = [
     Var("ddq2", "rad/s^2", "acceleration 2, solved together with lam at this instant"),
     Var("lam", "N/m", "Lagrange multiplier: the contact force (tip force 2 R lam)"),
     Var("lam_meas", "N/m", "force the controller measured (lam plus sensor noise; sampled mode: at the last tick)"),
+    Var("lam_sensor", "N/m", "the force sensor's output: lam through its first-order low-pass "
+        "(constraint.sensor_bandwidth; lam itself when 0), before the sensor noise"),
     Var("x", "m", "tip x"),
     Var("y", "m", "tip y"),
     Var("h", "m^2", "constraint residual h(q) (drift)"),
@@ -179,7 +181,8 @@ CONTROLLER_INPUTS = Layout("ControllerInput", _pick(
 
 #: controller outputs, in this order; then one ghat_k per subsystem (``CO_N`` onwards)
 CONTROLLER_OUTPUTS = Layout("ControllerOutput", list(TRACKING) + _pick(
-    "phi_d lam_d lam_tilde u1 u2 uc1 uc2 upd1 upd2 uf1 uf2 ur1 ur2 E1 E2 W_norm J1 J2", "output"))
+    "phi_d lam_d lam_tilde u1 u2 uc1 uc2 upd1 upd2 uf1 uf2 ur1 ur2 E1 E2 W_norm J1 J2 lam_meas", "output",
+    lam_meas="the force the control law read: the measured lam through controller.force_filter (lam when 0)"))
 CO = CONTROLLER_OUTPUTS.index
 CO_N = len(CONTROLLER_OUTPUTS)
 GHAT_DOC = ("N m", "output of neuro-fuzzy subsystem k (k = 1..n_sub; exact compensator: its g_k; rbf: its network; "
@@ -261,7 +264,7 @@ CONTROLLER_PARAMS = Layout("ControllerParam", [
     _p("contact_threshold", "N/m", "contact detection threshold on the measured lam", "controller.approach.threshold"),
     _p("contact_debounce", "s", "contact detection debounce time", "controller.approach.debounce"),
     _p("blend", "s", "bumpless transfer time constant", "controller.approach.blend"),
-    # the force law's low-pass (nfexp.sim.loops.run_sampled; the C controller has none yet)
+    # the force law's low-pass (nfexp.models.controller.force_lowpass; fmu/controller.c mirrors it)
     _p("force_filter", "Hz", "bandwidth of the force law's first-order low-pass on the measured force (0: none)",
        "controller.force_filter"),
     # the approach phase's own state (set and kept by the loops, reset at t = 0)
@@ -314,7 +317,7 @@ RW = RULE_WORK.index
 
 PLANT_INPUTS = Layout("PlantInput", _pick("u1 u2 tau_d1 tau_d2", "input"))
 PLANT_STATES = Layout("PlantState", _pick("q1 q2 dq1 dq2", "state"))
-PLANT_OUTPUTS = Layout("PlantOutput", _pick("q1 q2 dq1 dq2 ddq1 ddq2 lam x y h phi F_tip", "output"))
+PLANT_OUTPUTS = Layout("PlantOutput", _pick("q1 q2 dq1 dq2 ddq1 ddq2 lam x y h phi F_tip lam_sensor", "output"))
 PO = PLANT_OUTPUTS.index
 XP = PLANT_STATES.index
 
@@ -330,7 +333,7 @@ PLANT_PARAMS = Layout("PlantParam", [
     _p("sin_delta", "", "sin(delta)", causality="calculatedParameter"),
     _p("cos_delta", "", "cos(delta) = hc", causality="calculatedParameter"),
     _p("theta_offset", "rad", "q1 - phi on the constraint", causality="calculatedParameter"),
-    # real contact (docs/model.md, "Compliant contact and friction"); the C plant does not read them yet
+    # real contact (docs/model.md, "Compliant contact and friction"); fmu/plant.c mirrors them
     _p("contact", "", "0 rigid (KKT, the paper's), 1 compliant (unconstrained arm, normal force from the penetration)",
        "constraint.contact", codes=CONTACTS),
     _p("contact_law", "", "compliant normal force: 0 linear spring-damper, 1 Hunt-Crossley",

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from ..build.pack import Packed, pack
-from ..layout import CO_N, CONTROLLER_INPUTS, NF as NFC, PLANT_INPUTS, PLANT_OUTPUTS, PP, SG_N, rulebase_names, signal_names
+from ..layout import CO, CO_N, CONTROLLER_INPUTS, NF as NFC, PLANT_INPUTS, PLANT_OUTPUTS, PP, SG_N, rulebase_names, signal_names
 from ..models.controller import controller_derivative, controller_outputs
 from ..models.disturbances import disturbance
 from ..models.plant import plant_outputs, plant_segment, plant_solve
@@ -25,7 +25,7 @@ from .interface import ModelSpec, controller_spec, held_disturbances, initial_ex
 from .master import CosimSetup, Master
 from ..wiring import DISTURBANCE_OUTPUTS, feeding
 from .sides import CONTROL, MEASURED, PLANT_READ, REQUIRED_PLANT, CosimError, PyController, PyPlant, controller_positions, \
-    controller_read
+    controller_read, plant_read
 from .tables import assemble, disturbance_table
 
 def _start_values(spec: ModelSpec, m, ours: bool, names: dict) -> dict:
@@ -126,6 +126,11 @@ def make_setup(res, pk: Packed, controller=None, plant=None, folder: Path | None
                 raise CosimError(f"cosim.plant.variables: the plant FMU needs a variable for {req!r}")
         if read[:len(MEASURED)] != list(MEASURED):
             raise CosimError(f"cosim.plant.variables: {', '.join(MEASURED)} must all be mapped")
+        if pk.plant.P[PP.sensor_bandwidth] > 0.0:   # the controller measures the plant's force sensor
+            if "lam_sensor" not in read:
+                raise CosimError(f"constraint.sensor_bandwidth: {pk.plant.P[PP.sensor_bandwidth]:g}: the plant FMU "
+                                 "has no force-sensor output lam_sensor (map it in cosim.plant.variables)")
+            read = plant_read(read, True)
         p_side = FmuSide(path, "plant", names, read, write)
         init = _start_values(plant_spec(res, pk, noise=NOISE), m, ours, names)
         torque_pars = plant_torque_names(di.DIST)
@@ -284,6 +289,9 @@ class CosimSimulation(ChunkedSimulation):
         Ycl[:, self._co] = Yc
         Ypl = np.full((rows, len(PLANT_OUTPUTS)), np.nan)
         Ypl[:, self._po_dst] = Yp[:, self._po_src]
+        # the force the law read (controller.force_filter), where the controller gives it: what nfexp run logs
+        lm = Ycl[:, CO.lam_meas]
+        AUX[:, 0] = np.where(np.isnan(lm), AUX[:, 0], lm)
         log = np.full((rows, SG_N + 2 * self.n_sub), np.nan)
         if rows:
             assemble(rows, k0, self.setup.h, Ycl, Ypl, AUX, ctl.P, ctl.NF, pl.P, pl.SEG, self._a, self._ylog, log)

@@ -50,7 +50,7 @@ CONTROLLER_DEPENDS: dict[str, set[str]] = {
     "uf1": {"q1", "q2", "lam"}, "uf2": {"q1", "q2", "lam"}, "ur1": {"q1", "dq1"}, "ur2": {"q1", "dq1"},
     "u1": {"q1", "q2", "dq1", "lam"}, "u2": {"q1", "q2", "dq1", "lam"},
     "E1": {"q1", "q2", "dq1", "lam"}, "E2": {"q1", "q2", "dq1", "lam"},
-    "W_norm": set(), "J1": {"q1", "q2"}, "J2": {"q1", "q2"},
+    "W_norm": set(), "J1": {"q1", "q2"}, "J2": {"q1", "q2"}, "lam_meas": {"lam"},
 }
 GHAT_DEPENDS = _COMP
 
@@ -72,6 +72,7 @@ _KKT = {"u1", "u2", "tau_d1", "tau_d2"}
 PLANT_DEPENDS: dict[str, set[str]] = {
     "q1": set(), "q2": set(), "dq1": set(), "dq2": set(), "ddq1": _KKT, "ddq2": _KKT, "lam": _KKT,
     "x": set(), "y": set(), "h": set(), "phi": set(), "F_tip": _KKT,
+    "lam_sensor": _KKT,   # lam itself with an ideal sensor (constraint.sensor_bandwidth 0)
 }
 
 #: controller parameters that may change during a run (FMI variability "tunable"): the gains,
@@ -92,7 +93,7 @@ _X = set(PLANT_ME_STATES)
 #: states (the FMI knowns); each state output is its own state
 PLANT_STATE_DEPENDS: dict[str, set[str]] = {
     "q1": {"q1"}, "q2": {"q2"}, "dq1": {"dq1"}, "dq2": {"dq2"}, "ddq1": _X, "ddq2": _X, "lam": _X,
-    "x": {"q1", "q2"}, "y": {"q1", "q2"}, "h": {"q1", "q2"}, "phi": {"q1", "q2"}, "F_tip": _X,
+    "x": {"q1", "q2"}, "y": {"q1", "q2"}, "h": {"q1", "q2"}, "phi": {"q1", "q2"}, "F_tip": _X, "lam_sensor": _X,
     "der(q1)": {"dq1"}, "der(q2)": {"dq2"}, "der(dq1)": _X | _KKT, "der(dq2)": _X | _KKT,
 }
 
@@ -371,7 +372,7 @@ def _rule_units(NF) -> list[str]:
 
 def plant_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarray | None = None,
                kinds: tuple[str, ...] = KINDS) -> ModelSpec:
-    """The plant FMU's interface: inputs u, tau_d; outputs q, dq, lam, tip, h, F_tip; its parameters;
+    """The plant FMU's interface: inputs u, tau_d; outputs q, dq, lam, tip, h, F_tip, lam_sensor; its parameters;
     with model exchange (``"me" in kinds``) the derivatives der(q1) .. der(dq2) of its states q1 .. dq2."""
     pl, di = pk.plant, pk.disturbances
     if noise is None:

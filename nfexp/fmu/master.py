@@ -85,7 +85,11 @@ class Master:
         c, p = setup.controller, setup.plant
         measured = dict(feeding("controller", "plant"))
         (noisy, noise), = feeding("controller", "disturbances")
-        self.lam_at = p.read.index(measured[noisy])          # where the measured force is in the plant's out
+        # where the measured force is in the plant's out: the plant's out begins with the controller's
+        # inputs, in their order (plant.lam, or with a force-sensor model its lam_sensor: sides.plant_read)
+        self.lam_at = c.write.index(noisy)
+        if p.read[self.lam_at] not in (measured[noisy], "lam_sensor"):
+            raise CosimError(f"the plant side reads {p.read[self.lam_at]!r} where the controller's {noisy} is")
         self.noise_col = DISTURBANCE_OUTPUTS.position(noise)
         self.u_links = tuple((p.write.index(i), c.read.index(o)) for i, o in feeding("plant", "controller"))
         self.td_links = tuple((p.write.index(i), DISTURBANCE_OUTPUTS.position(o))

@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 
 from ..build.pack import Packed
-from ..layout import CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PLANT_INPUTS, PLANT_OUTPUTS
-from ..models.controller import controller_derivative, controller_outputs
+from ..layout import CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PC, PLANT_INPUTS, PLANT_OUTPUTS, PO, PP
+from ..models.controller import controller_derivative, controller_outputs, force_lowpass
 from ..models.disturbances import disturbance
-from ..models.plant import plant_outputs, plant_rk4_step, plant_segment, plant_solve
+from ..models.plant import plant_outputs, plant_segment, plant_solve, plant_step, sensor_lowpass
 from ..sim.loops import workspace
 from ..wiring import feeding
 from .interface import plant_torque_rows
@@ -32,6 +32,19 @@ REQUIRED_PLANT = MEASURED + tuple(i for i, _ in feeding("plant", "controller"))
 if [i for i, _ in feeding("controller", "plant")] != list(CONTROLLER_INPUTS.names):
     # the master lets the controller read its inputs in the plant's outputs (no copy)
     raise ValueError("nfexp.wiring: the plant must feed every controller input (in their order)")
+
+
+def plant_read(read, sensed: bool) -> list[str]:
+    """The plant outputs ``read`` (in :data:`PLANT_READ` order), with a force-sensor model
+    (constraint.sensor_bandwidth > 0) the sensor's output lam_sensor in the measured force's place:
+    what the controller measures (the true lam is still read and logged).  The sensor is part of the
+    plant, so the declared connection (:mod:`nfexp.wiring`: controller.lam from plant.lam) names the
+    plant's measured force; lam_sensor is that force through the sensor."""
+    if not sensed:
+        return list(read)
+    i = MEASURED.index("lam")
+    head = list(MEASURED[:i]) + ["lam_sensor"] + list(MEASURED[i + 1:])
+    return head + [n for n in read if n not in head]
 
 
 def controller_read(n_sub: int) -> list[str]:
@@ -118,6 +131,9 @@ class PyController(Side):
         self.read, self.write = controller_read(ctl.n_sub), list(CONTROLLER_INPUTS.names)
         self.order = np.array(controller_positions(self.read))
         self.out = np.zeros(len(self.order))
+        self.T = pk.dt * pk.ctrl_every     # the period of the force filter (controller.force_filter)
+        self.lam_f = None                  # the filter's output at the last tick (None: not started)
+        self.lam_now = 0.0
 
     def alias_inputs(self, view: np.ndarray) -> None:
         self.inp = view
@@ -129,7 +145,10 @@ class PyController(Side):
     def _evaluate(self) -> None:
         if self.stale:
             u = self.u
-            controller_outputs(self.t, u[0], u[1], u[2], u[3], u[4], self.z, self.P, self.NF, self.Rw, self.y)
+            self.lam_now = u[4]
+            if self.P[PC.force_filter] > 0.0 and self.lam_f is not None:
+                self.lam_now = force_lowpass(self.P, self.T, self.lam_f, u[4])
+            controller_outputs(self.t, u[0], u[1], u[2], u[3], self.lam_now, self.z, self.P, self.NF, self.Rw, self.y)
             self.stale = False
             umax = max(abs(self.y[CO.u1]), abs(self.y[CO.u2]))
             if not umax <= self.limits.control:
@@ -155,6 +174,7 @@ class PyController(Side):
         self._evaluate()
         if self.held:
             self.out[:] = self.y[self.order]
+        self.lam_f = self.lam_now          # the tick is taken: the force filter moves on
         controller_derivative(self.z, self.P, self.NF, self.Rw, self.y, self.dz)
         self.z += h * self.dz
         if not np.all(np.isfinite(self.z)):
@@ -182,24 +202,33 @@ class PyPlant(Side):
         self.td = np.zeros((3, 2))
         self.work = np.zeros((5, 4))
         self.yp = np.zeros(len(PLANT_OUTPUTS))
-        self.read, self.write = list(PLANT_READ), list(PLANT_INPUTS.names)
-        self.order = np.array([PLANT_OUTPUTS.position(n) for n in PLANT_READ])
+        self.read, self.write = plant_read(PLANT_READ, pl.P[PP.sensor_bandwidth] > 0.0), list(PLANT_INPUTS.names)
+        self.order = np.array([PLANT_OUTPUTS.position(n) for n in self.read])
         self.inp = np.zeros(len(PLANT_INPUTS))
         self.u = np.zeros(len(PLANT_INPUTS))
         self.out = np.zeros(len(PLANT_READ))
         self.m = pk.ctrl_every
         self.t = 0.0
+        self.lam_s = None          # the force sensor's low-pass output (settled on lam at the first read)
 
     def put(self) -> None:
         self.u[:] = self.inp
 
-    def get(self) -> None:
+    def _lam(self, t: float):
+        """(ddq1, ddq2, lam, h) at t under the held inputs, the torque events added to tau_d."""
         u, xp = self.u, self.xp
-        plant_segment(self.t, self.SEG, self.a)
-        td1, td2, _ = disturbance(self.t, self.DIST, _NO_NOISE, 1.0, 0.0)
-        ddq1, ddq2, lam, h = plant_solve(self.a, self.P, xp[0], xp[1], xp[2], xp[3], u[0], u[1], td1 + u[2],
-                                         td2 + u[3], 0.0, 0.0)
+        plant_segment(t, self.SEG, self.a)
+        td1, td2, _ = disturbance(t, self.DIST, _NO_NOISE, 1.0, 0.0)
+        return plant_solve(self.a, self.P, xp[0], xp[1], xp[2], xp[3], u[0], u[1], td1 + u[2], td2 + u[3], 0.0, 0.0)
+
+    def get(self) -> None:
+        xp = self.xp
+        ddq1, ddq2, lam, h = self._lam(self.t)
         plant_outputs(xp, self.P, ddq1, ddq2, lam, h, self.yp)
+        if self.lam_s is None:
+            self.lam_s = lam
+        if self.P[PP.sensor_bandwidth] > 0.0:
+            self.yp[PO.lam_sensor] = self.lam_s
         if not abs(lam) <= self.limits.force:
             raise CosimError(f"the Python plant diverged at t = {self.t:g} s: |lam| = {abs(lam):g} N/m exceeds "
                              f"simulation.limits.force")
@@ -210,11 +239,14 @@ class PyPlant(Side):
         dt = self.dt
         for i in range(self.m):
             ti = t + i * dt
+            if self.P[PP.sensor_bandwidth] > 0.0:   # the sensor sees lam at the step's start (as the FMU)
+                self.lam_s = sensor_lowpass(self.P, dt, self.lam_s, self._lam(ti)[2])
             for k in range(3):
                 td1, td2, _ = disturbance(ti + 0.5 * k * dt, self.DIST, _NO_NOISE, 1.0, 0.0)
                 td[k, 0] = td1 + u[2]
                 td[k, 1] = td2 + u[3]
-            plant_rk4_step(ti, dt, self.xp, u[0], u[1], td, self.P, self.SEG, self.a, self.work)
+            plant_step(ti, dt, self.xp, u[0], u[1], td, self.P, self.SEG, self.a, self.work, self.DIST, _NO_NOISE,
+                       1.0, 0.0, u[2], u[3])
         if not np.all(np.isfinite(self.xp)) or max(abs(self.xp[2]), abs(self.xp[3])) > self.limits.speed:
             raise CosimError(f"the Python plant diverged in the step to t = {t_next:g} s "
                              f"(non-finite state or |dq| > simulation.limits.speed = {self.limits.speed:g} rad/s)")
