@@ -68,11 +68,15 @@ CONNECTIONS: tuple[Connection, ...] = (
 )
 
 #: outputs the loop exposes without feeding another model: the signal table's columns (by name),
-#: and the controller's Jacobian and its force error (outputs of its FMU for other tools; the
-#: table logs lam_err = lam_d - lam instead of lam_tilde = lam_d - lam_meas)
+#: the controller's Jacobian and its force error (outputs of its FMU for other tools; the
+#: table logs lam_err = lam_d - lam instead of lam_tilde = lam_d - lam_meas), and the plant's force
+#: sensor lam_sensor (with constraint.sensor_bandwidth > 0 it is plant.lam through the sensor's
+#: low-pass and takes plant.lam's place in controller.lam's connection: nfexp.fmu.sides.plant_read;
+#: without a sensor it equals lam)
 OUTLIST: tuple[str, ...] = tuple(
     [f"{s}.{n}" for s in ("controller", "plant") for n in SYSTEMS[s][1].names if n in SIGNAL_TABLE]
-    + ["disturbances.tau_d1", "disturbances.tau_d2", "controller.J1", "controller.J2", "controller.lam_tilde"])
+    + ["disturbances.tau_d1", "disturbances.tau_d2", "controller.J1", "controller.J2", "controller.lam_tilde",
+       "plant.lam_sensor"])
 
 
 def _split(ref: str) -> tuple[str, str]:

@@ -145,8 +145,8 @@ def test_the_python_sides_exchange_is_the_declaration():
     input the model function's parameter names (the controller's q1 .. lam, the plant's u1, u2 and
     tau_d1, tau_d2 added to the torque events)."""
     from nfexp.layout import PLANT_INPUTS
-    from nfexp.models.controller import controller_outputs
-    from nfexp.models.plant import plant_rk4_step, plant_solve
+    from nfexp.models.controller import controller_outputs, force_lowpass
+    from nfexp.models.plant import plant_solve, plant_step
 
     src = PKG / "fmu" / "sides.py"
 
@@ -156,11 +156,18 @@ def test_the_python_sides_exchange_is_the_declaration():
 
     seen = 0
     for fn, ins, alias in ((controller_outputs, CONTROLLER_INPUTS, {"lam_meas": "lam"}),
+                           (force_lowpass, CONTROLLER_INPUTS, {"lam_meas": "lam"}),
                            (plant_solve, PLANT_INPUTS, {"td1": "tau_d1", "td2": "tau_d2"}),
-                           (plant_rk4_step, PLANT_INPUTS, {})):
+                           (plant_step, PLANT_INPUTS, {"tdh1": "tau_d1", "tdh2": "tau_d2"})):
         for call in _calls(src, fn.__name__):
             for name, arg in zip(_params(fn), call.args):
                 for j in inputs_in(arg):
                     assert ins.names[j] == alias.get(name, name), (call.lineno, name, ast.unparse(arg))
                     seen += 1
-    assert seen == 5 + 4 + 2
+    # the controller's measured force: its input lam as read, or through the force filter
+    # (controller.force_filter), into self.lam_now, which controller_outputs takes as lam_meas
+    lam_reads = [n for n in ast.walk(ast.parse(src.read_text())) if isinstance(n, ast.Assign)
+                 and any(ast.unparse(t) == "self.lam_now" for t in n.targets) and inputs_in(n.value)]
+    assert len(lam_reads) == 2                      # as read, and filtered
+    assert all(inputs_in(n.value) == [CONTROLLER_INPUTS.position("lam")] for n in lam_reads)
+    assert seen == 4 + 1 + 4 + 4
