@@ -8,6 +8,7 @@ import json
 from pathlib import Path
 
 import pandas as pd
+import pytest
 from typer.testing import CliRunner
 
 from nfexp.cli import app
@@ -81,7 +82,7 @@ def test_a_sweep_keeps_its_rows_metrics_when_every_recording_raises(tmp_path, mo
     monkeypatch.setattr(rerun, "write_recording", _explode)
     out = tmp_path / "sweep"
     r = CliRunner().invoke(app, ["sweep", str(HEADLINE), "-p", "controller.gains.K_F=0.5,1", *SHORT,
-                                 "--set", "output.rerun=true", "--out", str(out), "--jobs", "2"])
+                                 "--set", "output.rerun=true", "--out", str(out), "--jobs", "2", "--keep", "full"])
     assert r.exit_code == 0, (r.output, r.exception)
     t = pd.read_parquet(out / "summary.parquet")
     assert len(t) == 2 and set(t["status"]) == {"ok"}
@@ -90,3 +91,17 @@ def test_a_sweep_keeps_its_rows_metrics_when_every_recording_raises(tmp_path, mo
     assert len(recs) == 2
     for rec in recs:
         assert rec["status"] == "ok" and rec["recording"]["error"] == "Unexpected"
+
+
+@pytest.mark.parametrize("keep", ["decimated", "summary"])
+def test_a_sweep_that_keeps_no_run_folders_refuses_a_recording(tmp_path, keep):
+    """A recording is written into a run folder: a sweep keeping only the dataset (the default,
+    decimated) cannot make it, so output.rerun: true is refused (exit 2, one located line, nothing
+    written) instead of being dropped without a word."""
+    out = tmp_path / "sweep"
+    r = CliRunner().invoke(app, ["sweep", str(HEADLINE), "-p", "controller.gains.K_F=0.5,1", *SHORT,
+                                 "--set", "output.rerun=true", "--out", str(out), "--jobs", "1", "--keep", keep])
+    assert r.exit_code == 2, (r.output, r.exception)
+    assert "output.rerun: true (in 2 of 2 runs)" in r.output and "--keep full" in r.output
+    assert "Traceback" not in r.output
+    assert not out.exists() or not any(p.name in ("summary", "timeseries", "runs") for p in out.iterdir())

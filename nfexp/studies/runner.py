@@ -159,6 +159,12 @@ def run_study(store: StudyFolder, study: StudyRun, specs, opts: Options, stop=No
     if opts.retry_failed and study.keep != "full":
         raise Refused(f"--retry-failed: not with keep: {study.keep} (its rows are committed once; re-run a "
                       f"failed run with --full-run RUN_ID, or keep: full)")
+    if study.keep != "full":
+        recorded = [s for s in specs if '"rerun":true' in s.config and json.loads(s.config)["output"]["rerun"]]
+        if recorded:
+            raise Refused(f"output.rerun: true (in {len(recorded)} of {len(specs)} runs): a recording is written "
+                          f"into a run folder, which keep: {study.keep} does not make; use keep: full (--keep full), "
+                          f"or re-run one run in full with --full-run RUN_ID")
     ready = connect(opts)
     try:
         open_folder(store, study.definition_hash, opts.force, study.what)
