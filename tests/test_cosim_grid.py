@@ -50,8 +50,10 @@ def _same(name, sets, tmp_path, sides=("fmu", "fmu")):
 
 @pytest.mark.parametrize("name", COSIM)
 def test_cosim_equals_the_sampled_run_on_every_shipped_experiment(name, tmp_path):
-    """Both sides our FMUs (FMI 2), the experiment's own length, rates and delay."""
-    _same(name, [], tmp_path)
+    """Both sides our FMUs (FMI 2), the experiment's own length, rates and delay.  regressor.yaml at
+    Gamma = 100 I: its shipped Gamma = 872 I, tuned in continuous time, makes the loop sampled at 1 kHz
+    diverge in 24 ms, in Python and in the FMU alike (docs/studies.md), which would compare 24 rows."""
+    _same(name, ["controller.regressor.Gamma=100"] if name == "regressor" else [], tmp_path)
 
 
 @pytest.mark.parametrize("sides", [("fmu", "fmu"), ("python", "python")])
