@@ -646,13 +646,20 @@ class TorqueSine(_Window):
     phase: float = F(0.0, "rad", description="phase at t_start")
 
 
+def _noise_seed(derived_from: str) -> Any:
+    """The ``seed`` field of a noise event (see :func:`noise_identity`); null: derived from ``derived_from``."""
+    return F(None, "", ge=0, description="this event's own seed (with the experiment's); null: "
+             f"derived from {derived_from}, never from its place in the list")
+
+
+# TorqueNoise and ForceNoise: one seed field; rms and bandwidth differ in unit, default and description on
+# purpose (a torque on a joint, a force on the sensor), so each declares its own
 class TorqueNoise(_Window):
     type: Literal["torque_noise"] = "torque_noise"
     joint: Literal[1, 2] = F(description="which generalised force")
     rms: float = F(description="RMS of the band-limited noise", unit="N m", ge=0)
     bandwidth: float = F(20.0, "Hz", gt=0, description="cut-off of the 4th-order Butterworth that shapes white noise")
-    seed: Optional[int] = F(None, "", ge=0, description="this event's own seed (with the experiment's); null: "
-                            "derived from its type and joint, never from its place in the list")
+    seed: Optional[int] = _noise_seed("its type and joint")
 
 
 class ForceNoise(_Window):
@@ -660,8 +667,7 @@ class ForceNoise(_Window):
     rms: float = F(description="RMS of the noise on the measured force", unit="N/m or N", ge=0)
     unit: Literal["lambda", "N"] = F("lambda", description="unit of rms, as in reference.force")
     bandwidth: float = F(100.0, "Hz", gt=0, description="noise bandwidth (Butterworth cut-off)")
-    seed: Optional[int] = F(None, "", ge=0, description="this event's own seed (with the experiment's); null: "
-                            "derived from its type, never from its place in the list")
+    seed: Optional[int] = _noise_seed("its type")
 
 
 class Payload(Strict):
