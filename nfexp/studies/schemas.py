@@ -112,6 +112,15 @@ class ZipAxis(Spec):
     axes: list[ZipMember] = Field(min_length=1, max_length=100, description="the lists (equal lengths)")
 
 
+def _check_range(p):
+    """A sampled or searched parameter's range (low, high, scale) as its own validator returns it."""
+    if not p.low < p.high:
+        raise ValueError(f"need low < high (got {p.low:g}, {p.high:g})")
+    if p.scale == "log" and not p.low > 0:
+        raise ValueError(f"scale: log needs low > 0 (got {p.low:g})")
+    return p
+
+
 class RandomParam(Target):
     low: float = Field(description="lower end of the range")
     high: float = Field(description="upper end of the range")
@@ -120,11 +129,7 @@ class RandomParam(Target):
 
     @model_validator(mode="after")
     def _range(self):
-        if not self.low < self.high:
-            raise ValueError(f"need low < high (got {self.low:g}, {self.high:g})")
-        if self.scale == "log" and not self.low > 0:
-            raise ValueError(f"scale: log needs low > 0 (got {self.low:g})")
-        return self
+        return _check_range(self)
 
 
 class RandomAxis(Spec):
@@ -146,6 +151,8 @@ Axis = Annotated[Union[GridAxis, ZipAxis, RandomAxis, RepeatsAxis], Field(discri
 class SweepSpec(Spec):
     """A sweep: a base experiment, fixed overrides, axes; the runs are the product of the axes."""
 
+    # name, description, base, set as TuneSpec's, but each says what it names or overrides (a sweep's runs, a
+    # study's trials): declared in each spec, in the order of the config reference
     name: Optional[Name] = Field(None, description="names the sweep's folder (default: the file's name)")
     description: str = Field("", description="free text")
     base: str = Field(min_length=1, description="the base experiment (YAML), relative to this file")
@@ -210,11 +217,7 @@ class TuneParam(Target):
             return self
         if self.low is None or self.high is None:
             raise ValueError("give low and high (or choices)")
-        if not self.low < self.high:
-            raise ValueError(f"need low < high (got {self.low:g}, {self.high:g})")
-        if self.scale == "log" and not self.low > 0:
-            raise ValueError(f"scale: log needs low > 0 (got {self.low:g})")
-        return self
+        return _check_range(self)
 
 
 class TuneSpec(Spec):
