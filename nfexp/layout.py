@@ -276,6 +276,8 @@ CONTROLLER_PARAMS = Layout("ControllerParam", [
 ])
 PC = CONTROLLER_PARAMS.index
 
+# the tables below share the shape of a declaration (Layout(name, [Var(...), ...])), not its content
+
 #: the rule-base structure: one int row per subsystem
 SUBSYSTEM_TABLE = Layout("SubsystemColumn", [
     Var("input1", "", "code of input signal x1 (a TRACKING position)"),
