@@ -27,9 +27,9 @@ The robust term, whose D and Y the paper leaves open, is sigma = -K_z (||W|| + W
 import math
 
 from ..jit import jit
-from ..layout import CO, CO_N, COMPENSATORS, NF as NFC, PC, RS, RW, TRACKING
+from ..layout import CO, CO_N, COMPENSATORS, NF as NFC, PC, RW, TRACKING
 from .arm import g_functions, regressor
-from .fuzzy import premises
+from .fuzzy import premises, rule_blocks
 from .geometry import circle, elbow_geometry
 from .reference import force_ref, path_ref
 
@@ -280,15 +280,9 @@ def controller_derivative(z, P, NF, Rw, y, dz):
         for j in range(first, first + NF[k, NFC.n1] * NF[k, NFC.n2]):
             Rw[RW.E, j] = Ek
     W = z[0:NR]
-    c1 = z[RS.c1 * NR:RS.c1 * NR + NR]
-    c2 = z[RS.c2 * NR:RS.c2 * NR + NR]
-    r1 = z[RS.r1 * NR:RS.r1 * NR + NR]
-    r2 = z[RS.r2 * NR:RS.r2 * NR + NR]
+    c1, c2, r1, r2 = rule_blocks(z, NR)
     dW = dz[0:NR]
-    dc1 = dz[RS.c1 * NR:RS.c1 * NR + NR]
-    dc2 = dz[RS.c2 * NR:RS.c2 * NR + NR]
-    dr1 = dz[RS.r1 * NR:RS.r1 * NR + NR]
-    dr2 = dz[RS.r2 * NR:RS.r2 * NR + NR]
+    dc1, dc2, dr1, dr2 = rule_blocks(dz, NR)
     phi = Rw[RW.phi]
     A1 = Rw[RW.dphi_dr1]
     A2 = Rw[RW.dphi_dr2]

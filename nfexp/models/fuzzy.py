@@ -21,6 +21,14 @@ from ..jit import jit
 from ..layout import RS, RW
 
 
+@jit(inline=True)
+def rule_blocks(z, NR):
+    """The centre and width blocks c1, c2, r1, r2 (layout RS, NR values each) of a controller state
+    ``z``, or of its derivative, as views."""
+    return (z[RS.c1 * NR:RS.c1 * NR + NR], z[RS.c2 * NR:RS.c2 * NR + NR],
+            z[RS.r1 * NR:RS.r1 * NR + NR], z[RS.r2 * NR:RS.r2 * NR + NR])
+
+
 @jit
 def premises(z, Rw):
     """phi_j (eq. 4.5) and its derivatives for every rule j at its inputs Rw[x1, j], Rw[x2, j].
@@ -31,10 +39,7 @@ def premises(z, Rw):
     (measured: 400 ns for 54 rules, against 600 ns for one pass).
     """
     NR = Rw.shape[1]
-    c1 = z[RS.c1 * NR:RS.c1 * NR + NR]
-    c2 = z[RS.c2 * NR:RS.c2 * NR + NR]
-    r1 = z[RS.r1 * NR:RS.r1 * NR + NR]
-    r2 = z[RS.r2 * NR:RS.r2 * NR + NR]
+    c1, c2, r1, r2 = rule_blocks(z, NR)
     x1 = Rw[RW.x1]
     x2 = Rw[RW.x2]
     phi = Rw[RW.phi]
