@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..layout import DIVERGENCE
-from .loops import divergence, log_rulebase, rhs_continuous
+from .loops import rhs_continuous, sample_continuous
 
 #: DOP853 takes 12 evaluations a step; the headline experiment at rtol 1e-10 needs about 40 per dt
 MAX_EVALS_PER_STEP = 2000
@@ -65,14 +65,7 @@ def run_solve_ivp(x, n0, n1, n_steps, dt, every, rb_every, rtol, atol, LIM, Pc, 
         if t > t_ok + 1e-12 * max(1.0, t):
             break
         xx = np.ascontiguousarray(sol.sol(t)) if (sol is not None and n > n0) else x.copy()
-        lr = row if n % every == 0 else -1
-        lam = rhs_continuous(t, xx, *args, dx, log, lr)
-        if lr >= 0:
-            row += 1
-        if n % rb_every == 0:
-            log_rulebase(rb[rrow], t, xx[4:])
-            rrow += 1
-        code = divergence(xx, lam, yc, LIM)
+        row, rrow, code = sample_continuous(n, t, xx, every, rb_every, row, rrow, LIM, *args, dx, log, rb)
         if code != 0:
             x[:] = xx
             return row, rrow, code, n

@@ -225,6 +225,23 @@ def rhs_continuous(t, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw
     return lam
 
 
+@jit(inline=True)
+def sample_continuous(n, t, x, every, rb_every, row, rrow, LIM, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0,
+                      a, Rw, yc, yp, dx, log, rb):
+    """Step n (time t, state x) of a continuous loop: dx/dt into ``dx``, the signal row log[row] when n
+    is a multiple of ``every``, the rule-base row rb[rrow] when of ``rb_every``, then the divergence
+    check.  Returns (row, rrow, code): the next free rows and a DIVERGENCE code (the RK4 loop and
+    DOP853's dense samples, :mod:`nfexp.sim.ivp`, both log and check through it)."""
+    lr = row if n % every == 0 else -1
+    lam = rhs_continuous(t, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, dx, log, lr)
+    if lr >= 0:
+        row += 1
+    if n % rb_every == 0:
+        log_rulebase(rb[rrow], t, x[4:])
+        rrow += 1
+    return row, rrow, divergence(x, lam, yc, LIM)
+
+
 def workspace(NR: int, n_sub: int, nx: int):
     """Scratch arrays of a loop, allocated here so that no kernel allocates (or reference-counts).
 
@@ -270,14 +287,8 @@ def run_continuous(x, n0, n1, n_steps, dt, every, rb_every, LIM, Pc, NF, Pp, SEG
     n_end = min(n1, n_steps + 1)
     for n in range(n0, n_end):
         t = n * dt
-        lr = row if n % every == 0 else -1
-        lam = rhs_continuous(t, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k1, log, lr)
-        if lr >= 0:
-            row += 1
-        if n % rb_every == 0:
-            log_rulebase(rb[rrow], t, x[4:])
-            rrow += 1
-        code = divergence(x, lam, yc, LIM)
+        row, rrow, code = sample_continuous(n, t, x, every, rb_every, row, rrow, LIM, Pc, NF, Pp, SEG, DIST, NOISE,
+                                            noise_dt, noise_k0, a, Rw, yc, yp, k1, log, rb)
         if code != _OK:
             return row, rrow, code, n
         if n == n_steps:
@@ -304,6 +315,23 @@ def run_continuous(x, n0, n1, n_steps, dt, every, rb_every, LIM, Pc, NF, Pp, SEG
             for i in range(ni):
                 x[i] += hs / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
     return row, rrow, _OK, n_end
+
+
+@jit(inline=True)
+def tick_outputs(t, xp, lam_meas, z, Pc, NF, Rw, y):
+    """The sampled controller's outputs at a tick t into ``y``: the hybrid law, the approach law on top."""
+    controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_meas, z, Pc, NF, Rw, y)
+    approach_law(t, xp[0], xp[1], xp[2], xp[3], Pc, y)
+
+
+@jit(inline=True)
+def tick_laws(t, T, xp, lam_meas, z, Pc, NF, Rw, y, dz):
+    """A tick of the sampled controller (period T): :func:`tick_outputs` (again when contact was just
+    detected, the law changed), then the derivative dz of its laws at (t, y, z)."""
+    tick_outputs(t, xp, lam_meas, z, Pc, NF, Rw, y)
+    if approach_detect(t, T, xp, Pc, y):
+        tick_outputs(t, xp, lam_meas, z, Pc, NF, Rw, y)
+    controller_derivative(z, Pc, NF, Rw, y, dz)
 
 
 @jit
@@ -376,26 +404,15 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
                 lam_now = lam_f
             if delay == 0:
                 lam_meas = lam_now
-                controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_meas, z, Pc, NF, Rw, yc)
-                approach_law(t, xp[0], xp[1], xp[2], xp[3], Pc, yc)
-                if approach_detect(t, T, xp, Pc, yc):
-                    controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_meas, z, Pc, NF, Rw, yc)
-                    approach_law(t, xp[0], xp[1], xp[2], xp[3], Pc, yc)
-                controller_derivative(z, Pc, NF, Rw, yc, dz)
+                tick_laws(t, T, xp, lam_meas, z, Pc, NF, Rw, yc, dz)
             else:  # apply what was computed at the previous tick (at t_0: the first outputs)
                 if n == 0:
-                    controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_now, z, Pc, NF, Rw, yd)
-                    approach_law(t, xp[0], xp[1], xp[2], xp[3], Pc, yd)
+                    tick_outputs(t, xp, lam_now, z, Pc, NF, Rw, yd)
                     ym[0] = lam_now
                 for i in range(yc.shape[0]):
                     yc[i] = yd[i]
                 lam_meas = ym[0]
-                controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_now, z, Pc, NF, Rw, yd)
-                approach_law(t, xp[0], xp[1], xp[2], xp[3], Pc, yd)
-                if approach_detect(t, T, xp, Pc, yd):
-                    controller_outputs(t, xp[0], xp[1], xp[2], xp[3], lam_now, z, Pc, NF, Rw, yd)
-                    approach_law(t, xp[0], xp[1], xp[2], xp[3], Pc, yd)
-                controller_derivative(z, Pc, NF, Rw, yd, dz)
+                tick_laws(t, T, xp, lam_now, z, Pc, NF, Rw, yd, dz)
                 ym[0] = lam_now
             u1 = yc[CO.u1]
             u2 = yc[CO.u2]
