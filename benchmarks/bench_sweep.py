@@ -105,7 +105,7 @@ def breakdown(keep: str, n: int = 12) -> dict[str, float]:
     import nfexp.sim.engine as engine
     from nfexp.config import Experiment
     from nfexp.studies import worker
-    from nfexp.studies.campaign import task_of
+    from nfexp.studies.executors import task_of
     from nfexp.studies.store import StudyFolder
     from nfexp.studies.sweep import load_quick
 

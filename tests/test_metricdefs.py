@@ -68,11 +68,11 @@ def test_the_readers_take_the_declaration():
     summary read these names (the same objects, not copies that could drift)."""
     from nfexp.review import folders
     from nfexp.runs import display
-    from nfexp.studies import campaign, disturb, schemas as spec
+    from nfexp.studies import disturb, frames, schemas as spec
     from nfexp.studies.schemas import SweepSpec
 
     assert spec.METRICS == md.RANKABLE
-    assert campaign.METRIC_ORDER == md.TABLE_ORDER
+    assert frames.METRIC_ORDER == md.TABLE_ORDER
     assert folders.MAIN_METRICS == md.DRAWN_FIRST
     assert folders.METRIC_UNITS == {m.key: m.unit for m in md.METRICS}
     assert display.metric_label is md.metric_label and display.SWEEP_DEFAULT is md.SWEEP_DEFAULT

@@ -332,7 +332,7 @@ def _kernel_state(_=None):
 def test_workers_inherit_the_kernels_and_never_load_them(tmp_path):
     """The parent loads the loop once; its forked workers run many runs without loading or
     compiling a kernel (numba's cache counters and the compiled overloads do not change)."""
-    from nfexp.studies.campaign import LocalPool, task_of
+    from nfexp.studies.executors import LocalPool, task_of
     from nfexp.studies.store import StudyFolder
     from nfexp.studies.sweep import load_quick
 

@@ -176,7 +176,7 @@ def _options(jobs, dask, dask_files, fail_fast, force, stale_after, retry_failed
     if jobs is not None and jobs < 1:
         raise _bad([f"--jobs {jobs}: must be at least 1"])
     if dask is not None:
-        from .campaign import dask_problem
+        from .executors import dask_problem
 
         why = dask_problem(dask)            # within seconds, before anything is written
         if why:

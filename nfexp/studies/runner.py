@@ -16,7 +16,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..runs.files import write_json
-from .campaign import Campaign, Outcome, base_row, frame, info_common, make_executor
+from .campaign import Campaign, Outcome, info_common
+from .executors import make_executor
+from .frames import base_row, frame
 from .store import Busy, StudyFolder, now_utc
 
 #: the files a study writes in its folder (what --force removes)
@@ -58,7 +60,7 @@ def connect(opts: Options):
             raise Refused(f"--jobs {opts.jobs}: more than {MAX_JOBS_PER_CORE} worker processes per core "
                           f"({cores} cores here); use --dask for more")
         return None
-    from .campaign import DaskPool
+    from .executors import DaskPool
 
     try:
         return DaskPool(opts.dask, opts.jobs or os.cpu_count() or 1, opts.dask_files)

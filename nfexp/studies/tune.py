@@ -263,7 +263,9 @@ def run_tune(tn: Tuning, folder: Path, opts, stop=None, progress=None, on_event=
 
     import optuna
 
-    from .campaign import Campaign, Outcome, WorkerDied, base_row, frame, info_common, make_executor
+    from .campaign import Campaign, Outcome, info_common
+    from .executors import WorkerDied, make_executor
+    from .frames import base_row, frame
     from .runner import connect, open_folder
     from .store import FINISHED, StudyFolder, now_utc
 
