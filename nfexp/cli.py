@@ -83,13 +83,6 @@ SET_HELP = ("Override a setting: path.to.key=value (value parsed as YAML, e.g. "
             "--set controller.gains.K_F=0.5 --set controller.gains.K_D=[5,5]); repeatable.")
 
 
-def _bad_input(err) -> typer.Exit:
-    """Exit 2 with one ``error:`` line per problem of a :class:`nfexp.config.ConfigError`."""
-    for p in err.problems:
-        typer.echo(f"error: {p}", err=True)
-    return typer.Exit(2)
-
-
 def _prepare(file: str, sets: list[str]):
     """The resolved experiment and its blocks, or exit 2 with every problem (the front door)."""
     from .runs import frontdoor
@@ -112,13 +105,6 @@ def _plain_models() -> None:
             del os.environ["NFEXP_JIT"]
         else:
             os.environ["NFEXP_JIT"] = old
-
-
-def writable_base(base: str) -> str | None:
-    """Why runs cannot be written under ``base`` (None if they can); creates nothing."""
-    from .runs.files import base_problem
-
-    return base_problem(base)
 
 
 @app.command()
@@ -147,13 +133,6 @@ def run(file: str = typer.Argument(..., metavar="FILE", help="experiment YAML fi
     if dry_run:
         raise frontdoor.dry_run(exp, base)
     raise frontdoor.execute(exp, base, quiet=quiet, after=after_hooks())
-
-
-def _summary(name: str, r) -> None:
-    """The run summary (:func:`nfexp.runs.frontdoor.summary`)."""
-    from .runs.frontdoor import summary
-
-    summary(name, r)
 
 
 @app.command()

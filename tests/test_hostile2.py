@@ -316,12 +316,12 @@ def test_outside_text_is_never_read_as_markup(capsys):
     dropped from the summary."""
     from types import SimpleNamespace
 
-    from nfexp.cli import _summary
+    from nfexp.runs.frontdoor import summary
     from nfexp.studies.tables import rich_table
     from rich.console import Console
 
     msg = "write failed ([errno 28] No space left on device); GUID [/] [bold]x"
-    _summary("n[/]", SimpleNamespace(status="failed", message=msg, folder="/r/[red]f", metrics={}))
+    summary("n[/]", SimpleNamespace(status="failed", message=msg, folder="/r/[red]f", metrics={}))
     out = capsys.readouterr().out
     assert msg in out and "n[/]" in out and "/r/[red]f" in out
     con = Console(record=True, width=200)
