@@ -266,6 +266,11 @@ def test_full_run_of_a_sweep_kept_in_full_reads_its_run_folder(pair):
     assert again == full / "runs" / "headline" / f"{rid}-2"          # the next attempt: nothing overwritten
     pd.testing.assert_frame_equal(pd.read_parquet(again / "timeseries.parquet"),
                                   pd.read_parquet(full / rd / "timeseries.parquet"))
+    r = invoke("sweep", "--full-run", rid, full)                     # as nfexp run: its summary, its record
+    third = full / "runs" / "headline" / f"{rid}-3"
+    assert r.exit_code == 0 and "headline: ok" in r.stdout and "e_rms" in r.stdout and "run folder:" in r.stdout, r.output
+    rec = json.loads((third / "run.json").read_text())
+    assert rec["status"] == "ok"
 
 
 def test_bad_keep_options_are_refused(tmp_path):

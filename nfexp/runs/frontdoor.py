@@ -99,13 +99,14 @@ def dry_run(exp, base: Path) -> SystemExit:
 
 
 def execute(exp, base: Path, *, quiet: bool = False, simulation=None, extra: dict | None = None,
-            after: dict | None = None) -> SystemExit:
+            after: dict | None = None, run_id: str | None = None) -> SystemExit:
     """Run ``exp`` into a new folder under ``base`` and print what happened; the exit to raise
     (0 ok, 1 failed or diverged, 130 / 143 / 129 interrupted by SIGINT / SIGTERM / SIGHUP).
 
     ``simulation(resolved, folder)``: another :class:`~nfexp.sim.chunked.ChunkedSimulation` (the co-simulation
     master); ``extra``: what goes into run.json; ``after``: the steps after the run
-    (:func:`nfexp.review.after_hooks`)."""
+    (:func:`nfexp.review.after_hooks`); ``run_id``: the run folder's name instead of a time stamp
+    (``sweep --full-run``: the run's next attempt; one taken meanwhile is an error, exit 1)."""
     from .folder import estimate, free_bytes, run_to_folder
     from .stop import StopFlag
 
@@ -117,7 +118,7 @@ def execute(exp, base: Path, *, quiet: bool = False, simulation=None, extra: dic
     with StopFlag() as stop, Progress(show, exp.simulation.t_end) as progress:
         try:
             r = run_to_folder(exp, base, command=COMMAND, stop=stop, progress=progress, simulation=simulation,
-                              extra=extra, after=after)
+                              extra=extra, after=after, run_id=run_id)
         except KeyboardInterrupt:
             print("interrupted: aborted at once (a second Ctrl-C)", file=sys.stderr)
             return SystemExit(130)

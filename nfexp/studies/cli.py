@@ -350,20 +350,18 @@ def sweep_cmd(
 
 
 def _full_run(folder: str, run_id: str, quiet: bool) -> None:
-    """``--full-run RUN_ID DIR``: the run again from its stored config, into a run folder of DIR;
-    exits as ``nfexp run`` does (0 ok, 1 diverged or failed, 130 / 143 / 129 interrupted)."""
-    from .campaign import Signals
-    from .sweep import run_in_full
+    """``--full-run RUN_ID DIR``: the run again from its stored config, into a run folder of DIR,
+    through ``nfexp run``'s front door (its summary, its exit codes: 0 ok, 1 diverged or failed,
+    130 / 143 / 129 interrupted)."""
+    from ..review import after_hooks
+    from ..runs import frontdoor
+    from .sweep import full_run_of
 
     try:
-        with Signals() as flag:
-            run = run_in_full(Path(folder), run_id, stop=flag)
+        exp, base, attempt = full_run_of(Path(folder), run_id)
     except LookupError as ex:
         raise _bad([f"--full-run {run_id}: {ex}"])
-    typer.echo(escape(str(run.folder) if quiet else f"{run.status}: {run.message}: {run.folder}"))
-    if run.status == "interrupted":
-        raise typer.Exit(128 + (flag.signum or signal.SIGINT))
-    raise typer.Exit(0 if run.status == "ok" else 1)
+    raise frontdoor.execute(exp, base, quiet=quiet, run_id=attempt, after=after_hooks())
 
 
 def _campaign(run, study, folder, opts, quiet, total, name, what, again):

@@ -379,13 +379,12 @@ def find_run(folder: Path, run_id: str) -> tuple[str, str]:
     return rid, cfg
 
 
-def run_in_full(folder: Path, run_id: str, stop=None):
-    """Run ``run_id`` of the sweep in ``folder`` again from its stored config, in full: a run
-    folder ``<folder>/runs/<name>/<id>[-k]`` with every table and record (as ``keep: full`` makes
-    it).  Returns :class:`nfexp.runs.folder.Run`; :class:`LookupError` if the run cannot be found
-    or its config does not hash to its id."""
+def full_run_of(folder: Path, run_id: str):
+    """What runs ``run_id`` of the sweep in ``folder`` again from its stored config, in full (as
+    ``keep: full`` makes it): ``(experiment, base, attempt)``, the run folder to be
+    ``<base>/<name>/<attempt>``, the next free attempt ``<id>[-k]`` (nothing overwritten).
+    :class:`LookupError` if the run cannot be found or its config does not hash to its id."""
     from ..config import Experiment
-    from ..review import run_to_folder
     from .plan import run_id as id_of
     from .worker import attempt_name, next_attempt
 
@@ -395,9 +394,4 @@ def run_in_full(folder: Path, run_id: str, stop=None):
         raise LookupError(f"{folder}: the stored config of run {rid} hashes to {id_of(exp)} "
                           f"(written by another nfexp version?)")
     runs = Path(folder) / "runs"
-    for _ in range(1000):
-        try:
-            return run_to_folder(exp, runs, stop=stop, run_id=attempt_name(rid, next_attempt(runs / exp.name, rid)))
-        except FileExistsError:
-            continue
-    raise LookupError(f"{folder}: no free run folder for {rid}")
+    return exp, runs, attempt_name(rid, next_attempt(runs / exp.name, rid))
