@@ -383,3 +383,24 @@ def test_latest_link_and_last(tmp_path, monkeypatch):
     assert (out / "other" / "latest").read_text() == "mine"
     r = invoke("plot", "--last", tmp_path / "nowhere")
     assert r.exit_code == 2 and r.stderr.startswith("error: --last: no run found"), r.output
+
+
+@pytest.mark.parametrize("raised, code, said", [
+    (KeyboardInterrupt, 130, "interrupted: aborted at once (a second Ctrl-C); resume to complete the sweep"),
+    (OSError(28, "No space left on device"), 1, "error: cannot write the sweep under /s/[x] ("),
+])
+def test_a_study_aborted_or_unwritable_exits_as_a_run_does(capsys, raised, code, said):
+    """A sweep, study or tuning that a second Ctrl-C aborts or that cannot be written ends as
+    ``nfexp run`` does (130 / 1, one line on stderr, the folder named as it is)."""
+    from typer import Exit
+
+    from nfexp.studies.cli import _campaign
+
+    def run(*args, **kw):
+        raise raised
+
+    with pytest.raises((SystemExit, Exit)) as ex:           # what typer ends a command with, either way
+        _campaign(run, None, "/s/[x]", None, True, 1, "n", "sweep", "resume to complete the sweep")
+    assert getattr(ex.value, "exit_code", getattr(ex.value, "code", None)) == code
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and said in err

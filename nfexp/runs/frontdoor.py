@@ -15,7 +15,6 @@ module needs no CLI library; what it prints to the terminal is escaped and never
 """
 from __future__ import annotations
 
-import signal
 import sys
 from pathlib import Path
 
@@ -34,6 +33,18 @@ def error(msg: str) -> SystemExit:
 
 def warn(msg: str) -> None:
     print(escape(f"warning: {msg}"), file=sys.stderr)
+
+
+def aborted(then: str | None = None) -> SystemExit:
+    """A second Ctrl-C aborted the command at once: say so (``then``: how to go on); the exit (130)."""
+    print("interrupted: aborted at once (a second Ctrl-C)" + (f"; {then}" if then else ""), file=sys.stderr)
+    return SystemExit(130)
+
+
+def unwritable(what: str, where, ex: OSError) -> SystemExit:
+    """The ``what`` cannot be written under ``where``: say why; the exit (1)."""
+    print(escape(f"error: cannot write the {what} under {where} ({ex})"), file=sys.stderr)
+    return SystemExit(1)
 
 
 def prepare(file: str, sets: list[str] | None = None, notice: bool = True):
@@ -120,14 +131,12 @@ def execute(exp, base: Path, *, quiet: bool = False, simulation=None, extra: dic
             r = run_to_folder(exp, base, command=COMMAND, stop=stop, progress=progress, simulation=simulation,
                               extra=extra, after=after, run_id=run_id)
         except KeyboardInterrupt:
-            print("interrupted: aborted at once (a second Ctrl-C)", file=sys.stderr)
-            return SystemExit(130)
+            return aborted()
         except OSError as ex:
-            print(escape(f"error: cannot write the run under {base} ({ex})"), file=sys.stderr)
-            return SystemExit(1)
+            return unwritable("run", base, ex)
     if r.status == "interrupted":
         print(escape(f"interrupted: {r.message}; run folder: {r.folder}"), file=sys.stderr)
-        return SystemExit(128 + (stop.signum or signal.SIGINT))
+        return SystemExit(stop.exit_code)
     if quiet:
         print(str(r.folder))
     else:

@@ -6,7 +6,7 @@ SIGHUP (a closed terminal or ssh session: treated as SIGTERM) sets it (the run s
 chunk, keeping what it computed); a second SIGINT raises KeyboardInterrupt at once -- except
 inside :func:`protected` (the final write of a run's files), where it is only noted, so that no
 signal at any moment deletes data already written.  The exit code of a stopped command is
-128 + ``stop.signum`` (130 SIGINT, 143 SIGTERM, 129 SIGHUP).
+128 + ``stop.signum`` (130 SIGINT, 143 SIGTERM, 129 SIGHUP): ``stop.exit_code``.
 """
 from __future__ import annotations
 
@@ -40,6 +40,11 @@ class StopFlag:
 
     def __call__(self) -> str | None:
         return signal.Signals(self.signum).name if self.signum is not None else None
+
+    @property
+    def exit_code(self) -> int:
+        """The exit code of a command this flag stopped: 128 + the signal (130 if none came)."""
+        return 128 + (self.signum or signal.SIGINT)
 
     def _handler(self, signum, frame):
         if self.signum is not None and signum == signal.SIGINT:

@@ -12,7 +12,6 @@ Each is a thin layer over :mod:`nfexp.studies`.  Exit codes:
 """
 from __future__ import annotations
 
-import signal
 import sys
 from pathlib import Path
 from typing import List, Optional
@@ -109,7 +108,7 @@ def _show_progress(quiet: bool) -> bool:
 
 def _exit_code(outcome, signals) -> int:
     if outcome.state == "interrupted":
-        return 128 + (signals.signum or signal.SIGINT)
+        return signals.exit_code
     if outcome.state in ("fail-fast", "worker-died"):
         return 1
     return 1 if outcome.counts.failed else 0
@@ -367,6 +366,7 @@ def _full_run(folder: str, run_id: str, quiet: bool) -> None:
 def _campaign(run, study, folder, opts, quiet, total, name, what, again):
     """Run a sweep, study or tuning (``run``) under the stop flag and a progress bar; map its failures
     to exit codes (2 refused, 130 aborted at once, 1 unwritable).  Returns (signals, its result)."""
+    from ..runs import frontdoor
     from .campaign import Signals
     from .runner import Refused
 
@@ -376,11 +376,9 @@ def _campaign(run, study, folder, opts, quiet, total, name, what, again):
         except Refused as ex:
             raise _bad(ex.problems)
         except KeyboardInterrupt:
-            typer.echo(f"interrupted: aborted at once (a second Ctrl-C); {again}", err=True)
-            raise typer.Exit(130)
+            raise frontdoor.aborted(again)
         except OSError as ex:
-            typer.echo(escape(f"error: cannot write the {what} under {folder} ({ex})"), err=True)
-            raise typer.Exit(1)
+            raise frontdoor.unwritable(what, folder, ex)
 
 
 def _load_sweep_or_explain(path: Path, sets: list[str], progress=None):
