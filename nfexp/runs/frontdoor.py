@@ -15,7 +15,6 @@ module needs no CLI library; what it prints to the terminal is escaped and never
 """
 from __future__ import annotations
 
-import signal
 import sys
 from pathlib import Path
 
@@ -34,6 +33,18 @@ def error(msg: str) -> SystemExit:
 
 def warn(msg: str) -> None:
     print(escape(f"warning: {msg}"), file=sys.stderr)
+
+
+def aborted(then: str | None = None) -> SystemExit:
+    """A second Ctrl-C aborted the command at once: say so (``then``: how to go on); the exit (130)."""
+    print("interrupted: aborted at once (a second Ctrl-C)" + (f"; {then}" if then else ""), file=sys.stderr)
+    return SystemExit(130)
+
+
+def unwritable(what: str, where, ex: OSError) -> SystemExit:
+    """The ``what`` cannot be written under ``where``: say why; the exit (1)."""
+    print(escape(f"error: cannot write the {what} under {where} ({ex})"), file=sys.stderr)
+    return SystemExit(1)
 
 
 def prepare(file: str, sets: list[str] | None = None, notice: bool = True):
@@ -99,13 +110,14 @@ def dry_run(exp, base: Path) -> SystemExit:
 
 
 def execute(exp, base: Path, *, quiet: bool = False, simulation=None, extra: dict | None = None,
-            after: dict | None = None) -> SystemExit:
+            after: dict | None = None, run_id: str | None = None) -> SystemExit:
     """Run ``exp`` into a new folder under ``base`` and print what happened; the exit to raise
     (0 ok, 1 failed or diverged, 130 / 143 / 129 interrupted by SIGINT / SIGTERM / SIGHUP).
 
     ``simulation(resolved, folder)``: another :class:`~nfexp.sim.chunked.ChunkedSimulation` (the co-simulation
     master); ``extra``: what goes into run.json; ``after``: the steps after the run
-    (:func:`nfexp.review.after_hooks`)."""
+    (:func:`nfexp.review.after_hooks`); ``run_id``: the run folder's name instead of a time stamp
+    (``sweep --full-run``: the run's next attempt; one taken meanwhile is an error, exit 1)."""
     from .folder import estimate, free_bytes, run_to_folder
     from .stop import StopFlag
 
@@ -117,16 +129,14 @@ def execute(exp, base: Path, *, quiet: bool = False, simulation=None, extra: dic
     with StopFlag() as stop, Progress(show, exp.simulation.t_end) as progress:
         try:
             r = run_to_folder(exp, base, command=COMMAND, stop=stop, progress=progress, simulation=simulation,
-                              extra=extra, after=after)
+                              extra=extra, after=after, run_id=run_id)
         except KeyboardInterrupt:
-            print("interrupted: aborted at once (a second Ctrl-C)", file=sys.stderr)
-            return SystemExit(130)
+            return aborted()
         except OSError as ex:
-            print(escape(f"error: cannot write the run under {base} ({ex})"), file=sys.stderr)
-            return SystemExit(1)
+            return unwritable("run", base, ex)
     if r.status == "interrupted":
         print(escape(f"interrupted: {r.message}; run folder: {r.folder}"), file=sys.stderr)
-        return SystemExit(128 + (stop.signum or signal.SIGINT))
+        return SystemExit(stop.exit_code)
     if quiet:
         print(str(r.folder))
     else:

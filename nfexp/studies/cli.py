@@ -12,7 +12,6 @@ Each is a thin layer over :mod:`nfexp.studies`.  Exit codes:
 """
 from __future__ import annotations
 
-import signal
 import sys
 from pathlib import Path
 from typing import List, Optional
@@ -109,7 +108,7 @@ def _show_progress(quiet: bool) -> bool:
 
 def _exit_code(outcome, signals) -> int:
     if outcome.state == "interrupted":
-        return 128 + (signals.signum or signal.SIGINT)
+        return signals.exit_code
     if outcome.state in ("fail-fast", "worker-died"):
         return 1
     return 1 if outcome.counts.failed else 0
@@ -176,7 +175,7 @@ def _options(jobs, dask, dask_files, fail_fast, force, stale_after, retry_failed
     if jobs is not None and jobs < 1:
         raise _bad([f"--jobs {jobs}: must be at least 1"])
     if dask is not None:
-        from .campaign import dask_problem
+        from .executors import dask_problem
 
         why = dask_problem(dask)            # within seconds, before anything is written
         if why:
@@ -350,25 +349,24 @@ def sweep_cmd(
 
 
 def _full_run(folder: str, run_id: str, quiet: bool) -> None:
-    """``--full-run RUN_ID DIR``: the run again from its stored config, into a run folder of DIR;
-    exits as ``nfexp run`` does (0 ok, 1 diverged or failed, 130 / 143 / 129 interrupted)."""
-    from .campaign import Signals
-    from .sweep import run_in_full
+    """``--full-run RUN_ID DIR``: the run again from its stored config, into a run folder of DIR,
+    through ``nfexp run``'s front door (its summary, its exit codes: 0 ok, 1 diverged or failed,
+    130 / 143 / 129 interrupted)."""
+    from ..review import after_hooks
+    from ..runs import frontdoor
+    from .sweep import full_run_of
 
     try:
-        with Signals() as flag:
-            run = run_in_full(Path(folder), run_id, stop=flag)
+        exp, base, attempt = full_run_of(Path(folder), run_id)
     except LookupError as ex:
         raise _bad([f"--full-run {run_id}: {ex}"])
-    typer.echo(escape(str(run.folder) if quiet else f"{run.status}: {run.message}: {run.folder}"))
-    if run.status == "interrupted":
-        raise typer.Exit(128 + (flag.signum or signal.SIGINT))
-    raise typer.Exit(0 if run.status == "ok" else 1)
+    raise frontdoor.execute(exp, base, quiet=quiet, run_id=attempt, after=after_hooks())
 
 
 def _campaign(run, study, folder, opts, quiet, total, name, what, again):
     """Run a sweep, study or tuning (``run``) under the stop flag and a progress bar; map its failures
     to exit codes (2 refused, 130 aborted at once, 1 unwritable).  Returns (signals, its result)."""
+    from ..runs import frontdoor
     from .campaign import Signals
     from .runner import Refused
 
@@ -378,11 +376,9 @@ def _campaign(run, study, folder, opts, quiet, total, name, what, again):
         except Refused as ex:
             raise _bad(ex.problems)
         except KeyboardInterrupt:
-            typer.echo(f"interrupted: aborted at once (a second Ctrl-C); {again}", err=True)
-            raise typer.Exit(130)
+            raise frontdoor.aborted(again)
         except OSError as ex:
-            typer.echo(escape(f"error: cannot write the {what} under {folder} ({ex})"), err=True)
-            raise typer.Exit(1)
+            raise frontdoor.unwritable(what, folder, ex)
 
 
 def _load_sweep_or_explain(path: Path, sets: list[str], progress=None):
