@@ -174,6 +174,18 @@ BUG["controller"]["adaptation"]["force_gain"] = 1.0
 BUG["simulation"].update(t_end=0.1, delay=0)
 
 
+#: each adaptation class switched off alone, every rate > 0 (adaptation.weights / centres / widths):
+#: the C law must multiply each rate by its switch as the Python does (a mutant dropping the centres'
+#: switch survived 30 random draws once)
+SWITCHED = {}
+for _off in ("weights", "centres", "widths"):
+    SWITCHED[_off] = copy.deepcopy(BASE)
+    SWITCHED[_off].update(name=f"switched-{_off}", disturbances=[])
+    SWITCHED[_off]["controller"]["compensator"] = {"type": "neuro_fuzzy", "initial_weights": "fit"}
+    SWITCHED[_off]["controller"]["adaptation"] = {"F_W": 10.0, "F_c": 1.0, "F_r": 0.1, "k": 0.01, "force_gain": 5.0,
+                                                  "weights": True, "centres": True, "widths": True, _off: False}
+
+
 #: the example CI drew (issue 12's stop): K_F = 1.12 > 1 makes the force loop's pole |z| > 1, and
 #: |lam| crosses simulation.limits.force (1e6 N/m) at the last sample, under the u applied there
 OVER_AT_THE_END = copy.deepcopy(BASE)
@@ -291,6 +303,9 @@ def _calc_slots(layout):
 @_budget(30)
 @given(e=experiments(), point=st.data())
 @example(e=BUG, point=None)
+@example(e=SWITCHED["weights"], point=None)
+@example(e=SWITCHED["centres"], point=None)
+@example(e=SWITCHED["widths"], point=None)
 def test_c_controller_functions_equal_python_bit_for_bit(built, e, point):
     from nfexp.build import pack
     from nfexp.layout import CO, CO_N, CONTROLLER_PARAMS, PC
