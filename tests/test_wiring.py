@@ -114,6 +114,16 @@ def test_the_loops_exchange_is_the_declaration():
             if name == "lam_meas":                              # the measured force (lam + noise)
                 assert _signal(arg).startswith("lam"), (call.lineno, ast.unparse(arg))
         n_ctl += 1
+    # the sampled loop's ticks (inlined helpers around controller_outputs): the plant's state xp and
+    # the measured force, passed on to controller_outputs as above
+    from nfexp.sim.loops import tick_laws, tick_outputs
+
+    for fn in (tick_outputs, tick_laws):
+        for call in _calls(src, fn.__name__):
+            args = dict(zip(_params(fn), call.args))
+            assert ast.unparse(args["xp"]) == "xp", (call.lineno, ast.unparse(args["xp"]))
+            assert _signal(args["lam_meas"]).startswith("lam"), (call.lineno, ast.unparse(args["lam_meas"]))
+            n_ctl += 1
     assert n_ctl >= 5
     control = dict(feeding("plant", "controller"))
     n_pl = 0
