@@ -8,6 +8,7 @@ What each side reads and writes, in which order, comes from the loop's declared 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -77,7 +78,12 @@ class Side:
     ``read`` / ``write``: our names of what it gives and takes, in the order of the numpy views
     ``out`` / ``inp``; get() refreshes ``out``, put() takes ``inp``, step(t, h, t_next) advances over
     [t, t + h]; ``feedthrough``: do its outputs depend directly on its inputs; state(): the
-    controller's rule base now (NaN where unknown); close() releases what it holds.
+    controller's rule base now (NaN where unknown); close() releases what it holds.  A controller
+    side also has alias_inputs(view): take its inputs from ``view`` (the plant side's ``out``, in
+    ``write`` order) without a copy.
+
+    get, put and step are declared, not defined here: the Python sides define them as methods, an
+    FMU side binds the ctypes calls of its standard per instance (:class:`nfexp.fmu.fmuside.FmuSide`).
     """
 
     path: Path | None = None
@@ -87,22 +93,12 @@ class Side:
     write: list[str]
     inp: np.ndarray
     out: np.ndarray
-
-    def get(self) -> None:
-        raise NotImplementedError
-
-    def put(self) -> None:
-        raise NotImplementedError
-
-    def step(self, t: float, h: float, t_next: float) -> None:
-        raise NotImplementedError
+    get: Callable[[], None]
+    put: Callable[[], None]
+    step: Callable[[float, float, float], None]
 
     def state(self) -> np.ndarray:
         return np.zeros(0)
-
-    def alias_inputs(self, view: np.ndarray) -> None:
-        """Take the inputs from ``view`` (another side's ``out``, in ``write`` order) without a copy."""
-        raise NotImplementedError
 
     def close(self) -> None:
         pass
