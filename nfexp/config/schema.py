@@ -909,29 +909,21 @@ class Experiment(Strict):
                 errs.append(PathError(("simulation", "initial", "gap"), gap,
                                       f"beyond reach: R + gap = {c.radius + gap:g} m must be below l1 + l2 = "
                                       f"{p.l1 + p.l2:g} m", geo))
-        fb = c.sensor_bandwidth
-        if fb > 0:
+        # the two bandwidths the sampled controller sees (the force sensor's, the force law's filter):
+        # sampled mode only, and below the Nyquist frequency of its period
+        T = s.controller_dt if s.controller_dt is not None else s.dt
+        for where, f, needs in ((("constraint", "sensor_bandwidth"), c.sensor_bandwidth,
+                                 "the force-sensor model needs simulation.controller: sampled"),
+                                (("controller", "force_filter"), self.controller.force_filter,
+                                 "the force law's filter runs at the controller's ticks: it needs "
+                                 "simulation.controller: sampled")):
+            if not f > 0:
+                continue
             if s.controller != "sampled":
-                errs.append(PathError(("constraint", "sensor_bandwidth"), fb, "the force-sensor model needs "
-                                      "simulation.controller: sampled", (("simulation", "controller"),)))
-            else:
-                T = s.controller_dt if s.controller_dt is not None else s.dt
-                if fb >= 0.5 / T:
-                    errs.append(PathError(("constraint", "sensor_bandwidth"), fb,
-                                          f"above the Nyquist frequency of the sampled controller ({0.5 / T:g} Hz at "
-                                          f"controller_dt = {T:g} s)", (("simulation",),)))
-        ff = self.controller.force_filter
-        if ff > 0:
-            if s.controller != "sampled":
-                errs.append(PathError(("controller", "force_filter"), ff, "the force law's filter runs at the "
-                                      "controller's ticks: it needs simulation.controller: sampled",
-                                      (("simulation", "controller"),)))
-            else:
-                T = s.controller_dt if s.controller_dt is not None else s.dt
-                if ff >= 0.5 / T:
-                    errs.append(PathError(("controller", "force_filter"), ff,
-                                          f"above the Nyquist frequency of the sampled controller ({0.5 / T:g} Hz at "
-                                          f"controller_dt = {T:g} s)", (("simulation",),)))
+                errs.append(PathError(where, f, needs, (("simulation", "controller"),)))
+            elif f >= 0.5 / T:
+                errs.append(PathError(where, f, f"above the Nyquist frequency of the sampled controller ({0.5 / T:g} Hz "
+                                      f"at controller_dt = {T:g} s)", (("simulation",),)))
         if s.controller_dt is not None:
             if s.controller != "sampled":
                 errs.append(PathError(("simulation", "controller_dt"), s.controller_dt, "only used with controller: sampled"))
