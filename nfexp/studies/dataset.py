@@ -319,17 +319,25 @@ def _batch_of(root, run_id: str) -> int | None:
     return int(hit["batch"].iloc[0]) if len(hit) else None
 
 
-def read_series(root, run_id: str):
-    """One run's decimated signal table (pandas; without the run_id column), or None."""
-    import pyarrow.parquet as pq
-
+def _run_part(root, run_id: str, kind: str):
+    """(filesystem, path) of the ``kind`` part (timeseries, configs) of the batch that holds run_id,
+    or None when the run or that part is not in the dataset."""
     fs, r = _fs(root)
     k = _batch_of(root, run_id)
     if k is None:
         return None
-    p = f"{r}/timeseries/part-{k:06d}.parquet"
-    if not fs.exists(p):
+    p = f"{r}/{kind}/part-{k:06d}.parquet"
+    return (fs, p) if fs.exists(p) else None
+
+
+def read_series(root, run_id: str):
+    """One run's decimated signal table (pandas; without the run_id column), or None."""
+    import pyarrow.parquet as pq
+
+    part = _run_part(root, run_id, "timeseries")
+    if part is None:
         return None
+    fs, p = part
     with fs.open(p, "rb") as f:
         tab = pq.read_table(f, filters=[("run_id", "==", str(run_id))]).to_pandas()
     return tab.drop(columns=["run_id"]) if len(tab) else None
@@ -337,13 +345,9 @@ def read_series(root, run_id: str):
 
 def read_config(root, run_id: str) -> str | None:
     """The stored resolved config (JSON) of a run, or None."""
-    fs, r = _fs(root)
-    k = _batch_of(root, run_id)
-    if k is None:
+    part = _run_part(root, run_id, "configs")
+    if part is None:
         return None
-    p = f"{r}/configs/part-{k:06d}.parquet"
-    if not fs.exists(p):
-        return None
-    t = _read_part(fs, p)
+    t = _read_part(*part)
     hit = t[t["run_id"].astype(str) == str(run_id)]
     return str(hit["config"].iloc[0]) if len(hit) else None
