@@ -69,6 +69,15 @@ def _read_parquet(path: Path):
         raise ReviewError(f"{path}: not a readable Parquet file ({type(ex).__name__}: {ex})")
 
 
+def _signal_table(df, where):
+    """``df`` if it has every column of the signal table (read from ``where``), else ReviewError."""
+    missing = [n for n in SIGNAL_TABLE.names if n not in df.columns]
+    if missing:
+        raise ReviewError(f"{where}: not an nfexp signal table "
+                          f"(missing columns {', '.join(missing[:6])}{' ...' if len(missing) > 6 else ''})")
+    return df
+
+
 def kind_of(path: Path) -> str:
     """``run``, ``sweep``, ``study`` or ``rrd`` (a recording file); raise :class:`ReviewError` otherwise."""
     p = Path(path)
@@ -188,12 +197,7 @@ class RunFolder:
 
     @cached_property
     def signals(self):
-        df = _read_parquet(self.file("timeseries.parquet"))
-        missing = [n for n in SIGNAL_TABLE.names if n not in df.columns]
-        if missing:
-            raise ReviewError(f"{self.file('timeseries.parquet')}: not an nfexp signal table "
-                              f"(missing columns {', '.join(missing[:6])}{' ...' if len(missing) > 6 else ''})")
-        return df
+        return _signal_table(_read_parquet(self.file("timeseries.parquet")), self.file("timeseries.parquet"))
 
     @cached_property
     def rulebase(self):
@@ -336,12 +340,7 @@ class DatasetRun(RunFolder):
 
     @cached_property
     def signals(self):
-        df = self._part("timeseries").drop(columns=["run_id"])
-        missing = [n for n in SIGNAL_TABLE.names if n not in df.columns]
-        if missing:
-            raise ReviewError(f"{self.path / 'timeseries'}: not an nfexp signal table (missing columns "
-                              f"{', '.join(missing[:6])})")
-        return df
+        return _signal_table(self._part("timeseries").drop(columns=["run_id"]), self.path / "timeseries")
 
     @cached_property
     def rulebase(self):
