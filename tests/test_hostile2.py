@@ -978,16 +978,22 @@ def test_a_resume_retries_a_run_that_failed_for_lack_of_disk_space(tmp_path, a_s
     assert len(list(s.glob("runs/*/*/run.json"))) == 3         # the failed attempt is kept beside the retry
 
 
-def test_a_resume_does_not_retry_a_run_that_failed_for_its_input(tmp_path, a_sweep):
-    """Only failures of the surroundings are retried: another failure stays final."""
-    import pandas as pd
-
+def _with_first_run_failed_for_its_input(tmp_path, a_sweep):
+    """A copy of the sweep whose first run's record says it failed for its input (not its surroundings)."""
     s = tmp_path / "s"
     shutil.copytree(a_sweep, s)
     recs = sorted(s.glob("runs/*/*/run.json"))
     rec = json.loads(recs[0].read_text())
     rec.update(status="failed", message="ValueError: something in the model")
     recs[0].write_text(json.dumps(rec))
+    return s, recs
+
+
+def test_a_resume_does_not_retry_a_run_that_failed_for_its_input(tmp_path, a_sweep):
+    """Only failures of the surroundings are retried: another failure stays final."""
+    import pandas as pd
+
+    s, _ = _with_first_run_failed_for_its_input(tmp_path, a_sweep)
     p = cli("sweep", "--resume", s, "-q")
     assert p.returncode == 1, p.stderr
     assert sorted(pd.read_parquet(s / "summary.parquet")["status"]) == ["failed", "ok"]
@@ -997,12 +1003,7 @@ def test_retry_failed_reruns_only_the_failed_runs(tmp_path, a_sweep):
     """``--retry-failed`` runs a failed run again (whatever its reason) and keeps the others as they are."""
     import pandas as pd
 
-    s = tmp_path / "s"
-    shutil.copytree(a_sweep, s)
-    recs = sorted(s.glob("runs/*/*/run.json"))
-    rec = json.loads(recs[0].read_text())
-    rec.update(status="failed", message="ValueError: something in the model")
-    recs[0].write_text(json.dumps(rec))
+    s, recs = _with_first_run_failed_for_its_input(tmp_path, a_sweep)
     kept = recs[1].read_bytes(), recs[1].stat().st_mtime_ns
     p = cli("sweep", "--resume", s, "--retry-failed")
     assert p.returncode == 0, p.stderr
