@@ -3,6 +3,7 @@
 machine is quiet (it prints the load average):
 
     python benchmarks/bench_study_scale.py [--runs 10000] [--jobs 2] [--t-end 2] [--no-kill] [--compare 5] [--update]
+    python benchmarks/bench_study_scale.py --profile 1000      # where a run's time goes (plan and worker)
 
 It measures, each in a fresh ``python -m nfexp.cli sweep`` process (Python's start-up included):
 
@@ -20,6 +21,11 @@ It measures, each in a fresh ``python -m nfexp.cli sweep`` process (Python's sta
   and the decimated series against every k-th row of the run's table (bit for bit).
 
 ``--update`` writes the figures into docs/studies.md (between the scale-table markers).
+
+``--profile N`` first profiles (cProfile, in this process, one core) the plan of an N-run sweep and
+the lean worker path of its runs (:func:`nfexp.studies.worker.execute_lean`, at most 300 of them),
+and prints the breakdown per run: each part's share of the profiled time, applied to the part's
+unprofiled CPU time (the profiler's own overhead is not counted as the code's).
 """
 from __future__ import annotations
 
@@ -76,6 +82,82 @@ def coordinator(f: Path, out: Path, jobs: int) -> subprocess.Popen:
                             env={**os.environ, "PYTHONPATH": str(ROOT)})
 
 
+#: the parts of a planned run's cost, (label, functions whose cumulative time is that part)
+PLAN_PARTS = [("read, --set, validate (pydantic)", ("read_experiment",)), ("resolve (rule base, ranges)", ("resolve",)),
+              ("pack (blocks, initial rule base)", ("pack",)), ("run id (dump, sha256)", ("run_id",)),
+              ("resolved config as JSON", ("model_dump_json",))]
+WORK_PARTS = [("config from JSON (pydantic)", ("model_validate_json",)), ("pack (blocks, initial rule base)", ("pack",)),
+              ("kernel (compiled loop)", ("run_continuous", "run_sampled")),
+              ("metrics (accumulate, result)", ("update", "result")), ("id check", ("run_id",))]
+
+
+def _breakdown(prof, top: str, parts, cpu_s: float, n: int) -> list[str]:
+    """Lines: each part's ms per run (its share of ``top``'s profiled time times the unprofiled CPU time)."""
+    import pstats
+
+    st = pstats.Stats(prof).stats
+    cum = {}
+    for (path, _, fn), (_, _, _, ct, _) in st.items():
+        cum.setdefault(fn, 0.0)
+        cum[fn] += ct if ("nfexp" in path or fn.startswith("run_") or fn.startswith("model_")) else 0.0
+    total = cum.get(top, 0.0) or 1.0
+    out, known = [], 0.0
+    for label, fns in parts:
+        t = sum(cum.get(f, 0.0) for f in fns)
+        known += t
+        out.append(f"  {label:<36} {1e3 * cpu_s * t / total / n:7.2f} ms  ({100 * t / total:4.1f} %)")
+    out.append(f"  {'the rest':<36} {1e3 * cpu_s * max(total - known, 0) / total / n:7.2f} ms  "
+               f"({100 * max(total - known, 0) / total:4.1f} %)")
+    return out
+
+
+def profile(n: int, t_end: float) -> str:
+    """The breakdown of the plan and of the lean worker path per run (text, also printed)."""
+    import cProfile
+
+    from nfexp.studies import plan as plan_mod
+    from nfexp.studies.sweep import load_sweep_file
+    from nfexp.studies.worker import execute_lean, preload
+
+    tmp = Path(tempfile.mkdtemp(prefix="bench-profile-"))
+    load_sweep_file(sweep_file(tmp, 4, t_end))          # imports and caches, not the plan's cost
+    f = sweep_file(tmp, n, t_end)
+    old, plan_mod.PARALLEL_FROM = plan_mod.PARALLEL_FROM, 10 ** 12
+    try:
+        c0, w0 = time.process_time(), time.perf_counter()
+        sw = load_sweep_file(f)
+        plan_cpu, plan_wall = time.process_time() - c0, time.perf_counter() - w0
+        prof = cProfile.Profile()
+        prof.runcall(load_sweep_file, f)
+    finally:
+        plan_mod.PARALLEL_FROM = old
+    runs = len(sw.runs)
+    preload()
+    tasks = [{"index": s.index, "run_id": s.run_id, "config": s.config, "mode": s.mode, "keep": "decimated",
+              "decimate_hz": 100.0, "check_id": False} for s in sw.runs[:300]]
+    execute_lean(tasks[0])                               # the kernels loaded
+    c0, w0 = time.process_time(), time.perf_counter()
+    kern = sum(execute_lean(t)["kernel_wall_s"] for t in tasks)
+    work_cpu, work_wall = time.process_time() - c0, time.perf_counter() - w0
+    prof2 = cProfile.Profile()
+    prof2.enable()
+    for t in tasks:
+        execute_lean(t)
+    prof2.disable()
+    shutil.rmtree(tmp, ignore_errors=True)
+    m = len(tasks)
+    lines = [f"profile (one core, load average {load()}): the plan of {runs} runs (serial) "
+             f"{1e3 * plan_cpu / runs:.2f} ms CPU a run ({1e3 * plan_wall / runs:.2f} ms wall)",
+             *_breakdown(prof, "load_sweep_file", PLAN_PARTS, plan_cpu, runs),
+             f"the lean worker path (keep: decimated, t_end {t_end:g} s), {m} runs: {1e3 * work_cpu / m:.2f} ms CPU a run "
+             f"({1e3 * work_wall / m:.2f} ms wall; kernel {1e3 * kern / m:.2f} ms wall: "
+             f"run / kernel = {work_wall / kern:.2f}x)",
+             *_breakdown(prof2, "execute_lean", WORK_PARTS, work_cpu, m)]
+    text = "\n".join(lines)
+    print(text, flush=True)
+    return text
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--runs", type=int, default=10_000)
@@ -84,8 +166,13 @@ def main() -> None:
     ap.add_argument("--no-kill", action="store_true")
     ap.add_argument("--compare", type=int, default=5)
     ap.add_argument("--update", action="store_true")
+    ap.add_argument("--profile", type=int, default=0, metavar="N", help="first profile an N-run plan and its runs")
     a = ap.parse_args()
     import pandas as pd
+
+    prof_text = profile(a.profile, a.t_end) if a.profile else ""
+    if a.runs <= 0:                     # --runs 0: the profile only
+        return
 
     tmp = Path(tempfile.mkdtemp(prefix="bench-scale-"))
     f = sweep_file(tmp, a.runs, a.t_end)
@@ -171,7 +258,8 @@ def main() -> None:
     after = load()
     print(f"load average after {after}")
     text = "\n".join(lines) + "\n\n" + "".join(f"* {x};\n" for x in notes) + (
-        f"* measured on the shared 2-core machine, load average {after.split()[0]} (1-minute) after.\n")
+        f"* measured on the shared 2-core machine, load average {after.split()[0]} (1-minute) after.\n") + (
+        f"\nWhere a run's time goes (`--profile {a.profile}`):\n\n```text\n{prof_text}\n```\n" if prof_text else "")
     if a.update:
         doc = ROOT / "docs" / "studies.md"
         src = doc.read_text()

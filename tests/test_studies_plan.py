@@ -170,6 +170,50 @@ def test_each_run_is_the_base_with_its_overrides():
         assert r.run_id == run_id(want)
 
 
+def test_a_parallel_plan_builds_the_serial_plans_runs_and_reports_its_problems(monkeypatch):
+    """A large plan is built by forked processes in chunks: the same runs in the same order as one
+    process builds them, and a plan with a bad value the same messages (it is built again serially)."""
+    from nfexp.config import ConfigError
+    from nfexp.studies import plan
+
+    axes = ["controller.gains.K_F=0.5,1,2", "controller.adaptation.F_W=10,20,30"]
+    monkeypatch.setattr(plan, "PARALLEL_FROM", 10 ** 9)
+    serial = load_quick(HEADLINE, axes, extra_sets=["simulation.t_end=0.5"]).runs
+    with pytest.raises(ConfigError) as bad_serial:
+        load_quick(HEADLINE, axes + ["plant.m1=1,-1"])
+    monkeypatch.setattr(plan, "PARALLEL_FROM", 4)
+    monkeypatch.setattr(plan, "PLAN_CHUNK", 2)
+    assert plan.plan_jobs(9) == min(2, len(__import__("os").sched_getaffinity(0)))
+    seen = []
+    par = load_quick(HEADLINE, axes, extra_sets=["simulation.t_end=0.5"], progress=lambda k, n: seen.append((k, n)))
+    assert par.runs == serial and len(serial) == 9
+    if plan.plan_jobs(9) > 1:
+        assert seen[-1] == (9, 9) and [k for k, _ in seen] == sorted(k for k, _ in seen)
+    with pytest.raises(ConfigError) as bad_par:
+        load_quick(HEADLINE, axes + ["plant.m1=1,-1"])
+    assert [str(p) for p in bad_par.value.problems] == [str(p) for p in bad_serial.value.problems]
+    assert len(bad_par.value.problems) == 1
+
+
+def test_the_rule_base_is_built_once_per_compensator_and_model():
+    """The plan and every run pack a rule base; a sweep of gains reuses one, but a fitted rule base
+    depends on the controller's model (P) too, and each caller gets its own arrays."""
+    from nfexp.build import rulebase
+    from nfexp.build.pack import controller_params, controller_structure
+
+    pre = ROOT / "experiments" / "paper-pretrained.yaml"
+    a, b = (resolve(load_experiment(pre, sets=s)) for s in ([], ["controller.model.m2=3.5"]))
+    assert a.controller.compensator.initial_weights == "fit"
+    for exp in (a, b, a):
+        NF, P = controller_structure(exp), controller_params(exp)
+        got = rulebase.initial_rule_base(exp, NF, P)
+        want = rulebase._build_rule_base(exp.controller.compensator, NF, P)
+        assert all(np.array_equal(g, w) for g, w in zip(got, want))
+        got[0][:] = np.nan                         # the caller's copy
+    NFa, Pa, NFb, Pb = controller_structure(a), controller_params(a), controller_structure(b), controller_params(b)
+    assert not np.array_equal(rulebase.initial_rule_base(a, NFa, Pa)[0], rulebase.initial_rule_base(b, NFb, Pb)[0])
+
+
 def test_ids_do_not_depend_on_axis_order_name_or_output_dir():
     a = load_quick(HEADLINE, ["controller.gains.K_F=0.5,2", "controller.gains.Lambda=2,5"])
     b = load_quick(HEADLINE, ["controller.gains.Lambda=2,5", "controller.gains.K_F=0.5,2"],

@@ -18,9 +18,28 @@ def input_mfs(inp) -> tuple[np.ndarray, np.ndarray]:
     return initial_mfs(inp.n, inp.range, inp.centres, inp.widths, inp.overlap)
 
 
+#: rule bases already built in this process: (compensator as JSON, NF, P if fitted) -> (W0, C0, R0)
+_BUILT: dict = {}
+_BUILT_MAX = 64
+
+
 def initial_rule_base(exp, NF: np.ndarray, P: np.ndarray):
-    """W0 (NR,), C0 (NR, 2), R0 (NR, 2) for the resolved experiment (P: the controller block)."""
+    """W0 (NR,), C0 (NR, 2), R0 (NR, 2) for the resolved experiment (P: the controller block).
+
+    Memoised on what it reads (the compensator section, NF, and P when the weights are fitted): the
+    runs of a study that sweeps gains share one rule base; each call returns its own copies."""
     comp = exp.controller.compensator
+    key = (comp.model_dump_json(), NF.tobytes(), P.tobytes() if comp.initial_weights == "fit" else b"")
+    got = _BUILT.get(key)
+    if got is None:
+        got = _build_rule_base(comp, NF, P)
+        if len(_BUILT) >= _BUILT_MAX:
+            _BUILT.pop(next(iter(_BUILT)))
+        _BUILT[key] = got
+    return tuple(a.copy() for a in got)
+
+
+def _build_rule_base(comp, NF: np.ndarray, P: np.ndarray):
     NR = int(sum(int(NF[k, NFC.n1] * NF[k, NFC.n2]) for k in range(NF.shape[0])))
     W0, C0, R0 = np.zeros(NR), np.zeros((NR, 2)), np.zeros((NR, 2))
     for k, sub in enumerate(comp.subsystems):

@@ -133,36 +133,110 @@ def overlapping(a: str, b: str) -> bool:
     return a == b or b.startswith(a + ".") or b.startswith(a + "[") or a.startswith(b + ".") or a.startswith(b + "[")
 
 
+#: a plan of at least this many runs is built by several processes (forks of this one), in chunks
+PARALLEL_FROM = 200
+#: runs per chunk of a parallel plan
+PLAN_CHUNK = 64
+
+
+def _build_one(base: Base, fixed: list[str], pt, blames: dict[str, Blame], name_of):
+    """(RunSpec, []) of one point, or (None, its problems)."""
+    sets = list(fixed) + list(pt.sets)
+    if name_of is not None:
+        sets.append(f"name={json.dumps(name_of(pt))}")
+    try:
+        exp, _ = base.prepare(sets, {**blames, **pt.blames} if pt.blames else blames)
+    except ConfigError as err:
+        return None, err.problems
+    return RunSpec(pt.index, dict(pt.labels), list(pt.sets), run_id(exp), exp.name, int(exp.seed),
+                   exp.model_dump_json(), loop_mode(exp)), []
+
+
+#: what the plan's forked processes build from (set before they are forked, read by :func:`_build_chunk`)
+_PLAN: dict = {}
+
+
+def _build_chunk(bounds: tuple[int, int]) -> list | None:
+    """The RunSpecs of points [start, stop) of the plan in :data:`_PLAN`; None if any has a problem
+    (the parent then builds the plan itself, so that every problem is reported as a serial plan
+    reports it)."""
+    base, fixed, points, blames, name_of = _PLAN["args"]
+    out = []
+    for pt in points[bounds[0]:bounds[1]]:
+        spec, probs = _build_one(base, fixed, pt, blames, name_of)
+        if probs:
+            return None
+        out.append(spec)
+    return out
+
+
+def _build_parallel(base: Base, fixed: list[str], points, blames, name_of, progress, jobs: int) -> list[RunSpec] | None:
+    """Every point's RunSpec built by ``jobs`` forked processes, in order; None if a point has a problem."""
+    import multiprocessing as mp
+
+    bounds = [(i, min(i + PLAN_CHUNK, len(points))) for i in range(0, len(points), PLAN_CHUNK)]
+    _PLAN["args"] = (base, fixed, points, blames, name_of)
+    runs: list[RunSpec] = []
+    try:
+        with mp.get_context("fork").Pool(jobs) as pool:
+            for got in pool.imap(_build_chunk, bounds):
+                if got is None:
+                    pool.terminate()
+                    return None
+                runs += got
+                if progress is not None:
+                    progress(len(runs), len(points))
+    finally:
+        _PLAN.clear()
+    return runs
+
+
+def plan_jobs(n_points: int) -> int:
+    """How many processes build a plan of ``n_points`` runs: the cores, from :data:`PARALLEL_FROM` runs on."""
+    import multiprocessing as mp
+    import os
+
+    if n_points < PARALLEL_FROM or mp.current_process().daemon:     # (a daemon process may not fork workers)
+        return 1
+    return max(1, min(len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1,
+                      -(-n_points // PLAN_CHUNK)))
+
+
 def build_runs(base: Base, fixed: list[str], points, blames: dict[str, Blame], name_of=None,
                progress=None, dup_path: str = "axes") -> list[RunSpec]:
     """Build and validate every point's config; :class:`ConfigError` with every problem (each once).
 
     ``fixed`` are the overrides of every run, ``points`` the :class:`nfexp.studies.expand.Point`
     list; ``blames`` maps an override's path (as typed) to where it came from; ``name_of(point)``
-    gives a run's experiment name (default: the base's).
+    gives a run's experiment name (default: the base's).  A plan of :data:`PARALLEL_FROM` runs or
+    more is built by one forked process per core (:func:`plan_jobs`), each config exactly as the
+    serial plan builds it; a plan with a problem is built again serially, for its messages.
     """
+    jobs = plan_jobs(len(points))
+    if jobs > 1:
+        runs = _build_parallel(base, fixed, points, blames, name_of, progress, jobs)
+        if runs is not None:
+            return _no_duplicates(runs, blames, dup_path)
     problems: dict = {}
-    runs: list[RunSpec] = []
+    runs = []
     for k, pt in enumerate(points):
-        sets = list(fixed) + list(pt.sets)
-        if name_of is not None:
-            sets.append(f"name={json.dumps(name_of(pt))}")
-        try:
-            exp, _ = base.prepare(sets, {**blames, **pt.blames} if pt.blames else blames)
-        except ConfigError as err:
-            for p in err.problems:
-                # an unknown setting is one problem whatever the value; a bad value one per value
-                key = ((p.source, p.line, p.path, p.reason) if p.reason.startswith(PATH_PROBLEMS)   # (did you mean)
-                       else str(p))
-                problems.setdefault(key, p)
-            continue
-        if not problems:
-            runs.append(RunSpec(pt.index, dict(pt.labels), list(pt.sets), run_id(exp), exp.name, int(exp.seed),
-                                exp.model_dump_json(), loop_mode(exp)))
+        spec, probs = _build_one(base, fixed, pt, blames, name_of)
+        for p in probs:
+            # an unknown setting is one problem whatever the value; a bad value one per value
+            key = ((p.source, p.line, p.path, p.reason) if p.reason.startswith(PATH_PROBLEMS)   # (did you mean)
+                   else str(p))
+            problems.setdefault(key, p)
+        if spec is not None and not problems:
+            runs.append(spec)
         if progress is not None:
             progress(k + 1, len(points))
     if problems:
         raise ConfigError(list(problems.values()))
+    return _no_duplicates(runs, blames, dup_path)
+
+
+def _no_duplicates(runs: list[RunSpec], blames: dict[str, Blame], dup_path: str) -> list[RunSpec]:
+    """``runs``, or :class:`ConfigError` naming every pair of runs that are the same experiment."""
     seen: dict[str, RunSpec] = {}
     dups = []
     for r in runs:
