@@ -154,6 +154,23 @@ def test_a_trial_left_running_is_retried_and_not_recomputed(study, tmp_path):
     assert len(list(out.glob("runs/*/*/run.json"))) == n_folders      # the retry found the finished run
 
 
+def test_the_same_study_by_a_relative_or_an_absolute_path_is_one_study(tmp_path, monkeypatch):
+    """The folder's definition hash is keyed on content: the tuning file named relative to the
+    working folder or absolutely (its base found through either) is the same study, resumable."""
+    import shutil
+
+    from nfexp.studies.tune import load_tune
+
+    shutil.copy(HEADLINE, tmp_path / "base.yaml")
+    f = write(tmp_path, {**TUNE, "base": "base.yaml"})
+    monkeypatch.chdir(tmp_path)
+    rel, ab = load_tune(Path("tune.yaml")), load_tune(f.resolve())
+    assert rel.source != ab.source and rel.base.source != ab.base.source
+    assert rel.definition_hash() == ab.definition_hash()
+    other = load_tune(write(tmp_path, {**TUNE, "base": "base.yaml", "objective": {"e_rms": 1.0}}))
+    assert other.definition_hash() != ab.definition_hash()
+
+
 def test_objective_constraints_and_penalty():
     spec = TuneSpec.model_validate({**TUNE, "objective": {"force_err_rms_pct": 2.0, "e_rms_last": 1000.0},
                                     "limits": {"e_rms_last": 0.001}})

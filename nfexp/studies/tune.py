@@ -53,8 +53,12 @@ class Tuning:
 
     def definition_hash(self) -> str:
         """The hash of what the study searches; it includes the base run's id, so a study made by an
-        nfexp that resolves configs differently (its trials' ids would not be found) is refused."""
-        return hashlib.sha256(json.dumps(self.definition(), sort_keys=True).encode()).hexdigest()[:16]
+        nfexp that resolves configs differently (its trials' ids would not be found) is refused.
+
+        Keyed on content, not on where the files are: the tuning file's and the base's paths as
+        typed (relative or absolute, before or after a move) are left out (the base's text is in)."""
+        d = {k: v for k, v in self.definition().items() if k not in ("source", "base_source")}
+        return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
 
 def _lookup(d, path: str):
