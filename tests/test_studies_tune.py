@@ -171,6 +171,87 @@ def test_the_same_study_by_a_relative_or_an_absolute_path_is_one_study(tmp_path,
     assert other.definition_hash() != ab.definition_hash()
 
 
+#: a tuning study kept as a dataset: one parameter of two choices, so that trials share runs
+TUNE_DATASET = {**TUNE, "name": "tds", "set": ["simulation.t_end=0.6", "metrics.force_from=0.2"],
+                "params": [{"path": "controller.gains.K_F", "choices": [0.5, 1.0]}],
+                "trials": 4, "startup_trials": 2, "keep": "decimated", "decimate_hz": 50.0, "batch_runs": 1}
+
+
+@pytest.fixture(scope="module")
+def kept(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("tune-dataset")
+    f = write(tmp, TUNE_DATASET)
+    out = tmp / "study"
+    r = invoke("tune", f, "--out", out, "--jobs", 1, "-q")
+    assert r.exit_code == 0, (r.output, r.exception)
+    return f, out
+
+
+def _check_trials_name_committed_runs(out: Path, n_trials: int):
+    from nfexp.studies.dataset import read_summary
+
+    trials = pd.read_parquet(out / "summary.parquet")
+    runs = read_summary(out)
+    assert list(trials["trial"]) == list(range(n_trials))
+    assert runs["run_id"].is_unique and set(trials["run_id"]) == set(runs["run_id"])
+    assert len(runs) < n_trials                                # trials shared runs; each run is stored once
+    ts = pd.read_parquet(out / "timeseries", columns=["run_id"])
+    assert set(ts["run_id"]) == set(runs["run_id"]) and ts.groupby("run_id").size().nunique() == 1
+    by_id = runs.set_index("run_id")
+    for _, t in trials.iterrows():                             # a trial's metrics are its run's
+        assert t["force_err_rms_pct"] == by_id.loc[t["run_id"], "force_err_rms_pct"]
+        assert t["controller.gains.K_F"] == by_id.loc[t["run_id"], "controller.gains.K_F"]
+    assert not (out / "runs").exists()
+    return trials, runs
+
+
+def test_a_tuning_study_kept_as_a_dataset_stores_each_run_once(kept):
+    _, out = kept
+    trials, runs = _check_trials_name_committed_runs(out, 4)
+    info = json.loads((out / "sweep.json").read_text())
+    assert info["dataset"]["keep"] == "decimated" and info["dataset"]["batches"] == len(runs)
+    assert (out / "best.yaml").exists()
+
+
+def test_a_tuning_dataset_resumes_a_batch_lost_to_a_kill(kept, tmp_path):
+    """Killed after Optuna was told a trial but before its run's batch was committed: the resume
+    makes that run again for the trial's row (Optuna is not told twice), each run once."""
+    import shutil
+
+    import optuna
+
+    f, out0 = kept
+    out = tmp_path / "copy"
+    shutil.copytree(out0, out)
+    parts = sorted((out / "summary").glob("part-*.parquet"))
+    lost = pd.read_parquet(parts[-1])["run_id"].iloc[0]
+    parts[-1].unlink()                                         # its timeseries part stays behind, uncommitted
+    kept_mtimes = {p: p.stat().st_mtime_ns for p in parts[:-1]}
+    r = invoke("tune", f, "--out", out, "--jobs", 1, "-q")
+    assert r.exit_code == 0, r.output
+    trials, runs = _check_trials_name_committed_runs(out, 4)
+    assert lost in set(runs["run_id"])
+    assert all(p.stat().st_mtime_ns == mt for p, mt in kept_mtimes.items())
+    st = optuna.load_study(study_name="tds", storage=f"sqlite:///{out / 'optuna.db'}")
+    assert [x.state.name for x in st.trials] == ["COMPLETE"] * 4
+
+
+def test_the_review_commands_read_a_tuning_dataset(kept, tmp_path):
+    from nfexp.review.folders import TableFolder
+    from nfexp.studies.dataset import read_series
+
+    _, out = kept
+    tf = TableFolder.read(out)
+    assert "trial" in tf.table.columns and tf.axes == ["controller.gains.K_F"]
+    rid = str(tf.table["run_id"].iloc[0])
+    assert read_series(out, rid) is not None
+    r = invoke("report", out, "-o", tmp_path / "s.html")
+    assert r.exit_code == 0 and "controller.gains.K_F" in (tmp_path / "s.html").read_text(), r.output
+    r = invoke("sweep", "--full-run", rid[:8], out, "-q")
+    assert r.exit_code == 0, r.output
+    assert (Path(r.stdout.strip()) / "timeseries.parquet").exists()
+
+
 def test_objective_constraints_and_penalty():
     spec = TuneSpec.model_validate({**TUNE, "objective": {"force_err_rms_pct": 2.0, "e_rms_last": 1000.0},
                                     "limits": {"e_rms_last": 0.001}})

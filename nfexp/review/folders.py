@@ -375,7 +375,8 @@ class TableFolder:
             raise ReviewError(f"{path}: not a sweep or study folder")
         jname, tname = SWEEP_FILES if kind == "sweep" else STUDY_FILES
         info = _read_json(path / jname)
-        if kind == "sweep" and (path / "summary").is_dir():      # keep: summary | decimated: the dataset
+        # keep: summary | decimated: the dataset (a tuning study's table stays its trials, each naming its run)
+        if kind == "sweep" and (path / "summary").is_dir() and info.get("kind") != "tune":
             tname = "summary"
         if not (path / tname).exists():
             raise ReviewError(f"{path / tname}: missing")

@@ -66,7 +66,7 @@ class Campaign:
 
     def __init__(self, store: StudyFolder, executor, row_of, write, *, fail_fast: bool = False,
                  stale_after: float = STALE_AFTER, min_write_s: float = 0.2, on_event=None, key_of=None,
-                 dataset=None, lean: dict | None = None, retry_failed: bool = False):
+                 dataset=None, lean: dict | None = None, retry_failed: bool = False, row_of_committed=None):
         """``executor``: an executor, or a function of the specs to run that makes one (called
         only when a run has to be started: a finished study starts no pool).  ``dataset``: a
         :class:`nfexp.studies.dataset.Dataset` (``keep: summary | decimated``): the finished runs
@@ -74,7 +74,10 @@ class Campaign:
         description are written when a batch is committed; ``lean`` goes into every task (keep,
         decimate).  ``retry_failed``: a run found failed in the folder is run again
         (``--retry-failed``; by default only a run that failed for its surroundings is, see
-        :data:`.store.ENVIRONMENTAL`; not with a dataset, whose rows are committed once)."""
+        :data:`.store.ENVIRONMENTAL`; not with a dataset, whose rows are committed once).
+        ``row_of_committed(spec, row)``: the table row of a spec whose run is committed in the
+        dataset (default: the committed row itself; a tuning study makes its trial's row from it).
+        A run is added to the dataset once, by run id, however many keys (trials) share it."""
         self.store = store
         self._make = executor if callable(executor) and not hasattr(executor, "submit") else None
         self._ex = None if self._make is not None else executor
@@ -95,6 +98,8 @@ class Campaign:
         self._pending_specs: list[RunSpec] = []        # what the executor is made for (its kernels, its size)
         self.dataset, self.lean = dataset, dict(lean or {})
         self.committed: dict[str, dict] = dataset.recover() if dataset is not None else {}
+        self.row_of_committed = row_of_committed or (lambda spec, row: row)
+        self._added: set[str] = set()                  # run ids added to the dataset this session
         self.retry: dict[str, str] = {}                # run id -> why it failed (environmental; not committed)
         self.queue: deque[RunSpec] = deque()           # to run, not submitted yet (run_all's window)
 
@@ -120,7 +125,7 @@ class Campaign:
             key = self.key_of(spec)
             if st in FINISHED and key not in self.rows:
                 setattr(self.counts, st, getattr(self.counts, st) + 1)
-            self.rows[key] = row
+            self.rows[key] = self.row_of_committed(spec, row)
             self.order.setdefault(key, float(spec.index))
             self.counts.reused += 1
             return "finished"
@@ -174,7 +179,9 @@ class Campaign:
         if key not in self.rows:
             setattr(self.counts, st, getattr(self.counts, st) + 1)
         self.rows[key] = self.row_of(spec, res)
-        if self.dataset is not None:
+        if (self.dataset is not None and spec.run_id and spec.run_id not in self.committed
+                and spec.run_id not in self._added):        # (no run id: a config refused, no run)
+            self._added.add(spec.run_id)
             self.dataset.add(dict(self.rows[key]), res.get("series"), spec.config)
         self.order.setdefault(key, float(spec.index))
         self._dirty = True

@@ -486,9 +486,13 @@ def tune_cmd(
                                               help="the metrics of the table besides the objective (default: force "
                                                    "error, tip error, effort)"),
         dry_run: bool = typer.Option(False, "--dry-run", help="check the file (each parameter at both ends); run nothing"),
+        keep: Optional[str] = _keep_option("the file's keep, full"),
+        decimate_hz: Optional[float] = typer.Option(None, "--decimate-hz", metavar="HZ", help=DECIMATE_HELP),
         quiet: bool = typer.Option(False, "--quiet", "-q", help="print only the study folder")):
     """Search gains and rates with Optuna (TPE, persistent in the folder's optuna.db): every trial
-    an ordinary run; best.yaml is the best feasible trial as a ready experiment."""
+    an ordinary run; best.yaml is the best feasible trial as a ready experiment.  With keep summary
+    or decimated the runs go into one dataset (a run once, however many trials ask for it) and
+    summary.parquet has a row per trial naming its run."""
     from ..config import ConfigError
     from .tune import load_quick_tune, load_tune, run_tune
 
@@ -500,11 +504,15 @@ def tune_cmd(
     shown = _metrics_option(metrics)
     if file is None:
         raise _bad(["give a tuning file (or --status DIR)"])
+    _check_keep(keep, decimate_hz)
     opts = _options(jobs, dask, dask_files, False, force, stale_after)
     try:
         tn = load_quick_tune(Path(file), param, set_ or [], trials) if param else load_tune(Path(file), set_ or [], trials)
     except ConfigError as err:
         raise _bad([str(p) for p in err.problems])
+    given = {k: v for k, v in (("keep", keep), ("decimate_hz", decimate_hz)) if v is not None}
+    if given:
+        tn.spec = tn.spec.model_copy(update=given)
     from json import loads
 
     out_dir = loads(tn.base.prepare(tn.fixed, {})[0].model_dump_json())["output"]["dir"]

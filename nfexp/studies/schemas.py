@@ -239,6 +239,9 @@ class TuneSpec(Spec):
                                                     "they are inside the ranges)")
 
 
+TuneSpec = _with_keep(TuneSpec, "full")
+
+
 Fragment = Union[dict[str, Any], Annotated[list[str], Field(max_length=1000)]]
 
 

@@ -268,7 +268,8 @@ class StudyFolder:
     def read_table(self):
         import pandas as pd
 
-        if (self.path / "summary").is_dir():          # keep: summary | decimated: the dataset's batches
+        # keep: summary | decimated: the dataset's batches (a tuning study's table is its trials, each naming its run)
+        if (self.path / "summary").is_dir() and self.kind != "tune":
             from .dataset import read_summary
 
             try:

@@ -46,10 +46,14 @@ class Tuning:
         return [p.column for p in self.spec.params]
 
     def definition(self) -> dict:
+        from .runner import kept_of
+
         d = self.spec.model_dump(mode="json")
-        d.pop("trials")
+        for k in ("trials", "keep", "decimate_hz", "batch_runs"):
+            d.pop(k)
+        kept = kept_of(self.spec.keep, self.spec.decimate_hz)      # (nothing for full: its hash as before keep)
         return {"source": self.source, "base_source": self.base.source, "base_text": self.base.text,
-                "set": list(self.fixed), "spec": d, "base_run_id": self.base_id}
+                "set": list(self.fixed), "spec": d, "base_run_id": self.base_id, **({"kept": kept} if kept else {})}
 
     def definition_hash(self) -> str:
         """The hash of what the study searches; it includes the base run's id, so a study made by an
@@ -270,7 +274,7 @@ def run_tune(tn: Tuning, folder: Path, opts, stop=None, progress=None, on_event=
     from .campaign import Campaign, Outcome, info_common
     from .executors import WorkerDied, make_executor
     from .frames import base_row, frame
-    from .runner import connect, open_folder
+    from .runner import connect, dataset_info, open_folder
     from .store import FINISHED, StudyFolder, now_utc
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -303,10 +307,11 @@ def run_tune(tn: Tuning, folder: Path, opts, stop=None, progress=None, on_event=
                 "feasible": obj is not None and all(c <= 0 for c in cons), **base_row(rs, res, store)}
 
     def write(rows, counts):
-        store.write_table(frame(rows, columns))
-        store.write_info(describe(counts, "running"))
+        store.write_table(frame(rows, columns))            # (with a dataset: after its batch is committed)
+        store.write_info({**describe(counts, "running"), **(dataset_info(camp) if dataset is not None else {})})
 
     base_exp, _ = tn.base.prepare(tn.fixed, {})
+    dataset = _trial_dataset(tn, store, base_exp)
     warm_spec = RunSpec(-1, {}, [], run_id(base_exp), base_exp.name, base_exp.seed, base_exp.model_dump_json(),
                         loop_mode(base_exp))
     make = make_executor(opts.jobs, opts.dask, opts.dask_files, ready)
@@ -316,8 +321,12 @@ def run_tune(tn: Tuning, folder: Path, opts, stop=None, progress=None, on_event=
         ex_box["ex"] = make([warm_spec] * want)
         return ex_box["ex"]
 
+    def row_of_committed(rs, row):                      # a trial whose run is in the dataset already
+        return row_of(rs, {**row, "metrics": row})
+
     camp = Campaign(store, make_tracked, row_of, write, stale_after=opts.stale_after, on_event=on_event,
-                    key_of=lambda rs: rs.index)
+                    key_of=lambda rs: rs.index, dataset=dataset, row_of_committed=row_of_committed,
+                    lean={"keep": spec.keep, "decimate_hz": spec.decimate_hz} if dataset is not None else None)
     try:
         jobs = camp.ex.jobs          # the pool is forked before the SQLite connection exists
         storage = f"sqlite:///{(Path(folder) / 'optuna.db').resolve()}"
@@ -370,6 +379,8 @@ def run_tune(tn: Tuning, folder: Path, opts, stop=None, progress=None, on_event=
         # left running by a killed process (finished since: told now; else told failed and retried)
         n_done = 0
         camp.counts.total = spec.trials
+        told: set[int] = set()                        # trials Optuna knows the value of, whose run is redone
+        redo: list[RunSpec] = []
         for t in study.get_trials(deepcopy=False):
             labels = decoded(t)
             st = t.user_attrs.get("status")
@@ -387,6 +398,11 @@ def run_tune(tn: Tuning, folder: Path, opts, stop=None, progress=None, on_event=
             if t.state in (TS.COMPLETE, TS.FAIL) and st in FINISHED:
                 if from_folder(rs) is not None:
                     n_done += 1
+                elif dataset is not None and t.state == TS.COMPLETE:
+                    # told, but killed before its run's batch was committed: the run is made again
+                    # (the same numbers) for the trial's row; Optuna is not told twice
+                    told.add(t.number)
+                    redo.append(rs)
             elif t.state == TS.RUNNING:          # its run is redone, or taken from its folder if it finished
                 retry(t.number, labels)
         if not study.trials and spec.start_from_base and all(_in_range(p, tn.base_values[p.column]) for p in spec.params):
@@ -395,6 +411,10 @@ def run_tune(tn: Tuning, folder: Path, opts, stop=None, progress=None, on_event=
         camp.flush(force=True)
         outcome = Outcome("complete")
         running: dict[str, list[RunSpec]] = {}        # run id -> the trials waiting for it
+        for rs in redo:
+            if rs.run_id not in running:
+                camp.submit(rs)
+            running.setdefault(rs.run_id, []).append(rs)
         try:
             while True:
                 why = stop() if stop is not None else None
@@ -434,9 +454,12 @@ def run_tune(tn: Tuning, folder: Path, opts, stop=None, progress=None, on_event=
                         if res.get("status") in FINISHED:
                             if trs is not rs:
                                 camp.record(trs, res)
-                            tell(trs, res)
+                            if trs.index in told:
+                                told.discard(trs.index)
+                            else:
+                                tell(trs, res)
                             n_done += 1
-                        else:                           # interrupted: tried again next time
+                        elif trs.index not in told:     # interrupted: tried again next time
                             asked.pop(trs.index, None)
                             retry(trs.index, trs.labels)
                 camp.counts.total = spec.trials
@@ -449,12 +472,41 @@ def run_tune(tn: Tuning, folder: Path, opts, stop=None, progress=None, on_event=
         best = best_row(rows)
         outcome.counts = camp.counts
         final = {"complete": "complete", "interrupted": "interrupted", "worker-died": "incomplete (a worker died)"}[outcome.state]
-        store.write_info(describe(camp.counts, final, _best_info(best)))
+        store.write_info({**describe(camp.counts, final, _best_info(best)),
+                          **(dataset_info(camp) if dataset is not None else {})})
         write_outputs(tn, store, rows, best)
         return outcome, rows, best
     finally:
         camp.close()
         store.unlock()
+
+
+def _trial_dataset(tn: Tuning, store, base_exp):
+    """The dataset of a tuning study that keeps no run folders (``keep: summary | decimated``), or None.
+
+    Its summary has one row per *run* (the run id, the tuned values of the first trial that made it,
+    the metrics), written once even when several trials ask for the same config; the study's table
+    (``summary.parquet``) stays one row per trial, each naming its run by ``run_id``, rewritten after
+    every committed batch (so a trial never names a run that is not committed)."""
+    from .dataset import Dataset
+    from .runner import Refused
+
+    spec = tn.spec
+    if spec.keep == "full":
+        return None
+    if base_exp.output.rerun:
+        raise Refused(f"output.rerun: true: a recording is written into a run folder, which keep: {spec.keep} "
+                      f"does not make; use keep: full (--keep full)")
+    kinds = {p.column: ("int" if p.integer else "float") if p.choices is None else _choice_kind(p.choices)
+             for p in spec.params}
+    n = spec.batch_runs or min(256, max(16, spec.trials // 100))
+    return Dataset(store.path, tn.columns, kinds, keep=spec.keep, batch_runs=n)
+
+
+def _choice_kind(choices: list) -> str:
+    from .dataset import value_kind
+
+    return value_kind(list(choices))
 
 
 def best_row(rows: list[dict]) -> dict | None:
