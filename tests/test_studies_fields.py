@@ -49,6 +49,8 @@ COVERED = {
     "ZipMember.path": "plan", "ZipMember.values": "plan",
     "SweepSpec.keep": "dataset: decimated and summary against full", "SweepSpec.decimate_hz": "dataset: every k-th row",
     "SweepSpec.batch_runs": "dataset: parts per batch, kill -9 mid-study",
+    "TuneSpec.keep": "tune: a dataset, each run once", "TuneSpec.decimate_hz": "tune: rows 1/50 s apart",
+    "TuneSpec.batch_runs": "tune: a batch per run, a lost batch run again",
 }
 OBSERVED_HERE = {"SweepSpec.description", "SweepSpec.rank", "RandomAxis.seed", "TuneSpec.description",
                  "TuneSpec.seed", "TuneSpec.startup_trials", "TuneParam.integer", "TuneParam.choices",

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 import yaml
@@ -209,7 +210,11 @@ def test_a_tuning_study_kept_as_a_dataset_stores_each_run_once(kept):
     _, out = kept
     trials, runs = _check_trials_name_committed_runs(out, 4)
     info = json.loads((out / "sweep.json").read_text())
-    assert info["dataset"]["keep"] == "decimated" and info["dataset"]["batches"] == len(runs)
+    assert info["dataset"]["keep"] == "decimated" and info["dataset"]["batches"] == len(runs)   # batch_runs: 1
+    from nfexp.studies.dataset import read_series
+
+    t = read_series(out, str(runs["run_id"].iloc[0]))["t"].to_numpy()
+    assert abs(t[-1] - 0.6) < 0.021 and np.allclose(np.diff(t), 1 / 50.0)       # decimate_hz: 50
     assert (out / "best.yaml").exists()
 
 
