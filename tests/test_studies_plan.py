@@ -183,7 +183,8 @@ def test_a_parallel_plan_builds_the_serial_plans_runs_and_reports_its_problems(m
         load_quick(HEADLINE, axes + ["plant.m1=1,-1"])
     monkeypatch.setattr(plan, "PARALLEL_FROM", 4)
     monkeypatch.setattr(plan, "PLAN_CHUNK", 2)
-    assert plan.plan_jobs(9) == min(2, len(__import__("os").sched_getaffinity(0)))
+    assert plan.plan_jobs(9) == min(5, len(__import__("os").sched_getaffinity(0)))    # the cores, at most a chunk each
+    assert plan.plan_jobs(3) == 1
     seen = []
     par = load_quick(HEADLINE, axes, extra_sets=["simulation.t_end=0.5"], progress=lambda k, n: seen.append((k, n)))
     assert par.runs == serial and len(serial) == 9
