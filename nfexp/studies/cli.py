@@ -77,7 +77,7 @@ class _Checking:
     only for more than 200 runs)."""
 
     def __init__(self, show: bool):
-        self.show, self.bar, self.task = show, None, None
+        self.show, self.bar, self.task, self.shown = show, None, None, 0
 
     def __call__(self, k: int, n: int) -> None:
         if not self.show or n <= 200:
@@ -91,8 +91,9 @@ class _Checking:
             self.bar.__enter__()
             self.task = self.bar.add_task("", total=n)
         self.bar.update(self.task, completed=k)
-        if k % 50 == 0 or k == n:
+        if k - self.shown >= 50 or k == n:         # (a parallel plan reports a chunk of runs at a time)
             self.bar.refresh()
+            self.shown = k
         if k == n:
             self.close()
 
