@@ -257,6 +257,13 @@ def test_the_review_commands_read_a_tuning_dataset(kept, tmp_path):
     assert (Path(r.stdout.strip()) / "timeseries.parquet").exists()
 
 
+def test_a_recording_without_run_folders_is_refused_before_anything_is_written(tmp_path):
+    f = write(tmp_path, TUNE_DATASET)
+    r = invoke("tune", f, "--out", tmp_path / "st", "--set", "output.rerun=true", "--keep", "summary")
+    assert r.exit_code == 2 and "output.rerun: true" in r.output and "--keep full" in r.output, r.output
+    assert not (tmp_path / "st").exists()
+
+
 def test_objective_constraints_and_penalty():
     spec = TuneSpec.model_validate({**TUNE, "objective": {"force_err_rms_pct": 2.0, "e_rms_last": 1000.0},
                                     "limits": {"e_rms_last": 0.001}})

@@ -274,12 +274,16 @@ def run_tune(tn: Tuning, folder: Path, opts, stop=None, progress=None, on_event=
     from .campaign import Campaign, Outcome, info_common
     from .executors import WorkerDied, make_executor
     from .frames import base_row, frame
-    from .runner import connect, dataset_info, open_folder
+    from .runner import Refused, connect, dataset_info, open_folder
     from .store import FINISHED, StudyFolder, now_utc
 
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     store = StudyFolder(folder, "tune")
     dh = tn.definition_hash()
+    base_exp, _ = tn.base.prepare(tn.fixed, {})
+    if tn.spec.keep != "full" and base_exp.output.rerun:       # (before the folder is touched)
+        raise Refused(f"output.rerun: true: a recording is written into a run folder, which keep: {tn.spec.keep} "
+                      f"does not make; use keep: full (--keep full)")
     ready = connect(opts)
     try:
         open_folder(store, dh, opts.force, "tuning study")
@@ -310,8 +314,7 @@ def run_tune(tn: Tuning, folder: Path, opts, stop=None, progress=None, on_event=
         store.write_table(frame(rows, columns))            # (with a dataset: after its batch is committed)
         store.write_info({**describe(counts, "running"), **(dataset_info(camp) if dataset is not None else {})})
 
-    base_exp, _ = tn.base.prepare(tn.fixed, {})
-    dataset = _trial_dataset(tn, store, base_exp)
+    dataset = _trial_dataset(tn, store)
     warm_spec = RunSpec(-1, {}, [], run_id(base_exp), base_exp.name, base_exp.seed, base_exp.model_dump_json(),
                         loop_mode(base_exp))
     make = make_executor(opts.jobs, opts.dask, opts.dask_files, ready)
@@ -481,7 +484,7 @@ def run_tune(tn: Tuning, folder: Path, opts, stop=None, progress=None, on_event=
         store.unlock()
 
 
-def _trial_dataset(tn: Tuning, store, base_exp):
+def _trial_dataset(tn: Tuning, store):
     """The dataset of a tuning study that keeps no run folders (``keep: summary | decimated``), or None.
 
     Its summary has one row per *run* (the run id, the tuned values of the first trial that made it,
@@ -489,14 +492,10 @@ def _trial_dataset(tn: Tuning, store, base_exp):
     (``summary.parquet``) stays one row per trial, each naming its run by ``run_id``, rewritten after
     every committed batch (so a trial never names a run that is not committed)."""
     from .dataset import Dataset
-    from .runner import Refused
 
     spec = tn.spec
     if spec.keep == "full":
         return None
-    if base_exp.output.rerun:
-        raise Refused(f"output.rerun: true: a recording is written into a run folder, which keep: {spec.keep} "
-                      f"does not make; use keep: full (--keep full)")
     kinds = {p.column: ("int" if p.integer else "float") if p.choices is None else _choice_kind(p.choices)
              for p in spec.params}
     n = spec.batch_runs or min(256, max(16, spec.trials // 100))
