@@ -170,6 +170,17 @@ def test_the_same_study_by_a_relative_or_an_absolute_path_is_one_study(tmp_path,
     assert rel.definition_hash() == ab.definition_hash()
     other = load_tune(write(tmp_path, {**TUNE, "base": "base.yaml", "objective": {"e_rms": 1.0}}))
     assert other.definition_hash() != ab.definition_hash()
+    # a folder made before (its hash with the paths as typed) is still this study, resumed
+    from nfexp.studies.runner import Refused, open_folder
+    from nfexp.studies.store import StudyFolder
+
+    store = StudyFolder(tmp_path / "old", "tune")
+    store.path.mkdir()
+    store.write_info({"kind": "tune", "name": "t200", "definition_hash": ab.path_hash()})
+    assert open_folder(store, ab.definition_hash(), False, "tuning study", also=(ab.path_hash(),)) is not None
+    store.unlock()
+    with pytest.raises(Refused):
+        open_folder(store, other.definition_hash(), False, "tuning study", also=(other.path_hash(),))
 
 
 #: a tuning study kept as a dataset: one parameter of two choices, so that trials share runs

@@ -83,8 +83,9 @@ def writable(path: Path) -> str | None:
     return None
 
 
-def open_folder(store: StudyFolder, definition_hash: str, force: bool, what: str) -> dict | None:
+def open_folder(store: StudyFolder, definition_hash: str, force: bool, what: str, also: tuple = ()) -> dict | None:
     """Lock the folder for this definition; returns the existing description (None if new).
+    ``also``: hashes an earlier nfexp gave the same definition (a folder holding one is resumed).
 
     Nothing is written before every check passed, except the lock file of the folder.
     """
@@ -100,7 +101,7 @@ def open_folder(store: StudyFolder, definition_hash: str, force: bool, what: str
         if existing.get("kind") != store.kind:
             raise Refused(f"{store.path}: holds a {existing.get('kind', 'different')} study, not a {store.kind}: "
                           f"give another folder (--out)")
-        if existing.get("definition_hash") != definition_hash and not force:
+        if existing.get("definition_hash") not in (definition_hash, *also) and not force:
             n_old = (existing.get("progress") or {}).get("total", "?")
             raise Refused(f"{store.path}: holds another {what} ({existing.get('name', '?')}, {n_old} runs, created "
                           f"{existing.get('created_utc', '?')}) whose definition differs from this one: "

@@ -64,6 +64,11 @@ class Tuning:
         d = {k: v for k, v in self.definition().items() if k not in ("source", "base_source")}
         return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()[:16]
 
+    def path_hash(self) -> str:
+        """The hash nfexp gave the definition before it was keyed on content (with the paths as
+        typed): a folder made then, with the same paths, is resumed, not refused."""
+        return hashlib.sha256(json.dumps(self.definition(), sort_keys=True).encode()).hexdigest()[:16]
+
 
 def _lookup(d, path: str):
     import re
@@ -286,7 +291,7 @@ def run_tune(tn: Tuning, folder: Path, opts, stop=None, progress=None, on_event=
                       f"does not make; use keep: full (--keep full)")
     ready = connect(opts)
     try:
-        open_folder(store, dh, opts.force, "tuning study")
+        open_folder(store, dh, opts.force, "tuning study", also=(tn.path_hash(),))
     except BaseException:
         if ready is not None:
             ready.close()
