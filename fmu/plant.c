@@ -34,15 +34,16 @@ NFEXP_API void nfexp_plant_segment(double t, const double *SEG, int n_seg, doubl
         a[j] = SEG[row * SEGC_N + 1 + j];
 }
 
-/* tau_d1, tau_d2 of the torque events (rows of layout DT: torque_step, torque_sine) at time t, into
- * td: the twin of nfexp.models.disturbances.disturbance for these kinds (eq. 2.5), same operation order */
-NFEXP_API void nfexp_plant_torques(double t, const double *DIST, int n, double *td)
+/* tau_d1, tau_d2 of the torque events (rows of layout DT: torque_step, torque_sine) at time t on the side of
+ * the events that time tb is on (which rows are on is decided at tb, their values taken at t), into td: the
+ * twin of nfexp.models.disturbances.disturbance_on for these kinds (eq. 2.5), same operation order */
+NFEXP_API void nfexp_plant_torques_on(double t, double tb, const double *DIST, int n, double *td)
 {
     double td1 = 0.0, td2 = 0.0, val;
     int i;
     for (i = 0; i < n; i++) {
         const double *r = DIST + i * DT_N;
-        if (t < r[DT_t_start] || t >= r[DT_t_end])
+        if (tb < r[DT_t_start] || tb >= r[DT_t_end])
             continue;
         if ((int)r[DT_kind] == DISTURBANCEKIND_torque_step)
             val = r[DT_amplitude];
@@ -55,6 +56,39 @@ NFEXP_API void nfexp_plant_torques(double t, const double *DIST, int n, double *
     }
     td[0] = td1;
     td[1] = td2;
+}
+
+/* the torques at time t, right-continuous (an event at t is on): nfexp.models.disturbances.disturbance */
+NFEXP_API void nfexp_plant_torques(double t, const double *DIST, int n, double *td)
+{
+    nfexp_plant_torques_on(t, t, DIST, n, td);
+}
+
+/* the first event time e with t0 < e < t1, or t1 if none [s]: a torque event switching on or off (t_start,
+ * t_end of a DIST row aimed at a joint) or a plant segment starting (SEG row >= 1); the twin of
+ * nfexp.models.disturbances.event_in(..., plant_only=True), same order */
+NFEXP_API double nfexp_plant_event_in(double t0, double t1, const double *DIST, int n, const double *SEG,
+                                      int n_seg)
+{
+    double e = t1, s;
+    int i;
+    for (i = 1; i < n_seg; i++) {
+        s = SEG[i * SEGC_N];
+        if (t0 < s && s < e)
+            e = s;
+    }
+    for (i = 0; i < n; i++) {
+        const double *r = DIST + i * DT_N;
+        if ((int)r[DT_target] == DISTURBANCETARGET_force_sensor)
+            continue;
+        s = r[DT_t_start];
+        if (t0 < s && s < e)
+            e = s;
+        s = r[DT_t_end];
+        if (t0 < s && s < e)
+            e = s;
+    }
+    return e;
 }
 
 /* d s / d q of the tip's arc length along its circle |tip| = r: T = r d phi / d q, and r (eq. 2.1):
@@ -174,12 +208,11 @@ NFEXP_API void nfexp_plant_outputs(const double *xp, const double *P, double ddq
     yp[PO_lam_sensor] = lam;   /* an ideal sensor; the FMU's low-pass state replaces it (model_update) */
 }
 
-/* dxp of the plant alone (D = 0) */
-static void plant_derivative(double t, const double *xp, double u1, double u2, double td1, double td2,
-                             const double *P, const double *SEG, int n_seg, double *a, double *dxp)
+/* dxp of the plant alone (D = 0) with the true a1..a7 in a */
+static void plant_derivative(const double *xp, double u1, double u2, double td1, double td2, const double *P,
+                             const double *a, double *dxp)
 {
     double s[4];
-    nfexp_plant_segment(t, SEG, n_seg, a);
     nfexp_plant_solve(a, P, xp[0], xp[1], xp[2], xp[3], u1, u2, td1, td2, 0.0, 0.0, s);
     dxp[0] = xp[2];
     dxp[1] = xp[3];
@@ -187,50 +220,61 @@ static void plant_derivative(double t, const double *xp, double u1, double u2, d
     dxp[3] = s[1];
 }
 
-/* one RK4 step of xp (in place) under u held; td[0..5] = tau_d at t, t + dt/2, t + dt */
+/* one RK4 step of xp (in place) under u held; td[0..5] = tau_d at t, t + dt/2, t + dt; one piece without
+ * events inside (nfexp_plant_step cuts a step at them): the segment in force at the midpoint t + dt/2 for
+ * all four stages (the end stage sees the left limit of a switch at t + dt) */
 NFEXP_API void nfexp_plant_rk4_step(double t, double dt, double *xp, double u1, double u2, const double *td,
                                     const double *P, const double *SEG, int n_seg, double *a)
 {
     double k1[4], k2[4], k3[4], k4[4], xs[4], h2 = 0.5 * dt, w;
     int i;
-    plant_derivative(t, xp, u1, u2, td[0], td[1], P, SEG, n_seg, a, k1);
+    nfexp_plant_segment(t + h2, SEG, n_seg, a);
+    plant_derivative(xp, u1, u2, td[0], td[1], P, a, k1);
     for (i = 0; i < 4; i++)
         xs[i] = xp[i] + h2 * k1[i];
-    plant_derivative(t + h2, xs, u1, u2, td[2], td[3], P, SEG, n_seg, a, k2);
+    plant_derivative(xs, u1, u2, td[2], td[3], P, a, k2);
     for (i = 0; i < 4; i++)
         xs[i] = xp[i] + h2 * k2[i];
-    plant_derivative(t + h2, xs, u1, u2, td[2], td[3], P, SEG, n_seg, a, k3);
+    plant_derivative(xs, u1, u2, td[2], td[3], P, a, k3);
     for (i = 0; i < 4; i++)
         xs[i] = xp[i] + dt * k3[i];
-    plant_derivative(t + dt, xs, u1, u2, td[4], td[5], P, SEG, n_seg, a, k4);
+    plant_derivative(xs, u1, u2, td[4], td[5], P, a, k4);
     w = dt / 6.0;
     for (i = 0; i < 4; i++)
         xp[i] += w * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
 }
 
 /* the plant's step over dt from t under u held (the twin of nfexp.models.plant.plant_step): one RK4 step,
- * or constraint.compliant.substeps RK4 steps of dt / substeps (a stiff contact), each with tau_d at its
- * own stage times: the torque events DIST (n rows of layout DT) plus the held inputs tdin[0..1] */
+ * or constraint.compliant.substeps RK4 steps of dt / substeps (a stiff contact), each cut into pieces at the
+ * events inside it (nfexp_plant_event_in); each piece's stages take the torque events DIST (n rows of layout
+ * DT) plus the held inputs tdin[0..1], and the segment, on its interior's side of the events */
 NFEXP_API void nfexp_plant_step(double t, double dt, double *xp, double u1, double u2, const double *P,
                                 const double *SEG, int n_seg, double *a, const double *DIST, int n,
                                 const double *tdin)
 {
-    double td[6], hs, tj;
+    double td[6], hs, tj, t1, s, e, h, tb;
     int ns = (int)P[PP_contact_substeps], j, k;
-    if (ns <= 1) {
+    if (ns < 1)
         ns = 1;
-        hs = dt;
-    } else {
-        hs = dt / ns;
-    }
+    hs = dt / ns;
     for (j = 0; j < ns; j++) {
-        tj = ns == 1 ? t : t + j * hs;
-        for (k = 0; k < 3; k++) {
-            nfexp_plant_torques(tj + 0.5 * k * hs, DIST, n, td + 2 * k);
-            td[2 * k] += tdin[0];
-            td[2 * k + 1] += tdin[1];
+        tj = t + j * hs;
+        t1 = tj + hs;
+        s = tj;
+        for (;;) {
+            e = nfexp_plant_event_in(s, t1, DIST, n, SEG, n_seg);
+            h = (s == tj && e == t1) ? hs : e - s;
+            tb = s + 0.5 * h;
+            for (k = 0; k < 3; k++) {
+                nfexp_plant_torques_on(s + 0.5 * k * h, tb, DIST, n, td + 2 * k);
+                td[2 * k] += tdin[0];
+                td[2 * k + 1] += tdin[1];
+            }
+            nfexp_plant_rk4_step(s, h, xp, u1, u2, td, P, SEG, n_seg, a);
+            if (e == t1)
+                break;
+            s = e;
         }
-        nfexp_plant_rk4_step(tj, hs, xp, u1, u2, td, P, SEG, n_seg, a);
     }
 }
 

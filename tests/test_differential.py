@@ -71,8 +71,10 @@ def _disturbance(draw, segments: bool, cosim: bool):
     kinds = (["torque_step", "torque_sine", "force_noise"] if cosim else
              ["torque_step", "torque_sine", "torque_noise", "force_noise"]) + (["payload", "parameter_change"] if segments else [])
     kind = draw(st.sampled_from(kinds))
-    t0 = draw(st.sampled_from([0.0, 0.01, 0.0375, 0.05]))
-    win = {"t_start": t0, "t_end": draw(st.sampled_from([None, t0 + 0.04]))}
+    # switch times on the grid of every drawn dt (0.01, 0.05), of 5e-4 only (0.0375), inside a step of
+    # every dt (0.0123, 0.0417): a step is cut at them (plant_step, nfexp_plant_step), C and Python alike
+    t0 = draw(st.sampled_from([0.0, 0.01, 0.0123, 0.0375, 0.0417, 0.05]))
+    win = {"t_start": t0, "t_end": draw(st.sampled_from([None, t0 + 0.04, t0 + 0.0261]))}
     j = draw(st.sampled_from([1, 2]))
     if kind == "torque_step":
         return {"type": kind, "joint": j, "amplitude": draw(st.floats(-1.0, 1.0)), **win}
@@ -86,8 +88,8 @@ def _disturbance(draw, segments: bool, cosim: bool):
         return {"type": kind, "rms": draw(st.floats(0.0, 2.0)), "unit": draw(st.sampled_from(["lambda", "N"])),
                 "bandwidth": draw(st.sampled_from([30.0, 100.0, 1e6])), **win}
     if kind == "payload":
-        return {"type": kind, "t": draw(st.sampled_from([0.0, 0.02, 0.05])), "mass": draw(st.floats(0.01, 0.5))}
-    return {"type": kind, "t": draw(st.sampled_from([0.0, 0.03])),
+        return {"type": kind, "t": draw(st.sampled_from([0.0, 0.02, 0.0271, 0.05])), "mass": draw(st.floats(0.01, 0.5))}
+    return {"type": kind, "t": draw(st.sampled_from([0.0, 0.03, 0.0333])),
             "scale": {a: draw(st.floats(0.5, 1.5)) for a in draw(st.sets(st.sampled_from(
                 ["a1", "a2", "a3", "a4", "a5", "a6", "a7"]), min_size=1, max_size=3))}}
 
@@ -411,6 +413,22 @@ def test_c_plant_functions_equal_python_bit_for_bit(built, e, point):
         td_c = np.zeros(2)
         lib.nfexp_plant_torques(float(t), _p(D), D.shape[0], _p(td_c))
         _same(td_c, disturbance(float(t), D, np.zeros((0, 1)), 1.0, 0.0)[:2], f"torques at t = {t}")
+    # the plant step cut at the events inside it (torque switches, segment starts): each event at the
+    # step's end, inside it, at its start, with and without the contact sub-steps
+    from nfexp.layout import DT
+
+    events = [float(v) for v in np.concatenate([SEG[1:, 0], D[:, DT.t_start], D[:, DT.t_end]]) if np.isfinite(v)]
+    for t_ev in events[:4]:
+        dt = float(rng.choice([5e-4, 1e-3, 2e-3]))
+        t = t_ev - float(rng.choice([1.0, 0.37, 0.0])) * dt
+        xp = pl.xp0 + rng.normal(0.0, 0.05, 4) * np.array([1.0, 1.0, 10.0, 10.0])
+        u, tdh = rng.normal(0.0, 2.0, 2), rng.normal(0.0, 0.5, 2)
+        x2, x2_c = xp.copy(), xp.copy()
+        plant_step(t, dt, x2, *u, np.zeros((3, 2)), pl.P, SEG, np.zeros(7), np.zeros((5, 4)), D, np.zeros((0, 1)),
+                   1.0, 0.0, *tdh)
+        lib.nfexp_plant_step(t, dt, _p(x2_c), *u, _p(pl.P), _p(SEG), SEG.shape[0], _p(np.zeros(7)), _p(D),
+                             D.shape[0], _p(tdh))
+        _same(x2_c, x2, f"plant step over the event at {t_ev} s from t = {t}")
 
 
 # ----------------------------------------------------------------------------- co-simulation = nfexp run sampled

@@ -237,10 +237,6 @@ class PyPlant(Side):
             ti = t + i * dt
             if self.P[PP.sensor_bandwidth] > 0.0:   # the sensor sees lam at the step's start (as the FMU)
                 self.lam_s = sensor_lowpass(self.P, dt, self.lam_s, self._lam(ti)[2])
-            for k in range(3):
-                td1, td2, _ = disturbance(ti + 0.5 * k * dt, self.DIST, _NO_NOISE, 1.0, 0.0)
-                td[k, 0] = td1 + u[2]
-                td[k, 1] = td2 + u[3]
             plant_step(ti, dt, self.xp, u[0], u[1], td, self.P, self.SEG, self.a, self.work, self.DIST, _NO_NOISE,
                        1.0, 0.0, u[2], u[3])
         if not np.all(np.isfinite(self.xp)) or max(abs(self.xp[2]), abs(self.xp[3])) > self.limits.speed:

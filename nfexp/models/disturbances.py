@@ -28,7 +28,18 @@ _T = DISTURBANCE_TARGETS.code
 
 @jit
 def disturbance(t, DIST, NOISE, noise_dt, noise_k0):
-    """(tau_d1, tau_d2, force-measurement noise) at time t; torques in N m, noise in N/m.
+    """(tau_d1, tau_d2, force-measurement noise) at time t (right-continuous: an event at t is on)."""
+    return disturbance_on(t, t, DIST, NOISE, noise_dt, noise_k0)
+
+
+@jit
+def disturbance_on(t, tb, DIST, NOISE, noise_dt, noise_k0):
+    """(tau_d1, tau_d2, force-measurement noise) at time t on the side of the events that time tb is on;
+    torques in N m, noise in N/m.
+
+    Which events are on is decided at tb (t_start <= tb < t_end), their values are taken at t: an
+    RK4 piece passes its midpoint as tb, so its end stage sees the left limit of an event at its end
+    (:func:`event_in`).
 
     NOISE[row, k] is the unit-RMS noise of row ``row`` at time (noise_k0 + k) noise_dt (linear
     interpolation between grid points; the RK4 stage times are grid points).  The table's start is
@@ -39,7 +50,7 @@ def disturbance(t, DIST, NOISE, noise_dt, noise_k0):
     td2 = 0.0
     nl = 0.0
     for i in range(DIST.shape[0]):
-        if t < DIST[i, DT.t_start] or t >= DIST[i, DT.t_end]:
+        if tb < DIST[i, DT.t_start] or tb >= DIST[i, DT.t_end]:
             continue
         kind = int(DIST[i, DT.kind])
         amp = DIST[i, DT.amplitude]
@@ -68,6 +79,33 @@ def disturbance(t, DIST, NOISE, noise_dt, noise_k0):
         else:
             nl += val
     return td1, td2, nl
+
+
+@jit
+def event_in(t0, t1, DIST, SEG, plant_only):
+    """The first event time e with t0 < e < t1, or t1 if none (s): a disturbance switching on or off
+    (t_start, t_end of a row of DIST; with ``plant_only`` only the torque rows, the ones the plant
+    sees) or a plant segment starting (SEG[i, 0], i >= 1: payloads, parameter changes).
+
+    An RK4 step is integrated piecewise between these times, each piece with its inputs on the side
+    of the events its interior is on (:func:`disturbance_on`), so that inputs that jump keep RK4's
+    fourth order.  The noise's interpolation nodes are not events (it is continuous).
+    """
+    e = t1
+    for i in range(1, SEG.shape[0]):
+        s = SEG[i, 0]
+        if t0 < s < e:
+            e = s
+    for i in range(DIST.shape[0]):
+        if plant_only and int(DIST[i, DT.target]) == _T.force_sensor:
+            continue
+        s = DIST[i, DT.t_start]
+        if t0 < s < e:
+            e = s
+        s = DIST[i, DT.t_end]
+        if t0 < s < e:
+            e = s
+    return e
 
 
 class NoiseStream:

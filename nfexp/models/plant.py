@@ -23,7 +23,7 @@ import math
 from ..jit import jit
 from ..layout import PO, PP
 from .arm import dynamics_terms
-from .disturbances import disturbance
+from .disturbances import disturbance_on, event_in
 from .geometry import circle, elbow_geometry, tip
 
 
@@ -152,9 +152,8 @@ def plant_outputs(xp, P, ddq1, ddq2, lam, h, yp):
 
 
 @jit
-def plant_derivative(t, xp, u1, u2, td1, td2, P, SEG, a, dxp):
-    """dxp = [dq1, dq2, ddq1, ddq2] of the plant alone (D = 0); returns (lam, h)."""
-    plant_segment(t, SEG, a)
+def plant_derivative(xp, u1, u2, td1, td2, P, a, dxp):
+    """dxp = [dq1, dq2, ddq1, ddq2] of the plant alone (D = 0) with the true a1..a7 in a; returns (lam, h)."""
     ddq1, ddq2, lam, h = plant_solve(a, P, xp[0], xp[1], xp[2], xp[3], u1, u2, td1, td2, 0.0, 0.0)
     dxp[0] = xp[2]
     dxp[1] = xp[3]
@@ -168,20 +167,24 @@ def plant_rk4_step(t, dt, xp, u1, u2, td, P, SEG, a, work):
     """One RK4 step of the plant state xp (in place) under u held; td = tau_d at t, t + dt/2, t + dt.
 
     ``td`` is a (3, 2) array of the disturbance torques at the three stage times; ``work`` a
-    (5, 4) scratch array (stage derivatives and the stage state).
+    (5, 4) scratch array (stage derivatives and the stage state).  The step is one piece without
+    events inside (:func:`plant_step` cuts a step at them): the plant segment is the one in force at
+    its midpoint t + dt/2, for all four stages (so the end stage sees the left limit of a switch at
+    t + dt); ``td`` must be taken on the same side (:func:`nfexp.models.disturbances.disturbance_on`).
     """
     k1, k2, k3, k4, xs = work[0], work[1], work[2], work[3], work[4]
     h2 = 0.5 * dt
-    plant_derivative(t, xp, u1, u2, td[0, 0], td[0, 1], P, SEG, a, k1)
+    plant_segment(t + h2, SEG, a)
+    plant_derivative(xp, u1, u2, td[0, 0], td[0, 1], P, a, k1)
     for i in range(4):
         xs[i] = xp[i] + h2 * k1[i]
-    plant_derivative(t + h2, xs, u1, u2, td[1, 0], td[1, 1], P, SEG, a, k2)
+    plant_derivative(xs, u1, u2, td[1, 0], td[1, 1], P, a, k2)
     for i in range(4):
         xs[i] = xp[i] + h2 * k2[i]
-    plant_derivative(t + h2, xs, u1, u2, td[1, 0], td[1, 1], P, SEG, a, k3)
+    plant_derivative(xs, u1, u2, td[1, 0], td[1, 1], P, a, k3)
     for i in range(4):
         xs[i] = xp[i] + dt * k3[i]
-    plant_derivative(t + dt, xs, u1, u2, td[2, 0], td[2, 1], P, SEG, a, k4)
+    plant_derivative(xs, u1, u2, td[2, 0], td[2, 1], P, a, k4)
     w = dt / 6.0
     for i in range(4):
         xp[i] += w * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
@@ -189,21 +192,32 @@ def plant_rk4_step(t, dt, xp, u1, u2, td, P, SEG, a, work):
 
 @jit
 def plant_step(t, dt, xp, u1, u2, td, P, SEG, a, work, DIST, NOISE, noise_dt, noise_k0, tdh1, tdh2):
-    """The plant's step over dt under u held: one RK4 step (td given), or constraint.compliant.substeps
-    RK4 steps of dt / substeps with tau_d at their own stage times (a stiff contact): the disturbances
-    of DIST, NOISE plus the held tau_d inputs tdh1, tdh2 (a co-simulation plant's; 0 in nfexp run)."""
+    """The plant's step over dt under u held: one RK4 step, or constraint.compliant.substeps RK4 steps
+    of dt / substeps (a stiff contact), each cut into pieces at the events inside it
+    (:func:`nfexp.models.disturbances.event_in`: torque events switching, plant segments starting).
+    Each piece's stages take tau_d (the disturbances of DIST, NOISE plus the held tau_d inputs tdh1,
+    tdh2: a co-simulation plant's; 0 in nfexp run) and the segment on its interior's side of the
+    events, so its end stage sees the left limit.  ``td`` is scratch ((3, 2))."""
     ns = int(P[PP.contact_substeps])
-    if ns <= 1:
-        plant_rk4_step(t, dt, xp, u1, u2, td, P, SEG, a, work)
-        return
+    if ns < 1:
+        ns = 1
     hs = dt / ns
     for j in range(ns):
         tj = t + j * hs
-        for k in range(3):
-            td1, td2, _ = disturbance(tj + 0.5 * k * hs, DIST, NOISE, noise_dt, noise_k0)
-            td[k, 0] = td1 + tdh1
-            td[k, 1] = td2 + tdh2
-        plant_rk4_step(tj, hs, xp, u1, u2, td, P, SEG, a, work)
+        t1 = tj + hs
+        s = tj
+        while True:
+            e = event_in(s, t1, DIST, SEG, True)
+            h = hs if (s == tj and e == t1) else e - s
+            tb = s + 0.5 * h
+            for k in range(3):
+                td1, td2, _ = disturbance_on(s + 0.5 * k * h, tb, DIST, NOISE, noise_dt, noise_k0)
+                td[k, 0] = td1 + tdh1
+                td[k, 1] = td2 + tdh2
+            plant_rk4_step(s, h, xp, u1, u2, td, P, SEG, a, work)
+            if e == t1:
+                break
+            s = e
 
 
 @jit

@@ -25,7 +25,7 @@ from ..layout import (CO, CO_N, COMPENSATORS, CONTROLLER_OUTPUTS, DIVERGENCE, LM
 from ..models.arm import g_functions
 from ..models.controller import (controller_derivative, controller_force, controller_motion,
                                  controller_outputs, force_feedthrough, force_lowpass, tracking_signals)
-from ..models.disturbances import disturbance
+from ..models.disturbances import disturbance, disturbance_on, event_in
 from ..models.plant import plant_outputs, plant_segment, plant_solve, plant_step, sensor_lowpass
 
 _FIXED = (int(COMPENSATORS.code.none), int(COMPENSATORS.code.exact))
@@ -120,7 +120,15 @@ def approach_detect(t, h, xp, Pc, yc):
 
 @jit
 def closed_loop(t, xp, z, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, dz):
-    """The continuous closed loop at (t, xp, z): outputs yc, dz/dt and (ddq1, ddq2, lam, h, td1, td2, noise).
+    """The continuous closed loop at (t, xp, z), right-continuous in the events (:func:`closed_loop_on`)."""
+    return closed_loop_on(t, t, xp, z, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, dz)
+
+
+@jit
+def closed_loop_on(t, tb, xp, z, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, dz):
+    """The continuous closed loop at (t, xp, z): outputs yc, dz/dt and (ddq1, ddq2, lam, h, td1, td2, noise),
+    with the disturbances and the plant segment on the side of the events that time tb is on (an RK4
+    piece's midpoint: its end stage sees the left limit of an event at its end).
 
     The one adapter that closes the algebraic loop through the measured force.  The controller's
     outputs are affine in what it measures, u(lam_meas) = u(noise) + D lam with D = K_F J_c^T
@@ -130,14 +138,14 @@ def closed_loop(t, xp, z, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, R
       3. the controller's force stage again at lam_meas = lam + noise: the outputs at the solution;
       4. the learning laws at that point.
     """
-    td1, td2, noise = disturbance(t, DIST, NOISE, noise_dt, noise_k0)
+    td1, td2, noise = disturbance_on(t, tb, DIST, NOISE, noise_dt, noise_k0)
     controller_motion(t, xp[0], xp[1], xp[2], xp[3], z, Pc, NF, Rw, yc)
     controller_force(noise, Pc, yc)
     approach_law(t, xp[0], xp[1], xp[2], xp[3], Pc, yc)
     D1, D2 = force_feedthrough(Pc, yc)
     if Pc[PC.approach] != 0.0 and Pc[PC.ap_phase] == _APPROACH:   # the approach law does not read lam
         D1 = D2 = 0.0
-    plant_segment(t, SEG, a)
+    plant_segment(tb, SEG, a)
     ddq1, ddq2, lam, h = plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], yc[CO.u1], yc[CO.u2], td1, td2, D1, D2)
     controller_force(lam + noise, Pc, yc)
     approach_law(t, xp[0], xp[1], xp[2], xp[3], Pc, yc)
@@ -209,11 +217,17 @@ def divergence(xp, lam, yc, LIM):
 def rhs_continuous(t, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, dx, log, row):
     """dx/dt of the continuous closed loop in x = [q, dq, z]; logs into log[row] when row >= 0.
 
-    Returns the contact force lam solved at (t, x).
+    Returns the contact force lam solved at (t, x).  Right-continuous in the events (:func:`rhs_on`).
     """
+    return rhs_on(t, t, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, dx, log, row)
+
+
+@jit
+def rhs_on(t, tb, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, dx, log, row):
+    """:func:`rhs_continuous` with the events on the side that time tb is on (:func:`closed_loop_on`)."""
     xp = x[:4]
-    ddq1, ddq2, lam, h, td1, td2, noise = closed_loop(t, xp, x[4:], Pc, NF, Pp, SEG, DIST, NOISE, noise_dt,
-                                                      noise_k0, a, Rw, yc, dx[4:])
+    ddq1, ddq2, lam, h, td1, td2, noise = closed_loop_on(t, tb, xp, x[4:], Pc, NF, Pp, SEG, DIST, NOISE, noise_dt,
+                                                         noise_k0, a, Rw, yc, dx[4:])
     dx[0] = xp[2]
     dx[1] = xp[3]
     dx[2] = ddq1
@@ -293,7 +307,8 @@ def run_continuous(x, n0, n1, n_steps, dt, every, rb_every, LIM, Pc, NF, Pp, SEG
             return row, rrow, code, n
         if n == n_steps:
             return row, rrow, code, n_steps + 1
-        # constraint.compliant.substeps RK4 steps of dt / ns (one, dt, unless the contact is stiff)
+        # constraint.compliant.substeps RK4 steps of dt / ns (one, dt, unless the contact is stiff), each
+        # cut into pieces at the events inside it (event_in), each piece on its interior's side of them
         ns = int(Pp[PP.contact_substeps])
         hs = dt / ns if ns > 1 else dt
         for j in range(ns):
@@ -302,18 +317,29 @@ def run_continuous(x, n0, n1, n_steps, dt, every, rb_every, LIM, Pc, NF, Pp, SEG
                 rhs_continuous(tj, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k1, log, -1)
             if approach_detect(tj, hs, x, Pc, yc):       # the law changed at tj: its derivative again
                 rhs_continuous(tj, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k1, log, -1)
-            h2 = 0.5 * hs
-            for i in range(ni):
-                xt[i] = x[i] + h2 * k1[i]
-            rhs_continuous(tj + h2, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k2, log, -1)
-            for i in range(ni):
-                xt[i] = x[i] + h2 * k2[i]
-            rhs_continuous(tj + h2, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k3, log, -1)
-            for i in range(ni):
-                xt[i] = x[i] + hs * k3[i]
-            rhs_continuous(tj + hs, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k4, log, -1)
-            for i in range(ni):
-                x[i] += hs / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+            t1 = tj + hs
+            s = tj
+            while True:
+                e = event_in(s, t1, DIST, SEG, False)
+                h = hs if (s == tj and e == t1) else e - s
+                tb = s + 0.5 * h
+                if s != tj:   # a piece after an event: its first stage on the event's right side
+                    rhs_on(s, tb, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k1, log, -1)
+                h2 = 0.5 * h
+                for i in range(ni):
+                    xt[i] = x[i] + h2 * k1[i]
+                rhs_on(s + h2, tb, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k2, log, -1)
+                for i in range(ni):
+                    xt[i] = x[i] + h2 * k2[i]
+                rhs_on(s + h2, tb, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k3, log, -1)
+                for i in range(ni):
+                    xt[i] = x[i] + h * k3[i]
+                rhs_on(s + h, tb, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k4, log, -1)
+                for i in range(ni):
+                    x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                if e == t1:
+                    break
+                s = e
     return row, rrow, _OK, n_end
 
 
@@ -363,7 +389,7 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
     xp = x[:4]
     z = x[4:]
     dz = X[2, :5 * NR]
-    td = X[3, :6].reshape((3, 2))
+    td = X[3, :6].reshape((3, 2))    # plant_step's scratch (it takes tau_d at its own stage times)
     work = X[5:10, :4]
     yd = X[10, :yc.shape[0]]   # delay 1: the outputs computed at this tick, applied at the next
     ym = X[11, :1]             # delay 1: the force measured at the previous tick (logged as lam_meas)
@@ -446,12 +472,11 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
             carry[SC.u1], carry[SC.u2], carry[SC.lam_meas], carry[SC.lam_sensor] = u1, u2, lam_meas, lam_s
             carry[SC.lam_filter] = lam_f
             return row, rrow, code, n_steps + 1
-        for k in range(3):
-            td[k, 0], td[k, 1], _ = disturbance(t + 0.5 * k * dt, DIST, NOISE, noise_dt, noise_k0)
         if fb > 0.0:   # the sensor sees lam at the step's start under the u applied over it
+            td1, td2, _ = disturbance(t, DIST, NOISE, noise_dt, noise_k0)
             plant_segment(t, SEG, a)
             lam_s = sensor_lowpass(Pp, dt, lam_s, plant_solve(a, Pp, xp[0], xp[1], xp[2], xp[3], u1, u2,
-                                                              td[0, 0], td[0, 1], 0.0, 0.0)[2])
+                                                              td1, td2, 0.0, 0.0)[2])
         plant_step(t, dt, xp, u1, u2, td, Pp, SEG, a, work, DIST, NOISE, noise_dt, noise_k0, 0.0, 0.0)
     carry[SC.u1] = u1
     carry[SC.u2] = u2
@@ -471,5 +496,5 @@ def cold_kernels(exp) -> list:
     from ..models.reference import path_ref
 
     sim = exp.simulation
-    loop = rhs_continuous if sim.integrator == "solve_ivp" else run_sampled if sim.controller == "sampled" else run_continuous
+    loop = rhs_on if sim.integrator == "solve_ivp" else run_sampled if sim.controller == "sampled" else run_continuous
     return uncached(path_ref, controller_calculated_parameters, plant_calculated_parameters, loop)
