@@ -86,10 +86,11 @@ def test_model_exchange_agrees_with_co_simulation_to_the_solver_tolerance(built,
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_a_payload_is_a_time_event_of_the_model_exchange_plant(built, fmi):
     """headline-disturbed with its payload at 0.4 s: the event update announces the change (the
-    solver stops there).  Up to the change ME agrees with the co-simulation plant as above; across it
-    the co-simulation plant's RK4 step that ends at 0.4 s takes its last stage with the new a1..a7 (as
-    `nfexp run` does), a first-order error: 9.0e-4, 9.0e-5, 9.0e-6 rad/s in dq1 with 1, 10, 100 RK4 steps a millisecond (dt = 1, 0.1, 0.01 ms)
-    (measured), converging to the model-exchange solution."""
+    solver stops there).  ME agrees with the co-simulation plant as above, before the change and across
+    it: the co-simulation plant's RK4 step that ends at 0.4 s takes its last stage on the left of the
+    change (as `nfexp run` does; before, with the new a1..a7: a first-order error of 9.0e-4, 9.0e-5,
+    9.0e-6 rad/s in dq1 at dt = 1, 0.1, 0.01 ms).  Measured now: 1.7e-7 rad/s before the change, 2.9e-7
+    across it at dt = 0.1 ms and at 1 ms alike (CVode at rtol 1e-9: its tolerance)."""
     from fmpy import extract, read_model_description, simulate_fmu
     from fmpy.fmi2 import FMU2Model
     from fmpy.fmi3 import FMU3Model
@@ -110,12 +111,13 @@ def test_a_payload_is_a_time_event_of_the_model_exchange_plant(built, fmi):
     m.freeInstance()
     me, cs = _me_and_cs(path, 1e-9, 0.8)
     before = me["time"] < 0.4
-    assert float(np.max(np.abs(me["dq1"][before] - cs["dq1"][before]))) < 1e-6
+    d_before = float(np.max(np.abs(me["dq1"][before] - cs["dq1"][before])))
     d10 = float(np.max(np.abs(me["dq1"] - cs["dq1"])))
-    fine = simulate_fmu(str(path), fmi_type="CoSimulation", stop_time=0.8, step_size=0.001, output_interval=0.01,
-                        output=["dq1"], start_values={"dt": 1e-5})
-    d100 = float(np.max(np.abs(me["dq1"] - fine["dq1"])))
-    assert d100 < d10 / 5 and d100 < 2e-5, (d10, d100)
+    coarse = simulate_fmu(str(path), fmi_type="CoSimulation", stop_time=0.8, step_size=0.001, output_interval=0.01,
+                          output=["dq1"], start_values={"dt": 1e-3})
+    d1 = float(np.max(np.abs(me["dq1"] - coarse["dq1"])))
+    print(f"ME against CS across the payload: {d_before:.2g} before, {d10:.2g} (dt = 0.1 ms), {d1:.2g} (1 ms)")
+    assert d_before < 1e-6 and d10 < 1e-6 and d1 < 1e-6, (d_before, d10, d1)
     # the payload changed the motion: the same FMU with the change beyond the end departs
     no_payload = simulate_fmu(str(path), fmi_type="CoSimulation", stop_time=0.8, step_size=0.001,
                               output_interval=0.01, output=["dq1"], start_values={"dt": 1e-4, "change_1.t": 5.0})

@@ -266,6 +266,40 @@ def test_rk4_agrees_with_solve_ivp():
     assert np.abs(c["h"]).max() < 1e-9
 
 
+#: a torque step on joint 1 and a payload switched inside a 0.128 s run, on the grid of every dt below
+#: (0.048, 0.072 s) or inside a step of each (0.0503, 0.07031 s; the step ends at 0.0951 s, inside too)
+_EVENTS = {"grid": (0.048, 0.096, 0.072), "inside": (0.0503, 0.0951, 0.07031)}
+
+
+def _state_at_end(name, dt, ev, sets=()):
+    t1, t2, tp = _EVENTS[ev]
+    d = (f"disturbances=[{{type: torque_step, joint: 1, t_start: {t1}, t_end: {t2}, amplitude: 2.0}}, "
+         f"{{type: payload, t: {tp}, mass: 0.5}}]")
+    s = run(name, ["simulation.t_end=0.128", f"simulation.dt={dt}", d, *sets]).signals
+    return s[["q1", "q2", "dq1", "dq2"]].iloc[-1].to_numpy()
+
+
+@pytest.mark.parametrize("ev", sorted(_EVENTS))
+def test_rk4_keeps_fourth_order_across_events(ev):
+    """Inputs that jump inside the run (a torque step on and off, a payload) keep RK4's 4th order: a
+    step is integrated piecewise between the events inside it, each piece's end stage on the event's
+    left side.  Continuous mode (PD + force control: a closed loop smooth between the events) against
+    DOP853 at rtol 1e-12, stopped at the events; the sampled controller (T = 8 ms for every dt: only
+    the plant's RK4 converges) against RK4 at dt / 8.  Measured, grid / inside: continuous ratios
+    19.7, 17.5 / 19.5, 17.5 per halving from 4 ms; sampled 16.4, 16.3, 16.5 / 52, 9.3, 15 from 8 ms
+    (an event's place in its step changes with dt), errors 1e-9 .. 2e-14 rad; before the fix the
+    errors did not fall with dt (1e-4 rad continuous, 3e-3 sampled: first order at best)."""
+    ref = _state_at_end("baseline-pd", 1e-3, ev, ["simulation.integrator=solve_ivp", "simulation.rtol=1e-12",
+                                                   "simulation.atol=1e-14"])
+    err = [np.abs(_state_at_end("baseline-pd", dt, ev) - ref).max() for dt in (4e-3, 2e-3, 1e-3)]
+    for a, b in zip(err, err[1:]):
+        assert 13.0 < a / b < 25.0, err
+    sampled = ["simulation.controller=sampled", "simulation.controller_dt=0.008"]
+    ref = _state_at_end("headline", 1e-3, ev, sampled)
+    err = [np.abs(_state_at_end("headline", dt, ev, sampled) - ref).max() for dt in (8e-3, 4e-3, 2e-3)]
+    assert err[0] < 1e-8 and err[0] / err[2] > 16.0 ** 2 / 2.0, err     # order > 3.5 over two halvings
+
+
 def test_sampled_controller_converges_to_continuous():
     """Zero-order hold at period T lags the loop by ~T/2: the gap to the continuous loop is O(T).
 
