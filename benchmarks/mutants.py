@@ -47,8 +47,8 @@ class Mutant:
 MUTANTS = [
     # --- issue 13 §5: the 20 survivors
     Mutant("plant-rk4-stage3-td", "nfexp/models/plant.py",
-           "plant_derivative(t + h2, xs, u1, u2, td[1, 0], td[1, 1], P, SEG, a, k3)",
-           "plant_derivative(t + h2, xs, u1, u2, td[2, 0], td[2, 1], P, SEG, a, k3)",
+           "plant_derivative(xs, u1, u2, td[1, 0], td[1, 1], P, a, k3)",
+           "plant_derivative(xs, u1, u2, td[2, 0], td[2, 1], P, a, k3)",
            (M + "test_rk4_is_fourth_order_under_time_varying_disturbance_torques",), jit=False),
     Mutant("noise-interpolation", "nfexp/models/disturbances.py",
            "val = amp * ((1.0 - fr) * NOISE[row, k] + fr * NOISE[row, k + 1])", "val = amp * NOISE[row, k]",
@@ -119,6 +119,11 @@ MUTANTS = [
            "c = -Jdq - 2.0 * al * (J1 * dq1 + J2 * dq2) - be * h;",
            (D + "test_c_plant_functions_equal_python_bit_for_bit",)),
     Mutant("c-plant-feedthrough-D", "fmu/plant.c", "K2 = J2 + D2;", "K2 = J2 + D1;",
+           (D + "test_c_plant_functions_equal_python_bit_for_bit",)),
+    # the RK4 step at an event: a piece's stages on the side of its end (the smearing this fixed)
+    Mutant("event-piece-side", "nfexp/models/disturbances.py", "return e, h, s + 0.5 * h, e == t1",
+           "return e, h, s + h, e == t1", ("tests/test_integrators.py::test_rk4_keeps_fourth_order_across_events",)),
+    Mutant("c-plant-event-piece-side", "fmu/plant.c", "tb = s + 0.5 * h;", "tb = s + h;",
            (D + "test_c_plant_functions_equal_python_bit_for_bit",)),
     Mutant("c-plant-segment-time", "fmu/plant.c", "if (t >= SEG[i * SEGC_N])", "if (t > SEG[i * SEGC_N])",
            (D + "test_c_plant_functions_equal_python_bit_for_bit",)),

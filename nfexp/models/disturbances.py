@@ -108,6 +108,17 @@ def event_in(t0, t1, DIST, SEG, plant_only):
     return e
 
 
+@jit
+def step_piece(s, tj, hs, DIST, SEG, plant_only):
+    """The piece from s of the RK4 step [tj, tj + hs] cut at the events inside it (:func:`event_in`):
+    (e, h, tb, last): its end, its length (hs itself for a step not cut), its midpoint (the side of
+    the events its stages take) and whether it is the step's last piece."""
+    t1 = tj + hs
+    e = event_in(s, t1, DIST, SEG, plant_only)
+    h = hs if (s == tj and e == t1) else e - s
+    return e, h, s + 0.5 * h, e == t1
+
+
 class NoiseStream:
     """Unit-RMS band-limited Gaussian noise on a grid of spacing ``dt``, generated in order.
 

@@ -23,7 +23,7 @@ import math
 from ..jit import jit
 from ..layout import PO, PP
 from .arm import dynamics_terms
-from .disturbances import disturbance_on, event_in
+from .disturbances import disturbance_on, step_piece
 from .geometry import circle, elbow_geometry, tip
 
 
@@ -194,7 +194,7 @@ def plant_rk4_step(t, dt, xp, u1, u2, td, P, SEG, a, work):
 def plant_step(t, dt, xp, u1, u2, td, P, SEG, a, work, DIST, NOISE, noise_dt, noise_k0, tdh1, tdh2):
     """The plant's step over dt under u held: one RK4 step, or constraint.compliant.substeps RK4 steps
     of dt / substeps (a stiff contact), each cut into pieces at the events inside it
-    (:func:`nfexp.models.disturbances.event_in`: torque events switching, plant segments starting).
+    (:func:`nfexp.models.disturbances.step_piece`: torque events switching, plant segments starting).
     Each piece's stages take tau_d (the disturbances of DIST, NOISE plus the held tau_d inputs tdh1,
     tdh2: a co-simulation plant's; 0 in nfexp run) and the segment on its interior's side of the
     events, so its end stage sees the left limit.  ``td`` is scratch ((3, 2))."""
@@ -204,18 +204,15 @@ def plant_step(t, dt, xp, u1, u2, td, P, SEG, a, work, DIST, NOISE, noise_dt, no
     hs = dt / ns
     for j in range(ns):
         tj = t + j * hs
-        t1 = tj + hs
         s = tj
         while True:
-            e = event_in(s, t1, DIST, SEG, True)
-            h = hs if (s == tj and e == t1) else e - s
-            tb = s + 0.5 * h
+            e, h, tb, last = step_piece(s, tj, hs, DIST, SEG, True)
             for k in range(3):
                 td1, td2, _ = disturbance_on(s + 0.5 * k * h, tb, DIST, NOISE, noise_dt, noise_k0)
                 td[k, 0] = td1 + tdh1
                 td[k, 1] = td2 + tdh2
             plant_rk4_step(s, h, xp, u1, u2, td, P, SEG, a, work)
-            if e == t1:
+            if last:
                 break
             s = e
 

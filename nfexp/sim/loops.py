@@ -25,7 +25,7 @@ from ..layout import (CO, CO_N, COMPENSATORS, CONTROLLER_OUTPUTS, DIVERGENCE, LM
 from ..models.arm import g_functions
 from ..models.controller import (controller_derivative, controller_force, controller_motion,
                                  controller_outputs, force_feedthrough, force_lowpass, tracking_signals)
-from ..models.disturbances import disturbance, disturbance_on, event_in
+from ..models.disturbances import disturbance, disturbance_on, step_piece
 from ..models.plant import plant_outputs, plant_segment, plant_solve, plant_step, sensor_lowpass
 
 _FIXED = (int(COMPENSATORS.code.none), int(COMPENSATORS.code.exact))
@@ -308,7 +308,7 @@ def run_continuous(x, n0, n1, n_steps, dt, every, rb_every, LIM, Pc, NF, Pp, SEG
         if n == n_steps:
             return row, rrow, code, n_steps + 1
         # constraint.compliant.substeps RK4 steps of dt / ns (one, dt, unless the contact is stiff), each
-        # cut into pieces at the events inside it (event_in), each piece on its interior's side of them
+        # cut into pieces at the events inside it (step_piece), each piece on its interior's side of them
         ns = int(Pp[PP.contact_substeps])
         hs = dt / ns if ns > 1 else dt
         for j in range(ns):
@@ -317,12 +317,9 @@ def run_continuous(x, n0, n1, n_steps, dt, every, rb_every, LIM, Pc, NF, Pp, SEG
                 rhs_continuous(tj, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k1, log, -1)
             if approach_detect(tj, hs, x, Pc, yc):       # the law changed at tj: its derivative again
                 rhs_continuous(tj, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k1, log, -1)
-            t1 = tj + hs
             s = tj
             while True:
-                e = event_in(s, t1, DIST, SEG, False)
-                h = hs if (s == tj and e == t1) else e - s
-                tb = s + 0.5 * h
+                e, h, tb, last = step_piece(s, tj, hs, DIST, SEG, False)
                 if s != tj:   # a piece after an event: its first stage on the event's right side
                     rhs_on(s, tb, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k1, log, -1)
                 h2 = 0.5 * h
@@ -337,7 +334,7 @@ def run_continuous(x, n0, n1, n_steps, dt, every, rb_every, LIM, Pc, NF, Pp, SEG
                 rhs_on(s + h, tb, xt, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw, yc, yp, k4, log, -1)
                 for i in range(ni):
                     x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-                if e == t1:
+                if last:
                     break
                 s = e
     return row, rrow, _OK, n_end
