@@ -287,8 +287,9 @@ def test_rk4_keeps_fourth_order_across_events(ev):
     DOP853 at rtol 1e-12, stopped at the events; the sampled controller (T = 8 ms for every dt: only
     the plant's RK4 converges) against RK4 at dt / 8.  Measured, grid / inside: continuous ratios
     19.7, 17.5 / 19.5, 17.5 per halving from 4 ms; sampled 16.4, 16.3, 16.5 / 52, 9.3, 15 from 8 ms
-    (an event's place in its step changes with dt), errors 1e-9 .. 2e-14 rad; before the fix the
-    errors did not fall with dt (1e-4 rad continuous, 3e-3 sampled: first order at best)."""
+    (an event's place in its step changes with dt), errors (the largest of q [rad], q' [rad/s] at the
+    end) 1e-9 .. 2e-14; before the fix they fell 2x per halving at best (2e-4 .. 5e-5 continuous,
+    1e-3 .. 5e-3 sampled)."""
     ref = _state_at_end("baseline-pd", 1e-3, ev, ["simulation.integrator=solve_ivp", "simulation.rtol=1e-12",
                                                    "simulation.atol=1e-14"])
     err = [np.abs(_state_at_end("baseline-pd", dt, ev) - ref).max() for dt in (4e-3, 2e-3, 1e-3)]

@@ -20,7 +20,7 @@ MODES = ([], ["simulation.controller=sampled"], ["simulation.integrator=solve_iv
 #: the kernels the loops enter from Python: when numba's cache has an index for each, the suite
 #: starts without warming (a stale index, sources changed since, is compiled by the workers as before)
 ENTRY = ("sim/__pycache__/loops.run_continuous-", "sim/__pycache__/loops.run_sampled-",
-         "sim/__pycache__/loops.rhs_continuous-", "fmu/__pycache__/tables.assemble-")
+         "sim/__pycache__/loops.rhs_on-", "fmu/__pycache__/tables.assemble-")
 
 
 def cached() -> bool:
