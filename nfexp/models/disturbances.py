@@ -42,7 +42,7 @@ def disturbance_on(t, tb, DIST, NOISE, noise_dt, noise_k0):
     (:func:`event_in`).
 
     NOISE[row, k] is the unit-RMS noise of row ``row`` at time (noise_k0 + k) noise_dt (linear
-    interpolation between grid points; the RK4 stage times are grid points).  The table's start is
+    interpolation between grid points; an uncut RK4 step's stage times are grid points).  The table's start is
     an integer grid index, so t / noise_dt - noise_k0 is exact and a run cut into chunks gives the
     same numbers as one in a single chunk.
     """
