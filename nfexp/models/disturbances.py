@@ -28,10 +28,21 @@ _T = DISTURBANCE_TARGETS.code
 
 @jit
 def disturbance(t, DIST, NOISE, noise_dt, noise_k0):
-    """(tau_d1, tau_d2, force-measurement noise) at time t; torques in N m, noise in N/m.
+    """(tau_d1, tau_d2, force-measurement noise) at time t (right-continuous: an event at t is on)."""
+    return disturbance_on(t, t, DIST, NOISE, noise_dt, noise_k0)
+
+
+@jit
+def disturbance_on(t, tb, DIST, NOISE, noise_dt, noise_k0):
+    """(tau_d1, tau_d2, force-measurement noise) at time t on the side of the events that time tb is on;
+    torques in N m, noise in N/m.
+
+    Which events are on is decided at tb (t_start <= tb < t_end), their values are taken at t: an
+    RK4 piece passes its midpoint as tb, so its end stage sees the left limit of an event at its end
+    (:func:`event_in`).
 
     NOISE[row, k] is the unit-RMS noise of row ``row`` at time (noise_k0 + k) noise_dt (linear
-    interpolation between grid points; the RK4 stage times are grid points).  The table's start is
+    interpolation between grid points; an uncut RK4 step's stage times are grid points).  The table's start is
     an integer grid index, so t / noise_dt - noise_k0 is exact and a run cut into chunks gives the
     same numbers as one in a single chunk.
     """
@@ -39,7 +50,7 @@ def disturbance(t, DIST, NOISE, noise_dt, noise_k0):
     td2 = 0.0
     nl = 0.0
     for i in range(DIST.shape[0]):
-        if t < DIST[i, DT.t_start] or t >= DIST[i, DT.t_end]:
+        if tb < DIST[i, DT.t_start] or tb >= DIST[i, DT.t_end]:
             continue
         kind = int(DIST[i, DT.kind])
         amp = DIST[i, DT.amplitude]
@@ -68,6 +79,44 @@ def disturbance(t, DIST, NOISE, noise_dt, noise_k0):
         else:
             nl += val
     return td1, td2, nl
+
+
+@jit
+def event_in(t0, t1, DIST, SEG, plant_only):
+    """The first event time e with t0 < e < t1, or t1 if none (s): a disturbance switching on or off
+    (t_start, t_end of a row of DIST; with ``plant_only`` only the torque rows, the ones the plant
+    sees) or a plant segment starting (SEG[i, 0], i >= 1: payloads, parameter changes).
+
+    An RK4 step is integrated piecewise between these times, each piece with its inputs on the side
+    of the events its interior is on (:func:`disturbance_on`), so that inputs that jump keep RK4's
+    fourth order.  The noise's interpolation nodes are not events (it is continuous).
+    """
+    e = t1
+    for i in range(1, SEG.shape[0]):
+        s = SEG[i, 0]
+        if t0 < s < e:
+            e = s
+    for i in range(DIST.shape[0]):
+        if plant_only and int(DIST[i, DT.target]) == _T.force_sensor:
+            continue
+        s = DIST[i, DT.t_start]
+        if t0 < s < e:
+            e = s
+        s = DIST[i, DT.t_end]
+        if t0 < s < e:
+            e = s
+    return e
+
+
+@jit
+def step_piece(s, tj, hs, DIST, SEG, plant_only):
+    """The piece from s of the RK4 step [tj, tj + hs] cut at the events inside it (:func:`event_in`):
+    (e, h, tb, last): its end, its length (hs itself for a step not cut), its midpoint (the side of
+    the events its stages take) and whether it is the step's last piece."""
+    t1 = tj + hs
+    e = event_in(s, t1, DIST, SEG, plant_only)
+    h = hs if (s == tj and e == t1) else e - s
+    return e, h, s + 0.5 * h, e == t1
 
 
 class NoiseStream:
