@@ -437,6 +437,52 @@ NFEXP_API double nfexp_controller_force_lowpass(const double *P, double T, doubl
 
 /* delta, sin, cos, theta offset (eq. 2.7, nominal geometry), the mean K_D and kappa_F
  * (the force-augmented law's one decision: 0 when gamma = 0 or k_D <= 0) */
+/* the controller's nominal model on the rigid circle (eq. 2.5, J q'' = -J'q'): q'' [rad/s^2] into dd[0..1],
+ * returns lam [N/m]; the twin of nfexp.models.controller.nominal_motion */
+static double nominal_motion(const double *P, double q1, double q2, double dq1, double dq2, double u1, double u2,
+                             double *dd)
+{
+    double o[9], h, J1, J2, Jdq, b1, b2, det, y1, y2, z1, z2, lam;
+    dynamics_terms(P + PC_a1, q1, q2, dq1, dq2, o);
+    circle(q1, q2, dq1, dq2, P[PC_l1], P[PC_l2], P[PC_R], &h, &J1, &J2, &Jdq);
+    (void)h;
+    b1 = u1 - o[3] - o[5] - o[7];
+    b2 = u2 - o[4] - o[6] - o[8];
+    det = o[0] * o[2] - o[1] * o[1];
+    y1 = (o[2] * b1 - o[1] * b2) / det;
+    y2 = (o[0] * b2 - o[1] * b1) / det;
+    z1 = (o[2] * J1 - o[1] * J2) / det;
+    z2 = (o[0] * J2 - o[1] * J1) / det;
+    lam = (-Jdq - (J1 * y1 + J2 * y2)) / (J1 * z1 + J2 * z2);
+    dd[0] = y1 + lam * z1;
+    dd[1] = y2 + lam * z2;
+    return lam;
+}
+
+/* controller.delay_compensation predictor (delay 1): q, dq, lam advanced by one period T under the held u,
+ * lam corrected by the model's error at the measurement (under v); x = [q1, q2, dq1, dq2, lam] at t + T.
+ * The twin of nfexp.models.controller.predict_inputs (the references there cite the method). */
+NFEXP_API void nfexp_controller_predict_inputs(const double *P, double T, double q1, double q2, double dq1,
+                                               double dq2, double lam_meas, double u1, double u2, double v1,
+                                               double v2, double *x)
+{
+    double h2 = 0.5 * T, a[2], b[2], c[2], d[2], p1, p2, w1, w2, r1, r2, s1, s2, e1, e2, f1, f2, lam_now, lam_next;
+    nominal_motion(P, q1, q2, dq1, dq2, u1, u2, a);
+    p1 = q1 + h2 * dq1; p2 = q2 + h2 * dq2; w1 = dq1 + h2 * a[0]; w2 = dq2 + h2 * a[1];
+    nominal_motion(P, p1, p2, w1, w2, u1, u2, b);
+    r1 = q1 + h2 * w1; r2 = q2 + h2 * w2; s1 = dq1 + h2 * b[0]; s2 = dq2 + h2 * b[1];
+    nominal_motion(P, r1, r2, s1, s2, u1, u2, c);
+    e1 = q1 + T * s1; e2 = q2 + T * s2; f1 = dq1 + T * c[0]; f2 = dq2 + T * c[1];
+    nominal_motion(P, e1, e2, f1, f2, u1, u2, d);
+    x[0] = q1 + T / 6.0 * (dq1 + 2.0 * w1 + 2.0 * s1 + f1);
+    x[1] = q2 + T / 6.0 * (dq2 + 2.0 * w2 + 2.0 * s2 + f2);
+    x[2] = dq1 + T / 6.0 * (a[0] + 2.0 * b[0] + 2.0 * c[0] + d[0]);
+    x[3] = dq2 + T / 6.0 * (a[1] + 2.0 * b[1] + 2.0 * c[1] + d[1]);
+    lam_now = nominal_motion(P, q1, q2, dq1, dq2, v1, v2, a);
+    lam_next = nominal_motion(P, x[0], x[1], x[2], x[3], u1, u2, a);
+    x[4] = lam_next + (lam_meas - lam_now);
+}
+
 NFEXP_API void nfexp_controller_calculated_parameters(double *P)
 {
     double k_D, gam;
@@ -466,6 +512,8 @@ struct Model {
     double lam_f;                  /* controller.force_filter > 0: the filter's output at the last tick (N/m) */
     double lam_f_now;              /* ... and at this evaluation (committed by doStep) */
     int filter_started;            /* 0 until the first tick: the filter starts settled on the first lam */
+    int predict;                   /* 1 while doStep evaluates the delay-compensated law (predictor) */
+    double u_prev[2];              /* predictor: the control held over the last period (lam was measured under it) */
     int stale;
     model_log_fn log;
     void *env;
@@ -520,6 +568,14 @@ static int check_parameters(Model *m)
     if (!(m->P[PC_force_filter] >= 0.0) || !(m->P[PC_force_filter] < 0.5 / CONTROLLER_PERIOD)) {
         snprintf(buf, sizeof buf, "force_filter = %g Hz: not negative and below the Nyquist frequency %g Hz of the "
                  "controller's period", m->P[PC_force_filter], 0.5 / CONTROLLER_PERIOD);
+        if (m->log)
+            m->log(m->env, 1, buf);
+        return 1;
+    }
+    if (bad_code(m->P[PC_delay_compensation], DELAYCOMPENSATION_N) ||
+        (!CONTROLLER_DELAY && m->P[PC_delay_compensation] != DELAYCOMPENSATION_none)) {
+        snprintf(buf, sizeof buf, "delay_compensation = %g: 0 (none), or 1 (predictor) in an FMU exported with "
+                 "delay 1 (this one has delay %d)", m->P[PC_delay_compensation], CONTROLLER_DELAY);
         if (m->log)
             m->log(m->env, 1, buf);
         return 1;
@@ -581,8 +637,16 @@ static int evaluate(Model *m)
     m->lam_f_now = m->in[CI_lam];
     if (m->P[PC_force_filter] > 0.0 && m->filter_started)
         m->lam_f_now = nfexp_controller_force_lowpass(m->P, CONTROLLER_PERIOD, m->lam_f, m->in[CI_lam]);
-    nfexp_controller_outputs(m->time, m->in[CI_q1], m->in[CI_q2], m->in[CI_dq1], m->in[CI_dq2], m->lam_f_now,
-                             m->z, m->P, NF_TABLE, N_SUB, m->Rw, NR_ALLOC, m->y);
+    if (m->predict) {   /* the law at t + T, when it acts, on its inputs predicted under the held u (yh) */
+        double x[5];
+        nfexp_controller_predict_inputs(m->P, CONTROLLER_PERIOD, m->in[CI_q1], m->in[CI_q2], m->in[CI_dq1],
+                                        m->in[CI_dq2], m->lam_f_now, m->yh[CO_u1], m->yh[CO_u2], m->u_prev[0],
+                                        m->u_prev[1], x);
+        nfexp_controller_outputs(m->time + CONTROLLER_PERIOD, x[0], x[1], x[2], x[3], x[4],
+                                 m->z, m->P, NF_TABLE, N_SUB, m->Rw, NR_ALLOC, m->y);
+    } else
+        nfexp_controller_outputs(m->time, m->in[CI_q1], m->in[CI_q2], m->in[CI_dq1], m->in[CI_dq2], m->lam_f_now,
+                                 m->z, m->P, NF_TABLE, N_SUB, m->Rw, NR_ALLOC, m->y);
     for (i = 0; i < CO_N + N_SUB; i++) {
         if (!isfinite(m->y[i])) {
             report(m, "output %s = %g is not finite (the rule base or a parameter diverged)",
@@ -629,10 +693,23 @@ int model_do_step(Model *m, double t, double h)
             m->time = tj;
             m->stale = 1;
         }
-        if (evaluate(m))
+        if (CONTROLLER_DELAY && m->P[PC_delay_compensation] == DELAYCOMPENSATION_predictor) {
+            if (!m->filter_started) {           /* the first tick: the control held is the first outputs */
+                m->u_prev[0] = m->yh[CO_u1];
+                m->u_prev[1] = m->yh[CO_u2];
+            }
+            m->predict = 1;
+            m->stale = 1;
+        }
+        i = evaluate(m);
+        m->predict = 0;
+        if (i)
             return 1;
-        if (CONTROLLER_DELAY)
+        if (CONTROLLER_DELAY) {
+            m->u_prev[0] = m->yh[CO_u1];        /* what was held over this period */
+            m->u_prev[1] = m->yh[CO_u2];
             memcpy(m->yh, m->y, sizeof m->y);
+        }
         m->lam_f = m->lam_f_now;     /* the tick is taken: the force filter moves on */
         m->filter_started = 1;
         nfexp_controller_derivative(m->z, m->P, NF_TABLE, N_SUB, m->Rw, NR_ALLOC, m->y, m->dz);

@@ -165,6 +165,7 @@ CONSTRAINTS = Codes("Constraint", ("circle",))
 ELBOWS = Codes("Elbow", ("down", "up"))
 CONTACTS = Codes("Contact", ("rigid", "compliant"))
 CONTACT_LAWS = Codes("ContactLaw", ("linear", "hunt_crossley"))
+DELAY_COMPENSATIONS = Codes("DelayCompensation", ("none", "predictor"))
 TARGETS = Codes("Target", ("g1", "g2", "g3", "g4", "g5", "g6"))
 DISTURBANCE_KINDS = Codes("DisturbanceKind", ("torque_step", "torque_sine", "torque_noise", "force_noise"))
 DISTURBANCE_TARGETS = Codes("DisturbanceTarget", ("joint1", "joint2", "force_sensor"))
@@ -267,6 +268,10 @@ CONTROLLER_PARAMS = Layout("ControllerParam", [
     # the force law's low-pass (nfexp.models.controller.force_lowpass; fmu/controller.c mirrors it)
     _p("force_filter", "Hz", "bandwidth of the force law's first-order low-pass on the measured force (0: none)",
        "controller.force_filter"),
+    # the one-step predictor of the delay-1 sampled loop (nfexp.models.controller.predict_inputs; fmu/controller.c)
+    _p("delay_compensation", "", "0 none, 1 predictor: with one period of delay the law reads q, dq and lam "
+       "advanced by one period with the nominal model under the held control", "controller.delay_compensation",
+       codes=DELAY_COMPENSATIONS),
     # the approach phase's own state (set and kept by the loops, reset at t = 0)
     _p("ap_phase", "", "phase now: 0 approach, 1 contact, 2 lost", causality="local"),
     _p("ap_timer", "s", "how long the detection has seen the pending change", causality="local"),

@@ -14,7 +14,7 @@ from typing import Annotated, Any, Literal, Optional, Union
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from ..layout import (COMPENSATORS, CONSTRAINTS, CONTACT_LAWS, CONTACTS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ELBOWS, FORCE_PROFILES,
+from ..layout import (COMPENSATORS, CONSTRAINTS, CONTACT_LAWS, CONTACTS, CONTROLLER_INPUTS, DELAY_COMPENSATIONS, CONTROLLER_OUTPUTS, ELBOWS, FORCE_PROFILES,
                       PATH_MOTIONS, PATH_PROFILES, PLANT_INPUTS, PLANT_OUTPUTS,
                       SIGNALS, TARGETS)
 from .errors import PathError, PathErrors
@@ -607,6 +607,11 @@ class Controller(Strict):
                             "first-order low-pass of this bandwidth, run at the controller's ticks (0: none; a remedy "
                             "for the sampled force loop's limit, docs/model.md); simulation.controller: sampled only, "
                             "below the controller's Nyquist frequency")
+    delay_compensation: Literal[DELAY_COMPENSATIONS.names] = F(
+        "none", description="none: the law reads what was measured; predictor: with simulation.delay 1, the law "
+        "reads q, dq and lam predicted one period ahead (when what it computes is applied) by its nominal model "
+        "under the control it holds, and its references there (docs/model.md); simulation.controller: sampled "
+        "with delay 1 only")
 
 
 # ----------------------------------------------------------------------------- disturbances
@@ -937,6 +942,15 @@ class Experiment(Strict):
                                           f"longer than the run (t_end = {s.t_end:g} s): at most t_end"))
         if s.delay != 0 and s.controller != "sampled":
             errs.append(PathError(("simulation", "delay"), s.delay, "only used with controller: sampled"))
+        dc = self.controller.delay_compensation
+        if dc != "none" and (s.controller != "sampled" or s.delay != 1):
+            errs.append(PathError(("controller", "delay_compensation"), dc, "predicts over one period of delay: "
+                                  "needs simulation.controller: sampled and simulation.delay: 1",
+                                  (("simulation",),)))
+        elif dc != "none" and gap > 0:
+            errs.append(PathError(("controller", "delay_compensation"), dc, "not with the approach phase "
+                                  "(simulation.initial.gap > 0): the predictor's model is the rigid circle",
+                                  (("simulation", "initial", "gap"),)))
         if s.integrator == "solve_ivp" and s.controller == "sampled":
             errs.append(PathError(("simulation", "integrator"), s.integrator, "solve_ivp is for controller: continuous only"))
         comp = self.controller.compensator

@@ -13,8 +13,9 @@ from typing import Callable
 import numpy as np
 
 from ..build.pack import Packed
-from ..layout import CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PC, PLANT_INPUTS, PLANT_OUTPUTS, PO, PP
-from ..models.controller import controller_derivative, controller_outputs, force_lowpass
+from ..layout import (CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, DELAY_COMPENSATIONS, PC, PLANT_INPUTS,
+                      PLANT_OUTPUTS, PO, PP)
+from ..models.controller import controller_derivative, controller_outputs, force_lowpass, predict_inputs
 from ..models.disturbances import disturbance
 from ..models.plant import plant_outputs, plant_segment, plant_solve, plant_step, sensor_lowpass
 from ..sim.loops import workspace
@@ -130,6 +131,11 @@ class PyController(Side):
         self.T = pk.dt * pk.ctrl_every     # the period of the force filter (controller.force_filter)
         self.lam_f = None                  # the filter's output at the last tick (None: not started)
         self.lam_now = 0.0
+        # controller.delay_compensation predictor (held only): the law at t + T on inputs predicted under
+        # the held u; u_prev the control held over the last period (None before the first step)
+        self.predictor = held and self.P[PC.delay_compensation] == DELAY_COMPENSATIONS["predictor"]
+        self.u_prev = None
+        self.xh = np.zeros(5)
 
     def alias_inputs(self, view: np.ndarray) -> None:
         self.inp = view
@@ -144,7 +150,15 @@ class PyController(Side):
             self.lam_now = u[4]
             if self.P[PC.force_filter] > 0.0 and self.lam_f is not None:
                 self.lam_now = force_lowpass(self.P, self.T, self.lam_f, u[4])
-            controller_outputs(self.t, u[0], u[1], u[2], u[3], self.lam_now, self.z, self.P, self.NF, self.Rw, self.y)
+            if self.predictor and self.u_prev is not None:
+                xh = self.xh
+                predict_inputs(self.P, self.T, u[0], u[1], u[2], u[3], self.lam_now, self.y[CO.u1], self.y[CO.u2],
+                               self.u_prev[0], self.u_prev[1], xh)
+                controller_outputs(self.t + self.T, xh[0], xh[1], xh[2], xh[3], xh[4], self.z, self.P, self.NF,
+                                   self.Rw, self.y)
+            else:
+                controller_outputs(self.t, u[0], u[1], u[2], u[3], self.lam_now, self.z, self.P, self.NF,
+                                   self.Rw, self.y)
             self.stale = False
             umax = max(abs(self.y[CO.u1]), abs(self.y[CO.u2]))
             if not umax <= self.limits.control:
@@ -167,7 +181,12 @@ class PyController(Side):
         if t != self.t:
             self.t = t
             self.stale = True
+        held = (self.y[CO.u1], self.y[CO.u2])       # the outputs held over this period (delay 1)
+        if self.predictor:
+            self.u_prev = held if self.u_prev is None else self.u_prev
+            self.stale = True
         self._evaluate()
+        self.u_prev = held
         if self.held:
             self.out[:] = self.y[self.order]
         self.lam_f = self.lam_now          # the tick is taken: the force filter moves on

@@ -28,7 +28,7 @@ import math
 
 from ..jit import jit
 from ..layout import CO, CO_N, COMPENSATORS, NF as NFC, PC, RW, TRACKING
-from .arm import g_functions, regressor
+from .arm import dynamics_terms, g_functions, regressor
 from .fuzzy import premises, rule_blocks
 from .geometry import circle, elbow_geometry
 from .reference import force_ref, path_ref
@@ -187,6 +187,56 @@ def force_lowpass(P, T, lam_f, lam_meas):
     over a period); the law reads f_k in place of lam_meas (N/m).  The filter starts settled, f_0 = lam_meas,0."""
     b = math.exp(-2.0 * math.pi * P[PC.force_filter] * T)
     return b * lam_f + (1.0 - b) * lam_meas
+
+
+@jit
+def nominal_motion(P, q1, q2, dq1, dq2, u1, u2):
+    """The controller's own model of the arm on the rigid circle: eq. 2.5 with its nominal a1..a7 and no
+    disturbance, M q'' = u - C q' - F - G + J^T lam, and the constraint's acceleration (eq. 2.4)
+    J q'' = -J' q' (no stabilisation), solved together: (q1'', q2'' [rad/s^2], lam [N/m])."""
+    M11, M12, M22, Cq1, Cq2, F1, F2, G1, G2 = dynamics_terms(P[PC.a1:PC.a7 + 1], q1, q2, dq1, dq2)
+    _, J1, J2, Jdq = circle(q1, q2, dq1, dq2, P[PC.l1], P[PC.l2], P[PC.R])
+    b1 = u1 - Cq1 - F1 - G1
+    b2 = u2 - Cq2 - F2 - G2
+    det = M11 * M22 - M12 * M12
+    y1 = (M22 * b1 - M12 * b2) / det
+    y2 = (M11 * b2 - M12 * b1) / det
+    z1 = (M22 * J1 - M12 * J2) / det
+    z2 = (M11 * J2 - M12 * J1) / det
+    lam = (-Jdq - (J1 * y1 + J2 * y2)) / (J1 * z1 + J2 * z2)
+    return y1 + lam * z1, y2 + lam * z2, lam
+
+
+@jit
+def predict_inputs(P, T, q1, q2, dq1, dq2, lam_meas, u1, u2, v1, v2, x):
+    """The one-step predictor of the delay-compensated law (controller.delay_compensation: predictor).
+
+    With one period T [s] of delay, what the law computes at t_k is applied over [t_k+1, t_k+2), while
+    the plant moves over [t_k, t_k+1) under the control u (N m) computed at the last tick, which the
+    controller holds.  So the law reads its inputs advanced to t_k+1 and its references at t_k+1: the
+    state predictor of A. Z. Manitius and A. W. Olbrot ("Finite spectrum assignment problem for systems
+    with delays", IEEE Trans. Automatic Control 24, 1979) for a delay of one period, with the measured
+    force corrected as in Smith's predictor (O. J. M. Smith, "Closer control of loops with dead time",
+    Chem. Eng. Progress 53, 1957): q, q' by one RK4 step of T of
+    :func:`nominal_motion` under u from the measured q, q'; lam by the model's change added to the
+    measurement, lam_hat = lam_model(x_hat, u) + (lam_meas - lam_model(x, v)), v the control the force
+    was measured under (held over [t_k-1, t_k)), so a model error that is constant over a period cancels.
+    Writes x = [q1, q2, dq1, dq2, lam] at t_k + T (rad, rad/s, N/m)."""
+    h2 = 0.5 * T
+    a1, a2, _ = nominal_motion(P, q1, q2, dq1, dq2, u1, u2)
+    p1, p2, w1, w2 = q1 + h2 * dq1, q2 + h2 * dq2, dq1 + h2 * a1, dq2 + h2 * a2
+    b1, b2, _ = nominal_motion(P, p1, p2, w1, w2, u1, u2)
+    r1, r2, s1, s2 = q1 + h2 * w1, q2 + h2 * w2, dq1 + h2 * b1, dq2 + h2 * b2
+    c1, c2, _ = nominal_motion(P, r1, r2, s1, s2, u1, u2)
+    e1, e2, f1, f2 = q1 + T * s1, q2 + T * s2, dq1 + T * c1, dq2 + T * c2
+    d1, d2, _ = nominal_motion(P, e1, e2, f1, f2, u1, u2)
+    x[0] = q1 + T / 6.0 * (dq1 + 2.0 * w1 + 2.0 * s1 + f1)
+    x[1] = q2 + T / 6.0 * (dq2 + 2.0 * w2 + 2.0 * s2 + f2)
+    x[2] = dq1 + T / 6.0 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+    x[3] = dq2 + T / 6.0 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
+    lam_now = nominal_motion(P, q1, q2, dq1, dq2, v1, v2)[2]
+    lam_next = nominal_motion(P, x[0], x[1], x[2], x[3], u1, u2)[2]
+    x[4] = lam_next + (lam_meas - lam_now)
 
 
 @jit

@@ -20,11 +20,12 @@ import math
 import numpy as np
 
 from ..jit import jit
-from ..layout import (CO, CO_N, COMPENSATORS, CONTROLLER_OUTPUTS, DIVERGENCE, LM, NF as NFC, PC, PLANT_OUTPUTS,
-                      PO, PP, RULE_WORK, SC, SG, SG_N, SIG_FROM_CO, SIG_FROM_PO)
+from ..layout import (CO, CO_N, COMPENSATORS, CONTROLLER_OUTPUTS, DELAY_COMPENSATIONS, DIVERGENCE, LM, NF as NFC, PC,
+                      PLANT_OUTPUTS, PO, PP, RULE_WORK, SC, SG, SG_N, SIG_FROM_CO, SIG_FROM_PO)
 from ..models.arm import g_functions
 from ..models.controller import (controller_derivative, controller_force, controller_motion,
-                                 controller_outputs, force_feedthrough, force_lowpass, tracking_signals)
+                                 controller_outputs, force_feedthrough, force_lowpass, predict_inputs,
+                                 tracking_signals)
 from ..models.disturbances import disturbance
 from ..models.plant import plant_outputs, plant_segment, plant_solve, plant_step, sensor_lowpass
 
@@ -38,6 +39,7 @@ _PO_DST = np.array([s for s, _ in SIG_FROM_PO], dtype=np.int64)
 N_CO = len(CONTROLLER_OUTPUTS)
 N_PO = len(PLANT_OUTPUTS)
 _APPROACH, _CONTACT, _LOST = 0.0, 1.0, 2.0
+_PREDICTOR = float(DELAY_COMPENSATIONS["predictor"])
 
 
 @jit
@@ -366,7 +368,9 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
     td = X[3, :6].reshape((3, 2))
     work = X[5:10, :4]
     yd = X[10, :yc.shape[0]]   # delay 1: the outputs computed at this tick, applied at the next
-    ym = X[11, :1]             # delay 1: the force measured at the previous tick (logged as lam_meas)
+    ym = X[11, :1]             # delay 1: the force the law read at the previous tick (logged as lam_meas)
+    xh = X[11, 1:6]            # delay 1 with the predictor: q, dq, lam predicted for the next tick
+    predictor = delay == 1 and Pc[PC.delay_compensation] == _PREDICTOR
     noise_k0 = 2.0 * n0
     if n0 == 0:
         approach_start(xp, Pc)
@@ -409,11 +413,17 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
                 if n == 0:
                     tick_outputs(t, xp, lam_now, z, Pc, NF, Rw, yd)
                     ym[0] = lam_now
+                    u1, u2 = yd[CO.u1], yd[CO.u2]   # (the predictor's v at t_0: the held control)
                 for i in range(yc.shape[0]):
                     yc[i] = yd[i]
                 lam_meas = ym[0]
-                tick_laws(t, T, xp, lam_now, z, Pc, NF, Rw, yd, dz)
-                ym[0] = lam_now
+                if predictor:   # the law at t_k+1, when it acts, on its inputs predicted from u held till then
+                    predict_inputs(Pc, T, xp[0], xp[1], xp[2], xp[3], lam_now, yc[CO.u1], yc[CO.u2], u1, u2, xh)
+                    tick_laws(t + T, T, xh, xh[4], z, Pc, NF, Rw, yd, dz)
+                    ym[0] = xh[4]
+                else:
+                    tick_laws(t, T, xp, lam_now, z, Pc, NF, Rw, yd, dz)
+                    ym[0] = lam_now
             u1 = yc[CO.u1]
             u2 = yc[CO.u2]
             code = divergence(xp, lam_prev, yc, LIM)
