@@ -29,13 +29,13 @@ def test_the_cosim_supports_most_shipped_experiments():
     assert len(COSIM) >= len(SHIPPED) - 1 and "headline-disturbed" in COSIM, (SHIPPED, COSIM)
 
 
-def _same(name, sets, tmp_path, sides=("fmu", "fmu")):
+def _same(name, sets, tmp_path, sides=("fmu", "fmu"), fmi_version=None):
     from nfexp.fmu.cosim import cosimulate
     from nfexp.sim import simulate
 
     res = experiment(name, SAMPLED + list(sets))
     ref = simulate(res)
-    got = cosimulate(res, *sides, folder=tmp_path)
+    got = cosimulate(res, *sides, fmi_version=fmi_version, folder=tmp_path)
     assert ref.status == got.status == "ok", (ref.message, got.message)
     m = ref.packed.ctrl_every
     a, b = got.signals, ref.signals.iloc[::m]
@@ -161,3 +161,13 @@ def test_cosim_equals_the_sampled_run_with_real_contact(case, delay, fmi, tmp_pa
         assert (b["penetration"] > 0).any() and b["lam"].max() > 1.0       # the surface really pushed
     if "sensor_bandwidth" in " ".join(CONTACT_CASES[case]):
         assert np.abs(b["lam_meas"] - b["lam"]).max() > 0.01                 # the sensor and the filter lag
+
+
+@pytest.mark.parametrize("sides, fmi", [(("fmu", "fmu"), 3), (("python", "python"), None)])
+def test_cosim_equals_the_sampled_run_with_the_predictor(sides, fmi, tmp_path):
+    """controller.delay_compensation: predictor at 200 Hz, delay 1 (the controller FMU's nominal-model
+    step and its held controls, fmu/controller.c; the Python controller side's): nfexp cosim gives
+    nfexp run bit for bit (FMI 2: the shipped sampled-200hz-predictor.yaml in the test above)."""
+    got = _same("headline", ["simulation.controller_dt=0.005", "simulation.delay=1", "simulation.t_end=0.5",
+                             "controller.delay_compensation=predictor"], tmp_path, sides, fmi)
+    assert len(got.signals) == 101

@@ -83,6 +83,8 @@ F = {
                     ("blend", 0.1))},
     "constraint.sensor_bandwidth": (H, ["simulation.controller=sampled"], "constraint.sensor_bandwidth=100"),
     "controller.force_filter": (H, ["simulation.controller=sampled"], "controller.force_filter=100"),
+    "controller.delay_compensation": (H, ["simulation.controller=sampled", "simulation.delay=1"],
+                                      "controller.delay_compensation=predictor"),
     "reference.force.start_value": (H, [], "reference.force.start_value=2"),
     "constraint.friction.mu": (H, ["simulation.initial.dtheta=0.3"], "constraint.friction.mu=0.2"),
     "constraint.friction.viscous": (H, ["simulation.initial.dtheta=0.3"], "constraint.friction.viscous=1"),
