@@ -183,7 +183,8 @@ CONTROLLER_INPUTS = Layout("ControllerInput", _pick(
 #: controller outputs, in this order; then one ghat_k per subsystem (``CO_N`` onwards)
 CONTROLLER_OUTPUTS = Layout("ControllerOutput", list(TRACKING) + _pick(
     "phi_d lam_d lam_tilde u1 u2 uc1 uc2 upd1 upd2 uf1 uf2 ur1 ur2 E1 E2 W_norm J1 J2 lam_meas", "output",
-    lam_meas="the force the control law read: the measured lam through controller.force_filter (lam when 0)"))
+    lam_meas="the force the control law read: the measured lam through controller.force_filter (lam when 0); "
+             "with controller.delay_compensation: predictor, the lam it predicted for the next tick"))
 CO = CONTROLLER_OUTPUTS.index
 CO_N = len(CONTROLLER_OUTPUTS)
 GHAT_DOC = ("N m", "output of neuro-fuzzy subsystem k (k = 1..n_sub; exact compensator: its g_k; rbf: its network; "

@@ -2,6 +2,7 @@
 
     python tests/golden/make_golden.py vectors   # controller_vectors.json
     python tests/golden/make_golden.py metrics   # metrics.json (after a change verified otherwise)
+    python tests/golden/make_golden.py metrics NAME ...   # only those experiments' entries, the rest kept
 
 controller_vectors.json: for several configurations, a few random controller inputs and rule
 bases, with the outputs and state derivative computed by the *independent* implementation
@@ -115,14 +116,17 @@ def vectors() -> dict:
     return out
 
 
-def metrics() -> dict:
+def metrics(names=()) -> dict:
+    """Every shipped experiment's metrics, or only those named (the others kept as metrics.json has them)."""
     from nfexp.build import resolve
     from nfexp.config import load_experiment
     from nfexp.runs.metrics import compute_metrics
     from nfexp.sim import simulate
 
-    out = {}
+    out = json.loads((HERE / "metrics.json").read_text()) if names else {}
     for p in sorted((ROOT / "experiments").glob("*.yaml")):
+        if names and p.stem not in names:
+            continue
         exp = resolve(load_experiment(p))
         r = simulate(exp)
         m = compute_metrics(r.signals, exp.metrics.last_window, exp.metrics.force_from)
@@ -134,7 +138,7 @@ if __name__ == "__main__":
     what = sys.argv[1] if len(sys.argv) > 1 else ""
     if what == "vectors":
         (HERE / "controller_vectors.json").write_text(json.dumps(vectors(), indent=1) + "\n")
-    elif what == "metrics":
-        (HERE / "metrics.json").write_text(json.dumps(metrics(), indent=1, sort_keys=True) + "\n")
+    elif what == "metrics":    # metrics NAME ...: only those experiments
+        (HERE / "metrics.json").write_text(json.dumps(metrics(sys.argv[2:]), indent=1, sort_keys=True) + "\n")
     else:
-        sys.exit("usage: make_golden.py vectors|metrics")
+        sys.exit("usage: make_golden.py vectors | metrics [EXPERIMENT ...]")
