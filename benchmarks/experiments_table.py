@@ -15,7 +15,7 @@ from nfexp import load_experiment, resolve, simulate  # noqa: E402
 from nfexp.runs.metrics import compute_metrics  # noqa: E402
 
 NAMES = ["paper", "paper-pretrained", "baseline-pd", "computed-torque", "headline", "headline-disturbed", "mismatch",
-         "headline-cosim", "contact-approach", "regressor", "rbf", "third-party-plant"]
+         "headline-cosim", "sampled-200hz-predictor", "contact-approach", "regressor", "rbf", "third-party-plant"]
 
 
 def table() -> str:
