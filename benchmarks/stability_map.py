@@ -5,7 +5,9 @@
 For k in [1e3, 1e8] N/m and delay 0 and 1 at 1 kHz, the K_F limit predicted by the linearised
 discrete-time model (nfexp.models.forceloop) and the one found by simulation (bisection on
 nfexp.studies.forcemap.verdict in K_F in [0, 2], 2 % tolerance), without and with the force filter
-(controller.force_filter = 50 Hz).  Writes docs/studies/stability_map.png and prints a Markdown table.
+(controller.force_filter = 50 Hz), and at delay 1 the measured limit with the delay-compensated law
+(controller.delay_compensation: predictor; the linear model does not include it).  Writes
+docs/studies/stability_map.png and prints two Markdown tables.
 """
 from __future__ import annotations
 
@@ -36,6 +38,11 @@ def main(argv) -> int:
                 meas = fm.measured_limit(H, k, delay, ff)
                 rows.append((delay, ff, k, pred, meas))
                 print(f"delay {delay} filter {ff:g} Hz k {k:.0e}: predicted {pred:.3g} measured {meas:.3g}", flush=True)
+    pred_rows = []
+    for k in ks_sim:
+        plain = next(m for d, f, kk, p, m in rows if d == 1 and f == 0.0 and kk == k)
+        pred_rows.append((k, plain, fm.measured_limit(H, k, 1, delay_compensation="predictor")))
+        print(f"delay 1 predictor k {k:.0e}: measured {pred_rows[-1][2]:.3g} (eq. 3.5: {plain:.3g})", flush=True)
     print("\n| delay | filter | k [N/m] | predicted K_F limit | measured (simulation, 2 %) | difference |")
     print("|---|---|---|---|---|---|")
     for delay, ff, k, pred, meas in rows:
@@ -46,6 +53,10 @@ def main(argv) -> int:
         else:
             diff = f"{100 * (meas / pred - 1):+.1f} %"
         print(f"| {delay} | {'%g Hz' % ff if ff else 'none'} | {k:.0e} | {pred:.3g} | {meas:.3g} | {diff} |")
+    print("\n| k [N/m] | measured K_F limit, delay 1, eq. 3.5 | with the predictor |")
+    print("|---|---|---|")
+    for k, plain, pr in pred_rows:
+        print(f"| {k:.0e} | {plain:.3g} | {pr:.3g} |")
 
     import matplotlib
     matplotlib.use("Agg")
@@ -59,6 +70,9 @@ def main(argv) -> int:
             pts = [(k, m) for d, f, k, p, m in rows if d == delay and f == ff]
             ax.semilogx([p[0] for p in pts], [p[1] for p in pts], "o", color=col, mfc="none",
                         label=f"{lab}: simulation")
+        if delay == 1:
+            ax.semilogx([r[0] for r in pred_rows], [r[2] for r in pred_rows], "^", color="C2", mfc="none",
+                        label="delay-compensated law (predictor): simulation")
         ax.axhline(1.0, color="0.6", lw=0.8, ls=":")
         ax.set_ylim(0, 4.2)
         ax.axhline(2.0, color="0.6", lw=0.8, ls="--")
@@ -66,7 +80,7 @@ def main(argv) -> int:
         ax.set_title(f"1 kHz, delay {delay}")
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("largest stable K_F (simulation: searched in [0, 2])")
-    axes[1].legend(fontsize=7, loc="lower left")
+    axes[1].legend(fontsize=7, loc="upper right")
     fig.suptitle("Sampled force loop on a compliant surface (c = sqrt(0.4 k)): stable below the curves", fontsize=9)
     fig.tight_layout()
     out = ROOT / "docs" / "studies" / "stability_map.png"

@@ -34,7 +34,8 @@ def substeps(k: float, dt: float = 1e-3) -> int:
     return max(1, math.ceil(math.sqrt(k / 0.4) * dt / 0.6))
 
 
-def map_sets(k: float, K_F: float, delay: int, force_filter: float = 0.0, controller_dt: float = 1e-3) -> list[str]:
+def map_sets(k: float, K_F: float, delay: int, force_filter: float = 0.0, controller_dt: float = 1e-3,
+             delay_compensation: str = "none") -> list[str]:
     """The --set overrides of one run of the map (on experiments/headline.yaml)."""
     return ["reference.force.profile=constant", f"simulation.t_end={T_END}", "simulation.controller=sampled",
             f"simulation.controller_dt={controller_dt}", f"simulation.delay={delay}",
@@ -42,7 +43,8 @@ def map_sets(k: float, K_F: float, delay: int, force_filter: float = 0.0, contro
             "disturbances=[{type: force_noise, rms: 0.01, bandwidth: 400}]",
             "constraint.contact=compliant", f"constraint.compliant.stiffness={k}",
             f"constraint.compliant.damping={damping(k):.6g}", f"constraint.compliant.substeps={substeps(k)}",
-            f"controller.gains.K_F={K_F}", f"controller.force_filter={force_filter}"]
+            f"controller.gains.K_F={K_F}", f"controller.force_filter={force_filter}",
+            f"controller.delay_compensation={delay_compensation}"]
 
 
 def experiment(path, sets):
@@ -93,11 +95,12 @@ def verdict(exp) -> tuple[bool, dict]:
 
 
 def measured_limit(path, k: float, delay: int, force_filter: float = 0.0, lo: float = 0.0, hi: float = 2.0,
-                   tol: float = 0.02) -> float:
+                   tol: float = 0.02, delay_compensation: str = "none") -> float:
     """The K_F limit found by simulation in [lo, hi] (bisection on :func:`verdict` to tol relative;
     hi when the loop is stable at hi, lo when it is unstable at lo > 0)."""
     def stable(kf):
-        return verdict(experiment(path, map_sets(k, kf, delay, force_filter)))[0]
+        return verdict(experiment(path, map_sets(k, kf, delay, force_filter,
+                                                 delay_compensation=delay_compensation)))[0]
 
     if stable(hi):
         return hi
