@@ -115,14 +115,27 @@ def test_the_loops_exchange_is_the_declaration():
                 assert _signal(arg).startswith("lam"), (call.lineno, ast.unparse(arg))
         n_ctl += 1
     # the sampled loop's ticks (inlined helpers around controller_outputs): the plant's state xp and
-    # the measured force, passed on to controller_outputs as above
+    # the measured force, passed on to controller_outputs as above; or (controller.delay_compensation)
+    # xh, what predict_inputs advanced from them
+    from nfexp.models.controller import predict_inputs
     from nfexp.sim.loops import tick_laws, tick_outputs
 
+    n_pred = 0
+    for call in _calls(src, "predict_inputs"):
+        for name, arg in zip(_params(predict_inputs), call.args):
+            if name in sources and name in PLANT_STATES:
+                assert _signal(arg) == f"plant.{sources[name]}", (call.lineno, name, ast.unparse(arg))
+            if name == "lam_meas":
+                assert _signal(arg).startswith("lam"), (call.lineno, ast.unparse(arg))
+        assert ast.unparse(call.args[-1]) == "xh", call.lineno
+        n_pred += 1
+    assert n_pred == 1
     for fn in (tick_outputs, tick_laws):
         for call in _calls(src, fn.__name__):
             args = dict(zip(_params(fn), call.args))
-            assert ast.unparse(args["xp"]) == "xp", (call.lineno, ast.unparse(args["xp"]))
-            assert _signal(args["lam_meas"]).startswith("lam"), (call.lineno, ast.unparse(args["lam_meas"]))
+            xp, lam = ast.unparse(args["xp"]), ast.unparse(args["lam_meas"])
+            assert xp == "xp" or (xp, lam) == ("xh", "xh[4]"), (call.lineno, xp, lam)
+            assert _signal(args["lam_meas"]).startswith("lam") or xp == "xh", (call.lineno, lam)
             n_ctl += 1
     assert n_ctl >= 5
     control = dict(feeding("plant", "controller"))

@@ -14,8 +14,8 @@ from typing import Annotated, Any, Literal, Optional, Union
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from ..layout import (COMPENSATORS, CONSTRAINTS, CONTACT_LAWS, CONTACTS, CONTROLLER_INPUTS, DELAY_COMPENSATIONS, CONTROLLER_OUTPUTS, ELBOWS, FORCE_PROFILES,
-                      PATH_MOTIONS, PATH_PROFILES, PLANT_INPUTS, PLANT_OUTPUTS,
+from ..layout import (COMPENSATORS, CONSTRAINTS, CONTACT_LAWS, CONTACTS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ELBOWS, FORCE_PROFILES,
+                      DELAY_COMPENSATIONS, PATH_MOTIONS, PATH_PROFILES, PLANT_INPUTS, PLANT_OUTPUTS,
                       SIGNALS, TARGETS)
 from .errors import PathError, PathErrors
 

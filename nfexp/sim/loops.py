@@ -350,7 +350,9 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
          master that honours the controller's feedthrough gives) or one period later (``delay`` 1:
          one period of computational delay, u_k = outputs(t_{k-1}, y_{k-1}, z_{k-1}); what any
          master gives with a controller FMU exported with delay 1, which computes its outputs in
-         doStep; at t_0 the first outputs are applied at once);
+         doStep; at t_0 the first outputs are applied at once; with controller.delay_compensation
+         predictor, u_k = outputs(t_k, y_hat_k, z_{k-1}), y_hat_k predicted at t_{k-1} from y_{k-1}
+         under the u held over [t_{k-1}, t_k): :func:`nfexp.models.controller.predict_inputs`);
       3. the rows of t_k are logged (the rule base the controller used at t_k);
       4. the controller takes one Euler step of its laws, z += T dz, with dz at (t_k, y_k, z_k),
          and u_k is held for the period.
