@@ -19,7 +19,7 @@ SAMPLED_200 = ["simulation.controller=sampled", "simulation.controller_dt=0.005"
 def test_the_predictor_advances_the_measured_state_as_the_plant_moves():
     """One period T = 5 ms of the plant (RK4 at dt = 1 ms, Baumgarte, its true a) under a held u from a
     state on the circle: the predicted q, dq and lam (the plant's lam under u at the new state) agree to
-    the integrators' accuracy; lam measured under another control v is corrected for it."""
+    the integrators' accuracy; lam measured under another control v is corrected for it, an offset in it kept."""
     from nfexp.layout import PC
     from nfexp.models.controller import predict_inputs
     from nfexp.models.plant import plant_rk4_step, plant_segment, plant_solve
@@ -40,6 +40,11 @@ def test_the_predictor_advances_the_measured_state_as_the_plant_moves():
     lam1 = plant_solve(a, pl.P, *xp, *u, 0.0, 0.0, 0.0, 0.0)[2]
     assert np.abs(x[:2] - xp[:2]).max() < 1e-9 and np.abs(x[2:4] - xp[2:4]).max() < 1e-7, (x[:4], xp)
     assert abs(x[4] - lam1) < 1e-6 * abs(lam1) and abs(lam1 - lam0) > 0.1, (x[4], lam1, lam0)
+    # what the model does not explain in the measurement (a sensor offset here) is carried over, the
+    # state is predicted from q, dq alone
+    xb = np.zeros(5)
+    predict_inputs(Pc, T, *pl.xp0, lam0 + 0.5, *u, *v, xb)
+    assert abs(xb[4] - (x[4] + 0.5)) < 1e-12 and np.array_equal(xb[:4], x[:4])
     assert Pc[PC.delay_compensation] == 0.0       # off by default
 
 
