@@ -83,6 +83,29 @@ def tmp_results(tmp_path):
     return d
 
 
+def fmu2_initialises(fmu, name: str, value: float) -> bool:
+    """Whether an FMI 2 co-simulation FMU (a path) leaves initialisation with its real ``name`` set to
+    ``value`` in initialisation mode (its own parameter checks), with fmpy."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}[name]
+    s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName="c")
+    s.instantiate()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.setReal([vr], [value])
+    try:
+        s.exitInitializationMode()
+        return True
+    except Exception:
+        return False
+    finally:
+        s.freeInstance()
+
+
 def packed(name: str = "headline", sets=(), text: str | None = None):
     """The numeric blocks (nfexp.build.pack) of an experiment."""
     from nfexp.build import pack

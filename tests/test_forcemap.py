@@ -108,10 +108,10 @@ def test_the_controller_fmu_carries_the_force_filter_and_checks_its_range(tmp_pa
     """The filter is the controller FMU's (issue 18 §4; cosim = run bit for bit: tests/test_cosim_grid.py):
     the export carries controller.force_filter as the parameter force_filter, and an importer that sets it
     at or above the controller's Nyquist frequency (500 Hz at 1 ms) gets an error at initialisation."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
+    from fmpy import read_model_description
     from typer.testing import CliRunner
 
+    from conftest import fmu2_initialises
     from nfexp.cli import app
 
     out = tmp_path / "c.fmu"
@@ -119,22 +119,9 @@ def test_the_controller_fmu_carries_the_force_filter_and_checks_its_range(tmp_pa
                                    "--set", "controller.force_filter=50", "-o", str(out)])
     assert res.exit_code == 0, res.output
     md = read_model_description(str(out))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
     assert float({v.name: v.start for v in md.modelVariables}["force_filter"]) == 50.0
     for value, ok in ((499.0, True), (500.0, False)):
-        s = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(out)), modelIdentifier=md.coSimulation.modelIdentifier,
-                      instanceName="c")
-        s.instantiate()
-        s.setupExperiment(startTime=0.0)
-        s.enterInitializationMode()
-        s.setReal([vr["force_filter"]], [value])
-        try:
-            s.exitInitializationMode()
-            passed = True
-        except Exception:
-            passed = False
-        assert passed == ok, value
-        s.freeInstance()
+        assert fmu2_initialises(out, "force_filter", value) == ok, value
 
 
 def test_the_force_loop_warning_knows_the_filter():

@@ -91,31 +91,14 @@ def test_a_controller_fmu_without_delay_refuses_the_predictor(tmp_path):
     """The controller FMU carries delay_compensation (code 0 none, 1 predictor); exported with delay 0
     (its outputs depend on the inputs at once: nothing to predict) it refuses 1 at initialisation, and
     any FMU refuses a value that is not a code."""
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave
     from typer.testing import CliRunner
 
-    from conftest import EXPERIMENTS
+    from conftest import EXPERIMENTS, fmu2_initialises
     from nfexp.cli import app
 
     out = tmp_path / "c.fmu"
     res = CliRunner().invoke(app, ["fmu", "export", "controller", str(EXPERIMENTS / "headline.yaml"), "--set",
                                    "simulation.controller=sampled", "-o", str(out)])
     assert res.exit_code == 0, res.output
-    md = read_model_description(str(out))
-    vr = {v.name: v.valueReference for v in md.modelVariables}["delay_compensation"]
-    where = extract(str(out))
     for value, ok in ((0.0, True), (1.0, False), (2.0, False)):
-        s = FMU2Slave(guid=md.guid, unzipDirectory=where, modelIdentifier=md.coSimulation.modelIdentifier,
-                      instanceName="c")
-        s.instantiate()
-        s.setupExperiment(startTime=0.0)
-        s.enterInitializationMode()
-        s.setReal([vr], [value])
-        try:
-            s.exitInitializationMode()
-            passed = True
-        except Exception:
-            passed = False
-        assert passed == ok, value
-        s.freeInstance()
+        assert fmu2_initialises(out, "delay_compensation", value) == ok, value
