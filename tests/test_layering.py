@@ -121,18 +121,44 @@ def test_imports_go_down_the_layers():
     assert not bad, bad
 
 
+#: what the config may import besides itself: the layout, the text escape, and the one model module
+#: of plain Python (the lumped parameters, eq. 2.5) that the schema validates with
+CONFIG_MAY_IMPORT = {"nfexp.layout", "nfexp.text", "nfexp.models.lumped"}
+
+
+def _source(mod: str) -> Path:
+    src = (PKG.parent / Path(*mod.split("."))).with_suffix(".py")
+    return src if src.exists() else PKG.parent / Path(*mod.split(".")) / "__init__.py"
+
+
+def _closure(g: dict, top: str) -> set[str]:
+    """Every module importing ``top`` (or one of its modules) runs: the imports followed to the end,
+    with the packages they are in (a package's __init__ runs before its module)."""
+    seen, todo = set(), [m for m in g if m == top or m.startswith(top + ".")]
+    while todo:
+        m = todo.pop()
+        if m in seen:
+            continue
+        seen.add(m)
+        parts = m.split(".")
+        todo += [".".join(parts[:i]) for i in range(2, len(parts))]
+        todo += sorted(g.get(m, ()))
+    return seen
+
+
 @pytest.mark.parametrize("top", ["nfexp.layout", "nfexp.metricdefs", "nfexp.config"])
 def test_declarations_and_schema_import_no_kernel(top):
     """The layout and the metrics' declaration import nothing of nfexp; the config imports only the
-    layout (and itself), no numba."""
+    layout, the text escape and the lumped parameters (and itself), and nothing it imports, to the
+    end, imports numba."""
     g = graph()
     for mod, deps in g.items():
         if mod == top or mod.startswith(top + "."):
-            allowed = {"nfexp.layout", "nfexp.text"} | {m for m in g if m.startswith("nfexp.config")} if top == "nfexp.config" else set()
+            allowed = CONFIG_MAY_IMPORT | {m for m in g if m.startswith("nfexp.config")} if top == "nfexp.config" else set()
             assert deps <= allowed, (mod, deps - allowed)
-            src = (PKG.parent / Path(*mod.split("."))).with_suffix(".py")
-            src = src if src.exists() else PKG.parent / Path(*mod.split(".")) / "__init__.py"
-            assert not third_party_imports(src) & {"numba", "llvmlite", "scipy", "pandas"}, mod
+    for mod in _closure(g, top):
+        assert not third_party_imports(_source(mod)) & {"numba", "llvmlite", "scipy", "pandas"}, mod
+        assert mod != "nfexp.jit", f"{top} imports the compile switch"
 
 
 def test_the_graph_is_read_for_real():
@@ -143,3 +169,6 @@ def test_the_graph_is_read_for_real():
     assert "nfexp.layout" in g["nfexp.models.fuzzy"]
     assert layer_of("nfexp.models.plant") == 1 and layer_of("nfexp") == len(LAYERS) - 1
     assert "numba" in third_party_imports(PKG / "jit.py")
+    # the closure follows imports to the end and runs the packages' __init__ (so the kernel check can fail)
+    assert {"nfexp.models", "nfexp.models.lumped"} <= _closure(g, "nfexp.config")
+    assert "nfexp.jit" in _closure(g, "nfexp.build") and "nfexp.jit" not in _closure(g, "nfexp.config")

@@ -214,7 +214,7 @@ def test_plant_segments_are_in_time_order_whatever_the_list_order():
     A parameter change at 0.5 s listed before a payload at 0.2 s: the segment table switches at
     0.2 s to the payload's a1..a7, then at 0.5 s to those scaled."""
     from nfexp.build.pack import plant_segments
-    from nfexp.config.schema import with_payload
+    from nfexp.models.lumped import with_payload
 
     exp = experiment("headline", ["disturbances=[{type: parameter_change, t: 0.5, scale: {a4: 2.0}},"
                                   " {type: payload, t: 0.2, mass: 0.3}]"])

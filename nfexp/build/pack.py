@@ -12,12 +12,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..config.schema import Experiment, with_payload
+from ..config.schema import Experiment
 from ..layout import (CONTROLLER_PARAMS, DISTURBANCE_KINDS, DISTURBANCE_TARGETS, DISTURBANCE_TABLE, DT, ELBOWS,
                       NF as NFC, PC, PLANT_PARAMS, PLANT_SEGMENTS, PP, SIGNALS, SUBSYSTEM_TABLE, TARGETS)
 from ..models.controller import controller_calculated_parameters
 from ..models.disturbances import NoiseStream
 from ..models.geometry import elbow_geometry
+from ..models.lumped import with_payload
 from ..models.plant import plant_calculated_parameters
 from ..models.reference import path_ref
 from .rulebase import initial_rule_base

@@ -12,11 +12,12 @@ import typing
 from dataclasses import dataclass
 from typing import Annotated, Any, Literal, Optional, Union
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, create_model, model_validator
 
 from ..layout import (COMPENSATORS, CONSTRAINTS, CONTACT_LAWS, CONTACTS, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, ELBOWS, FORCE_PROFILES,
                       PATH_MOTIONS, PATH_PROFILES, PLANT_INPUTS, PLANT_OUTPUTS,
                       SIGNALS, TARGETS)
+from ..models.lumped import computable, lumped_parameters, positive_definite, with_payload
 from .errors import PathError, PathErrors
 
 #: the most steps a run may have (a run streams to disk, so this bounds time, not memory)
@@ -96,33 +97,98 @@ def F(default: Any = ..., unit: str = "", **kw) -> Any:
 # ----------------------------------------------------------------------------- plant
 
 
-class Plant(Strict):
+#: the arm's data, declared once for the plant and for the controller's belief (NominalModel), in
+#: their order: name, unit, bounds, the plant's default (None: filled in by the plant's rules),
+#: the plant's description, the belief's (every believed field defaults to the plant's value)
+_ARM_DATA = (
+    ("m1", "kg", {"gt": 0}, None, "mass of link 1 (default 1.0 when a1..a7 are not given)", "believed mass of link 1"),
+    ("m2", "kg", {"gt": 0}, None, "mass of link 2 (default 0.8 when a1..a7 are not given)", "believed mass of link 2"),
+    ("l1", "m", {"gt": 0}, 0.4, "length of link 1", "believed length of link 1 (kinematics, Jacobian, a_i)"),
+    ("l2", "m", {"gt": 0}, 0.3, "length of link 2", "believed length of link 2"),
+    ("lc1", "m", {"ge": 0}, None, "joint 1 to centre of mass of link 1 (default l1/2)",
+     "believed joint 1 to centre of mass of link 1"),
+    ("lc2", "m", {"ge": 0}, None, "joint 2 to centre of mass of link 2 (default l2/2)",
+     "believed joint 2 to centre of mass of link 2"),
+    ("I1", "kg m^2", {"ge": 0}, None, "inertia of link 1 about its centre of mass (default m1*l1^2/12)",
+     "believed inertia of link 1 about its centre of mass"),
+    ("I2", "kg m^2", {"ge": 0}, None, "inertia of link 2 about its centre of mass (default m2*l2^2/12)",
+     "believed inertia of link 2 about its centre of mass"),
+    ("b1", "N m s", {"ge": 0}, None, "viscous friction on q1 (a4; default 0.2)", "believed viscous friction on q1"),
+    ("b2", "N m s", {"ge": 0}, None, "viscous friction on q2 (a5; default 0.2)", "believed viscous friction on q2"),
+    ("g", "m/s^2", {"ge": 0}, 9.81, "gravity (acts along -y)", "believed gravity"),
+    ("a1", "kg m^2", {}, None, "lumped a1 = m1 lc1^2 + I1 + m2 l1^2 (give all of a1..a7 or none)",
+     "believed lumped a1 (give all of a1..a7 or none)"),
+    ("a2", "kg m^2", {}, None, "lumped a2 = m2 l1 lc2", "believed lumped a2"),
+    ("a3", "kg m^2", {}, None, "lumped a3 = m2 lc2^2 + I2", "believed lumped a3"),
+    ("a4", "N m s", {}, None, "lumped a4 = b1", "believed lumped a4"),
+    ("a5", "N m s", {}, None, "lumped a5 = b2", "believed lumped a5"),
+    ("a6", "N m", {}, None, "lumped a6 = (m1 lc1 + m2 l1) g", "believed lumped a6"),
+    ("a7", "N m", {}, None, "lumped a7 = m2 lc2 g", "believed lumped a7"),
+    ("payload", "kg", {"ge": 0}, 0.0, "point mass carried at the tip from t = 0 (adds to a1..a7; a payload picked "
+     "up later is a disturbance)", "believed point mass at the tip (default: the plant's payload)"),
+)
+_A_NAMES = tuple(f"a{i}" for i in range(1, 8))
+_PHYS = ("m1", "m2", "lc1", "lc2", "I1", "I2", "b1", "b2")
+
+
+class _Arm(Strict):
+    """What the plant and the nominal model share: the lumped parameters of their data, checked."""
+
+    #: the mass matrix's owner, as its messages name it ("believed " for the nominal model)
+    _WHOSE: typing.ClassVar[str] = ""
+
+    def lumped(self) -> tuple[float, ...]:
+        """(a1..a7) of eq. 2.5 from the physical data (or as given), with the payload at the tip."""
+        return tuple(with_payload(self.lumped_given(), self.payload or 0.0, self.l1, self.l2, self.g))
+
+    def lumped_given(self) -> list[float]:
+        """a1..a7 (eq. 2.5) as given, or from the physical data; no payload."""
+        if self.a1 is not None:
+            return [self.a1, self.a2, self.a3, self.a4, self.a5, self.a6, self.a7]
+        return lumped_parameters(self.m1, self.m2, self.l1, self.lc1, self.lc2, self.I1, self.I2, self.b1, self.b2,
+                                 self.g)
+
+    def finite_lumped(self) -> tuple[float, ...]:
+        """:meth:`lumped`, refused (ValueError) when a value overflows or is not finite."""
+        try:
+            a = self.lumped()
+            ok = computable(a)
+        except (OverflowError, ZeroDivisionError):
+            ok = False
+        if not ok:
+            raise ValueError("the lumped parameters a1..a7 (eq. 2.5) overflow: the data are far too large")
+        return a
+
+    def mass_matrix_problem(self) -> str | None:
+        """Why the mass matrix of :meth:`finite_lumped` is not positive definite for every q, or None."""
+        a1, a2, a3 = a = self.finite_lumped()[:3]
+        if positive_definite(a):
+            return None
+        return (f"the {self._WHOSE}mass matrix is not positive definite for every q: need a1 > 0, a3 > 0 and "
+                f"a1*a3 > a2^2 (a1={a1}, a2={a2}, a3={a3})")
+
+
+def _arm_data(believed: bool) -> dict:
+    """The fields of :data:`_ARM_DATA`, as the plant (``believed`` False) or the belief declares them."""
+    out = {}
+    for name, unit, bounds, default, plant_desc, belief_desc in _ARM_DATA:
+        if believed or default is None:
+            out[name] = (Optional[float], F(None, unit, description=belief_desc if believed else plant_desc, **bounds))
+        else:
+            out[name] = (float, F(default, unit, description=plant_desc, **bounds))
+    return out
+
+
+_PlantData = create_model("_PlantData", __base__=_Arm, __module__=__name__, **_arm_data(False))
+_BeliefData = create_model("_BeliefData", __base__=_Arm, __module__=__name__, **_arm_data(True))
+
+
+class Plant(_PlantData):
     """Two-link arm in absolute joint angles (paper eq. 2.5).
 
     Give the physical data (``m1, m2`` and optionally ``lc1, lc2, I1, I2``) or the seven
     lumped parameters ``a1..a7`` directly; ``l1, l2`` are always needed for the kinematics.
     """
-
-    m1: Optional[float] = F(None, "kg", gt=0, description="mass of link 1 (default 1.0 when a1..a7 are not given)")
-    m2: Optional[float] = F(None, "kg", gt=0, description="mass of link 2 (default 0.8 when a1..a7 are not given)")
-    l1: float = F(0.4, "m", gt=0, description="length of link 1")
-    l2: float = F(0.3, "m", gt=0, description="length of link 2")
-    lc1: Optional[float] = F(None, "m", ge=0, description="joint 1 to centre of mass of link 1 (default l1/2)")
-    lc2: Optional[float] = F(None, "m", ge=0, description="joint 2 to centre of mass of link 2 (default l2/2)")
-    I1: Optional[float] = F(None, "kg m^2", ge=0, description="inertia of link 1 about its centre of mass (default m1*l1^2/12)")
-    I2: Optional[float] = F(None, "kg m^2", ge=0, description="inertia of link 2 about its centre of mass (default m2*l2^2/12)")
-    b1: Optional[float] = F(None, "N m s", ge=0, description="viscous friction on q1 (a4; default 0.2)")
-    b2: Optional[float] = F(None, "N m s", ge=0, description="viscous friction on q2 (a5; default 0.2)")
-    g: float = F(9.81, "m/s^2", ge=0, description="gravity (acts along -y)")
-    a1: Optional[float] = F(None, "kg m^2", description="lumped a1 = m1 lc1^2 + I1 + m2 l1^2 (give all of a1..a7 or none)")
-    a2: Optional[float] = F(None, "kg m^2", description="lumped a2 = m2 l1 lc2")
-    a3: Optional[float] = F(None, "kg m^2", description="lumped a3 = m2 lc2^2 + I2")
-    a4: Optional[float] = F(None, "N m s", description="lumped a4 = b1")
-    a5: Optional[float] = F(None, "N m s", description="lumped a5 = b2")
-    a6: Optional[float] = F(None, "N m", description="lumped a6 = (m1 lc1 + m2 l1) g")
-    a7: Optional[float] = F(None, "N m", description="lumped a7 = m2 lc2 g")
-    payload: float = F(0.0, "kg", ge=0, description="point mass carried at the tip from t = 0 (adds to a1..a7; "
-                       "a payload picked up later is a disturbance)")
 
     @model_validator(mode="after")
     def _fill(self):
@@ -133,19 +199,16 @@ class Plant(Strict):
 
     def _fill_defaults(self):
         a_given = [getattr(self, f"a{i}") is not None for i in range(1, 8)]
-        phys = ["m1", "m2", "lc1", "lc2", "I1", "I2", "b1", "b2"]
         if any(a_given):
             if not all(a_given):
                 missing = [f"a{i}" for i in range(1, 8) if not a_given[i - 1]]
                 raise ValueError(f"give all of a1..a7 or none; missing {', '.join(missing)}")
-            given = [p for p in phys if getattr(self, p) is not None]
+            given = [p for p in _PHYS if getattr(self, p) is not None]
             if given:
                 raise ValueError(f"give either a1..a7 or the physical data, not both (also given: {', '.join(given)})")
-            a1, a2, a3 = finite_lumped(self)[:3]
-            if not (a1 > 0 and a3 > 0 and a1 * a3 - a2 * a2 > 0):
-                raise ValueError(
-                    f"the mass matrix is not positive definite for every q: need a1 > 0, a3 > 0 and "
-                    f"a1*a3 > a2^2 (a1={a1}, a2={a2}, a3={a3})")
+            why = self.mass_matrix_problem()
+            if why:
+                raise ValueError(why)
             for name in ("a4", "a5"):
                 if getattr(self, name) < 0:
                     raise PathError((name,), getattr(self, name), "friction must be >= 0")
@@ -167,55 +230,10 @@ class Plant(Strict):
             self.b1 = 0.2
         if self.b2 is None:
             self.b2 = 0.2
-        a1, a2, a3 = finite_lumped(self)[:3]
-        if not (a1 * a3 - a2 * a2 > 0):
-            raise ValueError(f"the mass matrix is singular (a1*a3 - a2^2 = {a1 * a3 - a2 * a2:g})")
+        why = self.mass_matrix_problem()
+        if why:
+            raise ValueError(why)
         return self
-
-    def lumped(self) -> tuple[float, ...]:
-        """(a1..a7) of eq. 2.5 from the physical data (or as given), with the payload at the tip."""
-        return tuple(with_payload(lumped_of(self), self.payload, self.l1, self.l2, self.g))
-
-
-_A_NAMES = tuple(f"a{i}" for i in range(1, 8))
-
-
-def finite_lumped(m) -> tuple[float, ...]:
-    """m.lumped(), refused (ValueError) when a value overflows or is not finite."""
-    try:
-        a = m.lumped()
-        ok = all(math.isfinite(v) for v in a) and all(math.isfinite(v * v) for v in a[:3])
-    except (OverflowError, ZeroDivisionError):
-        ok = False
-    if not ok:
-        raise ValueError("the lumped parameters a1..a7 (eq. 2.5) overflow: the data are far too large")
-    return a
-_PHYS = ("m1", "m2", "lc1", "lc2", "I1", "I2", "b1", "b2")
-
-
-def lumped_of(m) -> list[float]:
-    """a1..a7 (eq. 2.5) of a plant or nominal model: as given, or from its physical data.
-
-    a1 = m1 lc1^2 + I1 + m2 l1^2, a2 = m2 l1 lc2, a3 = m2 lc2^2 + I2, a4 = b1, a5 = b2,
-    a6 = (m1 lc1 + m2 l1) g, a7 = m2 lc2 g.
-    """
-    if m.a1 is not None:
-        return [m.a1, m.a2, m.a3, m.a4, m.a5, m.a6, m.a7]
-    m1, m2, l1, lc1, lc2 = m.m1, m.m2, m.l1, m.lc1, m.lc2
-    return [m1 * lc1 ** 2 + m.I1 + m2 * l1 ** 2, m2 * l1 * lc2, m2 * lc2 ** 2 + m.I2, m.b1, m.b2,
-            (m1 * lc1 + m2 * l1) * m.g, m2 * lc2 * m.g]
-
-
-def with_payload(a, mass: float, l1: float, l2: float, g: float) -> list[float]:
-    """a1..a7 with a point mass ``mass`` [kg] at the tip: + m l1^2, m l1 l2, m l2^2, 0, 0, m g l1, m g l2."""
-    a = list(a)
-    if mass:
-        a[0] += mass * l1 ** 2
-        a[1] += mass * l1 * l2
-        a[2] += mass * l2 ** 2
-        a[5] += mass * g * l1
-        a[6] += mass * g * l2
-    return a
 
 
 # ----------------------------------------------------------------------------- constraint
@@ -519,7 +537,7 @@ class Approach(Strict):
                      "term decays into the hybrid law's as exp(-(t - t_contact) / blend)")
 
 
-class NominalModel(Strict):
+class NominalModel(_BeliefData):
     """What the controller believes the arm is: its own physical data and geometry.
 
     Every field left out takes the plant's value (so by default the controller knows the plant
@@ -529,31 +547,14 @@ class NominalModel(Strict):
     Give the physical data or a1..a7 (as the plant is given), then ``payload`` and ``scale``.
     """
 
-    m1: Optional[float] = F(None, "kg", gt=0, description="believed mass of link 1")
-    m2: Optional[float] = F(None, "kg", gt=0, description="believed mass of link 2")
-    l1: Optional[float] = F(None, "m", gt=0, description="believed length of link 1 (kinematics, Jacobian, a_i)")
-    l2: Optional[float] = F(None, "m", gt=0, description="believed length of link 2")
-    lc1: Optional[float] = F(None, "m", ge=0, description="believed joint 1 to centre of mass of link 1")
-    lc2: Optional[float] = F(None, "m", ge=0, description="believed joint 2 to centre of mass of link 2")
-    I1: Optional[float] = F(None, "kg m^2", ge=0, description="believed inertia of link 1 about its centre of mass")
-    I2: Optional[float] = F(None, "kg m^2", ge=0, description="believed inertia of link 2 about its centre of mass")
-    b1: Optional[float] = F(None, "N m s", ge=0, description="believed viscous friction on q1")
-    b2: Optional[float] = F(None, "N m s", ge=0, description="believed viscous friction on q2")
-    g: Optional[float] = F(None, "m/s^2", ge=0, description="believed gravity")
-    a1: Optional[float] = F(None, "kg m^2", description="believed lumped a1 (give all of a1..a7 or none)")
-    a2: Optional[float] = F(None, "kg m^2", description="believed lumped a2")
-    a3: Optional[float] = F(None, "kg m^2", description="believed lumped a3")
-    a4: Optional[float] = F(None, "N m s", description="believed lumped a4")
-    a5: Optional[float] = F(None, "N m s", description="believed lumped a5")
-    a6: Optional[float] = F(None, "N m", description="believed lumped a6")
-    a7: Optional[float] = F(None, "N m", description="believed lumped a7")
-    payload: Optional[float] = F(None, "kg", ge=0, description="believed point mass at the tip (default: the plant's payload)")
     scale: dict[Literal[_A_NAMES], float] = F(
         default_factory=dict, description="then multiply these believed lumped parameters by the given factors")
 
+    _WHOSE: typing.ClassVar[str] = "believed "
+
     def lumped(self) -> tuple[float, ...]:
         """The believed a1..a7: physical data or as given, plus the payload, times the scale factors."""
-        a = with_payload(lumped_of(self), self.payload or 0.0, self.l1, self.l2, self.g)
+        a = list(super().lumped())
         for name, f in self.scale.items():
             a[int(name[1]) - 1] *= f
         return tuple(a)
@@ -571,7 +572,7 @@ class NominalModel(Strict):
                 why = ("the plant is given as a1..a7: give the believed model as a1..a7 too (or use scale)"
                        if not any(mine_a) else "give either a1..a7 or the physical data, not both")
                 raise PathError(("controller", "model", mine_phys[0]), getattr(self, mine_phys[0]), why)
-            for n, a in zip(_A_NAMES, lumped_of(plant)):
+            for n, a in zip(_A_NAMES, plant.lumped_given()):
                 if getattr(self, n) is None:
                     setattr(self, n, a)
         else:
@@ -582,13 +583,12 @@ class NominalModel(Strict):
             if getattr(self, n) is None:
                 setattr(self, n, getattr(plant, n))
         try:
-            a1, a2, a3, a4, a5 = finite_lumped(self)[:5]
+            why = self.mass_matrix_problem()
         except ValueError as ex:
             raise PathError(("controller", "model"), None, str(ex)) from None
-        if not (a1 > 0 and a3 > 0 and a1 * a3 - a2 * a2 > 0):
-            raise PathError(("controller", "model"), None,
-                            f"the believed mass matrix is not positive definite: need a1 > 0, a3 > 0 and "
-                            f"a1*a3 > a2^2 (a1={a1:g}, a2={a2:g}, a3={a3:g})")
+        if why:
+            raise PathError(("controller", "model"), None, why)
+        a4, a5 = self.lumped()[3:5]
         if a4 < 0 or a5 < 0:
             raise PathError(("controller", "model"), None, f"believed friction must be >= 0 (a4={a4:g}, a5={a5:g})")
 

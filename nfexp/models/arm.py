@@ -1,6 +1,6 @@
 """The planar two-link arm in absolute joint angles (eq. 2.5) and the split of f (eqs. 3.4, 3.7).
 
-Lumped parameters a1..a7 (defined from the physical data in :func:`nfexp.config.schema.lumped_of`):
+Lumped parameters a1..a7 (defined from the physical data in :func:`nfexp.models.lumped.lumped_parameters`):
 a1 = m1 lc1^2 + I1 + m2 l1^2, a2 = m2 l1 lc2, a3 = m2 lc2^2 + I2, a4 = b1, a5 = b2,
 a6 = (m1 lc1 + m2 l1) g, a7 = m2 lc2 g.  The plant uses the true a, the controller its nominal model.
 """
