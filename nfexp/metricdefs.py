@@ -23,7 +23,10 @@ class Metric:
     the long one (the ratio tables of ``study.md``), ``{window}`` standing for the last window [s];
     ``source``: who writes it: ``signals`` (:mod:`nfexp.runs.metrics`, from the signal table
     alone), ``run`` (the run folder, from the simulation), ``study`` (a study's table);
-    ``rank``: a sweep may rank by it and a tuning minimise it or bound it.
+    ``rank``: a sweep may rank by it and a tuning minimise it or bound it; ``needs``: the
+    signal-table columns a ``signals`` metric is computed from (a signal never recorded - no finite
+    sample in the whole table, such as an output a co-simulated third-party plant does not map -
+    makes it null, with that reason, rather than a number made of nothing).
     """
 
     key: str
@@ -35,6 +38,13 @@ class Metric:
     description: str
     source: str = "signals"
     rank: bool = False
+    needs: tuple[str, ...] = ()
+
+
+#: the run's real-time factor and a study table's copy of the kernel wall time: the keys other
+#: modules write by name (records, result rows), spelled here only
+REALTIME_FACTOR = "realtime_factor"
+KERNEL_WALL = "kernel_wall_s"
 
 
 _M = Metric
@@ -42,40 +52,40 @@ _M = Metric
 METRICS: tuple[Metric, ...] = (
     _M("e_rms", "rad", "mrad", 1e3, "e RMS", "e RMS",
        "motion error e = theta_d - theta over the whole run (theta_d is the controller's: its inverse "
-       "kinematics, with its nominal geometry)", rank=True),
-    _M("e_max", "rad", "mrad", 1e3, "e max", "e max", "max |e| over the whole run", rank=True),
+       "kinematics, with its nominal geometry)", rank=True, needs=("e",)),
+    _M("e_max", "rad", "mrad", 1e3, "e max", "e max", "max |e| over the whole run", rank=True, needs=("e",)),
     _M("e_rms_last", "rad", "mrad", 1e3, "e RMS last", "e RMS, last {window} s",
-       "RMS of e over the last metrics.last_window seconds", rank=True),
+       "RMS of e over the last metrics.last_window seconds", rank=True, needs=("e",)),
     _M("e_max_last", "rad", "mrad", 1e3, "e max last", "e max, last {window} s",
-       "max |e| over the last window", rank=True),
+       "max |e| over the last window", rank=True, needs=("e",)),
     _M("tip_err_rms_last", "rad", "mrad", 1e3, "tip err RMS last", "tip error RMS, last {window} s",
        "RMS of the true tip error phi_d - phi (the tip's polar angle against the reference) over the "
        "last window; equals e when the controller's model is the plant's, shows a calibration error "
-       "when it is not", rank=True),
+       "when it is not", rank=True, needs=("phi", "phi_d")),
     _M("tip_err_max_last", "rad", "mrad", 1e3, "tip err max last", "tip error max, last {window} s",
-       "max |phi_d - phi| over the last window", rank=True),
+       "max |phi_d - phi| over the last window", rank=True, needs=("phi", "phi_d")),
     _M("force_err_rms_pct", "%", "%", 1.0, "force err RMS", "force error RMS",
-       "100 rms(lam_d - lam) / rms(lam_d) for t >= metrics.force_from", rank=True),
+       "100 rms(lam_d - lam) / rms(lam_d) for t >= metrics.force_from", rank=True, needs=("lam_err", "lam_d")),
     _M("force_err_max_pct", "%", "%", 1.0, "force err max", "force error max",
-       "100 max|lam_d - lam| / max|lam_d| for t >= metrics.force_from", rank=True),
-    _M("h_max", "m^2", "m^2", 1.0, "h max", "h max", "max |h(q)|, the constraint drift", rank=True),
-    _M("effort_rms", "N m", "N m", 1.0, "effort RMS", "effort RMS", "RMS of ||u||", rank=True),
+       "100 max|lam_d - lam| / max|lam_d| for t >= metrics.force_from", rank=True, needs=("lam_err", "lam_d")),
+    _M("h_max", "m^2", "m^2", 1.0, "h max", "h max", "max |h(q)|, the constraint drift", rank=True, needs=("h",)),
+    _M("effort_rms", "N m", "N m", 1.0, "effort RMS", "effort RMS", "RMS of ||u||", rank=True, needs=("u1", "u2")),
     _M("contact_time_s", "s", "s", 1.0, "contact time", "time in contact",
-       "time the surface pushed (column contact = 1: lam > 0)", rank=True),
+       "time the surface pushed (column contact = 1: lam > 0)", rank=True, needs=("contact",)),
     _M("contact_losses", "", "", 1.0, "contact losses", "contact losses",
-       "times contact was lost (contact 1 -> 0)", rank=True),
+       "times contact was lost (contact 1 -> 0)", rank=True, needs=("contact",)),
     _M("lam_peak", "N/m", "N/m", 1.0, "lam peak", "peak contact force",
-       "the largest contact force lam (the impact peak)", rank=True),
+       "the largest contact force lam (the impact peak)", rank=True, needs=("lam",)),
     _M("penetration_max", "m", "m", 1.0, "penetration max", "penetration max",
-       "the deepest penetration R - |tip| (compliant contact; rigid: the drift)", rank=True),
+       "the deepest penetration R - |tip| (compliant contact; rigid: the drift)", rank=True, needs=("penetration",)),
     _M("sim_s", "s", "s", 1.0, "simulated", "simulated time", "simulated time reached"),
     _M("samples", "", "", 1.0, "samples", "samples", "rows of the signal table"),
     _M("steps", "", "", 1.0, "steps", "steps", "simulation steps run", source="run"),
-    _M("realtime_factor", "", "x", 1.0, "real-time factor", "real-time factor",
+    _M(REALTIME_FACTOR, "", "x", 1.0, "real-time factor", "real-time factor",
        "simulated time / kernel wall time", source="run"),
     _M("wall_s", "s", "s", 1.0, "wall", "wall time",
        "kernel wall time, compile excluded (in a study table: the whole run's)", source="run"),
-    _M("kernel_wall_s", "s", "s", 1.0, "kernel wall", "kernel wall time",
+    _M(KERNEL_WALL, "s", "s", 1.0, "kernel wall", "kernel wall time",
        "a study table's copy of the run's kernel wall time", source="study"),
     _M("objective", "", "", 1.0, "objective", "objective",
        "a tuning trial's weighted sum of its metrics", source="study"),
@@ -103,7 +113,7 @@ DRAWN_FIRST = ("e_rms", "e_rms_last", "e_max", "tip_err_rms_last", "force_err_rm
                "force_err_max_pct", "effort_rms", "h_max")
 #: the rows of ``nfexp run``'s summary
 SUMMARY = ("e_rms", "e_max", "e_rms_last", "e_max_last", "force_err_rms_pct", "force_err_max_pct",
-           "h_max", "effort_rms", "sim_s", "wall_s", "realtime_factor")
+           "h_max", "effort_rms", "sim_s", "wall_s", REALTIME_FACTOR)
 
 def _of(m: str) -> Metric:
     """The declared metric, or a plain one named by its key (a metric a run wrote that is not ours)."""

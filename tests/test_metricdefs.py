@@ -35,16 +35,56 @@ def test_every_metric_written_is_declared_and_every_declared_one_written():
     assert all(m[k] is not None and math.isfinite(m[k]) for k in m)
 
 
-def test_the_run_folder_writes_the_declared_run_metrics():
-    """runs/folder.py adds to metrics.py's keys exactly the declared ``run`` ones (read from its
-    source: the ``metrics.update(...)`` call before ``metrics.json`` is written)."""
-    src = (PKG / "runs" / "folder.py").read_text()
-    calls = [n for n in ast.walk(ast.parse(src)) if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute)
-             and n.func.attr == "update" and isinstance(n.func.value, ast.Name) and n.func.value.id == "metrics"]
-    assert len(calls) == 1
-    added = {k.arg for k in calls[0].keywords}
-    assert added == {m.key for m in md.METRICS if m.source == "run"}
+def test_the_run_metrics_are_added_once_for_every_run():
+    """add_run_metrics adds exactly the declared ``run`` metrics (the real-time factor is the
+    simulated time over the kernel wall time, none without a wall time); the run folder and a
+    study's lean run both call it and add none of their own."""
+    from nfexp.runs.metrics import add_run_metrics
+
+    m = add_run_metrics({"sim_s": 3.0}, 0.5, 7)
+    added = set(m) - {"sim_s"}
+    assert added == {k.key for k in md.METRICS if k.source == "run"}
     assert set(md.RUN_METRICS) == set(md.SIGNAL_METRICS) | added
+    assert m[md.REALTIME_FACTOR] == 6.0 and m["wall_s"] == 0.5 and m["steps"] == 7
+    assert add_run_metrics({"sim_s": 3.0}, 0.0, 0)[md.REALTIME_FACTOR] is None
+    for mod in ("runs/folder.py", "studies/worker.py"):
+        tree = ast.parse((PKG / mod).read_text())
+        called = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", None) == "add_run_metrics"]
+        updates = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute)
+                   and n.func.attr == "update" and getattr(n.func.value, "id", None) == "metrics"]
+        assert called and not updates, mod
+
+
+def test_a_signal_never_recorded_nulls_the_metrics_that_need_it():
+    """Each signal the declarations name, all NaN in an otherwise good table: exactly the metrics
+    that declare it (Metric.needs) are null as 'not recorded', and nothing else is null (a metric
+    that reads the signal but does not declare it would be null as non-finite)."""
+    from nfexp.runs.metrics import compute_metrics
+
+    signals = sorted({s for m in md.METRICS for s in m.needs})
+    assert set(signals) <= set(SIGNAL_TABLE.names)
+    for s in signals:
+        df = _table()
+        df[s] = np.nan
+        nulls = compute_metrics(df).get("nulls", {})
+        want = {m.key for m in md.METRICS if s in m.needs}
+        assert set(nulls) == want, (s, nulls)
+        assert all(f"{s}" in why and "not recorded" in why for why in nulls.values()), (s, nulls)
+
+
+def test_the_two_bookkeeping_names_are_spelled_once():
+    """realtime_factor and kernel_wall_s appear as strings in metricdefs.py only (the other modules
+    import REALTIME_FACTOR, KERNEL_WALL)."""
+    bad = []
+    for p in sorted(PKG.rglob("*.py")):
+        if p.name == "metricdefs.py":
+            continue
+        for n in ast.walk(ast.parse(p.read_text())):
+            if isinstance(n, ast.Constant) and n.value in (md.REALTIME_FACTOR, md.KERNEL_WALL):
+                bad.append(f"{p.relative_to(PKG.parent)}:{n.lineno}")
+            if isinstance(n, ast.keyword) and n.arg in (md.REALTIME_FACTOR, md.KERNEL_WALL):
+                bad.append(f"{p.relative_to(PKG.parent)}:{n.value.lineno} (keyword)")
+    assert not bad, bad
 
 
 def test_the_declarations_are_consistent():

@@ -27,7 +27,7 @@ import numpy as np
 import yaml
 
 from ..layout import SIGNAL_TABLE, rulebase_names
-from ..metricdefs import DRAWN_FIRST, METRICS
+from ..metricdefs import DRAWN_FIRST, KERNEL_WALL, METRICS, REALTIME_FACTOR
 from .errors import ReviewError
 
 RUN_FILES = ("config.resolved.yaml", "timeseries.parquet")
@@ -36,8 +36,8 @@ STUDY_FILES = ("study.json", "study.parquet")
 
 #: columns of a sweep summary / study table that are bookkeeping, not metrics or axes
 BOOKKEEPING = {"status", "message", "wall_s", "run", "run_dir", "folder", "run_folder", "path", "run_id",
-               "index", "scenario", "controller", "samples", "steps", "sim_s", "realtime_factor",
-               "kernel_wall_s", "t_stop", "seed", "trial"}
+               "index", "scenario", "controller", "samples", "steps", "sim_s", REALTIME_FACTOR,
+               KERNEL_WALL, "t_stop", "seed", "trial"}
 
 #: metrics drawn for sweeps and studies, in this order, when present (the rest follow)
 MAIN_METRICS = DRAWN_FIRST
@@ -336,7 +336,7 @@ class DatasetRun(RunFolder):
 
     @cached_property
     def record(self) -> dict:
-        return {k: self._row.get(k) for k in ("status", "message", "wall_s", "kernel_wall_s") if k in self._row}
+        return {k: self._row.get(k) for k in ("status", "message", "wall_s", KERNEL_WALL) if k in self._row}
 
     @cached_property
     def signals(self):

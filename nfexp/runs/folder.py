@@ -33,13 +33,14 @@ from typing import Callable, Mapping, Optional
 from ..build.resolve import resolve
 from ..config.loader import dump_yaml
 from ..layout import LIMITS
+from ..metricdefs import KERNEL_WALL
 from ..sim.chunked import ChunkedSimulation
 from ..sim.engine import Simulation
 from ..version import __version__
 from .files import ParquetStream, jsonable, write_json, write_text
 from . import watchdog
 from .stop import protected
-from .metrics import MetricsAccumulator
+from .metrics import MetricsAccumulator, add_run_metrics
 from .provenance import git_commit, package_versions
 
 STATUSES = ("running", "ok", "diverged", "failed", "interrupted")
@@ -214,12 +215,10 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
                 status, message = sim.status, sim.reason
             ts.close()
             rb.close()
-            metrics = acc.result()
-            metrics.update(wall_s=sim.wall_s, steps=max(sim.last_step, 0),
-                           realtime_factor=(metrics.get("sim_s") or 0.0) / sim.wall_s if sim.wall_s > 0 else None)
+            metrics = add_run_metrics(acc.result(), sim.wall_s, max(sim.last_step, 0))
             write_json(folder / "metrics.json", metrics)
             record.update(status=status, message=message, t_stop=sim.t_stop, rows=ts.rows, rulebase_rows=rb.rows,
-                          kernel_wall_s=sim.wall_s, n_rules=int(sim.pk.controller.n_rules),
+                          **{KERNEL_WALL: sim.wall_s}, n_rules=int(sim.pk.controller.n_rules),
                           n_states=sim.n_states, lumped=_named_a(res.plant.lumped()),
                           nominal_lumped=_named_a(res.controller.model.lumped()))
             if status == "diverged":

@@ -19,9 +19,10 @@ contact_losses           times contact was lost (contact 1 -> 0)
 lam_peak                 the largest contact force lam [N/m] (the impact peak)
 penetration_max          the deepest penetration R - |tip| [m] (compliant contact; rigid: the drift)
 sim_s                    simulated time reached [s];  samples: rows
-A metric that cannot be computed is null, and ``nulls`` says why.  The metrics' units, names and
-descriptions are declared in :mod:`nfexp.metricdefs` (the keys this module writes are its
-``SIGNAL_METRICS``; a test checks both ways).
+A metric that cannot be computed is null, and ``nulls`` says why.  The metrics' units, names,
+descriptions and the signals each needs are declared in :mod:`nfexp.metricdefs` (the keys this
+module writes are its ``SIGNAL_METRICS``; a test checks both ways); :func:`add_run_metrics` adds the
+run's own (``wall_s``, ``steps``, the real-time factor), for the run folder and a study's lean run alike.
 """
 from __future__ import annotations
 
@@ -30,17 +31,9 @@ import math
 import numpy as np
 
 from ..layout import SG
+from ..metricdefs import BY_KEY, REALTIME_FACTOR, SIGNAL_METRICS
 
 _NEEDED = ("t", "e", "lam_err", "lam_d", "u1", "u2", "h", "phi", "phi_d")
-
-#: the signals each metric needs (a signal never recorded - no finite sample in the whole table,
-#: such as an output a co-simulated third-party plant does not map - makes its metrics null, with
-#: that reason, rather than a number made of nothing)
-NEEDS = {"e_rms": ("e",), "e_max": ("e",), "e_rms_last": ("e",), "e_max_last": ("e",),
-         "tip_err_rms_last": ("phi", "phi_d"), "tip_err_max_last": ("phi", "phi_d"),
-         "force_err_rms_pct": ("lam_err", "lam_d"), "force_err_max_pct": ("lam_err", "lam_d"), "h_max": ("h",),
-         "effort_rms": ("u1", "u2"), "lam_peak": ("lam",), "penetration_max": ("penetration",),
-         "contact_time_s": ("contact",), "contact_losses": ("contact",)}
 
 
 class MetricsAccumulator:
@@ -155,8 +148,8 @@ class MetricsAccumulator:
                 m["force_err_max_pct"] = 100.0 * self.f_err_max / self.f_d_max
             else:
                 nulls["force_err_max_pct"] = "lam_d is zero over the force window"
-        for k, needs in NEEDS.items():
-            lack = [x for x in needs if x in self.recorded and not self.recorded[x]]
+        for k in SIGNAL_METRICS:      # a signal never recorded makes the metrics that need it null
+            lack = [x for x in BY_KEY[k].needs if x in self.recorded and not self.recorded[x]]
             if lack and k in m:
                 nulls[k] = (f"{' and '.join(lack)} not recorded (no finite sample in the run: a signal the "
                             "co-simulated plant does not give)")
@@ -170,6 +163,15 @@ class MetricsAccumulator:
         if nulls:
             out["nulls"] = nulls
         return out
+
+
+def add_run_metrics(metrics: dict, wall_s: float, steps: int) -> dict:
+    """``metrics`` (of the signal table) with the run's own added, in place: the kernel wall time
+    ``wall_s`` [s] (compile excluded), the ``steps`` run and the real-time factor, simulated time /
+    kernel wall time (None when no wall time was measured)."""
+    metrics.update(wall_s=wall_s, steps=steps,
+                   **{REALTIME_FACTOR: (metrics.get("sim_s") or 0.0) / wall_s if wall_s > 0 else None})
+    return metrics
 
 
 def compute_metrics(sig, last_window: float = 2.0, force_from: float = 2.0) -> dict:

@@ -36,13 +36,13 @@ import uuid
 
 import numpy as np
 
-from ..metricdefs import TABLE_ORDER
+from ..metricdefs import KERNEL_WALL, TABLE_ORDER
 
 KEEPS = ("summary", "decimated", "full")
 PARTS = ("summary", "timeseries", "configs")
 PART_RE = re.compile(r"^part-(\d{6})\.parquet$")
 #: the columns of every summary part besides the swept values, in order
-BASE_COLUMNS = (["run_id", "seed"] + list(TABLE_ORDER) + ["status", "message", "wall_s", "kernel_wall_s", "run_dir",
+BASE_COLUMNS = (["run_id", "seed"] + list(TABLE_ORDER) + ["status", "message", "wall_s", KERNEL_WALL, "run_dir",
                                                           "batch"])
 INT_COLUMNS = ("samples", "steps", "seed", "batch")
 TEXT_COLUMNS = ("run_id", "status", "message", "run_dir")

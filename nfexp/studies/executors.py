@@ -20,6 +20,7 @@ import signal
 import time
 import uuid
 
+from ..metricdefs import KERNEL_WALL
 from .plan import RunSpec
 from .store import StudyFolder
 
@@ -31,7 +32,7 @@ def task_of(spec: RunSpec, store: StudyFolder, return_files: bool = False) -> di
 
 def _failed(spec: RunSpec, message: str) -> dict:
     return {"index": spec.index, "run_id": spec.run_id, "status": "failed", "message": message, "metrics": {},
-            "wall_s": None, "kernel_wall_s": None, "folder": None}
+            "wall_s": None, KERNEL_WALL: None, "folder": None}
 
 
 class WorkerDied(Exception):

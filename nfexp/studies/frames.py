@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import math
 
-from ..metricdefs import TABLE_ORDER
+from ..metricdefs import KERNEL_WALL, TABLE_ORDER
 from .plan import RunSpec
 from .store import StudyFolder
 
@@ -43,7 +43,7 @@ def base_row(spec: RunSpec, res: dict, store: StudyFolder) -> dict:
         if isinstance(v, (int, float)) and not isinstance(v, bool):
             row[k] = v
     row.update(status=res.get("status"), message=res.get("message") or "", wall_s=res.get("wall_s"),
-               kernel_wall_s=res.get("kernel_wall_s"),
+               **{KERNEL_WALL: res.get(KERNEL_WALL)},
                run_dir=store.rel(res["folder"]) if res.get("folder") else "")
     return row
 

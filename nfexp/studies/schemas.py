@@ -28,7 +28,7 @@ from typing import Annotated, Any, Literal, Optional, Union
 from pydantic import Field, field_validator, model_validator
 
 from ..config.schema import Strict
-from ..metricdefs import DEFAULT_RANK, RANKABLE
+from ..metricdefs import DEFAULT_RANK, KERNEL_WALL, RANKABLE, REALTIME_FACTOR
 
 #: the most runs one sweep may expand to
 MAX_RUNS = 100_000
@@ -39,8 +39,8 @@ NAME_RE = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
 #: the metrics a run's metrics.json holds (the ones a sweep can rank by or a tuning minimise)
 METRICS = RANKABLE
 #: columns every summary has besides the swept values and the metrics (a swept column may not take these)
-RESERVED = {"run_id", "seed", "status", "message", "wall_s", "kernel_wall_s", "run_dir", "trial", "objective",
-            "feasible", "scenario", "controller", "samples", "steps", "sim_s", "realtime_factor"}
+RESERVED = {"run_id", "seed", "status", "message", "wall_s", KERNEL_WALL, "run_dir", "trial", "objective",
+            "feasible", "scenario", "controller", "samples", "steps", "sim_s", REALTIME_FACTOR}
 
 Name = Annotated[str, Field(pattern=NAME_RE, max_length=100)]
 Metric = Literal[METRICS]  # type: ignore[valid-type]

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
 
+from ..metricdefs import KERNEL_WALL
 from ..runs.files import write_bytes, write_json
 from .worker import attempt_of
 
@@ -293,7 +294,7 @@ def result_from_attempt(att: Attempt, store: StudyFolder) -> dict:
     metrics = _read_json(att.folder / "metrics.json") or {}
     metrics.pop("nulls", None)
     return {"run_id": None, "status": rec.get("status"), "message": rec.get("message", ""),
-            "metrics": metrics, "wall_s": rec.get("wall_s"), "kernel_wall_s": metrics.get("wall_s"),
+            "metrics": metrics, "wall_s": rec.get("wall_s"), KERNEL_WALL: metrics.get("wall_s"),
             "folder": str(att.folder), "host": rec.get("host"), "pid": rec.get("pid")}
 
 

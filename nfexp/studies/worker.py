@@ -20,6 +20,8 @@ import threading
 import time
 from pathlib import Path
 
+from ..metricdefs import KERNEL_WALL
+
 _WARM: set = set()
 _WARM_LOCK = threading.Lock()
 
@@ -171,7 +173,7 @@ def execute(task: dict, stop=None) -> dict:
     why = stop() if stop is not None else None
     if why:                          # queued before the stop: never started, no folder
         return {**base, "status": "cancelled", "message": why, "metrics": {}, "folder": None,
-                "wall_s": 0.0, "kernel_wall_s": None}
+                "wall_s": 0.0, KERNEL_WALL: None}
     try:
         exp = Experiment.model_validate_json(task["config"])
         if task.get("check_id", True) and id_of(exp) != rid:
@@ -179,7 +181,7 @@ def execute(task: dict, stop=None) -> dict:
         warm({task["mode"]: task["config"]})
     except Exception as ex:  # noqa: BLE001 - reported as a failed run with no folder
         return {**base, "status": "failed", "message": f"{type(ex).__name__}: {ex}", "metrics": {}, "folder": None,
-                "wall_s": time.perf_counter() - t0, "kernel_wall_s": None}
+                "wall_s": time.perf_counter() - t0, KERNEL_WALL: None}
     from ..review import run_to_folder
 
     ret = task.get("return_files", False)
@@ -197,7 +199,7 @@ def execute(task: dict, stop=None) -> dict:
             raise RuntimeError(f"no free attempt folder for {rid} under {runs_dir / exp.name}")
         out = {**base, "status": run.status, "message": run.message,
                "metrics": {k: v for k, v in run.metrics.items() if k != "nulls"},
-               "wall_s": run.record.get("wall_s"), "kernel_wall_s": run.metrics.get("wall_s"),
+               "wall_s": run.record.get("wall_s"), KERNEL_WALL: run.metrics.get("wall_s"),
                "folder": str(run.folder), "name": exp.name}
         if ret:
             out["files"] = returned_files(run.folder)
@@ -221,7 +223,7 @@ def execute_lean(task: dict, stop=None, chunk_seconds: float = 0.1) -> dict:
     import numpy as np
 
     from ..config import Experiment
-    from ..runs.metrics import MetricsAccumulator
+    from ..runs.metrics import MetricsAccumulator, add_run_metrics
     from ..sim.engine import Simulation
     from .dataset import decimation
     from .plan import run_id as id_of
@@ -231,7 +233,7 @@ def execute_lean(task: dict, stop=None, chunk_seconds: float = 0.1) -> dict:
     base = {"index": task["index"], "run_id": rid, "host": _host(), "pid": os.getpid(), "folder": None}
     why = stop() if stop is not None else None
     if why:
-        return {**base, "status": "cancelled", "message": why, "metrics": {}, "wall_s": 0.0, "kernel_wall_s": None}
+        return {**base, "status": "cancelled", "message": why, "metrics": {}, "wall_s": 0.0, KERNEL_WALL: None}
     sim = None
     try:
         exp = Experiment.model_validate_json(task["config"])
@@ -262,10 +264,9 @@ def execute_lean(task: dict, stop=None, chunk_seconds: float = 0.1) -> dict:
             status, message = sim.status, sim.reason
         metrics = acc.result()
         metrics.pop("nulls", None)
-        metrics.update(wall_s=sim.wall_s, steps=max(sim.last_step, 0),
-                       realtime_factor=(metrics.get("sim_s") or 0.0) / sim.wall_s if sim.wall_s > 0 else None)
+        add_run_metrics(metrics, sim.wall_s, max(sim.last_step, 0))
         out = {**base, "status": status, "message": message, "metrics": metrics,
-               "wall_s": time.perf_counter() - t0, "kernel_wall_s": sim.wall_s, "name": exp.name}
+               "wall_s": time.perf_counter() - t0, KERNEL_WALL: sim.wall_s, "name": exp.name}
         if k:
             out["series"] = (list(sim.columns),
                              np.concatenate(kept) if kept else np.zeros((0, len(sim.columns))))
@@ -275,7 +276,7 @@ def execute_lean(task: dict, stop=None, chunk_seconds: float = 0.1) -> dict:
 
         msg = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", f"{type(ex).__name__}: {ex}").replace("\n", " ")
         return {**base, "status": "failed", "message": msg, "metrics": {},
-                "wall_s": time.perf_counter() - t0, "kernel_wall_s": sim.wall_s if sim is not None else None}
+                "wall_s": time.perf_counter() - t0, KERNEL_WALL: sim.wall_s if sim is not None else None}
 
 
 def returned_files(folder: Path) -> dict[str, bytes]:
