@@ -11,21 +11,16 @@ from typing import List, Optional
 
 import typer
 
+from ..runs import frontdoor
+
 fmu_app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
                       help="Export the controller, the plant or the loop as FMI co-simulation FMUs / SSP.")
 
 SET_HELP = "Override a setting: path.to.key=value (as nfexp run); repeatable."
 
 
-def _err(msg: str) -> typer.Exit:
-    typer.echo(f"error: {msg}", err=True)
-    return typer.Exit(2)
-
-
 def _load(file: str, sets, notice: bool = True):
     """The resolved experiment, checked as ``nfexp run`` checks it (the front door), or exit 2."""
-    from ..runs import frontdoor
-
     exp, _ = frontdoor.prepare(file, sets or [], notice=notice)
     return exp
 
@@ -46,13 +41,13 @@ def _refuse_approach(exp, what: str) -> None:
     the force sensor (the plant FMU's) and the force filter (the controller FMU's) are mirrored in C."""
     gap = exp.simulation.initial.gap
     if gap > 0:
-        raise _err(f"simulation.initial.gap: {gap:g}: {what} has no approach phase yet (the controller FMU's C "
+        raise frontdoor.error(f"simulation.initial.gap: {gap:g}: {what} has no approach phase yet (the controller FMU's C "
                    f"mirror of it is not written); use nfexp run")
 
 
 def _fmi(v: int) -> int:
     if v not in (2, 3):
-        raise _err(f"--fmi {v}: use 2 or 3")
+        raise frontdoor.error(f"--fmi {v}: use 2 or 3")
     return v
 
 
@@ -95,16 +90,14 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
         if why:
             problems.append(f"--build-dir {build_dir}: {why}")
     if problems:
-        for p in problems:
-            typer.echo(f"error: {p}", err=True)
-        raise typer.Exit(2)
+        raise frontdoor.errors(problems)
     exp = _load(file, set_, notice=False)     # an export compiles no loop: only the packing's kernels
     if not dry_run and _packing_cold():
         typer.echo("compiling the model kernels once (a few seconds); later exports start at once", err=True)
     if model != "plant":
         _refuse_approach(exp, "the controller FMU")
     if model == "plant" and kind is not None and sensor_kind_problem(exp, kind):
-        raise _err(f"--kind {kind}: {sensor_kind_problem(exp, kind)}")
+        raise frontdoor.error(f"--kind {kind}: {sensor_kind_problem(exp, kind)}")
     if dry_run:
         typer.echo(f"ok: {file} ({exp.name}): would write {out} ({model}, FMI {fmi}, "
                    f"{kind or ('both' if model == 'system' else default_kind(model, exp))})")
@@ -121,9 +114,9 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
 
         e = export_fmu(exp, model, out, fmi, build_dir=build_dir, kind=kind)
     except FmuBuildError as ex:
-        raise _err(str(ex).splitlines()[0] if "compil" not in str(ex) else str(ex))
+        raise frontdoor.error(str(ex).splitlines()[0] if "compil" not in str(ex) else str(ex))
     except OSError as ex:
-        raise _err(f"-o {out}: cannot write ({ex.strerror or ex})")
+        raise frontdoor.error(f"-o {out}: cannot write ({ex.strerror or ex})")
     kinds = " + ".join({"cs": "co-simulation", "me": "model exchange"}[k] for k in e.spec.kinds)
     typer.echo(f"wrote {e.path} ({e.spec.identifier}, FMI {fmi}.0 {kinds}, "
                f"{len(e.spec.vars)} variables, sha256 {e.sha256[:12]})")
@@ -143,7 +136,6 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
                                                                 "and print what the run would cost; run nothing")):
     """Co-simulate the controller and the plant (FMUs or Python) with a fixed-step master; write a run folder."""
     from ..review import after_hooks
-    from ..runs import frontdoor
     from .checks import check_sides
     from .compile import FmuBuildError, compiler
     from .cosim import CosimSimulation, cold_kernels
@@ -161,7 +153,7 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
         if needs_build:
             compiler()
     except (CosimError, FmuBuildError) as ex:
-        raise _err(str(ex))
+        raise frontdoor.error(str(ex))
     base = frontdoor.results_base(exp, out, file, create=not dry_run)
     if dry_run:
         raise frontdoor.dry_run(exp, base)

@@ -13,11 +13,11 @@ from typing import Callable
 import numpy as np
 
 from ..build.pack import Packed
-from ..layout import CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PC, PLANT_INPUTS, PLANT_OUTPUTS, PO, PP
+from ..layout import CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, DIVERGENCE, LM, PC, PLANT_INPUTS, PLANT_OUTPUTS, PO, PP
 from ..models.controller import controller_derivative, controller_outputs, force_lowpass
 from ..models.disturbances import disturbance
 from ..models.plant import plant_outputs, plant_segment, plant_solve, plant_step, sensor_lowpass
-from ..sim.loops import workspace
+from ..sim.loops import control_divergence, force_divergence, limit_array, state_divergence, workspace
 from ..wiring import feeding
 from .interface import plant_torque_rows
 
@@ -115,7 +115,7 @@ class PyController(Side):
         from ..config.schema import Limits
 
         ctl = pk.controller
-        self.limits = limits if limits is not None else Limits()
+        self.LIM = limit_array(limits if limits is not None else Limits())   # layout LIMITS
         self.held = held
         self.feedthrough = not held
         self.P, self.NF, self.z = ctl.P.copy(), ctl.NF, ctl.z0.copy()
@@ -146,11 +146,12 @@ class PyController(Side):
                 self.lam_now = force_lowpass(self.P, self.T, self.lam_f, u[4])
             controller_outputs(self.t, u[0], u[1], u[2], u[3], self.lam_now, self.z, self.P, self.NF, self.Rw, self.y)
             self.stale = False
-            umax = max(abs(self.y[CO.u1]), abs(self.y[CO.u2]))
-            if not umax <= self.limits.control:
+            code = control_divergence(self.y, self.LIM)
+            if code == DIVERGENCE["control"]:
+                umax = max(abs(self.y[CO.u1]), abs(self.y[CO.u2]))
                 raise CosimError(f"the Python controller diverged at t = {self.t:g} s: |u| = {umax:g} N m "
                                  f"exceeds simulation.limits.control")
-            if not self.y[CO.W_norm] <= self.limits.weights:
+            if code != _OK:
                 raise CosimError(f"the Python controller's rule base diverged at t = {self.t:g} s: ||W|| = "
                                  f"{self.y[CO.W_norm]:g} N m exceeds simulation.limits.weights")
 
@@ -189,7 +190,7 @@ class PyPlant(Side):
 
     def __init__(self, pk: Packed, limits):
         pl = pk.plant
-        self.limits = limits
+        self.LIM = limit_array(limits)      # layout LIMITS
         self.P, self.SEG, self.xp = pl.P, pl.SEG, pl.xp0.copy()
         di = pk.disturbances
         self.DIST = np.ascontiguousarray(di.DIST[plant_torque_rows(di.DIST)]).reshape(-1, di.DIST.shape[1])
@@ -225,7 +226,7 @@ class PyPlant(Side):
             self.lam_s = lam
         if self.P[PP.sensor_bandwidth] > 0.0:
             self.yp[PO.lam_sensor] = self.lam_s
-        if not abs(lam) <= self.limits.force:
+        if force_divergence(lam, self.LIM) != _OK:
             raise CosimError(f"the Python plant diverged at t = {self.t:g} s: |lam| = {abs(lam):g} N/m exceeds "
                              f"simulation.limits.force")
         self.out[:] = self.yp[self.order]
@@ -243,10 +244,11 @@ class PyPlant(Side):
                 td[k, 1] = td2 + u[3]
             plant_step(ti, dt, self.xp, u[0], u[1], td, self.P, self.SEG, self.a, self.work, self.DIST, _NO_NOISE,
                        1.0, 0.0, u[2], u[3])
-        if not np.all(np.isfinite(self.xp)) or max(abs(self.xp[2]), abs(self.xp[3])) > self.limits.speed:
+        if state_divergence(self.xp, self.LIM) != _OK:
             raise CosimError(f"the Python plant diverged in the step to t = {t_next:g} s "
-                             f"(non-finite state or |dq| > simulation.limits.speed = {self.limits.speed:g} rad/s)")
+                             f"(non-finite state or |dq| > simulation.limits.speed = {self.LIM[LM.speed]:g} rad/s)")
         self.t = t_next
 
 
 _NO_NOISE = np.zeros((0, 1))
+_OK = DIVERGENCE["none"]

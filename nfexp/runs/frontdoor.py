@@ -27,7 +27,13 @@ COMMAND: list[str] | None = None
 
 def error(msg: str) -> SystemExit:
     """Print ``error: msg`` on stderr; the exit (code 2) to raise."""
-    print(escape(f"error: {msg}"), file=sys.stderr)
+    return errors([msg])
+
+
+def errors(msgs) -> SystemExit:
+    """Print ``error: msg`` on stderr for each of ``msgs`` (one line each, in order); the exit (code 2)."""
+    for msg in msgs:
+        print(escape(f"error: {msg}"), file=sys.stderr)
     return SystemExit(2)
 
 
@@ -56,9 +62,7 @@ def prepare(file: str, sets: list[str] | None = None, notice: bool = True):
     try:
         return _prepare(file, sets=list(sets or []), on_read=compile_notice if notice else None)
     except ConfigError as err:
-        for p in err.problems:
-            print(f"error: {p}", file=sys.stderr)
-        raise SystemExit(2)
+        raise errors(err.problems) from None
 
 
 def compile_notice(exp) -> None:

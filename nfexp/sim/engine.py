@@ -13,10 +13,10 @@ import time
 import numpy as np
 
 from ..build.pack import Packed, pack
-from ..layout import DIVERGENCE, LIMITS, NF as NFC, SAMPLED_CARRY, rulebase_names, signal_names
+from ..layout import DIVERGENCE, NF as NFC, SAMPLED_CARRY, rulebase_names, signal_names
 from .chunked import Chunk, ChunkedSimulation, empty_chunk, paced_steps, run_to_end
 from .ivp import IvpStalled, run_solve_ivp
-from .loops import run_continuous, run_sampled, workspace
+from .loops import limit_array, run_continuous, run_sampled, workspace
 
 
 class Simulation(ChunkedSimulation):
@@ -38,7 +38,7 @@ class Simulation(ChunkedSimulation):
         self.x = np.concatenate([pl.xp0, ctl.z0])
         self.carry = np.zeros(len(SAMPLED_CARRY))
         self.ws = workspace(ctl.n_rules, ctl.n_sub, self.x.shape[0])
-        self.LIM = np.array([float(getattr(sim.limits, v.name)) for v in LIMITS])
+        self.LIM = limit_array(sim.limits)
         self.every, self.rb_every = out.every, out.rulebase_every
         self.n = 0                        # the next step to process
         self.status = "running"

@@ -20,7 +20,7 @@ import math
 import numpy as np
 
 from ..jit import jit
-from ..layout import (CO, CO_N, COMPENSATORS, CONTROLLER_OUTPUTS, DIVERGENCE, LM, NF as NFC, PC, PLANT_OUTPUTS,
+from ..layout import (CO, CO_N, COMPENSATORS, CONTROLLER_OUTPUTS, DIVERGENCE, LIMITS, LM, NF as NFC, PC, PLANT_OUTPUTS,
                       PO, PP, RULE_WORK, SC, SG, SG_N, SIG_FROM_CO, SIG_FROM_PO)
 from ..models.arm import g_functions
 from ..models.controller import (controller_derivative, controller_force, controller_motion,
@@ -184,25 +184,57 @@ def log_rulebase(out, t, z):
         out[1 + i] = z[i]
 
 
-@jit
-def divergence(xp, lam, yc, LIM):
-    """Why the run must stop now (a DIVERGENCE code; 0: it need not).
+def limit_array(limits) -> np.ndarray:
+    """The divergence limits of ``simulation.limits`` as the kernels read them (layout LIMITS)."""
+    return np.array([float(getattr(limits, v.name)) for v in LIMITS])
 
-    The constraint holds the arm, so the contact force, the control and the rule base can grow
-    without bound while the joints look calm: all are checked against simulation.limits.
-    """
+
+@jit(inline=True)
+def state_divergence(xp, LIM):
+    """The plant's state xp = [q1, q2, dq1, dq2] [rad, rad/s]: non-finite, or a joint speed above
+    LIM[speed] (a DIVERGENCE code; 0: neither)."""
     for i in range(4):
         if not math.isfinite(xp[i]):
             return _NON_FINITE
     if abs(xp[2]) > LIM[LM.speed] or abs(xp[3]) > LIM[LM.speed]:
         return _SPEED
+    return _OK
+
+
+@jit(inline=True)
+def force_divergence(lam, LIM):
+    """The contact force lam [N/m] above LIM[force] or NaN (a DIVERGENCE code; 0: neither)."""
     if not abs(lam) <= LIM[LM.force]:                # (also catches NaN)
         return _FORCE
+    return _OK
+
+
+@jit(inline=True)
+def control_divergence(yc, LIM):
+    """The controller's outputs yc (layout CO): a control |u_i| [N m] above LIM[control], or the
+    conclusions' norm ||W|| above LIM[weights], or either NaN (a DIVERGENCE code; 0: none)."""
     if not (abs(yc[CO.u1]) <= LIM[LM.control] and abs(yc[CO.u2]) <= LIM[LM.control]):
         return _CONTROL
     if not yc[CO.W_norm] <= LIM[LM.weights]:
         return _RULE_BASE
     return _OK
+
+
+@jit
+def divergence(xp, lam, yc, LIM):
+    """Why the run must stop now (a DIVERGENCE code; 0: it need not): the state, then the force,
+    then the controller's outputs.  Every Python check of a limit calls these three (the
+    co-simulation's Python sides too, :mod:`nfexp.fmu.sides`).
+
+    The constraint holds the arm, so the contact force, the control and the rule base can grow
+    without bound while the joints look calm: all are checked against simulation.limits.
+    """
+    code = state_divergence(xp, LIM)
+    if code == _OK:
+        code = force_divergence(lam, LIM)
+    if code == _OK:
+        code = control_divergence(yc, LIM)
+    return code
 
 
 @jit
