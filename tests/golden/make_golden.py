@@ -6,7 +6,9 @@
 controller_vectors.json: for several configurations, a few random controller inputs and rule
 bases, with the outputs and state derivative computed by the *independent* implementation
 tests/_ctrl.py (nfexp only resolves the config and gives the starting rule base to perturb).
-metrics.json: the metrics of every shipped experiment, to pin them (tests/test_golden.py).
+metrics.json: the metrics of every shipped experiment, to pin them (tests/test_golden.py);
+metrics.platform.json: the installation they were computed with (numpy, numba, llvmlite, machine,
+C library), on which test_golden asserts them to 1e-12.
 """
 from __future__ import annotations
 
@@ -135,6 +137,9 @@ if __name__ == "__main__":
     if what == "vectors":
         (HERE / "controller_vectors.json").write_text(json.dumps(vectors(), indent=1) + "\n")
     elif what == "metrics":
+        from test_golden import installation
+
         (HERE / "metrics.json").write_text(json.dumps(metrics(), indent=1, sort_keys=True) + "\n")
+        (HERE / "metrics.platform.json").write_text(json.dumps(installation(), indent=1, sort_keys=True) + "\n")
     else:
         sys.exit("usage: make_golden.py vectors|metrics")
