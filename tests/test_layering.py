@@ -154,7 +154,8 @@ def test_declarations_and_schema_import_no_kernel(top):
     g = graph()
     for mod, deps in g.items():
         if mod == top or mod.startswith(top + "."):
-            allowed = CONFIG_MAY_IMPORT | {m for m in g if m.startswith("nfexp.config")} if top == "nfexp.config" else set()
+            allowed = (CONFIG_MAY_IMPORT | {m for m in g if m.startswith("nfexp.config")}
+                       if top == "nfexp.config" else set())
             assert deps <= allowed, (mod, deps - allowed)
     for mod in _closure(g, top):
         assert not third_party_imports(_source(mod)) & {"numba", "llvmlite", "scipy", "pandas"}, mod

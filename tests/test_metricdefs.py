@@ -49,7 +49,8 @@ def test_the_run_metrics_are_added_once_for_every_run():
     assert add_run_metrics({"sim_s": 3.0}, 0.0, 0)[md.REALTIME_FACTOR] is None
     for mod in ("runs/folder.py", "studies/worker.py"):
         tree = ast.parse((PKG / mod).read_text())
-        called = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and getattr(n.func, "id", None) == "add_run_metrics"]
+        called = [n for n in ast.walk(tree)
+                  if isinstance(n, ast.Call) and getattr(n.func, "id", None) == "add_run_metrics"]
         updates = [n for n in ast.walk(tree) if isinstance(n, ast.Call) and isinstance(n.func, ast.Attribute)
                    and n.func.attr == "update" and getattr(n.func.value, "id", None) == "metrics"]
         assert called and not updates, mod

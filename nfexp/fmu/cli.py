@@ -41,8 +41,8 @@ def _refuse_approach(exp, what: str) -> None:
     the force sensor (the plant FMU's) and the force filter (the controller FMU's) are mirrored in C."""
     gap = exp.simulation.initial.gap
     if gap > 0:
-        raise frontdoor.error(f"simulation.initial.gap: {gap:g}: {what} has no approach phase yet (the controller FMU's C "
-                   f"mirror of it is not written); use nfexp run")
+        raise frontdoor.error(f"simulation.initial.gap: {gap:g}: {what} has no approach phase yet (the controller "
+                              f"FMU's C mirror of it is not written); use nfexp run")
 
 
 def _fmi(v: int) -> int:

@@ -13,7 +13,8 @@ from typing import Callable
 import numpy as np
 
 from ..build.pack import Packed
-from ..layout import CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, DIVERGENCE, LM, PC, PLANT_INPUTS, PLANT_OUTPUTS, PO, PP
+from ..layout import (CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, DIVERGENCE, LM, PC, PLANT_INPUTS, PLANT_OUTPUTS,
+                      PO, PP)
 from ..models.controller import controller_derivative, controller_outputs, force_lowpass
 from ..models.disturbances import disturbance
 from ..models.plant import plant_outputs, plant_segment, plant_solve, plant_step, sensor_lowpass
