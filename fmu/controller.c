@@ -448,6 +448,103 @@ NFEXP_API void nfexp_controller_calculated_parameters(double *P)
     P[PC_kappa_F] = (gam != 0.0 && k_D > 0.0) ? gam * (1.0 + P[PC_K_F]) / k_D : 0.0;
 }
 
+/* ------------------------------------------------------------------ the approach phase (nfexp/sim/loops.py) */
+
+/* the phase codes (layout: the output phase, the local slot ap_phase) */
+#define PHASE_APPROACH 0.0
+#define PHASE_CONTACT 1.0
+#define PHASE_LOST 2.0
+
+/* the approach law's force term in lam units [N/m] (approach_lam): a radial spring-damper towards
+ * r_d(t) = r0 - v t, lam_a = (K_a (r - r_d) + D_a (r' + v)) / (2 r), r' = J_c q' / (2 r), from the
+ * controller's nominal geometry and the J_c of stage 1 in y */
+static double approach_lam(double t, double q1, double q2, double dq1, double dq2, const double *P, const double *y)
+{
+    double l1 = P[PC_l1], l2 = P[PC_l2];
+    double r = sqrt(l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * cos(q1 - q2));
+    double dr = (y[CO_J1] * dq1 + y[CO_J2] * dq2) / (2.0 * r);
+    double v = P[PC_approach_speed];
+    double rd = P[PC_ap_r0] - v * t;
+    return (P[PC_approach_K] * (r - rd) + P[PC_approach_D] * (dr + v)) / (2.0 * r);
+}
+
+/* the approach phase on top of the outputs y (approach_law): approaching, the force part J_c^T lam_f of
+ * eq. 3.5 is the approach law's and the learning signal L s; after contact the hybrid law plus
+ * J_c^T ell exp(-(t - t_c) / blend) (the bumpless transfer).  The output phase: the phase of these outputs. */
+NFEXP_API void nfexp_controller_approach_law(double t, double q1, double q2, double dq1, double dq2, const double *P,
+                                             double *y)
+{
+    double lam_h, lam_new, d;
+    y[CO_phase] = P[PC_ap_phase];
+    if (P[PC_approach] == 0.0)
+        return;
+    lam_h = y[CO_lam_d] + P[PC_K_F] * y[CO_lam_tilde];
+    if (P[PC_ap_phase] == PHASE_APPROACH) {
+        lam_new = approach_lam(t, q1, q2, dq1, dq2, P, y);
+        y[CO_E1] = y[CO_s];
+        y[CO_E2] = y[CO_s];
+    } else {
+        lam_new = lam_h + P[PC_ap_ell] * exp(-(t - P[PC_ap_t_contact]) / P[PC_blend]);
+    }
+    d = lam_new - lam_h;
+    y[CO_uf1] += y[CO_J1] * d;
+    y[CO_uf2] += y[CO_J2] * d;
+    y[CO_u1] -= y[CO_J1] * d;
+    y[CO_u2] -= y[CO_J2] * d;
+}
+
+/* the approach state at t = 0 (approach_start): approaching, r0 the tip's distance from the base [m] */
+NFEXP_API void nfexp_controller_approach_start(double q1, double q2, double *P)
+{
+    double l1 = P[PC_l1], l2 = P[PC_l2];
+    if (P[PC_approach] == 0.0)
+        return;
+    P[PC_ap_phase] = PHASE_APPROACH;
+    P[PC_ap_timer] = 0.0;
+    P[PC_ap_ell] = 0.0;
+    P[PC_ap_t_contact] = 0.0;
+    P[PC_ap_r0] = sqrt(l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * cos(q1 - q2));
+}
+
+/* contact detection from the measured force (threshold, debounce) after a tick of length h [s]
+ * (approach_detect); 1 when contact was just detected out of the approach (the law changed) */
+NFEXP_API int nfexp_controller_approach_detect(double t, double h, double q1, double q2, double dq1, double dq2,
+                                               double *P, double *y)
+{
+    double ph, lam_meas, lam_h;
+    int above, pending;
+    if (P[PC_approach] == 0.0)
+        return 0;
+    ph = P[PC_ap_phase];
+    lam_meas = y[CO_lam_d] - y[CO_lam_tilde];
+    above = lam_meas >= P[PC_contact_threshold];
+    pending = ph != PHASE_CONTACT ? above : !above;
+    if (!pending) {
+        P[PC_ap_timer] = 0.0;
+        return 0;
+    }
+    if (P[PC_ap_timer] + 1e-12 < P[PC_contact_debounce]) {
+        P[PC_ap_timer] += h;
+        return 0;
+    }
+    P[PC_ap_timer] = 0.0;
+    if (ph == PHASE_APPROACH) {
+        lam_h = y[CO_lam_d] + P[PC_K_F] * y[CO_lam_tilde];
+        P[PC_ap_ell] = approach_lam(t, q1, q2, dq1, dq2, P, y) - lam_h;
+        P[PC_ap_t_contact] = t;
+        P[PC_ap_phase] = PHASE_CONTACT;
+        y[CO_phase] = PHASE_CONTACT;
+        return 1;
+    }
+    P[PC_ap_phase] = above ? PHASE_CONTACT : PHASE_LOST;
+    y[CO_phase] = P[PC_ap_phase];
+    return 0;
+}
+
+/* the approach state's slots of P (local variables, not FMU parameters) */
+static const int AP_SLOTS[] = {PC_ap_phase, PC_ap_timer, PC_ap_ell, PC_ap_t_contact, PC_ap_r0};
+#define AP_N ((int)(sizeof AP_SLOTS / sizeof AP_SLOTS[0]))
+
 /* ------------------------------------------------------------------ the model behind the FMU */
 
 #define NZ (5 * NR_ALLOC)
@@ -466,6 +563,8 @@ struct Model {
     double lam_f;                  /* controller.force_filter > 0: the filter's output at the last tick (N/m) */
     double lam_f_now;              /* ... and at this evaluation (committed by doStep) */
     int filter_started;            /* 0 until the first tick: the filter starts settled on the first lam */
+    double ap[AP_N];               /* the approach state (AP_SLOTS of P) at the last tick taken; an evaluation
+                                      starts from it, doStep commits the tick's (as lam_f) */
     int stale;
     model_log_fn log;
     void *env;
@@ -479,7 +578,7 @@ static void report(Model *m, const char *fmt, const char *name, double v)
         m->log(m->env, 1, buf);
 }
 
-static int evaluate(Model *m);
+static int evaluate(Model *m, int detect);
 
 /* where the glue finds each kind of variable (model_base.h); the outputs a master reads are those
  * held from the last step when CONTROLLER_DELAY is 1 */
@@ -513,6 +612,14 @@ static int check_parameters(Model *m)
     size_t i;
     if (bad_geometry(m->P[PC_l1], m->P[PC_l2], m->P[PC_R], m->P[PC_elbow], buf, sizeof buf) ||
         bad_lumped(m->P + PC_a1, "the nominal model", buf, sizeof buf)) {
+        if (m->log)
+            m->log(m->env, 1, buf);
+        return 1;
+    }
+    if ((m->P[PC_approach] != 0.0 && m->P[PC_approach] != 1.0) ||
+        (m->P[PC_approach] == 1.0 && !(m->P[PC_approach_speed] > 0.0 && m->P[PC_blend] > 0.0))) {
+        snprintf(buf, sizeof buf, "approach = %g, approach_speed = %g m/s, blend = %g s: approach is 0 or 1; with 1 the "
+                 "speed and the blend time must be positive", m->P[PC_approach], m->P[PC_approach_speed], m->P[PC_blend]);
         if (m->log)
             m->log(m->env, 1, buf);
         return 1;
@@ -551,9 +658,18 @@ int model_initialize(Model *m, double t0)
     m->time = t0;
     m->filter_started = 0;
     model_parameters_changed(m);
-    if (evaluate(m))
+    /* the approach state: approaching from the inputs at t0 when the run starts off the surface (approach_start) */
+    m->P[PC_ap_phase] = m->P[PC_approach] != 0.0 ? PHASE_APPROACH : PHASE_CONTACT;
+    for (i = 1; i < AP_N; i++)
+        m->P[AP_SLOTS[i]] = 0.0;
+    nfexp_controller_approach_start(m->in[CI_q1], m->in[CI_q2], m->P);
+    for (i = 0; i < AP_N; i++)
+        m->ap[i] = m->P[AP_SLOTS[i]];
+    /* the first outputs (CONTROLLER_DELAY 1: those applied at t0) detect nothing, as nfexp run's */
+    if (evaluate(m, 0))
         return 1;
     memcpy(m->yh, m->y, sizeof m->y);
+    m->stale = 1;
     return 0;
 }
 
@@ -563,10 +679,14 @@ int model_initialize(Model *m, double t0)
  * master; no output depends directly on an input). */
 int model_update(Model *m)
 {
-    return CONTROLLER_DELAY ? 0 : evaluate(m);
+    return CONTROLLER_DELAY ? 0 : evaluate(m, 1);
 }
 
-static int evaluate(Model *m)
+/* The outputs at (time, inputs, state) when stale: the hybrid law and the approach phase on top
+ * (with ``detect``, the contact detection of this tick, the law again when it changed: nfexp run's
+ * tick), from the approach state of the last tick taken (m->ap), so any number of evaluations at
+ * one tick give the same outputs; doStep commits the tick's approach state. */
+static int evaluate(Model *m, int detect)
 {
     static const char *names[CI_N] = CI_NAMES;
     int i;
@@ -581,8 +701,17 @@ static int evaluate(Model *m)
     m->lam_f_now = m->in[CI_lam];
     if (m->P[PC_force_filter] > 0.0 && m->filter_started)
         m->lam_f_now = nfexp_controller_force_lowpass(m->P, CONTROLLER_PERIOD, m->lam_f, m->in[CI_lam]);
+    for (i = 0; i < AP_N; i++)
+        m->P[AP_SLOTS[i]] = m->ap[i];
     nfexp_controller_outputs(m->time, m->in[CI_q1], m->in[CI_q2], m->in[CI_dq1], m->in[CI_dq2], m->lam_f_now,
                              m->z, m->P, NF_TABLE, N_SUB, m->Rw, NR_ALLOC, m->y);
+    nfexp_controller_approach_law(m->time, m->in[CI_q1], m->in[CI_q2], m->in[CI_dq1], m->in[CI_dq2], m->P, m->y);
+    if (detect && nfexp_controller_approach_detect(m->time, CONTROLLER_PERIOD, m->in[CI_q1], m->in[CI_q2],
+                                                   m->in[CI_dq1], m->in[CI_dq2], m->P, m->y)) {
+        nfexp_controller_outputs(m->time, m->in[CI_q1], m->in[CI_q2], m->in[CI_dq1], m->in[CI_dq2], m->lam_f_now,
+                                 m->z, m->P, NF_TABLE, N_SUB, m->Rw, NR_ALLOC, m->y);
+        nfexp_controller_approach_law(m->time, m->in[CI_q1], m->in[CI_q2], m->in[CI_dq1], m->in[CI_dq2], m->P, m->y);
+    }
     for (i = 0; i < CO_N + N_SUB; i++) {
         if (!isfinite(m->y[i])) {
             report(m, "output %s = %g is not finite (the rule base or a parameter diverged)",
@@ -629,12 +758,14 @@ int model_do_step(Model *m, double t, double h)
             m->time = tj;
             m->stale = 1;
         }
-        if (evaluate(m))
+        if (evaluate(m, 1))
             return 1;
         if (CONTROLLER_DELAY)
             memcpy(m->yh, m->y, sizeof m->y);
         m->lam_f = m->lam_f_now;     /* the tick is taken: the force filter moves on */
         m->filter_started = 1;
+        for (i = 0; i < AP_N; i++)   /* ... and the approach phase */
+            m->ap[i] = m->P[AP_SLOTS[i]];
         nfexp_controller_derivative(m->z, m->P, NF_TABLE, N_SUB, m->Rw, NR_ALLOC, m->y, m->dz);
         for (i = 0; i < 5 * N_RULES; i++)
             m->z[i] += T * m->dz[i];

@@ -108,7 +108,8 @@ _Q = [
     Var("F_tip", "N", "tip normal force 2 R lam"),
     Var("penetration", "m", "penetration of the tip into the surface, R - r (r: the tip's distance from the base; rigid contact: the drift)"),
     Var("contact", "", "1 while the surface pushes (lam > 0), else 0"),
-    Var("phase", "", "the controller's phase: 0 approach, 1 contact, 2 lost (detected from the measured force)"),
+    Var("phase", "", "the phase of the controller's law applied: 0 approach, 1 contact, 2 lost (detected from the "
+        "measured force)"),
     Var("u1", "N m", "applied generalised force 1 = uc1 + upd1 - uf1 - ur1 (eq. 3.5)"),
     Var("u2", "N m", "applied generalised force 2"),
     Var("tau_d1", "N m", "disturbance torque on q1"),
@@ -181,8 +182,10 @@ CONTROLLER_INPUTS = Layout("ControllerInput", _pick(
 
 #: controller outputs, in this order; then one ghat_k per subsystem (``CO_N`` onwards)
 CONTROLLER_OUTPUTS = Layout("ControllerOutput", list(TRACKING) + _pick(
-    "phi_d lam_d lam_tilde u1 u2 uc1 uc2 upd1 upd2 uf1 uf2 ur1 ur2 E1 E2 W_norm J1 J2 lam_meas", "output",
-    lam_meas="the force the control law read: the measured lam through controller.force_filter (lam when 0)"))
+    "phi_d lam_d lam_tilde u1 u2 uc1 uc2 upd1 upd2 uf1 uf2 ur1 ur2 E1 E2 W_norm J1 J2 lam_meas phase", "output",
+    lam_meas="the force the control law read: the measured lam through controller.force_filter (lam when 0)",
+    phase="the phase of the law these outputs come from: 0 approach, 1 contact, 2 lost (detected from the measured "
+          "force; always 1 when the run starts in contact)"))
 CO = CONTROLLER_OUTPUTS.index
 CO_N = len(CONTROLLER_OUTPUTS)
 GHAT_DOC = ("N m", "output of neuro-fuzzy subsystem k (k = 1..n_sub; exact compensator: its g_k; rbf: its network; "
@@ -256,7 +259,7 @@ CONTROLLER_PARAMS = Layout("ControllerParam", [
     *[_p(f"Gamma{i + 1}{j + 1}", "", f"regressor: adaptation gain matrix Gamma, row {i + 1}, column {j + 1} (SI units of "
          f"a{i + 1} a{j + 1} per N m rad/s s)") for i in range(7) for j in range(7)],
     _p("constraint", "", "constraint surface: 0 circle", "constraint.type", codes=CONSTRAINTS),
-    # the approach phase (nfexp.sim.loops; the C controller has none yet)
+    # the approach phase (nfexp.sim.loops; fmu/controller.c mirrors it)
     _p("approach", "", "1: start in the approach phase (simulation.initial.gap > 0), 0: in contact"),
     _p("approach_speed", "m/s", "approach speed", "controller.approach.speed"),
     _p("approach_K", "N/m", "radial position gain of the approach law", "controller.approach.stiffness"),
@@ -267,7 +270,7 @@ CONTROLLER_PARAMS = Layout("ControllerParam", [
     # the force law's low-pass (nfexp.models.controller.force_lowpass; fmu/controller.c mirrors it)
     _p("force_filter", "Hz", "bandwidth of the force law's first-order low-pass on the measured force (0: none)",
        "controller.force_filter"),
-    # the approach phase's own state (set and kept by the loops, reset at t = 0)
+    # the approach phase's own state (set and kept by the loops and the controller sides, reset at t = 0)
     _p("ap_phase", "", "phase now: 0 approach, 1 contact, 2 lost", causality="local"),
     _p("ap_timer", "s", "how long the detection has seen the pending change", causality="local"),
     _p("ap_ell", "N/m", "force-term offset at the transfer (approach law minus hybrid law)", causality="local"),

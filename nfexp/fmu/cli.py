@@ -40,16 +40,6 @@ def _packing_cold() -> list:
     return uncached(path_ref, controller_calculated_parameters, plant_calculated_parameters)
 
 
-def _refuse_approach(exp, what: str) -> None:
-    """The C controller (fmu/controller.c) has no approach phase (issue 18 §2) yet: a run that starts off
-    the surface (simulation.initial.gap > 0) is refused (exit 2, located).  The compliant contact, friction,
-    the force sensor (the plant FMU's) and the force filter (the controller FMU's) are mirrored in C."""
-    gap = exp.simulation.initial.gap
-    if gap > 0:
-        raise _err(f"simulation.initial.gap: {gap:g}: {what} has no approach phase yet (the controller FMU's C "
-                   f"mirror of it is not written); use nfexp run")
-
-
 def _fmi(v: int) -> int:
     if v not in (2, 3):
         raise _err(f"--fmi {v}: use 2 or 3")
@@ -101,8 +91,6 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
     exp = _load(file, set_, notice=False)     # an export compiles no loop: only the packing's kernels
     if not dry_run and _packing_cold():
         typer.echo("compiling the model kernels once (a few seconds); later exports start at once", err=True)
-    if model != "plant":
-        _refuse_approach(exp, "the controller FMU")
     if model == "plant" and kind is not None and sensor_kind_problem(exp, kind):
         raise _err(f"--kind {kind}: {sensor_kind_problem(exp, kind)}")
     if dry_run:
@@ -153,7 +141,6 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
     if fmi is not None:
         _fmi(fmi)
     exp = _load(file, set_, notice=False)        # the notice of the cosim's own kernels, after the checks
-    _refuse_approach(exp, "nfexp cosim")
     for w in force_loop_warnings(exp, cosim=True):
         frontdoor.warn(w)
     try:

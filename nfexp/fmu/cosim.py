@@ -287,6 +287,8 @@ class CosimSimulation(ChunkedSimulation):
         ctl, pl = self.pk.controller, self.pk.plant
         Ycl = np.full((rows, CO_N + max(self.n_sub, 1)), np.nan)
         Ycl[:, self._co] = Yc
+        if self.exp.simulation.initial.gap == 0:   # a controller without a phase output (not ours): in contact
+            Ycl[:, CO.phase] = np.where(np.isnan(Ycl[:, CO.phase]), 1.0, Ycl[:, CO.phase])
         Ypl = np.full((rows, len(PLANT_OUTPUTS)), np.nan)
         Ypl[:, self._po_dst] = Yp[:, self._po_src]
         # the force the law read (controller.force_filter), where the controller gives it: what nfexp run logs

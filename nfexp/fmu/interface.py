@@ -30,7 +30,7 @@ from ..layout import (CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, CONTROLLER_PARAMS, 
                       PLANT_SEGMENTS, PLANT_STATES, RULE_STATE, TRACKING, rulebase_names)
 from ..models.disturbances import disturbance
 from ..models.plant import plant_segment, plant_solve
-from ..sim.loops import closed_loop, workspace
+from ..sim.loops import approach_start, closed_loop, workspace
 from .units import inverse, inverse_time
 
 CONTROLLER_ID = "NFController"
@@ -50,9 +50,13 @@ CONTROLLER_DEPENDS: dict[str, set[str]] = {
     "uf1": {"q1", "q2", "lam"}, "uf2": {"q1", "q2", "lam"}, "ur1": {"q1", "dq1"}, "ur2": {"q1", "dq1"},
     "u1": {"q1", "q2", "dq1", "lam"}, "u2": {"q1", "q2", "dq1", "lam"},
     "E1": {"q1", "q2", "dq1", "lam"}, "E2": {"q1", "q2", "dq1", "lam"},
-    "W_norm": set(), "J1": {"q1", "q2"}, "J2": {"q1", "q2"}, "lam_meas": {"lam"},
+    "W_norm": set(), "J1": {"q1", "q2"}, "J2": {"q1", "q2"}, "lam_meas": {"lam"}, "phase": set(),
 }
 GHAT_DEPENDS = _COMP
+#: the approach phase on top (simulation.initial.gap > 0): the approach law's force term reads the radial
+#: rate J_c q' / (2 r), so dq2 too, and the phase the measured force (contact detected at this tick)
+_ALL = {"q1", "q2", "dq1", "dq2", "lam"}
+APPROACH_DEPENDS = {"uf1": _ALL, "uf2": _ALL, "u1": _ALL, "u2": _ALL, "phase": {"lam"}}
 
 #: the regressor law (issue 19) reads the measured q2, dq2 too: f_hat = Y(q, q', L v, L dv) a_hat
 #: (every ghat_k declared on all four joint inputs, a superset for g3 and g6, which FMI allows)
@@ -61,11 +65,13 @@ REGRESSOR_DEPENDS: dict[str, set[str]] = {**CONTROLLER_DEPENDS, "uc1": _REG, "uc
                                           "u1": _REG | {"lam"}, "u2": _REG | {"lam"}}
 
 
-def controller_depends(compensator: str) -> tuple[dict[str, set[str]], set[str]]:
-    """(output -> inputs it depends on, the ghat_k's inputs) for a compensator type."""
-    if compensator == "regressor":
-        return REGRESSOR_DEPENDS, _REG
-    return CONTROLLER_DEPENDS, GHAT_DEPENDS
+def controller_depends(compensator: str, approach: bool = False) -> tuple[dict[str, set[str]], set[str]]:
+    """(output -> inputs it depends on, the ghat_k's inputs) for a compensator type, with or without
+    the approach phase."""
+    out, ghat = (REGRESSOR_DEPENDS, _REG) if compensator == "regressor" else (CONTROLLER_DEPENDS, GHAT_DEPENDS)
+    if approach:
+        out = {k: v | APPROACH_DEPENDS.get(k, set()) for k, v in out.items()}
+    return out, ghat
 
 #: plant output -> inputs it depends on directly: the KKT solve gives q'' and lam from u and tau_d
 _KKT = {"u1", "u2", "tau_d1", "tau_d2"}
@@ -225,7 +231,8 @@ def initial_exchange(pk: Packed, NOISE: np.ndarray | None = None) -> dict:
     exactly (:func:`nfexp.sim.loops.closed_loop`); lam_meas0: the force the plant gives under u0
     (plus sensor noise) - what the controller measures at t = 0.  These are the start values of
     the plant's and the controller's inputs, so any master (whether or not it exchanges values
-    during initialisation) starts the two FMUs consistently.
+    during initialisation) starts the two FMUs consistently.  A run that starts off the surface
+    starts in the approach phase (as ``nfexp run``'s loops: the approach state reset first).
     """
     ctl, pl, di = pk.controller, pk.plant, pk.disturbances
     a, Rw, yc, _, _, _ = workspace(ctl.n_rules, ctl.n_sub, 4 + ctl.z0.shape[0])
@@ -233,7 +240,9 @@ def initial_exchange(pk: Packed, NOISE: np.ndarray | None = None) -> dict:
     xp = pl.xp0.copy()
     if NOISE is None:   # the first samples of the noise streams (this consumes them: a fresh pack)
         NOISE = noise_table(pk, 1)
-    _, _, _, _, td1, td2, noise = closed_loop(0.0, xp, ctl.z0.copy(), ctl.P, ctl.NF, pl.P, pl.SEG, di.DIST, NOISE,
+    P = ctl.P.copy()    # (the approach state is the loop's: the pack's block stays as packed)
+    approach_start(xp, P)
+    _, _, _, _, td1, td2, noise = closed_loop(0.0, xp, ctl.z0.copy(), P, ctl.NF, pl.P, pl.SEG, di.DIST, NOISE,
                                               di.noise_dt, 0.0, a, Rw, yc, dz)
     u1, u2 = float(yc[CO.u1]), float(yc[CO.u2])
     plant_segment(0.0, pl.SEG, a)
@@ -294,7 +303,7 @@ def controller_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarr
     ctl = pk.controller
     start = initial_exchange(pk, noise)
     delay = int(exp.simulation.delay)
-    out_deps, ghat_deps = controller_depends(exp.controller.compensator.type)
+    out_deps, ghat_deps = controller_depends(exp.controller.compensator.type, exp.simulation.initial.gap > 0)
     deps = (lambda name: []) if delay else (  # noqa: E731 - delay 1: outputs held, no feedthrough
         lambda name: sorted(ghat_deps if name.startswith("ghat_") else out_deps[name]))
     b = _Builder(rename)

@@ -17,7 +17,7 @@ from ..layout import CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PC, PLANT_
 from ..models.controller import controller_derivative, controller_outputs, force_lowpass
 from ..models.disturbances import disturbance
 from ..models.plant import plant_outputs, plant_segment, plant_solve, plant_step, sensor_lowpass
-from ..sim.loops import workspace
+from ..sim.loops import approach_detect, approach_law, approach_start, workspace
 from ..wiring import feeding
 from .interface import plant_torque_rows
 
@@ -108,7 +108,9 @@ class PyController(Side):
     """The Python controller (:mod:`nfexp.models.controller`) with the FMU's exchange semantics.
 
     ``held`` False: outputs from the current inputs when read (the FMU exported with delay 0);
-    True: the outputs computed in the last step, held (exported with delay 1).
+    True: the outputs computed in the last step, held (exported with delay 1).  The approach phase
+    (simulation.initial.gap > 0) as the FMU's: an evaluation starts from the approach state of the
+    last tick taken and detects contact at this tick; step() commits it.
     """
 
     def __init__(self, pk: Packed, held: bool = False, limits=None):
@@ -130,6 +132,8 @@ class PyController(Side):
         self.T = pk.dt * pk.ctrl_every     # the period of the force filter (controller.force_filter)
         self.lam_f = None                  # the filter's output at the last tick (None: not started)
         self.lam_now = 0.0
+        self.ap = self.P[_AP_SLOTS].copy()  # the approach state at the last tick taken
+        self.detect = True                 # the first outputs (initialize) detect nothing, as nfexp run's
 
     def alias_inputs(self, view: np.ndarray) -> None:
         self.inp = view
@@ -144,7 +148,13 @@ class PyController(Side):
             self.lam_now = u[4]
             if self.P[PC.force_filter] > 0.0 and self.lam_f is not None:
                 self.lam_now = force_lowpass(self.P, self.T, self.lam_f, u[4])
-            controller_outputs(self.t, u[0], u[1], u[2], u[3], self.lam_now, self.z, self.P, self.NF, self.Rw, self.y)
+            P, y = self.P, self.y
+            P[_AP_SLOTS] = self.ap
+            controller_outputs(self.t, u[0], u[1], u[2], u[3], self.lam_now, self.z, P, self.NF, self.Rw, y)
+            approach_law(self.t, u[0], u[1], u[2], u[3], P, y)
+            if self.detect and approach_detect(self.t, self.T, u[:4], P, y):
+                controller_outputs(self.t, u[0], u[1], u[2], u[3], self.lam_now, self.z, P, self.NF, self.Rw, y)
+                approach_law(self.t, u[0], u[1], u[2], u[3], P, y)
             self.stale = False
             umax = max(abs(self.y[CO.u1]), abs(self.y[CO.u2]))
             if not umax <= self.limits.control:
@@ -155,7 +165,12 @@ class PyController(Side):
                                  f"{self.y[CO.W_norm]:g} N m exceeds simulation.limits.weights")
 
     def initialize(self) -> None:
+        approach_start(self.u[:4], self.P)   # from the inputs at t = 0 (the plant's q there)
+        self.ap[:] = self.P[_AP_SLOTS]
+        self.detect = False
         self._evaluate()
+        self.detect = True
+        self.stale = True
         self.out[:] = self.y[self.order]
 
     def get(self) -> None:
@@ -171,6 +186,7 @@ class PyController(Side):
         if self.held:
             self.out[:] = self.y[self.order]
         self.lam_f = self.lam_now          # the tick is taken: the force filter moves on
+        self.ap[:] = self.P[_AP_SLOTS]     # ... and the approach phase
         controller_derivative(self.z, self.P, self.NF, self.Rw, self.y, self.dz)
         self.z += h * self.dz
         if not np.all(np.isfinite(self.z)):
@@ -250,3 +266,5 @@ class PyPlant(Side):
 
 
 _NO_NOISE = np.zeros((0, 1))
+#: the approach state's slots of the controller's parameter block (its local variables)
+_AP_SLOTS = np.array([PC.ap_phase, PC.ap_timer, PC.ap_ell, PC.ap_t_contact, PC.ap_r0])

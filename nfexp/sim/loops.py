@@ -61,7 +61,9 @@ def approach_law(t, q1, q2, dq1, dq2, Pc, yc):
 
     Approach: the force part J_c^T lam_f of eq. 3.5 is the approach law's (:func:`approach_lam`) and the
     learning signal is L s (no force error to learn from off the surface). After contact: the hybrid
-    law plus J_c^T ell exp(-(t - t_c) / blend), ell the difference at the transfer (bumpless)."""
+    law plus J_c^T ell exp(-(t - t_c) / blend), ell the difference at the transfer (bumpless).
+    The output ``phase`` is the phase these outputs come from (1, contact, when the run has no approach)."""
+    yc[CO.phase] = Pc[PC.ap_phase]
     if Pc[PC.approach] == 0.0:
         return
     lam_h = yc[CO.lam_d] + Pc[PC.K_F] * yc[CO.lam_tilde]
@@ -113,8 +115,10 @@ def approach_detect(t, h, xp, Pc, yc):
         Pc[PC.ap_ell] = approach_lam(t, xp[0], xp[1], xp[2], xp[3], Pc, yc) - lam_h
         Pc[PC.ap_t_contact] = t
         Pc[PC.ap_phase] = _CONTACT
+        yc[CO.phase] = _CONTACT
         return True
     Pc[PC.ap_phase] = _CONTACT if above else _LOST
+    yc[CO.phase] = Pc[PC.ap_phase]      # contact and lost share the law: only the phase output changes
     return False
 
 
@@ -164,7 +168,6 @@ def log_row(out, t, yp, yc, lam_meas, td1, td2, NF, Pp, a):
     R = Pp[PP.R]
     out[SG.penetration] = R - math.sqrt(max(yp[PO.h] + R * R, 0.0))
     out[SG.contact] = 1.0 if yp[PO.lam] > 0.0 else 0.0
-    out[SG.phase] = _CONTACT
     phi_d = yc[CO.phi_d]
     dphi = yp[PO.phi] - phi_d
     out[SG.phi] = phi_d + dphi - 2.0 * math.pi * math.floor(dphi / (2.0 * math.pi) + 0.5)
@@ -221,7 +224,6 @@ def rhs_continuous(t, x, Pc, NF, Pp, SEG, DIST, NOISE, noise_dt, noise_k0, a, Rw
     if row >= 0:
         plant_outputs(xp, Pp, ddq1, ddq2, lam, h, yp)
         log_row(log[row], t, yp, yc, lam + noise, td1, td2, NF, Pp, a)
-        log[row, SG.phase] = Pc[PC.ap_phase] if Pc[PC.approach] != 0.0 else _CONTACT
     return lam
 
 
@@ -430,7 +432,6 @@ def run_sampled(x, carry, n0, n1, n_steps, m, delay, dt, every, rb_every, LIM, P
                 ylog[i] = yc[i]
             tracking_signals(t, xp[0], xp[2], Pc, ylog)
             log_row(log[row], t, yp, ylog, lam_meas, td1, td2, NF, Pp, a)
-            log[row, SG.phase] = Pc[PC.ap_phase] if Pc[PC.approach] != 0.0 else _CONTACT
             row += 1
         if n % rb_every == 0:
             log_rulebase(rb[rrow], t, z)
