@@ -213,17 +213,13 @@ def test_bad_contact_input_is_located(setting, message, tmp_path):
 
 
 @pytest.mark.parametrize("argv,setting,path", [
-    (["cosim"], "constraint.contact=compliant\nsimulation.initial.gap=0.005", "simulation.initial.gap"),
-    (["fmu", "export", "controller"], "constraint.contact=compliant\nsimulation.initial.gap=0.005",
-     "simulation.initial.gap"),
     (["fmu", "export", "plant", "--kind", "me"], "simulation.controller=sampled\nconstraint.sensor_bandwidth=50",
      "--kind me: constraint.sensor_bandwidth"),
     (["fmu", "export", "plant", "--kind", "both"], "simulation.controller=sampled\nconstraint.sensor_bandwidth=50",
      "--kind both: constraint.sensor_bandwidth"),
 ])
 def test_the_fmus_refuse_what_has_no_c_mirror(argv, setting, path, tmp_path):
-    """The approach phase has no C mirror yet (the controller FMU and nfexp cosim refuse a gap), and the
-    force sensor has no model-exchange state: each a located error, exit 2, nothing written."""
+    """The force sensor has no model-exchange state: a located error, exit 2, nothing written."""
     from typer.testing import CliRunner
 
     from nfexp.cli import app
@@ -388,16 +384,18 @@ def test_bad_approach_input_is_located(sets, path, message):
     assert len(lines) == 1 and path in lines[0] and message in lines[0], lines
 
 
-def test_the_controller_fmu_refuses_an_approach(tmp_path):
+@pytest.mark.parametrize("argv", [["fmu", "export", "controller"], ["fmu", "export", "plant"], ["cosim"]])
+def test_the_fmus_take_an_approach(argv, tmp_path):
+    """The controller FMU mirrors the approach phase (tests/test_cosim.py runs it): a gap is no longer
+    refused by the export or by nfexp cosim (their checks, --dry-run: nothing built)."""
     from typer.testing import CliRunner
 
     from nfexp.cli import app
     from conftest import EXPERIMENTS
 
-    res = CliRunner().invoke(app, ["fmu", "export", "controller", str(EXPERIMENTS / "contact-approach.yaml"),
-                                   "-o", str(tmp_path / "c.fmu")])
-    assert res.exit_code == 2 and "error: simulation.initial.gap" in res.output
-    assert not any(tmp_path.iterdir())
+    extra = ["-o", str(tmp_path / "c.fmu")] if argv[0] == "fmu" else ["--out", str(tmp_path / "res")]
+    res = CliRunner().invoke(app, [*argv, str(EXPERIMENTS / "contact-approach.yaml"), *extra, "--dry-run"])
+    assert res.exit_code == 0 and "error" not in res.output, res.output
 
 
 @pytest.mark.parametrize("unit,scale", [("lambda", 1.0), ("N", 1.0 / (2 * 0.5))])

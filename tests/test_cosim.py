@@ -116,6 +116,37 @@ def test_the_ramp_from_a_preload_cosimulates_as_the_sampled_run(pair, tmp_path):
     assert dq <= 1e-9 and np.max(np.abs(a["lam"].to_numpy() - b["lam"].to_numpy())) <= 1e-7
 
 
+@pytest.mark.parametrize("fmi", [2, 3])
+@pytest.mark.parametrize("delay", [0, 1])
+def test_the_approach_cosimulates_as_the_sampled_run_bit_for_bit(pair, tmp_path, delay, fmi):
+    """Issue 18 §2 in the FMUs: contact-approach.yaml (the compliant surface, the arm at rest 5 mm off it)
+    for 0.4 s, through the approach, the contact detected from the measured force and the bumpless
+    transfer: every signal (the phase column too) and the rule base equal nfexp run sampled to the bit.
+    The plant FMU starts off the surface: |tip| = R + gap at rest, no force (the tip from the link
+    kinematics, not the plant's outputs).  The pair was built from headline-cosim; the master sets
+    every parameter of this experiment (the approach's and the contact's)."""
+    import _arm
+    from nfexp.fmu.cosim import cosimulate
+
+    sets = SAMPLED + [f"simulation.delay={delay}", "simulation.t_end=0.4"]
+    ref = _reference("contact-approach", delay, ["simulation.t_end=0.4"])
+    res = experiment("contact-approach", sets)
+    ctl = pair[("feedthrough" if delay == 0 else "controller", fmi)]
+    got = cosimulate(res, str(ctl), str(pair[("plant", fmi)]), folder=tmp_path / "f", fmi_version=fmi)
+    assert got.status == "ok", got.message
+    a, b = got.signals, ref.signals
+    assert list(a.columns) == list(b.columns) and len(a) == len(b) == 401
+    for k in a.columns:
+        assert np.array_equal(a[k].to_numpy(), b[k].to_numpy(), equal_nan=True), k
+    assert np.array_equal(got.rulebase.to_numpy(), ref.rulebase.to_numpy())
+    ph = a.phase.to_numpy()
+    assert ph[0] == 0 and ph[-1] == 1 and 0.1 < a.t[np.argmax(ph == 1)] < 0.4     # the transfer is inside
+    p = _arm.phys_of(res)
+    x, y = _arm.tip(p, a.q1.to_numpy()[0], a.q2.to_numpy()[0])
+    assert np.hypot(x, y) == pytest.approx(p["R"] + res.simulation.initial.gap, abs=1e-12)
+    assert a.dq1[0] == 0 and a.dq2[0] == 0 and a.lam[0] == 0 and a.contact[0] == 0
+
+
 def test_the_two_delays_differ_and_the_delayed_loop_needs_its_own_gains():
     """Jacobi exchange (delay 1) is not Gauss-Seidel (delay 0); headline-cosim.yaml meets the targets."""
     from nfexp.runs.metrics import compute_metrics

@@ -4,7 +4,8 @@ A Hypothesis strategy draws experiments from the schema around ``headline-cosim`
 type, gains with zeros, adaptation gains and switches, force-augmented gain, robust term, path and
 force references, disturbances, the plant's geometry and masses, payloads and parameter changes,
 dt, controller_dt = m dt and the delay; issue 18's contact: compliant linear or Hunt-Crossley with
-sub-steps, friction, the force sensor and the force filter) and checks, *bit for bit*:
+sub-steps, friction, the force sensor and the force filter; §2: a gap closed by the approach phase) and
+checks, *bit for bit*:
 
 * the controller's functions (calculated parameters, outputs, derivative, workspace) through
   ctypes, at random points near the constraint and a perturbed rule base;
@@ -147,7 +148,19 @@ def experiments(draw, segments: bool = True, cosim: bool = False, t_end: float =
         e["constraint"]["sensor_bandwidth"] = draw(st.floats(0.0, 0.45 / T))
     if draw(st.booleans()):
         c["force_filter"] = draw(st.floats(0.0, 0.45 / T))
+    if e["constraint"]["contact"] == "compliant" and draw(st.booleans()):
+        _approach(draw, e)
     return e
+
+
+def _approach(draw, e):
+    """Issue 18 §2: the arm starts at rest off the surface and approaches it (a gap closed within the run
+    at the faster speed, not at the slower); the detection's threshold and debounce, the transfer's blend."""
+    e["simulation"]["initial"]["gap"] = draw(st.sampled_from([5e-4, 2e-3]))
+    e["controller"]["approach"] = {
+        "speed": draw(st.sampled_from([0.02, 0.1])), "stiffness": draw(st.floats(500.0, 3000.0)),
+        "damping": draw(_gain(10.0, 80.0)), "threshold": draw(st.floats(0.1, 2.0)),
+        "debounce": draw(st.sampled_from([0.0, 0.002, 0.005])), "blend": draw(st.floats(0.01, 0.1))}
 
 
 @st.composite
@@ -213,6 +226,18 @@ MULTIRATE["simulation"].update(t_end=0.2, dt=0.001, controller_dt=0.01, delay=0)
 MULTIRATE["output"] = {"dir": "results", "rulebase_every": 1}
 
 
+#: issue 18 §2: the compliant surface 0.5 mm away, approached at 50 mm/s, contact detected (debounced)
+#: within the run, the transfer; with one period of delay the tip bounces: contact is lost and found again
+#: (every phase; delay 0 runs in tests/test_cosim.py)
+APPROACH = copy.deepcopy(BASE)
+APPROACH.update(name="approach", disturbances=[])
+APPROACH["constraint"].update(contact="compliant", compliant={"law": "linear", "stiffness": 1e5, "damping": 100.0})
+APPROACH["reference"]["force"].update(profile="constant")
+APPROACH["controller"]["approach"] = {"speed": 0.05, "threshold": 1.0, "debounce": 0.002, "blend": 0.02}
+APPROACH["simulation"].update(t_end=0.1, delay=1, initial={"gap": 5e-4})
+APPROACH["output"] = {"dir": "results", "rulebase_every": 1}
+
+
 def _resolve(e):
     """The resolved experiment, or None when the schema refuses the draw (then the example is rejected)."""
     from hypothesis import reject
@@ -273,6 +298,10 @@ def built(tmp_path_factory):
     p.nfexp_plant_sensor.restype = ctypes.c_double
     c.nfexp_controller_force_lowpass.argtypes = [dp, ctypes.c_double, ctypes.c_double, ctypes.c_double]
     c.nfexp_controller_force_lowpass.restype = ctypes.c_double
+    c.nfexp_controller_approach_law.argtypes = [ctypes.c_double] * 5 + [dp, dp]
+    c.nfexp_controller_approach_detect.argtypes = [ctypes.c_double] * 6 + [dp, dp]
+    c.nfexp_controller_approach_detect.restype = ctypes.c_int
+    c.nfexp_controller_approach_start.argtypes = [ctypes.c_double, ctypes.c_double, dp]
     out.update(c=c, p=p)
     return out
 
@@ -349,6 +378,34 @@ def test_c_controller_functions_equal_python_bit_for_bit(built, e, point):
         _same(dz_c, dz, "derivative")
         _same(Rw_c, Rw, "workspace")
         assert np.all(np.isfinite(y[:CO_N + n_sub])), "a valid experiment gave non-finite outputs"
+        _same_approach(lib, rng, args, Tc, ctl.P, y)
+
+
+def _same_approach(lib, rng, args, T, P, y):
+    """The approach phase on top of the outputs y (issue 18 §2), at a drawn approach state: its start, law
+    and contact detection in C equal nfexp.sim.loops' (outputs and the state they update)."""
+    from nfexp.layout import PC
+    from nfexp.sim.loops import approach_detect, approach_law, approach_start
+
+    t, q1, q2, dq1, dq2, _ = args
+    Pa = P.copy()
+    Pa[PC.approach] = 1.0
+    Pa_c = Pa.copy()
+    approach_start(np.array([q1, q2, dq1, dq2]), Pa)
+    lib.nfexp_controller_approach_start(q1, q2, _p(Pa_c))
+    _same(Pa_c, Pa, "approach start")
+    Pa[PC.ap_phase] = Pa_c[PC.ap_phase] = float(rng.integers(0, 3))          # approach, contact or lost
+    Pa[PC.ap_timer] = Pa_c[PC.ap_timer] = float(rng.choice([0.0, Pa[PC.contact_debounce], 1.0]))
+    Pa[PC.ap_ell] = Pa_c[PC.ap_ell] = float(rng.normal(0.0, 5.0))
+    Pa[PC.ap_t_contact] = Pa_c[PC.ap_t_contact] = float(rng.uniform(0.0, max(t, 1e-3)))
+    ya, ya_c = y.copy(), y.copy()
+    approach_law(t, q1, q2, dq1, dq2, Pa, ya)
+    lib.nfexp_controller_approach_law(t, q1, q2, dq1, dq2, _p(Pa_c), _p(ya_c))
+    _same(ya_c, ya, "approach law")
+    hit = approach_detect(t, T, np.array([q1, q2, dq1, dq2]), Pa, ya)
+    assert lib.nfexp_controller_approach_detect(t, T, q1, q2, dq1, dq2, _p(Pa_c), _p(ya_c)) == int(hit)
+    _same(Pa_c, Pa, "approach detection (its state)")
+    _same(ya_c, ya, "approach detection (the phase output)")
 
 
 @_budget(30)
@@ -462,6 +519,7 @@ def _plant_fmu(built, res, tmp_path_factory) -> Path:
 @example(e=OVER_AT_THE_END, sides=("fmu", "fmu"), held=False)
 @example(e=MULTIRATE, sides=("fmu", "fmu"), held=False)
 @example(e=MULTIRATE, sides=("python", "python"), held=False)
+@example(e=APPROACH, sides=("fmu", "fmu"), held=True)
 def test_cosim_equals_sampled_run_bit_for_bit(built, tmp_path_factory, e, sides, held):
     """The FMUs were built from headline-cosim; the master sets every parameter of the drawn
     experiment (gains, references, torque events, the RK4 step dt).  A delay-1 draw runs the held

@@ -226,6 +226,47 @@ def test_regressor_model_structure_covers_the_real_dependencies():
     assert seen["uc1"] == {"q1", "q2", "dq1", "dq2"}
 
 
+def test_approach_model_structure_covers_the_real_dependencies():
+    """With a gap the approach phase is on top (issue 18 §2): what perturbing one input changes at a tick
+    (the outputs, the contact detection, the law again when it changed), over the approach and the contact
+    phase, is what controller_depends(approach=True) declares: u and its force part read dq2 too (the
+    radial rate), the phase output the measured force (the detection, here with its debounce elapsed)."""
+    from nfexp.build import pack
+    from nfexp.fmu.interface import controller_depends
+    from nfexp.layout import CO, CONTROLLER_INPUTS, PC
+    from nfexp.models.controller import controller_outputs
+    from nfexp.sim.loops import approach_detect, approach_law, approach_start, workspace
+
+    ctl = pack(experiment("contact-approach")).controller
+    deps, _ = controller_depends("neuro_fuzzy", approach=True)
+    _, Rw, y, _, _, _ = workspace(ctl.n_rules, ctl.n_sub, 4 + ctl.z0.size)
+    P0 = ctl.P.copy()
+    x = np.array([1.2, -0.3, 0.4, 0.1, P0[PC.contact_threshold] - 5e-4])   # just below the threshold
+    approach_start(x[:4], P0)
+    names = ("u1", "u2", "uf1", "uf2", "phase")
+
+    def tick(x, phase):
+        P = P0.copy()
+        P[PC.ap_phase], P[PC.ap_timer], P[PC.ap_ell], P[PC.ap_t_contact] = phase, 1.0, 0.3, 0.1
+        controller_outputs(0.2, *x, ctl.z0, P, ctl.NF, Rw, y)
+        approach_law(0.2, *x[:4], P, y)
+        if approach_detect(0.2, 1e-3, x[:4], P, y):
+            controller_outputs(0.2, *x, ctl.z0, P, ctl.NF, Rw, y)
+            approach_law(0.2, *x[:4], P, y)
+        return np.array([y[CO[n]] for n in names])
+
+    seen = {n: set() for n in names}
+    for phase in (0.0, 1.0):
+        y0 = tick(x, phase)
+        for i, inp in enumerate(CONTROLLER_INPUTS.names):
+            xp = x.copy()
+            xp[i] += 1e-3
+            for n, a, b in zip(names, tick(xp, phase), y0):
+                if a != b:
+                    seen[n].add(inp)
+    assert seen == {n: deps[n] for n in names}
+
+
 def test_c_plant_equals_python_on_random_states(fmus):
     from nfexp.build import pack
     from nfexp.layout import PLANT_OUTPUTS
