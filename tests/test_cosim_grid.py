@@ -16,17 +16,19 @@ from conftest import EXPERIMENTS, experiment
 SAMPLED = ["simulation.controller=sampled"]
 
 
-def _supported(name: str) -> bool:
-    """What nfexp cosim takes (fmu/cli.py refuses the rest: an approach phase, a gap)."""
+def _here(name: str) -> bool:
+    """nfexp cosim takes every shipped experiment; one that starts off the surface (a gap: the approach
+    phase, contact-approach) runs in tests/test_cosim.py instead, for 0.4 s through the contact
+    detection and the transfer on the FMUs built there (its 10 s here would cost a build and 10 s more)."""
     return experiment(name).simulation.initial.gap == 0
 
 
 SHIPPED = sorted(p.stem for p in EXPERIMENTS.glob("*.yaml"))
-COSIM = [n for n in SHIPPED if _supported(n)]
+COSIM = [n for n in SHIPPED if _here(n)]
 
 
-def test_the_cosim_supports_most_shipped_experiments():
-    assert len(COSIM) >= len(SHIPPED) - 1 and "headline-disturbed" in COSIM, (SHIPPED, COSIM)
+def test_the_cosim_grid_covers_the_shipped_experiments():
+    assert set(SHIPPED) - set(COSIM) <= {"contact-approach"} and "headline-disturbed" in COSIM, (SHIPPED, COSIM)
 
 
 def _same(name, sets, tmp_path, sides=("fmu", "fmu")):

@@ -14,10 +14,10 @@ import numpy as np
 
 from ..build.pack import Packed
 from ..layout import CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PC, PLANT_INPUTS, PLANT_OUTPUTS, PO, PP
-from ..models.controller import controller_derivative, controller_outputs, force_lowpass
+from ..models.controller import controller_derivative, force_lowpass
 from ..models.disturbances import disturbance
 from ..models.plant import plant_outputs, plant_segment, plant_solve, plant_step, sensor_lowpass
-from ..sim.loops import approach_detect, approach_law, approach_start, workspace
+from ..sim.loops import approach_detect, approach_start, tick_outputs, workspace
 from ..wiring import feeding
 from .interface import plant_torque_rows
 
@@ -149,12 +149,10 @@ class PyController(Side):
             if self.P[PC.force_filter] > 0.0 and self.lam_f is not None:
                 self.lam_now = force_lowpass(self.P, self.T, self.lam_f, u[4])
             P, y = self.P, self.y
-            P[_AP_SLOTS] = self.ap
-            controller_outputs(self.t, u[0], u[1], u[2], u[3], self.lam_now, self.z, P, self.NF, self.Rw, y)
-            approach_law(self.t, u[0], u[1], u[2], u[3], P, y)
-            if self.detect and approach_detect(self.t, self.T, u[:4], P, y):
-                controller_outputs(self.t, u[0], u[1], u[2], u[3], self.lam_now, self.z, P, self.NF, self.Rw, y)
-                approach_law(self.t, u[0], u[1], u[2], u[3], P, y)
+            P[_AP_SLOTS] = self.ap         # the tick as nfexp run's (nfexp.sim.loops.tick_laws)
+            tick_outputs(self.t, u, self.lam_now, self.z, P, self.NF, self.Rw, y)
+            if self.detect and approach_detect(self.t, self.T, u, P, y):
+                tick_outputs(self.t, u, self.lam_now, self.z, P, self.NF, self.Rw, y)
             self.stale = False
             umax = max(abs(self.y[CO.u1]), abs(self.y[CO.u2]))
             if not umax <= self.limits.control:
