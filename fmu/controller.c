@@ -379,6 +379,7 @@ NFEXP_API void nfexp_controller_outputs(double t, double q1, double q2, double d
 {
     controller_motion(t, q1, q2, dq1, dq2, z, P, NF, n_sub, Rw, NR, y);
     controller_force(lam_meas, P, y);
+    y[CO_phase] = 1.0;   /* contact: the hybrid law's outputs (the approach phase on top sets its own) */
 }
 
 /* dz/dt of the rule base (eqs. 4.8-4.9) at the last outputs call */

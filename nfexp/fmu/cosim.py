@@ -12,11 +12,11 @@ import numpy as np
 
 from ..build.pack import Packed, pack
 from ..layout import CO, CO_N, CONTROLLER_INPUTS, NF as NFC, PLANT_INPUTS, PLANT_OUTPUTS, PP, SG_N, rulebase_names, signal_names
-from ..models.controller import controller_derivative
+from ..models.controller import controller_derivative, controller_outputs
 from ..models.disturbances import disturbance
 from ..models.plant import plant_outputs, plant_segment, plant_solve
 from ..sim.chunked import Chunk, ChunkedSimulation, empty_chunk, paced_steps, result_of, run_to_end
-from ..sim.loops import approach_detect, approach_start, tick_outputs, workspace
+from ..sim.loops import approach_detect, approach_law, approach_start, workspace
 from ..sim.result import SimResult
 from .checks import has_torques
 from .fmuside import Conventions, ConvertedPlant, FmuSide
@@ -57,7 +57,7 @@ def cold_kernels(res, controller=None, plant=None) -> list:
 
     ks = [path_ref, controller_calculated_parameters, plant_calculated_parameters, disturbance_table, assemble]
     if (controller if controller is not None else (res.cosim.controller.fmu or "fmu")) == "python":
-        ks += [tick_outputs, approach_detect, approach_start, controller_derivative]
+        ks += [controller_outputs, approach_law, approach_detect, approach_start, controller_derivative]
     if (plant if plant is not None else (res.cosim.plant.fmu or "fmu")) == "python":
         ks += [plant_segment, plant_solve, plant_outputs]
     return uncached(*ks)

@@ -14,10 +14,10 @@ import numpy as np
 
 from ..build.pack import Packed
 from ..layout import CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, PC, PLANT_INPUTS, PLANT_OUTPUTS, PO, PP
-from ..models.controller import controller_derivative, force_lowpass
+from ..models.controller import controller_derivative, controller_outputs, force_lowpass
 from ..models.disturbances import disturbance
 from ..models.plant import plant_outputs, plant_segment, plant_solve, plant_step, sensor_lowpass
-from ..sim.loops import approach_detect, approach_start, tick_outputs, workspace
+from ..sim.loops import approach_detect, approach_law, approach_start, workspace
 from ..wiring import feeding
 from .interface import plant_torque_rows
 
@@ -148,11 +148,10 @@ class PyController(Side):
             self.lam_now = u[4]
             if self.P[PC.force_filter] > 0.0 and self.lam_f is not None:
                 self.lam_now = force_lowpass(self.P, self.T, self.lam_f, u[4])
-            P, y = self.P, self.y
-            P[_AP_SLOTS] = self.ap         # the tick as nfexp run's (nfexp.sim.loops.tick_laws)
-            tick_outputs(self.t, u, self.lam_now, self.z, P, self.NF, self.Rw, y)
-            if self.detect and approach_detect(self.t, self.T, u, P, y):
-                tick_outputs(self.t, u, self.lam_now, self.z, P, self.NF, self.Rw, y)
+            self.P[_AP_SLOTS] = self.ap    # the tick as nfexp run's (nfexp.sim.loops.tick_laws)
+            self._outputs(u)
+            if self.detect and approach_detect(self.t, self.T, u, self.P, self.y):
+                self._outputs(u)
             self.stale = False
             umax = max(abs(self.y[CO.u1]), abs(self.y[CO.u2]))
             if not umax <= self.limits.control:
@@ -161,6 +160,11 @@ class PyController(Side):
             if not self.y[CO.W_norm] <= self.limits.weights:
                 raise CosimError(f"the Python controller's rule base diverged at t = {self.t:g} s: ||W|| = "
                                  f"{self.y[CO.W_norm]:g} N m exceeds simulation.limits.weights")
+
+    def _outputs(self, u) -> None:
+        """The outputs at (t, inputs u, z): the hybrid law, the approach phase on top."""
+        controller_outputs(self.t, u[0], u[1], u[2], u[3], self.lam_now, self.z, self.P, self.NF, self.Rw, self.y)
+        approach_law(self.t, u[0], u[1], u[2], u[3], self.P, self.y)
 
     def initialize(self) -> None:
         approach_start(self.u[:4], self.P)   # from the inputs at t = 0 (the plant's q there)

@@ -242,10 +242,12 @@ def controller_outputs(t, q1, q2, dq1, dq2, lam_meas, z, P, NF, Rw, y):
     """The controller's outputs y (layout CO, then ghat_k) from its inputs, parameters and state.
 
     ``Rw`` is its workspace (layout RW: the premises and their derivatives at this point, reused
-    by :func:`controller_derivative`).
+    by :func:`controller_derivative`).  The output ``phase`` is 1 (contact: the hybrid law's outputs;
+    the approach phase on top, :func:`nfexp.sim.loops.approach_law`, sets its own).
     """
     controller_motion(t, q1, q2, dq1, dq2, z, P, NF, Rw, y)
     controller_force(lam_meas, P, y)
+    y[CO.phase] = 1.0
 
 
 @jit
