@@ -16,7 +16,7 @@ from ..models.controller import controller_derivative, controller_outputs
 from ..models.disturbances import disturbance
 from ..models.plant import plant_outputs, plant_segment, plant_solve
 from ..sim.chunked import Chunk, ChunkedSimulation, empty_chunk, paced_steps, result_of, run_to_end
-from ..sim.loops import workspace
+from ..sim.loops import approach_detect, approach_law, approach_start, workspace
 from ..sim.result import SimResult
 from .checks import has_torques
 from .fmuside import Conventions, ConvertedPlant, FmuSide
@@ -57,7 +57,7 @@ def cold_kernels(res, controller=None, plant=None) -> list:
 
     ks = [path_ref, controller_calculated_parameters, plant_calculated_parameters, disturbance_table, assemble]
     if (controller if controller is not None else (res.cosim.controller.fmu or "fmu")) == "python":
-        ks += [controller_outputs, controller_derivative]
+        ks += [controller_outputs, approach_law, approach_detect, approach_start, controller_derivative]
     if (plant if plant is not None else (res.cosim.plant.fmu or "fmu")) == "python":
         ks += [plant_segment, plant_solve, plant_outputs]
     return uncached(*ks)
@@ -287,6 +287,8 @@ class CosimSimulation(ChunkedSimulation):
         ctl, pl = self.pk.controller, self.pk.plant
         Ycl = np.full((rows, CO_N + max(self.n_sub, 1)), np.nan)
         Ycl[:, self._co] = Yc
+        if self.exp.simulation.initial.gap == 0:   # a controller without a phase output (not ours): in contact
+            Ycl[:, CO.phase] = np.where(np.isnan(Ycl[:, CO.phase]), 1.0, Ycl[:, CO.phase])
         Ypl = np.full((rows, len(PLANT_OUTPUTS)), np.nan)
         Ypl[:, self._po_dst] = Yp[:, self._po_src]
         # the force the law read (controller.force_filter), where the controller gives it: what nfexp run logs

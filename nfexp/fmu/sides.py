@@ -18,7 +18,8 @@ from ..layout import (CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, DELAY_COM
 from ..models.controller import controller_derivative, controller_outputs, force_lowpass, predict_inputs
 from ..models.disturbances import disturbance
 from ..models.plant import plant_outputs, plant_segment, plant_solve, plant_step, sensor_lowpass
-from ..sim.loops import control_divergence, force_divergence, limit_array, state_divergence, workspace
+from ..sim.loops import (approach_detect, approach_law, approach_start, control_divergence, force_divergence,
+                         limit_array, state_divergence, workspace)
 from ..wiring import feeding
 from .interface import plant_torque_rows
 
@@ -109,7 +110,9 @@ class PyController(Side):
     """The Python controller (:mod:`nfexp.models.controller`) with the FMU's exchange semantics.
 
     ``held`` False: outputs from the current inputs when read (the FMU exported with delay 0);
-    True: the outputs computed in the last step, held (exported with delay 1).
+    True: the outputs computed in the last step, held (exported with delay 1).  The approach phase
+    (simulation.initial.gap > 0) as the FMU's: an evaluation starts from the approach state of the
+    last tick taken and detects contact at this tick; step() commits it.
     """
 
     def __init__(self, pk: Packed, held: bool = False, limits=None):
@@ -136,6 +139,8 @@ class PyController(Side):
         self.predictor = held and self.P[PC.delay_compensation] == DELAY_COMPENSATIONS["predictor"]
         self.u_prev = None
         self.xh = np.zeros(5)
+        self.ap = self.P[_AP_SLOTS].copy()  # the approach state at the last tick taken
+        self.detect = True                 # the first outputs (initialize) detect nothing, as nfexp run's
 
     def alias_inputs(self, view: np.ndarray) -> None:
         self.inp = view
@@ -150,15 +155,10 @@ class PyController(Side):
             self.lam_now = u[4]
             if self.P[PC.force_filter] > 0.0 and self.lam_f is not None:
                 self.lam_now = force_lowpass(self.P, self.T, self.lam_f, u[4])
-            if self.predictor and self.u_prev is not None:
-                xh = self.xh
-                predict_inputs(self.P, self.T, u[0], u[1], u[2], u[3], self.lam_now, self.y[CO.u1], self.y[CO.u2],
-                               self.u_prev[0], self.u_prev[1], xh)
-                controller_outputs(self.t + self.T, xh[0], xh[1], xh[2], xh[3], xh[4], self.z, self.P, self.NF,
-                                   self.Rw, self.y)
-            else:
-                controller_outputs(self.t, u[0], u[1], u[2], u[3], self.lam_now, self.z, self.P, self.NF,
-                                   self.Rw, self.y)
+            self.P[_AP_SLOTS] = self.ap    # the tick as nfexp run's (nfexp.sim.loops.tick_laws)
+            self._outputs(u)
+            if self.detect and approach_detect(self.t, self.T, u, self.P, self.y):
+                self._outputs(u)
             self.stale = False
             code = control_divergence(self.y, self.LIM)
             if code == DIVERGENCE["control"]:
@@ -169,8 +169,27 @@ class PyController(Side):
                 raise CosimError(f"the Python controller's rule base diverged at t = {self.t:g} s: ||W|| = "
                                  f"{self.y[CO.W_norm]:g} N m exceeds simulation.limits.weights")
 
+    def _outputs(self, u) -> None:
+        """The outputs at (t, inputs u, z): the hybrid law (with the predictor: at t + T on the inputs predicted
+        under the held u; the schema refuses it with an approach), the approach phase on top."""
+        if self.predictor and self.u_prev is not None:
+            xh = self.xh
+            predict_inputs(self.P, self.T, u[0], u[1], u[2], u[3], self.lam_now, self.y[CO.u1], self.y[CO.u2],
+                           self.u_prev[0], self.u_prev[1], xh)
+            controller_outputs(self.t + self.T, xh[0], xh[1], xh[2], xh[3], xh[4], self.z, self.P, self.NF,
+                               self.Rw, self.y)
+        else:
+            controller_outputs(self.t, u[0], u[1], u[2], u[3], self.lam_now, self.z, self.P, self.NF, self.Rw,
+                               self.y)
+        approach_law(self.t, u[0], u[1], u[2], u[3], self.P, self.y)
+
     def initialize(self) -> None:
+        approach_start(self.u[:4], self.P)   # from the inputs at t = 0 (the plant's q there)
+        self.ap[:] = self.P[_AP_SLOTS]
+        self.detect = False
         self._evaluate()
+        self.detect = True
+        self.stale = True
         self.out[:] = self.y[self.order]
 
     def get(self) -> None:
@@ -191,6 +210,7 @@ class PyController(Side):
         if self.held:
             self.out[:] = self.y[self.order]
         self.lam_f = self.lam_now          # the tick is taken: the force filter moves on
+        self.ap[:] = self.P[_AP_SLOTS]     # ... and the approach phase
         controller_derivative(self.z, self.P, self.NF, self.Rw, self.y, self.dz)
         self.z += h * self.dz
         if not np.all(np.isfinite(self.z)):
@@ -267,3 +287,5 @@ class PyPlant(Side):
 
 _NO_NOISE = np.zeros((0, 1))
 _OK = DIVERGENCE["none"]
+#: the approach state's slots of the controller's parameter block (its local variables)
+_AP_SLOTS = np.array([PC.ap_phase, PC.ap_timer, PC.ap_ell, PC.ap_t_contact, PC.ap_r0])
