@@ -20,20 +20,25 @@ from conftest import EXPERIMENTS, experiment
 
 runner = CliRunner()
 SAMPLED = ["simulation.controller=sampled"]
+#: the FMUs these tests build carry this machine's binary only (what every master here loads)
+HOST = ("host",)
 
 
 @pytest.fixture(scope="module")
 def pair(tmp_path_factory):
     """Our FMUs (FMI 2 and 3) built from headline-cosim.yaml: the controller as exported with its
-    delay 1 (outputs held over a step), "feedthrough" the controller exported with delay 0."""
+    delay 1 (outputs held over a step), "feedthrough" the controller exported with delay 0.  This
+    machine's binary only: every engine here loads that one (the other platforms' binaries are
+    tested in test_fmu_portable.py)."""
     from nfexp.fmu.export import export_fmu
 
     d = tmp_path_factory.mktemp("pair")
     exp = experiment("headline-cosim")
-    out = {(m, v): export_fmu(exp, m, d / f"{m}{v}.fmu", v).path for m in ("controller", "plant") for v in (2, 3)}
+    out = {(m, v): export_fmu(exp, m, d / f"{m}{v}.fmu", v, platforms=HOST).path for m in ("controller", "plant")
+           for v in (2, 3)}
     ft = experiment("headline-cosim", ["simulation.delay=0"])
     for v in (2, 3):
-        out[("feedthrough", v)] = export_fmu(ft, "controller", d / f"ft{v}.fmu", v).path
+        out[("feedthrough", v)] = export_fmu(ft, "controller", d / f"ft{v}.fmu", v, platforms=HOST).path
     return out
 
 
@@ -257,7 +262,7 @@ def test_a_plant_with_other_names_plugs_in_through_the_cosim_section(tmp_path):
     from nfexp.fmu.cosim import cosimulate
 
     other = export_fmu(experiment("headline", ["plant.m2=1.3"]), "plant", tmp_path / "their.fmu", 2,
-                       rename=RENAME).path
+                       rename=RENAME, platforms=HOST).path
     variables = {k: v for k, v in RENAME.items() if not k.startswith("a")}
     params = {k: v for k, v in RENAME.items() if k.startswith("a")}
     sets = SAMPLED + [f"cosim.plant.fmu={other}", f"cosim.plant.variables={json.dumps(variables)}",
@@ -284,7 +289,7 @@ def test_a_controller_with_other_names_plugs_in_too(tmp_path):
     ren = {"q1": "meas.q[1]", "q2": "meas.q[2]", "dq1": "meas.qd[1]", "dq2": "meas.qd[2]", "lam": "meas.f",
            "u1": "cmd.u[1]", "u2": "cmd.u[2]", "K_F": "gain.force"}
     path = export_fmu(experiment("headline", SAMPLED + ["controller.gains.K_F=0.2"]), "controller",
-                      tmp_path / "c.fmu", 3, rename=ren).path
+                      tmp_path / "c.fmu", 3, rename=ren, platforms=HOST).path
     variables = {k: v for k, v in ren.items() if k != "K_F"}
     sets = SAMPLED + ["simulation.t_end=2.0", f"cosim.controller.variables={json.dumps(variables)}",
                       "cosim.controller.parameters={K_F: gain.force}", "controller.gains.K_F=0.7"]
@@ -436,7 +441,8 @@ def test_a_diverging_cosim_keeps_its_samples_and_says_so(tmp_path):
 def test_a_mapped_plant_without_tau_d_refuses_disturbance_torques(tmp_path):
     from nfexp.fmu.export import export_fmu
 
-    other = export_fmu(experiment("headline"), "plant", tmp_path / "their.fmu", 2, rename=RENAME).path
+    other = export_fmu(experiment("headline"), "plant", tmp_path / "their.fmu", 2, rename=RENAME,
+                       platforms=HOST).path
     variables = {k: v for k, v in RENAME.items() if not k.startswith(("a", "tau"))}
     f = tmp_path / "exp.yaml"
     f.write_text((EXPERIMENTS / "headline-disturbed.yaml").read_text())

@@ -40,7 +40,8 @@ def theirs(tmp_path_factory):
     from nfexp.fmu.export import export_fmu
 
     d = tmp_path_factory.mktemp("theirs")
-    return export_fmu(experiment("headline-disturbed"), "plant", d / "their.fmu", 2, rename=RENAME).path
+    return export_fmu(experiment("headline-disturbed"), "plant", d / "their.fmu", 2, rename=RENAME,
+                      platforms=("host",)).path
 
 
 def _sets(path, variables, params=PARAMS, extra=()):

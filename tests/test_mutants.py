@@ -120,7 +120,7 @@ def fmus(tmp_path_factory):
 
     d = tmp_path_factory.mktemp("mut")
     exp = experiment("headline", SAMPLED + ["controller.compensator.initial_weights=fit"])
-    return {m: export_fmu(exp, m, d / f"{m}.fmu", 2).path for m in ("controller", "plant")}
+    return {m: export_fmu(exp, m, d / f"{m}.fmu", 2, platforms=("host",)).path for m in ("controller", "plant")}
 
 
 def _init(path, params):
