@@ -554,7 +554,7 @@ def test_the_controller_declares_its_timing(tmp_path):
     deps = {}
     for d in (0, 1):
         path = export_fmu(experiment("headline", ["simulation.controller=sampled", f"simulation.delay={d}"]),
-                          "controller", tmp_path / f"c{d}.fmu", 2).path
+                          "controller", tmp_path / f"c{d}.fmu", 2, platforms=("host",)).path
         md = read_model_description(str(path))
         deps[d] = {u.variable.name: sorted(v.name for v in u.dependencies) for u in md.outputs}
         vr = {v.name: v.valueReference for v in md.modelVariables}
