@@ -8,7 +8,7 @@ the best and the median of 5 (JIT compile excluded).
 """
 import time, numpy as np, pandas as pd
 from nfexp.config import load_experiment
-from nfexp.build import resolve
+from nfexp.prepare import resolve
 from nfexp.sim.engine import run_in_memory
 from nfexp.runs.metrics import compute_metrics
 def go(sets, reps=5):

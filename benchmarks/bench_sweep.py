@@ -46,7 +46,7 @@ def load() -> str:
 
 
 def bare(n: int = 12) -> tuple[float, float]:
-    from nfexp.build import prepare
+    from nfexp.prepare import prepare
     from nfexp.review import run_to_folder
 
     f = ROOT / "experiments" / "headline.yaml"
@@ -101,7 +101,7 @@ def breakdown(keep: str, n: int = 12) -> dict[str, float]:
 
     import nfexp.runs.folder as folder
     import nfexp.runs.metrics as metrics
-    resolve_mod = importlib.import_module("nfexp.build.resolve")
+    resolve_mod = importlib.import_module("nfexp.prepare.resolve")
     import nfexp.sim.engine as engine
     from nfexp.config import Experiment
     from nfexp.studies import worker

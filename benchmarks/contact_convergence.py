@@ -9,7 +9,7 @@ N = ceil(sqrt(k / 0.4) dt / 0.6).
 """
 import math, numpy as np, pandas as pd
 from nfexp.config import load_experiment
-from nfexp.build import resolve
+from nfexp.prepare import resolve
 from nfexp.sim.engine import run_in_memory
 from nfexp.runs.metrics import compute_metrics
 def go(sets):

@@ -10,7 +10,7 @@ Engineering, 2014).  Python entry points (loaded on first use, so ``import nfexp
 >>> run = run_to_folder(exp, "results")      # the same, written to a run folder
 
 Layers, importing downwards only: :mod:`nfexp.layout` (declarations) -> :mod:`nfexp.config`
-(schema, loading) and :mod:`nfexp.models` (the compiled models) -> :mod:`nfexp.build`
+(schema, loading) and :mod:`nfexp.models` (the compiled models) -> :mod:`nfexp.prepare`
 (resolution, packing) -> :mod:`nfexp.sim` (loops) -> :mod:`nfexp.runs` (run folders) -> CLI.
 """
 from .version import __version__
@@ -20,7 +20,7 @@ _LAZY = {
     "dump_yaml": ("nfexp.config", "dump_yaml"),
     "Experiment": ("nfexp.config", "Experiment"),
     "ConfigError": ("nfexp.config", "ConfigError"),
-    "resolve": ("nfexp.build", "resolve"),
+    "resolve": ("nfexp.prepare", "resolve"),
     "simulate": ("nfexp.sim", "simulate"),
     "run_to_folder": ("nfexp.review", "run_to_folder"),  # nfexp.runs' own, with the run.rrd hook registered
 }

@@ -1,4 +1,4 @@
-"""The ``nfexp`` command line: a thin layer over :mod:`nfexp.build`, :mod:`nfexp.runs` and friends.
+"""The ``nfexp`` command line: a thin layer over :mod:`nfexp.prepare`, :mod:`nfexp.runs` and friends.
 
 Exit codes: 0 done; 1 the run failed or diverged (what was computed is kept and run.json says so);
 2 bad input (one line per problem on stderr, naming the file and line or the --set, the config

@@ -223,7 +223,7 @@ def their_start(xp0) -> dict[str, float]:
 
 def build_third_party(exp, out: Path, build: Path) -> Path:
     """ThirdPartyArm.fmu (FMI 2 co-simulation, this machine's binary) of a resolved experiment's arm."""
-    from nfexp.build import pack
+    from nfexp.prepare import pack
     from nfexp.fmu.compile import compile_library, host_platform, write_sources, write_zip
     from nfexp.fmu.describe import model_description
     from nfexp.fmu.interface import FmuVar, ModelSpec, _token, plant_spec

@@ -59,7 +59,7 @@ def need(what, package: str, name: str | None = None) -> None:
 
 def experiment(name: str, sets=(), text: str | None = None):
     """Load and resolve experiments/<name>.yaml (or YAML text) with --set style overrides."""
-    from nfexp.build import resolve
+    from nfexp.prepare import resolve
     from nfexp.config import load_experiment
 
     if text is not None:
@@ -107,8 +107,8 @@ def fmu2_initialises(fmu, name: str, value: float) -> bool:
 
 
 def packed(name: str = "headline", sets=(), text: str | None = None):
-    """The numeric blocks (nfexp.build.pack) of an experiment."""
-    from nfexp.build import pack
+    """The numeric blocks (nfexp.prepare.pack) of an experiment."""
+    from nfexp.prepare import pack
 
     return pack(experiment(name, sets, text))
 

@@ -68,7 +68,7 @@ def test_regressor_matches_the_independent_matrix_form_with_separate_reference_r
 
 def _outputs(sets, t=3.0, dtheta_err=0.0):
     """Controller outputs of the regressor.yaml set-up on the constraint at time t."""
-    from nfexp.build import pack, resolve
+    from nfexp.prepare import pack, resolve
     from nfexp.config import load_experiment
     from nfexp.layout import CO
     from nfexp.models.controller import controller_outputs
@@ -96,7 +96,7 @@ def test_regressor_with_the_nominal_estimate_is_the_exact_compensator():
 
 
 def _metrics(name, sets=()):
-    from nfexp.build import resolve
+    from nfexp.prepare import resolve
     from nfexp.config import load_experiment
     from nfexp.runs.metrics import compute_metrics
     from nfexp.sim import simulate
@@ -154,7 +154,7 @@ def test_projection_keeps_the_estimate_inside_its_bounds():
 def test_rbf_normalise_switch_is_the_normalised_basis():
     """normalise: true divides each subsystem's basis by its sum: ghat_k = W^T Phi / sum Phi,
     checked against the unnormalised network's Phi with the same weights."""
-    from nfexp.build import pack, resolve
+    from nfexp.prepare import pack, resolve
     from nfexp.config import load_experiment
     from nfexp.layout import CO_N, RW
     from nfexp.models.controller import controller_outputs

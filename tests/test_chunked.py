@@ -13,7 +13,7 @@ SHORT = ["simulation.controller=sampled", "simulation.t_end=0.2"]
 
 
 def test_both_simulations_implement_the_protocol():
-    from nfexp.build import resolve
+    from nfexp.prepare import resolve
     from nfexp.fmu.cosim import CosimSimulation
     from nfexp.sim import Simulation
 
@@ -32,7 +32,7 @@ def test_both_simulations_implement_the_protocol():
 
 
 def test_a_cosimulation_in_chunks_equals_one_in_a_single_chunk():
-    from nfexp.build import resolve
+    from nfexp.prepare import resolve
     from nfexp.fmu.cosim import CosimSimulation
 
     res = resolve(experiment("headline", SHORT))

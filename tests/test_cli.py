@@ -14,7 +14,7 @@ import yaml
 from typer.testing import CliRunner
 
 from nfexp.cli import app
-from nfexp.build import resolve
+from nfexp.prepare import resolve
 from nfexp.config import Experiment, dump_yaml, load_experiment
 
 ROOT = Path(__file__).resolve().parents[1]

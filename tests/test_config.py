@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from nfexp.build import resolve
+from nfexp.prepare import resolve
 from nfexp.config import ConfigError, Experiment, dump_yaml, load_experiment, schema_markdown
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -334,7 +334,7 @@ def test_contact_approach_meets_the_issue_goals():
 def test_the_transfer_is_bumpless():
     """At the instant contact is detected the control is continuous: the hybrid law plus the transfer's
     offset gives the approach law's u at the same time and state (kernels called directly)."""
-    from nfexp.build import pack
+    from nfexp.prepare import pack
     from nfexp.layout import CO, PC
     from nfexp.sim.loops import approach_detect, approach_start, closed_loop, workspace
 

@@ -82,7 +82,7 @@ def test_the_tau_d_inputs_add_to_the_plant_fmus_own_torque_events(tmp_path):
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
-    from nfexp.build import pack
+    from nfexp.prepare import pack
     from nfexp.fmu.export import export_fmu
     from nfexp.models.plant import plant_segment, plant_solve
 

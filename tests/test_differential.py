@@ -244,7 +244,7 @@ def _resolve(e):
     """The resolved experiment, or None when the schema refuses the draw (then the example is rejected)."""
     from hypothesis import reject
 
-    from nfexp.build import resolve
+    from nfexp.prepare import resolve
     from nfexp.config import load_experiment
     from nfexp.config.errors import ConfigError
 
@@ -338,7 +338,7 @@ def _calc_slots(layout):
 @example(e=SWITCHED["centres"], point=None)
 @example(e=SWITCHED["widths"], point=None)
 def test_c_controller_functions_equal_python_bit_for_bit(built, e, point):
-    from nfexp.build import pack
+    from nfexp.prepare import pack
     from nfexp.layout import CO, CO_N, CONTROLLER_PARAMS, PC
     from nfexp.models.controller import controller_derivative, controller_outputs, force_lowpass
     from nfexp.sim.loops import workspace
@@ -413,7 +413,7 @@ def _same_approach(lib, rng, args, T, P, y):
 @_budget(30)
 @given(e=experiments(), point=st.data())
 def test_c_plant_functions_equal_python_bit_for_bit(built, e, point):
-    from nfexp.build import pack
+    from nfexp.prepare import pack
     from nfexp.layout import PLANT_OUTPUTS, PLANT_PARAMS
     from nfexp.layout import PP
     from nfexp.models.plant import plant_outputs, plant_rk4_step, plant_segment, plant_solve, plant_step, sensor_lowpass
@@ -514,7 +514,7 @@ def _plant_fmu(built, res, tmp_path_factory) -> Path:
     """The plant FMU for the drawn torque events: it takes them as parameters torque_<j>.*, so
     one is built per number of events (from headline-cosim), once; the master sets their values."""
     from nfexp.fmu.export import export_fmu
-    from nfexp.build import pack
+    from nfexp.prepare import pack
     from nfexp.fmu.interface import plant_torque_rows
 
     from conftest import experiment

@@ -106,7 +106,7 @@ def test_model_structure_declares_the_real_dependencies():
     from nfexp.sim.loops import workspace
 
     pk = experiment("headline", ["controller.compensator.initial_weights=fit"])
-    from nfexp.build import pack
+    from nfexp.prepare import pack
 
     pk = pack(pk)
     ctl, pl = pk.controller, pk.plant
@@ -163,7 +163,7 @@ def _p(a, t=ctypes.c_double):
 
 @pytest.mark.parametrize("key,i", CASES, ids=[f"{k}-{i}" for k, i in CASES])
 def test_c_controller_equals_python_on_golden_vectors(fmus, key, i):
-    from nfexp.build import pack
+    from nfexp.prepare import pack
     from nfexp.config import load_experiment
     from nfexp.layout import CO_N
     from nfexp.models.controller import controller_derivative, controller_outputs
@@ -198,7 +198,7 @@ def test_c_controller_equals_python_on_golden_vectors(fmus, key, i):
 def test_regressor_model_structure_covers_the_real_dependencies():
     """The regressor law reads q2 and dq2 as well (f_hat = Y a_hat, issue 19): what perturbing one input
     at a time changes is declared (equal for f_hat and u, a superset for each ghat_k)."""
-    from nfexp.build import pack
+    from nfexp.prepare import pack
     from nfexp.fmu.interface import controller_depends
     from nfexp.layout import CONTROLLER_INPUTS, CONTROLLER_OUTPUTS
     from nfexp.models.controller import controller_outputs
@@ -231,7 +231,7 @@ def test_approach_model_structure_covers_the_real_dependencies():
     (the outputs, the contact detection, the law again when it changed), over the approach and the contact
     phase, is what controller_depends(approach=True) declares: u and its force part read dq2 too (the
     radial rate), the phase output the measured force (the detection, here with its debounce elapsed)."""
-    from nfexp.build import pack
+    from nfexp.prepare import pack
     from nfexp.fmu.interface import controller_depends
     from nfexp.layout import CO, CONTROLLER_INPUTS, PC
     from nfexp.models.controller import controller_outputs
@@ -268,7 +268,7 @@ def test_approach_model_structure_covers_the_real_dependencies():
 
 
 def test_c_plant_equals_python_on_random_states(fmus):
-    from nfexp.build import pack
+    from nfexp.prepare import pack
     from nfexp.layout import PLANT_OUTPUTS
     from nfexp.models.plant import plant_outputs, plant_rk4_step, plant_segment, plant_solve
 
@@ -326,7 +326,7 @@ def test_c_plant_contact_and_friction_equal_python_bit_for_bit(fmus, name):
     """Issue 18 §4: tangent_jacobian, normal_force, the compliant and the frictional solve (with a lam
     feedthrough D) and the plant step with contact sub-steps, C against Python on random states around
     the surface (in and out of contact, sliding both ways); bit for bit, as the same operation order gives."""
-    from nfexp.build import pack
+    from nfexp.prepare import pack
     from nfexp.fmu.interface import plant_torque_rows
     from nfexp.layout import PP
     from nfexp.models.disturbances import disturbance
@@ -448,7 +448,7 @@ def test_two_instances_are_independent_and_reset_reproduces(fmus, recorded_input
     (ua3,) = _run_open_loop([again], recorded_inputs, h)
     assert np.array_equal(ua3, ua2)
     # and the Python controller with those gains gives the same u (open loop, same semantics)
-    from nfexp.build import pack
+    from nfexp.prepare import pack
     from nfexp.fmu.sides import PyController
 
     pc = PyController(pack(experiment("headline", ["simulation.controller=sampled", "controller.gains.K_F=0.5"])))
@@ -688,7 +688,7 @@ def test_a_2ms_master_against_the_1ms_controller_is_a_1khz_controller_with_a_2ms
     """Master step 2 ms: the controller runs two 1 ms periods per step on the inputs of the step's
     start, the plant two 1 ms RK4 steps under the u read at the step's start.  Checked against the
     same schedule written here with the Python models (nfexp.models), 1 s."""
-    from nfexp.build import pack
+    from nfexp.prepare import pack
     from nfexp.fmu.interface import initial_exchange
     from nfexp.layout import CO
     from nfexp.models.controller import controller_derivative, controller_outputs

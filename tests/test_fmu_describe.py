@@ -132,7 +132,7 @@ def test_the_derivatives_are_the_python_models_kkt_solve(built, fmi):
     from fmpy.fmi2 import FMU2Model
     from fmpy.fmi3 import FMU3Model
 
-    from nfexp.build import pack
+    from nfexp.prepare import pack
     from nfexp.models.plant import plant_segment, plant_solve
 
     path = built[("plant", fmi)]
@@ -181,7 +181,7 @@ def test_the_contact_derivatives_are_the_python_models(built, fmi, name):
     from fmpy.fmi2 import FMU2Model
     from fmpy.fmi3 import FMU3Model
 
-    from nfexp.build import pack
+    from nfexp.prepare import pack
     from nfexp.layout import PP
     from nfexp.models.plant import plant_segment, plant_solve
 
@@ -425,7 +425,7 @@ def test_the_ssp_defines_every_connector_unit(tmp_path):
     SSP 1.0 schema (fmpy's copy)."""
     from fmpy.ssp.ssd import validate_tree
 
-    from nfexp.build import pack
+    from nfexp.prepare import pack
     from nfexp.fmu.interface import controller_spec, plant_spec
     from nfexp.fmu.ssp import NS, system_structure
 

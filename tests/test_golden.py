@@ -58,7 +58,7 @@ def test_every_shipped_experiment_is_pinned():
 
 @pytest.fixture(scope="module")
 def measured():
-    from nfexp.build import resolve
+    from nfexp.prepare import resolve
     from nfexp.config import load_experiment
     from nfexp.runs.metrics import compute_metrics
     from nfexp.sim import simulate

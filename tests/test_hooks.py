@@ -49,7 +49,7 @@ def test_a_recording_that_raises_leaves_ok_and_recording_failed(tmp_path, monkey
 
 
 def test_any_after_hook_that_raises_is_recorded_and_the_others_still_run(tmp_path):
-    from nfexp.build import resolve
+    from nfexp.prepare import resolve
     from nfexp.config import load_experiment
     from nfexp.runs import run_to_folder
 
@@ -64,7 +64,7 @@ def test_any_after_hook_that_raises_is_recorded_and_the_others_still_run(tmp_pat
 
 
 def test_the_rerun_setting_without_a_recording_step_says_skipped(tmp_path):
-    from nfexp.build import resolve
+    from nfexp.prepare import resolve
     from nfexp.config import load_experiment
     from nfexp.runs import run_to_folder
 

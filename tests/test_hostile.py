@@ -145,7 +145,7 @@ def test_what_validates_runs(tmp_path):
 
 def test_set_reaches_into_the_default_rule_base():
     """The manual's example (docs/runs.md): an item of the paper's rule base, which the file leaves at null."""
-    from nfexp.build import prepare
+    from nfexp.prepare import prepare
 
     for p in sorted(EXPERIMENTS.glob("*.yaml")):
         exp, pk = prepare(p, sets=["controller.compensator.subsystems[0].inputs[1].n=5"])

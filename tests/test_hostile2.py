@@ -601,7 +601,7 @@ def test_a_second_ctrl_c_during_the_final_write_deletes_nothing(tmp_path, monkey
 
     import pandas as pd
 
-    from nfexp.build import prepare
+    from nfexp.prepare import prepare
     from nfexp.runs import files, run_to_folder
     from nfexp.runs.stop import StopFlag
 
@@ -639,7 +639,7 @@ def test_a_failed_final_write_keeps_the_complete_parts(tmp_path, monkeypatch):
     disk, as a folder of complete parts that pandas reads as the file."""
     import pandas as pd
 
-    from nfexp.build import prepare
+    from nfexp.prepare import prepare
     from nfexp.runs import files, run_to_folder
 
     real = files.finish
@@ -664,7 +664,7 @@ def test_a_failed_runs_parts_come_back_with_dask_files_return(tmp_path, monkeypa
     run's timeseries.parquet.parts (the rows it kept) was lost with the worker's temporary folder."""
     import pandas as pd
 
-    from nfexp.build import prepare
+    from nfexp.prepare import prepare
     from nfexp.runs import files
     from nfexp.studies.plan import loop_mode, run_id
     from nfexp.studies.store import StudyFolder, write_returned
@@ -779,7 +779,7 @@ def test_the_time_flush_of_a_wide_table_waits_for_its_minimum_of_rows(tmp_path, 
 
 def test_a_disk_full_at_the_start_leaves_nothing(tmp_path, monkeypatch):
     """Was: exit 1 and an empty run folder with no run.json (the disk full before the first file)."""
-    from nfexp.build import prepare
+    from nfexp.prepare import prepare
     from nfexp.runs import run_to_folder
 
     exp, _ = prepare(HEADLINE, sets=["simulation.t_end=0.01"])
@@ -1035,7 +1035,7 @@ def test_an_interrupted_cosimulation_removes_the_unzipped_fmu(tmp_path, plant_fm
     """Was: the unzipped FMU stayed in $TMPDIR after SIGINT/SIGTERM of a co-simulation."""
     import tempfile
 
-    from nfexp.build import prepare
+    from nfexp.prepare import prepare
     from nfexp.fmu.cosim import CosimSimulation
     from nfexp.runs import run_to_folder
 

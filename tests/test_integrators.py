@@ -93,7 +93,7 @@ def test_neuro_fuzzy_beats_pd():
 
 def _rhs_at(exp, x, t):
     """dx and the logged row of nfexp.sim.loops.rhs_continuous at (t, x), x = [q, dq, z]."""
-    from nfexp.build import pack
+    from nfexp.prepare import pack
     from nfexp.layout import SIGNAL_TABLE, SG_N
     from nfexp.sim.loops import rhs_continuous, workspace
 
@@ -153,7 +153,7 @@ def _own_closed_loop(exp, x, t):
 def _test_state(exp, t, seed=3):
     """A state on the circle, off the reference, with a rule base moved away from its grid."""
     from conftest import theta_ref_of
-    from nfexp.build import pack
+    from nfexp.prepare import pack
 
     pk = pack(exp)
     NR = pk.controller.n_rules
@@ -329,7 +329,7 @@ import sys
 import numpy as np
 import nfexp.jit
 assert not nfexp.jit.ENABLED
-from nfexp.build import resolve
+from nfexp.prepare import resolve
 from nfexp.config import load_experiment
 from nfexp.sim import simulate
 exp = resolve(load_experiment(sys.argv[1], sets=sys.argv[3:]))
@@ -341,7 +341,7 @@ np.savez(sys.argv[2], sig=r.signals.to_numpy(), rb=r.rulebase.to_numpy())
 @pytest.mark.parametrize("mode", ["continuous", "sampled"])
 def test_plain_python_equals_compiled(tmp_path, mode):
     """NFEXP_JIT=0 runs the same functions uncompiled (measured: bit-identical here)."""
-    from nfexp.build import resolve
+    from nfexp.prepare import resolve
     from nfexp.config import load_experiment
     from nfexp.sim import simulate
 

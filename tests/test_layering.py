@@ -17,7 +17,7 @@ PKG = Path(__file__).resolve().parents[1] / "nfexp"
 LAYERS = [
     {"nfexp.version", "nfexp.layout", "nfexp.wiring", "nfexp.metricdefs", "nfexp.jit", "nfexp.text"},
     {"nfexp.config", "nfexp.models"},
-    {"nfexp.build"},
+    {"nfexp.prepare"},
     {"nfexp.sim"},
     {"nfexp.runs"},
     {"nfexp.fmu", "nfexp.review", "nfexp.studies", "nfexp.docs"},
@@ -57,7 +57,7 @@ def imports_of(path: Path) -> set[str]:
     # the package root's lazy attributes (importlib by name)
     if name == "nfexp":
         src = path.read_text()
-        out |= {m for m in ("nfexp.config", "nfexp.build", "nfexp.sim", "nfexp.runs") if f'"{m}"' in src}
+        out |= {m for m in ("nfexp.config", "nfexp.prepare", "nfexp.sim", "nfexp.runs") if f'"{m}"' in src}
     return out - {name}
 
 
@@ -172,4 +172,4 @@ def test_the_graph_is_read_for_real():
     assert "numba" in third_party_imports(PKG / "jit.py")
     # the closure follows imports to the end and runs the packages' __init__ (so the kernel check can fail)
     assert {"nfexp.models", "nfexp.models.lumped"} <= _closure(g, "nfexp.config")
-    assert "nfexp.jit" in _closure(g, "nfexp.build") and "nfexp.jit" not in _closure(g, "nfexp.config")
+    assert "nfexp.jit" in _closure(g, "nfexp.prepare") and "nfexp.jit" not in _closure(g, "nfexp.config")

@@ -56,7 +56,7 @@ def test_divergence_is_the_definition_on_every_edge():
 
 @pytest.fixture(scope="module")
 def pk():
-    from nfexp.build import pack
+    from nfexp.prepare import pack
 
     return pack(experiment("headline", ["simulation.controller=sampled"]))
 

@@ -24,7 +24,7 @@ RTOL = 1e-12
 
 
 def _blocks(cfg: dict):
-    from nfexp.build import pack
+    from nfexp.prepare import pack
     from nfexp.config import load_experiment
 
     return pack(load_experiment(text=yaml.safe_dump(cfg))).controller

@@ -158,7 +158,7 @@ def test_controller_fmu_stops_on_the_weight_norm(fmus):
     """fmu/controller.c: ||W|| > max_weights fails the controller (mutant: the check disabled).
 
     The rule base fitted offline has ||W|| > 0.1 (computed here from the experiment's z0)."""
-    from nfexp.build import pack
+    from nfexp.prepare import pack
 
     ctl = pack(experiment("headline", SAMPLED + ["controller.compensator.initial_weights=fit"])).controller
     w = float(np.linalg.norm(ctl.z0[:ctl.n_rules]))
@@ -213,7 +213,7 @@ def test_plant_segments_are_in_time_order_whatever_the_list_order():
 
     A parameter change at 0.5 s listed before a payload at 0.2 s: the segment table switches at
     0.2 s to the payload's a1..a7, then at 0.5 s to those scaled."""
-    from nfexp.build.pack import plant_segments
+    from nfexp.prepare.pack import plant_segments
     from nfexp.models.lumped import with_payload
 
     exp = experiment("headline", ["disturbances=[{type: parameter_change, t: 0.5, scale: {a4: 2.0}},"
@@ -230,7 +230,7 @@ def test_plant_segments_are_in_time_order_whatever_the_list_order():
 
 def test_noise_streams_of_two_joints_differ():
     """build/pack.py: a noise stream's key holds its target (mutant: [seed, kind] only)."""
-    from nfexp.build.pack import pack_disturbances
+    from nfexp.prepare.pack import pack_disturbances
 
     exp = experiment("headline", ["disturbances=[{type: torque_noise, joint: 1, rms: 0.2},"
                                   " {type: torque_noise, joint: 2, rms: 0.2}]"])

@@ -59,7 +59,7 @@ def _assert_final_files_read(folder: Path):
 
 def test_chunked_run_equals_one_chunk():
     """Cutting a run into chunks changes nothing (states, held values and noise carry over)."""
-    from nfexp.build import prepare
+    from nfexp.prepare import prepare
     from nfexp.sim.engine import Simulation
 
     sets = ["simulation.t_end=0.6", "simulation.controller=sampled", "simulation.controller_dt=0.003",
@@ -85,7 +85,7 @@ def test_memory_is_bounded_by_the_chunk(tmp_path):
     Measured: 369 MiB at 300 s and 370 MiB at 600 s (the row-group buffers and the chunk are the
     constant part); before the rows streamed, the table alone grew by 124 MiB per 300 s.
     """
-    script = ("import resource, sys; from nfexp.build import prepare; from nfexp.runs import run_to_folder;"
+    script = ("import resource, sys; from nfexp.prepare import prepare; from nfexp.runs import run_to_folder;"
               "exp, _ = prepare(sys.argv[1], sets=[f'simulation.t_end={sys.argv[2]}']);"
               "r = run_to_folder(exp, sys.argv[3]); assert r.status == 'ok', r.message;"
               "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)")
@@ -190,7 +190,7 @@ def test_full_disk_simulated(tmp_path, monkeypatch):
     """ENOSPC from the Parquet writer half-way: failed, message, valid JSON, no half file."""
     import errno
 
-    from nfexp.build import prepare
+    from nfexp.prepare import prepare
     from nfexp.runs import files, run_to_folder
 
     calls = [0]
@@ -221,7 +221,7 @@ def test_full_disk_simulated(tmp_path, monkeypatch):
 
 def test_force_and_control_blow_up_while_the_joints_look_calm():
     """Sampled at 200 Hz with the force loop undamped, lam grows without bound: diverged, on the force."""
-    from nfexp.build import prepare
+    from nfexp.prepare import prepare
     from nfexp.sim import simulate
 
     exp, _ = prepare(HEADLINE, sets=["simulation.controller=sampled", "simulation.controller_dt=0.005",
@@ -237,7 +237,7 @@ def test_force_and_control_blow_up_while_the_joints_look_calm():
 
 def test_solve_ivp_reports_divergence():
     """A 1e4 N m torque step: DOP853 stops as diverged (the speed limit), like RK4."""
-    from nfexp.build import prepare
+    from nfexp.prepare import prepare
     from nfexp.sim import simulate
 
     sets = ["simulation.t_end=1.0", "disturbances=[{type: torque_step, joint: 1, t_start: 0.1, amplitude: 1.0e4}]"]
@@ -251,7 +251,7 @@ def test_solve_ivp_reports_divergence():
 
 def test_solve_ivp_stall_fails_in_bounded_time(tmp_path):
     """K_D = 1e6 makes the loop stiff: DOP853 would take tiny steps for ever; it stops as failed."""
-    from nfexp.build import prepare
+    from nfexp.prepare import prepare
     from nfexp.runs import run_to_folder
 
     exp, _ = prepare(HEADLINE, sets=["simulation.t_end=2", "simulation.integrator=solve_ivp",
@@ -267,7 +267,7 @@ def test_solve_ivp_stall_fails_in_bounded_time(tmp_path):
 
 def test_every_record_is_strict_json_with_nulls_explained(tmp_path):
     """A run that turns non-finite writes null (never NaN) and says why."""
-    from nfexp.build import prepare
+    from nfexp.prepare import prepare
     from nfexp.runs import run_to_folder
 
     exp, _ = prepare(HEADLINE, sets=["simulation.t_end=0.5", "reference.force.profile=constant",

@@ -132,7 +132,7 @@ def test_the_compile_line_comes_before_the_wait(tmp_path, monkeypatch):
     r = CliRunner().invoke(app, ["run", str(ROOT / "experiments/headline.yaml"), "--out", str(tmp_path),
                                  "--set", "simulation.t_end=0.05", "-q"])
     assert r.exit_code == 0 and "compiling" not in r.stderr
-    from nfexp.build import resolve
+    from nfexp.prepare import resolve
     from nfexp.config import load_experiment
 
     assert real(resolve(load_experiment(ROOT / "experiments/headline.yaml"))) == []

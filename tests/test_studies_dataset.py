@@ -289,10 +289,10 @@ def test_the_reference_spans_memo_is_the_uncached_computation():
     changed path misses it and gets its own."""
     import importlib
 
-    from nfexp.build.pack import controller_params
+    from nfexp.prepare.pack import controller_params
     from nfexp.config.loader import load_experiment
 
-    rmod = importlib.import_module("nfexp.build.resolve")      # (nfexp.build.resolve is also the function)
+    rmod = importlib.import_module("nfexp.prepare.resolve")      # (nfexp.prepare.resolve is also the function)
     rmod._RANGES.clear()
     spans = []
     for sets in (["controller.gains.K_F=0.5"], ["controller.gains.K_F=2"], ["reference.path.end_deg=60"]):
@@ -307,7 +307,7 @@ def test_a_sweep_keeps_the_decimated_dataset_by_default(tmp_path):
     """No keep in the file, none on the command line: one dataset (no run folder, no
     summary.parquet), its series at the default 100 Hz: rows 0.01 s apart (the log's rows are
     dt * every apart), and ``--keep full`` on the same file gives the run folders instead."""
-    from nfexp.build import prepare
+    from nfexp.prepare import prepare
 
     f = sweep_file(tmp_path)
     out = tmp_path / "o"

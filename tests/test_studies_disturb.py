@@ -172,7 +172,7 @@ def test_show_battery_prints_the_default():
 
 
 def _controller_of(path, sets=()):
-    from nfexp.build import resolve
+    from nfexp.prepare import resolve
     from nfexp.config import dump_yaml, load_experiment
 
     return yaml.safe_load(dump_yaml(resolve(load_experiment(path, sets=list(sets)))))["controller"]

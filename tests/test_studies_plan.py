@@ -21,7 +21,7 @@ from typer.testing import CliRunner
 
 from nfexp.cli import app
 from nfexp.config import load_experiment
-from nfexp.build import resolve
+from nfexp.prepare import resolve
 from nfexp.studies.expand import expand, random_samples, repeat_seeds
 from nfexp.studies.plan import run_id
 from nfexp.studies.schemas import GridAxis, RandomAxis, RepeatsAxis, SweepSpec, ZipAxis, values_expression
@@ -199,8 +199,8 @@ def test_a_parallel_plan_builds_the_serial_plans_runs_and_reports_its_problems(m
 def test_the_rule_base_is_built_once_per_compensator_and_model():
     """The plan and every run pack a rule base; a sweep of gains reuses one, but a fitted rule base
     depends on the controller's model (P) too, and each caller gets its own arrays."""
-    from nfexp.build import rulebase
-    from nfexp.build.pack import controller_params, controller_structure
+    from nfexp.prepare import rulebase
+    from nfexp.prepare.pack import controller_params, controller_structure
 
     pre = ROOT / "experiments" / "paper-pretrained.yaml"
     a, b = (resolve(load_experiment(pre, sets=s)) for s in ([], ["controller.model.m2=3.5"]))
@@ -226,7 +226,7 @@ def test_ids_do_not_depend_on_axis_order_name_or_output_dir():
 
 
 def test_ids_are_stable_across_processes():
-    code = ("from nfexp.config import load_experiment; from nfexp.build import resolve; "
+    code = ("from nfexp.config import load_experiment; from nfexp.prepare import resolve; "
             "from nfexp.studies.plan import run_id; "
             f"print(run_id(resolve(load_experiment({str(HEADLINE)!r}, sets=['controller.gains.K_F=0.7']))))")
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, check=True)

@@ -33,7 +33,7 @@ def warm() -> float:
     """Run each loop for 10 ms of simulated time; returns the wall time [s]."""
     t0 = time.perf_counter()
     sys.path.insert(0, str(ROOT))
-    from nfexp.build import resolve
+    from nfexp.prepare import resolve
     from nfexp.config import load_experiment
     from nfexp.fmu.cosim import cosimulate
     from nfexp.sim import simulate

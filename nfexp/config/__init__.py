@@ -6,7 +6,7 @@
 * :mod:`.reference_doc` - the Markdown config reference (``nfexp schema --markdown``).
 
 Resolution (defaults that need the models, such as the rule base's centre spans) is
-:func:`nfexp.build.resolve`, one layer up.
+:func:`nfexp.prepare.resolve`, one layer up.
 """
 from .errors import ConfigError, ConfigProblem
 from .loader import dump_yaml, load_experiment

@@ -356,7 +356,7 @@ def load_experiment(path: str | Path | None = None, sets: list[str] | None = Non
     """Read, override (``--set``) and validate an experiment; raise :class:`ConfigError`.
 
     Either ``path`` (a YAML file) or ``text`` (YAML source).  The result is *not* yet resolved:
-    see :func:`nfexp.build.resolve` (or :func:`nfexp.build.prepare`, which does both and checks
+    see :func:`nfexp.prepare.resolve` (or :func:`nfexp.prepare.prepare`, which does both and checks
     every derived quantity).
     """
     r = read_experiment(path, sets, text)

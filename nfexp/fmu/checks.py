@@ -9,7 +9,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from ..build.pack import pack
+from ..prepare.pack import pack
 from ..layout import CONTROLLER_INPUTS, PLANT_INPUTS
 from .interface import controller_spec, noise_table, plant_spec
 from ..wiring import feeding

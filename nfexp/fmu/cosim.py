@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..build.pack import Packed, pack
+from ..prepare.pack import Packed, pack
 from ..layout import CO, CO_N, CONTROLLER_INPUTS, NF as NFC, PLANT_INPUTS, PLANT_OUTPUTS, PP, SG_N, rulebase_names, signal_names
 from ..models.controller import controller_derivative, controller_outputs
 from ..models.disturbances import disturbance

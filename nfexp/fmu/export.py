@@ -5,7 +5,7 @@ import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..build import pack, resolve
+from ..prepare import pack, resolve
 from .compile import build_fmu, sha256
 from .interface import KINDS, ModelSpec, controller_spec, plant_spec
 

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..build.pack import Packed
+from ..prepare.pack import Packed
 from ..layout import (CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, CONTROLLER_PARAMS, CO, CO_N, DISTURBANCE_KINDS,
                       DISTURBANCE_TABLE, DT, GHAT_DOC, LIMITS, NF as NFC, PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMS,
                       PLANT_SEGMENTS, PLANT_STATES, RULE_STATE, TRACKING, rulebase_names)

@@ -30,7 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..build.pack import Packed
+from ..prepare.pack import Packed
 from ..wiring import DISTURBANCE_OUTPUTS, feeding
 from .interface import held_disturbances
 from .sides import CosimError, Side

@@ -12,7 +12,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..build.pack import Packed
+from ..prepare.pack import Packed
 from ..layout import (CO, CO_N, CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, DELAY_COMPENSATIONS, DIVERGENCE, LM, PC,
                       PLANT_INPUTS, PLANT_OUTPUTS, PO, PP)
 from ..models.controller import controller_derivative, controller_outputs, force_lowpass, predict_inputs

@@ -1,7 +1,7 @@
 """The arm's lumped parameters a1..a7 (eq. 2.5) from its physical data, a payload at the tip, and
 the conditions they must meet.  Plain Python on floats, no kernel: the config schema validates
 with it without compiling anything (tests/test_layering.py checks that this module imports
-nothing), the packing (:mod:`nfexp.build.pack`) fills the parameter blocks with it.
+nothing), the packing (:mod:`nfexp.prepare.pack`) fills the parameter blocks with it.
 
 a1 = m1 lc1^2 + I1 + m2 l1^2 [kg m^2], a2 = m2 l1 lc2 [kg m^2], a3 = m2 lc2^2 + I2 [kg m^2],
 a4 = b1 [N m s], a5 = b2 [N m s], a6 = (m1 lc1 + m2 l1) g [N m], a7 = m2 lc2 g [N m].

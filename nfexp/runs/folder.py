@@ -30,7 +30,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Callable, Mapping, Optional
 
-from ..build.resolve import resolve
+from ..prepare.resolve import resolve
 from ..config.loader import dump_yaml
 from ..layout import LIMITS
 from ..metricdefs import KERNEL_WALL

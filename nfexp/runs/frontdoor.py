@@ -3,7 +3,7 @@
 run loop with its stop flag, progress bar, summary and exit codes, written once.
 
 * :func:`prepare`: the file and its ``--set`` overrides read, validated, resolved and packed, every
-  derived number checked (:func:`nfexp.build.prepare`, what ``nfexp validate`` does), the one line
+  derived number checked (:func:`nfexp.prepare.prepare`, what ``nfexp validate`` does), the one line
   before a first compile; any problem is exit 2 with one ``error:`` line each, nothing written.
 * :func:`results_base`: where runs go (``--out`` or ``output.dir``) checked and made, or exit 2.
 * :func:`execute`: the run streamed to its folder (:func:`nfexp.runs.run_to_folder`, any
@@ -56,7 +56,7 @@ def unwritable(what: str, where, ex: OSError) -> SystemExit:
 def prepare(file: str, sets: list[str] | None = None, notice: bool = True):
     """``(resolved experiment, packed blocks)`` of ``file`` with ``sets``, or exit 2 with every problem.
     ``notice``: say so on stderr before the kernels compile for the first time."""
-    from ..build import prepare as _prepare
+    from ..prepare import prepare as _prepare
     from ..config import ConfigError
 
     try:

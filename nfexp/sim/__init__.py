@@ -2,7 +2,7 @@
 (:mod:`.engine`) and :func:`simulate`, which keeps every row in memory (run folders stream instead)."""
 from __future__ import annotations
 
-from ..build.pack import Packed
+from ..prepare.pack import Packed
 from .chunked import Chunk, ChunkedSimulation, result_of
 from .engine import Simulation, run_in_memory
 from .result import SimResult

@@ -11,7 +11,7 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from ..build.pack import Packed
+from ..prepare.pack import Packed
 from .result import SimResult
 
 

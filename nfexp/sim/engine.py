@@ -12,7 +12,7 @@ import time
 
 import numpy as np
 
-from ..build.pack import Packed, pack
+from ..prepare.pack import Packed, pack
 from ..layout import DIVERGENCE, NF as NFC, SAMPLED_CARRY, rulebase_names, signal_names
 from .chunked import Chunk, ChunkedSimulation, empty_chunk, paced_steps, run_to_end
 from .ivp import IvpStalled, run_solve_ivp

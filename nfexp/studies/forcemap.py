@@ -48,7 +48,7 @@ def map_sets(k: float, K_F: float, delay: int, force_filter: float = 0.0, contro
 
 
 def experiment(path, sets):
-    from ..build import resolve
+    from ..prepare import resolve
     from ..config import load_experiment
     return resolve(load_experiment(path, sets=sets))
 

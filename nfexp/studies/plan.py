@@ -1,7 +1,7 @@
 """From a study file to its runs: every run's config built and validated before anything runs.
 
 Each run is the base experiment with overrides (the ``--set`` items of the fixed ``set`` list and of
-its point), built by :func:`nfexp.build.prepare` exactly as ``nfexp run --set`` would build it, so a
+its point), built by :func:`nfexp.prepare.prepare` exactly as ``nfexp run --set`` would build it, so a
 bad value is reported with the same reasons, located in the study file (or the ``-p`` option).
 
 A run's **id** is a content hash of its resolved config: the first 16 hex digits of the sha256 of
@@ -16,7 +16,7 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..build.prepare import prepare
+from ..prepare.fromfile import prepare
 from ..config.errors import ConfigError, ConfigProblem, MISSING, escape, fmt_loc
 from ..config.loader import problems_from_validation
 from ..config.yamlread import parse, read_text

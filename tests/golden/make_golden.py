@@ -73,7 +73,7 @@ controller:
 
 
 def _resolved(name, sets):
-    from nfexp.build import pack, resolve
+    from nfexp.prepare import pack, resolve
     from nfexp.config import dump_yaml, load_experiment
 
     exp = load_experiment(text=EXPLICIT, sets=sets) if name is None else load_experiment(
@@ -120,7 +120,7 @@ def vectors() -> dict:
 
 def metrics(names=()) -> dict:
     """Every shipped experiment's metrics, or only those named (the others kept as metrics.json has them)."""
-    from nfexp.build import resolve
+    from nfexp.prepare import resolve
     from nfexp.config import load_experiment
     from nfexp.runs.metrics import compute_metrics
     from nfexp.sim import simulate
