@@ -215,6 +215,37 @@ def test_the_rule_base_is_built_once_per_compensator_and_model():
     assert not np.array_equal(rulebase.initial_rule_base(a, NFa, Pa)[0], rulebase.initial_rule_base(b, NFb, Pb)[0])
 
 
+def test_the_resolved_rule_base_is_memoised_and_equals_a_fresh_resolution():
+    """resolve memoises the resolved compensator on its section and the reference's spans: every
+    shipped experiment, resolved from the memo (a second time, a swept gain), is the experiment
+    its dump validates to as a whole (resolve without the memo) and has the same run id; a changed
+    path or rule base misses the memo and gets its own spans and rules."""
+    import importlib
+
+    from nfexp.config import Experiment
+
+    rmod = importlib.import_module("nfexp.prepare.resolve")      # (nfexp.prepare.resolve is also the function)
+    rmod._RESOLVED.clear()
+    for f in sorted((ROOT / "experiments").glob("*.yaml")):
+        for sets in ([], ["controller.gains.K_F=0.7"]):
+            exp = load_experiment(f, sets=sets)
+            open_ = rmod.signal_ranges(exp) if exp.controller.compensator.subsystems is None or any(
+                i.range is None and i.centres is None for s in exp.controller.compensator.subsystems
+                for i in s.inputs) else None
+            fresh = rmod._resolve(exp, open_, None)
+            got = resolve(exp)
+            assert got.model_dump_json() == fresh.model_dump_json() == Experiment.model_validate(
+                fresh.model_dump()).model_dump_json(), f
+            assert run_id(got) == run_id(fresh)
+    n = len(rmod._RESOLVED)
+    base = resolve(load_experiment(HEADLINE))
+    moved = resolve(load_experiment(HEADLINE, sets=["reference.path.end_deg=60"]))
+    three = resolve(load_experiment(HEADLINE, sets=["controller.compensator.subsystems[0].inputs[0].n=4"]))
+    assert len(rmod._RESOLVED) == n + 2
+    ranges = lambda e: [i.range for s in e.controller.compensator.subsystems for i in s.inputs]  # noqa: E731
+    assert ranges(moved) != ranges(base) and three.controller.compensator.subsystems[0].inputs[0].n == 4
+
+
 def test_ids_do_not_depend_on_axis_order_name_or_output_dir():
     a = load_quick(HEADLINE, ["controller.gains.K_F=0.5,2", "controller.gains.Lambda=2,5"])
     b = load_quick(HEADLINE, ["controller.gains.Lambda=2,5", "controller.gains.K_F=0.5,2"],

@@ -94,16 +94,44 @@ def resolve(exp: Experiment, locator=None) -> Experiment:
     Loading its dump gives the same object, and resolving a resolved experiment changes nothing
     (and evaluates no reference).  ``locator`` (from :func:`nfexp.config.loader.read_experiment`)
     places a problem in the user's file.
+
+    Resolution changes the compensator section only, and the resolved section is a pure function
+    of the given section and (when an input's range is open) the reference's spans: it is memoised
+    on the two (:data:`_RESOLVED`), so a sweep that does not sweep the rule base validates the
+    resolved section once; the other sections are the given experiment's, validated already
+    (the cross-section checks that read the compensator read nothing else but its type, which
+    resolution keeps).  A miss validates the whole resolved experiment, as without the memo.  The
+    result shares its sections with ``exp`` (and the memoised compensator with other results):
+    nothing in nfexp changes a config once it is validated.
     """
+    comp = exp.controller.compensator
+    open_ = comp.subsystems is None or any(inp.range is None and inp.centres is None
+                                           for sub in comp.subsystems for inp in sub.inputs)
+    ranges = signal_ranges(exp, locator) if open_ else None
+    key = (comp.model_dump_json(), None if ranges is None else tuple(sorted(ranges.items())))
+    hit = _RESOLVED.get(key)
+    if hit is not None:
+        return exp.model_copy(update={"controller": exp.controller.model_copy(update={"compensator": hit})})
+    res = _resolve(exp, ranges, locator)
+    if len(_RESOLVED) >= 64:
+        _RESOLVED.clear()
+    _RESOLVED[key] = res.controller.compensator
+    return res
+
+
+#: the resolved compensator section by (the given section as JSON, the reference's spans or None):
+#: see :func:`resolve`
+_RESOLVED: dict = {}
+
+
+def _resolve(exp: Experiment, ranges, locator) -> Experiment:
+    """:func:`resolve` without the memo: the dump, filled in, validated as a whole."""
     data = exp.model_dump()                  # a new tree: the given experiment is left as it is
     comp = data["controller"]["compensator"]
     if comp["subsystems"] is None:
         comp["subsystems"] = [s.model_dump() for s in paper_subsystems()]
-    open_inputs = [inp for sub in comp["subsystems"] for inp in sub["inputs"]
-                   if inp["range"] is None and inp["centres"] is None]
-    if open_inputs:
-        ranges = signal_ranges(exp, locator)
-        for inp in open_inputs:
+    for inp in (inp for sub in comp["subsystems"] for inp in sub["inputs"]):
+        if inp["range"] is None and inp["centres"] is None:
             inp["range"] = ranges[inp["signal"]]
     try:
         return Experiment.model_validate(data)
