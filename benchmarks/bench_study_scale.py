@@ -85,8 +85,9 @@ def coordinator(f: Path, out: Path, jobs: int) -> subprocess.Popen:
 #: the parts of a planned run's cost, (label, functions whose cumulative time is that part)
 PLAN_PARTS = [("read, --set, validate (pydantic)", ("read_experiment",)), ("resolve (rule base, ranges)", ("resolve",)),
               ("pack (blocks, initial rule base)", ("pack",)), ("run id (dump, sha256)", ("run_id",)),
-              ("resolved config as JSON", ("model_dump_json",))]
-WORK_PARTS = [("config from JSON (pydantic)", ("model_validate_json",)), ("pack (blocks, initial rule base)", ("pack",)),
+              ("resolved config as JSON", ("model_dump_json",)), ("blocks and sections pickled", ("dumps",))]
+WORK_PARTS = [("config from JSON (pydantic)", ("model_validate_json",)),
+              ("plan's blocks, sections (unpickled)", ("loads",)), ("pack (blocks, initial rule base)", ("pack",)),
               ("kernel (compiled loop)", ("run_continuous", "run_sampled")),
               ("metrics (accumulate, result)", ("update", "result")), ("id check", ("run_id",))]
 
@@ -98,8 +99,10 @@ def _breakdown(prof, top: str, parts, cpu_s: float, n: int) -> list[str]:
     st = pstats.Stats(prof).stats
     cum = {}
     for (path, _, fn), (_, _, _, ct, _) in st.items():
+        pickled = fn.startswith("<built-in method _pickle.")          # pickle.loads / dumps: "loads", "dumps"
+        fn = fn[len("<built-in method _pickle."):-1] if pickled else fn
         cum.setdefault(fn, 0.0)
-        cum[fn] += ct if ("nfexp" in path or fn.startswith("run_") or fn.startswith("model_")) else 0.0
+        cum[fn] += ct if ("nfexp" in path or pickled or fn.startswith("run_") or fn.startswith("model_")) else 0.0
     total = cum.get(top, 0.0) or 1.0
     out, known = [], 0.0
     for label, fns in parts:
@@ -134,7 +137,7 @@ def profile(n: int, t_end: float) -> str:
     runs = len(sw.runs)
     preload()
     tasks = [{"index": s.index, "run_id": s.run_id, "config": s.config, "mode": s.mode, "keep": "decimated",
-              "decimate_hz": 100.0, "check_id": False} for s in sw.runs[:300]]
+              "decimate_hz": 100.0, "check_id": False, "lean": s.lean} for s in sw.runs[:300]]
     execute_lean(tasks[0])                               # the kernels loaded
     c0, w0 = time.process_time(), time.perf_counter()
     kern = sum(execute_lean(t)["kernel_wall_s"] for t in tasks)

@@ -22,6 +22,7 @@ import yaml
 from typer.testing import CliRunner
 
 from nfexp.cli import app
+from nfexp.studies import plan as plan_mod
 from nfexp.studies.dataset import Dataset, decimation, read_series, read_summary
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -173,14 +174,16 @@ def test_sigkill_then_resume_every_run_exactly_once(tmp_path):
 
 
 def test_failed_and_diverged_runs_are_recorded_with_their_reason(tmp_path, monkeypatch):
+    from nfexp.layout import PC
     from nfexp.sim.engine import Simulation
 
     real = Simulation.advance
 
-    def advance(self, n):
-        if self.exp.controller.gains.K_F == 1.5:
+    def advance(self, n):                   # (a lean run reads its gains from the plan's packed block)
+        K_F, Lambda = self.pk.controller.P[PC.K_F], self.pk.controller.P[PC.Lambda]
+        if K_F == 1.5:
             raise RuntimeError("boom at K_F 1.5")
-        if self.exp.controller.gains.K_F == 1.0 and self.exp.controller.gains.Lambda == 5:
+        if K_F == 1.0 and Lambda == 5:
             raise MemoryError("no memory for K_F 1 Lambda 5")
         return real(self, n)
 
@@ -301,6 +304,37 @@ def test_the_reference_spans_memo_is_the_uncached_computation():
         assert got == rmod._signal_ranges(controller_params(exp), exp.reference.path, None)
         spans.append(got)
     assert spans[0] == spans[1] and len(rmod._RANGES) == 2 and spans[2]["theta"] != spans[0]["theta"]
+
+
+def test_a_lean_run_of_the_plans_blocks_is_the_run_that_validates_and_packs_its_config():
+    """The plan ships its packed blocks and the sections a lean run reads (pickled) to a local
+    worker, which runs them instead of validating the config JSON and packing it again: with noise
+    streams (whose state the pickle carries) and a swept gain, the status, metrics and kept rows are
+    those of the same task from its config JSON, bit for bit; a task that checks its id (a Dask
+    worker's) never reads them."""
+    import pickle
+
+    from nfexp.studies.expand import Point
+    from nfexp.studies.plan import Base
+    from nfexp.studies.worker import execute_lean, lean_view
+
+    sets = SHORT + ["disturbances=[{type: torque_noise, joint: 2, rms: 0.3, bandwidth: 40.0}, "
+                    "{type: force_noise, rms: 0.5, bandwidth: 200.0}]"]
+    base = Base(str(HEADLINE), HEADLINE.read_text())
+    spec = plan_mod._build_one(base, sets, Point(0, {"K_F": 0.7}, ["controller.gains.K_F=0.7"], {}), {}, None)[0]
+    view, pk = lean_view(spec.lean)
+    assert pk.disturbances.streams and view.name == "headline" and view.simulation.t_end == 0.4
+    task = {"index": 0, "run_id": spec.run_id, "config": spec.config, "mode": spec.mode, "keep": "decimated",
+            "decimate_hz": 200.0}
+    shipped = execute_lean({**task, "lean": spec.lean, "check_id": False})
+    from_json = execute_lean({**task, "check_id": False})
+    checks = execute_lean({**task, "lean": pickle.dumps(None), "check_id": True})     # (would fail if read)
+    timing = ("wall_s", "realtime_factor")
+    assert shipped["status"] == from_json["status"] == checks["status"] == "ok", shipped["message"]
+    for other in (from_json, checks):
+        assert {k: v for k, v in shipped["metrics"].items() if k not in timing} == \
+            {k: v for k, v in other["metrics"].items() if k not in timing}
+        assert shipped["series"][1].tobytes() == other["series"][1].tobytes() and shipped["name"] == other["name"]
 
 
 def test_a_sweep_keeps_the_decimated_dataset_by_default(tmp_path):

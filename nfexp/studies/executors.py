@@ -27,7 +27,7 @@ from .store import StudyFolder
 
 def task_of(spec: RunSpec, store: StudyFolder, return_files: bool = False) -> dict:
     return {"index": spec.index, "run_id": spec.run_id, "config": spec.config, "mode": spec.mode,
-            "runs_dir": str(store.runs_dir.resolve()), "return_files": return_files}
+            "runs_dir": str(store.runs_dir.resolve()), "return_files": return_files, "lean": spec.lean}
 
 
 def _failed(spec: RunSpec, message: str) -> dict:
@@ -179,6 +179,7 @@ class DaskPool:
     def submit(self, task: dict):
         from .worker import dask_task
 
+        task = {k: v for k, v in task.items() if k != "lean"}    # (a worker may run another nfexp: it packs)
         return self.client.submit(dask_task, task, self.event_name, pure=False, retries=0,
                                   key=f"nfexp-run-{task['run_id']}-{uuid.uuid4().hex[:8]}")
 

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..prepare.fromfile import prepare
+from .worker import lean_blob
 from ..config.errors import ConfigError, ConfigProblem, MISSING, escape, fmt_loc
 from ..config.loader import problems_from_validation
 from ..config.yamlread import parse, read_text
@@ -59,7 +60,9 @@ class Note(ConfigProblem):
 
 @dataclass
 class RunSpec:
-    """One planned run: its swept values, overrides, id, name and resolved config (JSON)."""
+    """One planned run: its swept values, overrides, id, name and resolved config (JSON); ``lean``:
+    the blocks the plan packed from it and the sections a lean run reads, pickled
+    (:func:`nfexp.studies.worker.lean_blob`: a local worker of a lean study runs them as they are)."""
 
     index: int
     labels: dict
@@ -69,6 +72,7 @@ class RunSpec:
     seed: int
     config: str = field(repr=False)
     mode: str = "continuous"
+    lean: bytes | None = field(default=None, repr=False, compare=False)
 
 
 @dataclass
@@ -145,11 +149,11 @@ def _build_one(base: Base, fixed: list[str], pt, blames: dict[str, Blame], name_
     if name_of is not None:
         sets.append(f"name={json.dumps(name_of(pt))}")
     try:
-        exp, _ = base.prepare(sets, {**blames, **pt.blames} if pt.blames else blames)
+        exp, pk = base.prepare(sets, {**blames, **pt.blames} if pt.blames else blames)
     except ConfigError as err:
         return None, err.problems
     return RunSpec(pt.index, dict(pt.labels), list(pt.sets), run_id(exp), exp.name, int(exp.seed),
-                   exp.model_dump_json(), loop_mode(exp)), []
+                   exp.model_dump_json(), loop_mode(exp), lean_blob(exp, pk)), []
 
 
 #: what the plan's forked processes build from (set before they are forked, read by :func:`_build_chunk`)

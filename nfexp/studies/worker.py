@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import fcntl
 import os
+import pickle
 import shutil
 import tempfile
 import threading
@@ -216,9 +217,12 @@ def execute_lean(task: dict, stop=None, chunk_seconds: float = 0.1) -> dict:
     :func:`nfexp.runs.run_to_folder` computes them, from every logged row), the status and, with
     ``keep: decimated``, every k-th logged row (k from ``decimate_hz``: :func:`nfexp.studies.dataset.decimation`) as ``series`` = (columns, array).
 
-    Nothing done for the plan already is done again: the config was validated and resolved when
-    the study was planned (it is only read back), and the rule base is not logged (a study's
-    dataset has no rule-base table).
+    Nothing done for the plan already is done again: the config was validated, resolved and packed
+    when the study was planned; a local pool's task (its workers are forks of the planning process:
+    the same code) carries ``lean`` (:func:`lean_blob`: the packed blocks and the sections the run
+    reads), run as they are, so the config JSON is not even validated again; a task without it
+    (e.g. a Dask worker's, which may run another nfexp and checks the id) validates the config and
+    packs it.  The rule base is not logged (a study's dataset has no rule-base table).
     """
     import numpy as np
 
@@ -236,12 +240,16 @@ def execute_lean(task: dict, stop=None, chunk_seconds: float = 0.1) -> dict:
         return {**base, "status": "cancelled", "message": why, "metrics": {}, "wall_s": 0.0, KERNEL_WALL: None}
     sim = None
     try:
-        exp = Experiment.model_validate_json(task["config"])
-        if task.get("check_id", True) and id_of(exp) != rid:
-            raise RuntimeError(f"the config does not hash to its planned id {rid} (another nfexp version on this worker?)")
+        lean = task.get("lean") if not task.get("check_id", True) else None
+        if lean is not None:                         # a fork of the planning process: the plan's own numbers
+            exp, pk = lean_view(lean)
+        else:
+            exp, pk = Experiment.model_validate_json(task["config"]), None
+            if task.get("check_id", True) and id_of(exp) != rid:
+                raise RuntimeError(f"the config does not hash to its planned id {rid} (another nfexp version on this worker?)")
         warm({task["mode"]: task["config"]})
         res = exp                                    # resolved by the plan: resolving again changes nothing
-        sim = Simulation(res)
+        sim = Simulation(res, pk)
         sim.rb_every = sim.n_steps + 2              # no rule-base rows: nobody reads them here
         acc = MetricsAccumulator(res.metrics.last_window, res.metrics.force_from)
         hz = task.get("decimate_hz") if task.get("keep") == "decimated" else None
@@ -277,6 +285,22 @@ def execute_lean(task: dict, stop=None, chunk_seconds: float = 0.1) -> dict:
         msg = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", f"{type(ex).__name__}: {ex}").replace("\n", " ")
         return {**base, "status": "failed", "message": msg, "metrics": {},
                 "wall_s": time.perf_counter() - t0, KERNEL_WALL: sim.wall_s if sim is not None else None}
+
+
+def lean_blob(exp, packed) -> bytes:
+    """What a lean run reads of a resolved experiment, pickled by the plan for :func:`execute_lean`:
+    the packed blocks and the sections :class:`nfexp.sim.engine.Simulation` and the metrics read
+    (``name``, ``simulation``, ``output``, ``metrics``).  Unpickling them costs a tenth of validating
+    the config JSON and packing it again."""
+    return pickle.dumps((packed, exp.name, exp.simulation, exp.output, exp.metrics), protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def lean_view(blob: bytes):
+    """(a read-only view of the experiment with the sections of :func:`lean_blob`, the packed blocks)."""
+    from types import SimpleNamespace
+
+    packed, name, simulation, output, metrics = pickle.loads(blob)
+    return SimpleNamespace(name=name, simulation=simulation, output=output, metrics=metrics), packed
 
 
 def returned_files(folder: Path) -> dict[str, bytes]:
