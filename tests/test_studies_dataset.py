@@ -316,7 +316,8 @@ def test_a_lean_run_of_the_plans_blocks_is_the_run_that_validates_and_packs_its_
 
     from nfexp.studies.expand import Point
     from nfexp.studies.plan import Base
-    from nfexp.studies.worker import execute_lean, lean_view
+    from nfexp.studies.plan import lean_view
+    from nfexp.studies.worker import execute_lean
 
     sets = SHORT + ["disturbances=[{type: torque_noise, joint: 2, rms: 0.3, bandwidth: 40.0}, "
                     "{type: force_noise, rms: 0.5, bandwidth: 200.0}]"]

@@ -13,11 +13,11 @@ from __future__ import annotations
 
 import hashlib
 import json
+import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..prepare.fromfile import prepare
-from .worker import lean_blob
 from ..config.errors import ConfigError, ConfigProblem, MISSING, escape, fmt_loc
 from ..config.loader import problems_from_validation
 from ..config.yamlread import parse, read_text
@@ -42,6 +42,22 @@ def run_id(exp) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
+def lean_blob(exp, packed) -> bytes:
+    """What a lean run reads of a resolved experiment, pickled by the plan for
+    :func:`nfexp.studies.worker.execute_lean`: the packed blocks and the sections
+    :class:`nfexp.sim.engine.Simulation` and the metrics read (``name``, ``simulation``, ``output``,
+    ``metrics``).  Unpickling them costs a tenth of validating the config JSON and packing it again."""
+    return pickle.dumps((packed, exp.name, exp.simulation, exp.output, exp.metrics), protocol=pickle.HIGHEST_PROTOCOL)
+
+
+def lean_view(blob: bytes):
+    """(a read-only view of the experiment with the sections of :func:`lean_blob`, the packed blocks)."""
+    from types import SimpleNamespace
+
+    packed, name, simulation, output, metrics = pickle.loads(blob)
+    return SimpleNamespace(name=name, simulation=simulation, output=output, metrics=metrics), packed
+
+
 def loop_mode(exp) -> str:
     """The compiled loop a run uses: continuous, sampled, or ivp (solve_ivp, no kernel to warm)."""
     return "ivp" if exp.simulation.integrator == "solve_ivp" else exp.simulation.controller
@@ -62,7 +78,7 @@ class Note(ConfigProblem):
 class RunSpec:
     """One planned run: its swept values, overrides, id, name and resolved config (JSON); ``lean``:
     the blocks the plan packed from it and the sections a lean run reads, pickled
-    (:func:`nfexp.studies.worker.lean_blob`: a local worker of a lean study runs them as they are)."""
+    (:func:`lean_blob`: a local worker of a lean study runs them as they are)."""
 
     index: int
     labels: dict

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import fcntl
 import os
-import pickle
 import shutil
 import tempfile
 import threading
@@ -219,8 +218,8 @@ def execute_lean(task: dict, stop=None, chunk_seconds: float = 0.1) -> dict:
 
     Nothing done for the plan already is done again: the config was validated, resolved and packed
     when the study was planned; a local pool's task (its workers are forks of the planning process:
-    the same code) carries ``lean`` (:func:`lean_blob`: the packed blocks and the sections the run
-    reads), run as they are, so the config JSON is not even validated again; a task without it
+    the same code) carries ``lean`` (:func:`nfexp.studies.plan.lean_blob`: the packed blocks and the
+    sections the run reads), run as they are, so the config JSON is not even validated again; a task without it
     (e.g. a Dask worker's, which may run another nfexp and checks the id) validates the config and
     packs it.  The rule base is not logged (a study's dataset has no rule-base table).
     """
@@ -230,7 +229,7 @@ def execute_lean(task: dict, stop=None, chunk_seconds: float = 0.1) -> dict:
     from ..runs.metrics import MetricsAccumulator, add_run_metrics
     from ..sim.engine import Simulation
     from .dataset import decimation
-    from .plan import run_id as id_of
+    from .plan import lean_view, run_id as id_of
 
     t0 = time.perf_counter()
     rid = task["run_id"]
@@ -285,22 +284,6 @@ def execute_lean(task: dict, stop=None, chunk_seconds: float = 0.1) -> dict:
         msg = re.sub(r"\x1b\[[0-9;?]*[A-Za-z]", "", f"{type(ex).__name__}: {ex}").replace("\n", " ")
         return {**base, "status": "failed", "message": msg, "metrics": {},
                 "wall_s": time.perf_counter() - t0, KERNEL_WALL: sim.wall_s if sim is not None else None}
-
-
-def lean_blob(exp, packed) -> bytes:
-    """What a lean run reads of a resolved experiment, pickled by the plan for :func:`execute_lean`:
-    the packed blocks and the sections :class:`nfexp.sim.engine.Simulation` and the metrics read
-    (``name``, ``simulation``, ``output``, ``metrics``).  Unpickling them costs a tenth of validating
-    the config JSON and packing it again."""
-    return pickle.dumps((packed, exp.name, exp.simulation, exp.output, exp.metrics), protocol=pickle.HIGHEST_PROTOCOL)
-
-
-def lean_view(blob: bytes):
-    """(a read-only view of the experiment with the sections of :func:`lean_blob`, the packed blocks)."""
-    from types import SimpleNamespace
-
-    packed, name, simulation, output, metrics = pickle.loads(blob)
-    return SimpleNamespace(name=name, simulation=simulation, output=output, metrics=metrics), packed
 
 
 def returned_files(folder: Path) -> dict[str, bytes]:
