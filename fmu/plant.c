@@ -279,7 +279,8 @@ NFEXP_API void nfexp_plant_step(double t, double dt, double *xp, double u1, doub
 }
 
 /* the force sensor's first-order low-pass over one step dt with lam held (exact): s' = a s + (1 - a) lam,
- * a = exp(-2 pi f_b dt), f_b = constraint.sensor_bandwidth [Hz] */
+ * a = exp(-2 pi f_b dt), f_b = constraint.sensor_bandwidth [Hz]: the step of ds/dt = 2 pi f_b (lam - s), which
+ * the model-exchange plant integrates as a state (sensor_derivative) */
 NFEXP_API double nfexp_plant_sensor(const double *P, double dt, double s, double lam)
 {
     double as = exp(-2.0 * M_PI * P[PP_sensor_bandwidth] * dt);
@@ -303,14 +304,15 @@ struct Model {
     double P[PP_N];              /* parameters, layout PP */
     double SEG[N_SEG * SEGC_N];  /* first row: t = -inf and a1..a7; then one row per change */
     double xp0[XP_N];            /* initial state (parameters q1_0 ...) */
-    double xp[XP_N];             /* state q1, q2, dq1, dq2 */
+    double xp[XM_N];             /* state q1, q2, dq1, dq2 (layout XP), then the force sensor's low-pass output
+                                    lam_s [N/m] (constraint.sensor_bandwidth > 0; layout XM): contiguous, the
+                                    continuous states of model exchange (N_STATES of them) */
     double in[PI_N];             /* inputs u1, u2, tau_d1, tau_d2 */
     double yp[PO_N];
     double LIM[LM_N];            /* the divergence limits (layout LM: simulation.limits); the plant checks speed, force */
     double extra[1];             /* dt (the RK4 step) */
     double DIST[NTD_ALLOC * DT_N];  /* the torque events the plant evaluates itself (layout DT) */
     double a[7];
-    double lam_s;                /* the force sensor's low-pass output (constraint.sensor_bandwidth > 0), N/m */
     int stale;
     model_log_fn log;
     void *env;
@@ -464,11 +466,11 @@ int model_initialize(Model *m, double t0)
     model_parameters_changed(m);
     if (check_state(m, t0))
         return 1;
-    m->lam_s = 0.0;
+    m->xp[XM_lam_sensor] = 0.0;
     if (model_update(m))
         return 1;
-    m->lam_s = m->yp[PO_lam];    /* the sensor starts settled on the force at t0 (under the inputs set) */
-    m->yp[PO_lam_sensor] = m->lam_s;
+    m->xp[XM_lam_sensor] = m->yp[PO_lam];    /* the sensor starts settled on the force at t0 (under the inputs set) */
+    m->yp[PO_lam_sensor] = m->xp[XM_lam_sensor];
     return 0;
 }
 
@@ -493,7 +495,7 @@ int model_update(Model *m)
                       td[0] + m->in[PI_tau_d1], td[1] + m->in[PI_tau_d2], 0.0, 0.0, s);
     nfexp_plant_outputs(m->xp, m->P, s[0], s[1], s[2], s[3], m->yp);
     if (m->P[PP_sensor_bandwidth] > 0.0)
-        m->yp[PO_lam_sensor] = m->lam_s;
+        m->yp[PO_lam_sensor] = m->xp[XM_lam_sensor];
     if (!isfinite(m->yp[PO_lam])) {
         snprintf(buf, sizeof buf, "the contact force is not finite at t = %g s (singular constraint Jacobian)", m->time);
         report(m, buf);
@@ -545,7 +547,7 @@ int model_do_step(Model *m, double t, double h)
             nfexp_plant_torques(ti, m->DIST, N_TD, td);
             nfexp_plant_solve(m->a, m->P, m->xp[0], m->xp[1], m->xp[2], m->xp[3], m->in[PI_u1], m->in[PI_u2],
                               td[0] + m->in[PI_tau_d1], td[1] + m->in[PI_tau_d2], 0.0, 0.0, s);
-            m->lam_s = nfexp_plant_sensor(m->P, dt, m->lam_s, s[2]);
+            m->xp[XM_lam_sensor] = nfexp_plant_sensor(m->P, dt, m->xp[XM_lam_sensor], s[2]);
         }
         nfexp_plant_step(ti, dt, m->xp, m->in[PI_u1], m->in[PI_u2], m->P, m->SEG, N_SEG, m->a, m->DIST, N_TD,
                          m->in + PI_tau_d1);
@@ -560,17 +562,34 @@ int model_do_step(Model *m, double t, double h)
 
 /* ------------------------------------------------------------------ model exchange */
 #ifdef MODEL_EXCHANGE
-/* the states q1, q2, dq1, dq2 (absolute joint angles and rates, layout XP) */
+/* the force sensor is a continuous state when the FMU was exported with a sensor model (N_STATES 5; a
+ * constant the compiler folds: XM_lam_sensor is an enum, so not for #if) */
+#define ME_SENSOR (N_STATES > XM_lam_sensor)
+
+/* the states q1, q2, dq1, dq2 (absolute joint angles and rates, layout XP) and, with a force-sensor model,
+ * the sensor's output lam_sensor (layout XM) */
 double *model_states(Model *m) { return m->xp; }
 
-/* dx = (dq1, dq2, ddq1, ddq2) at (time, state, inputs held): the KKT solve of the outputs (eqs. 2.1-2.6
- * with Baumgarte's alpha, beta), the same function and operation order as one RK4 stage of the
- * co-simulation step */
+/* the force sensor's first-order low-pass as a continuous state: der(lam_s) = 2 pi f_b (lam - lam_s) [N/(m s)],
+ * f_b = constraint.sensor_bandwidth [Hz] (docs/model.md "Force sensor"; nfexp_plant_sensor is its exact step
+ * for lam held over a step) */
+static double sensor_derivative(const double *P, double lam_s, double lam)
+{
+    return 2.0 * M_PI * P[PP_sensor_bandwidth] * (lam - lam_s);
+}
+
+/* dx = (dq1, dq2, ddq1, ddq2[, der(lam_sensor)]) at (time, state, inputs held): the KKT or compliant solve
+ * of the outputs (eqs. 2.1-2.6 with Baumgarte's alpha, beta; friction), the same function and operation
+ * order as one RK4 stage of the co-simulation step; the sensor's low-pass driven by that lam.  The states
+ * are fixed at export: a bandwidth set to 0 with the sensor's state, or above 0 without it, is refused */
 int model_derivatives(Model *m, double *dx)
 {
-    if (m->P[PP_sensor_bandwidth] > 0.0) {   /* its low-pass advances per co-simulation RK4 step only */
-        report(m, "sensor_bandwidth > 0: the model-exchange plant has no force-sensor state (use co-simulation, "
-               "or a bandwidth of 0)");
+    if ((m->P[PP_sensor_bandwidth] > 0.0) != ME_SENSOR) {
+        char buf[256];
+        snprintf(buf, sizeof buf, "sensor_bandwidth = %g Hz: this model-exchange plant was exported %s a force-sensor "
+                 "state (export the experiment again with the bandwidth it runs with)", m->P[PP_sensor_bandwidth],
+                 ME_SENSOR ? "with" : "without");
+        report(m, buf);
         return 1;
     }
     if (model_update(m))
@@ -579,6 +598,8 @@ int model_derivatives(Model *m, double *dx)
     dx[1] = m->xp[3];
     dx[2] = m->yp[PO_ddq1];
     dx[3] = m->yp[PO_ddq2];
+    if (ME_SENSOR)
+        dx[XM_lam_sensor] = sensor_derivative(m->P, m->xp[XM_lam_sensor], m->yp[PO_lam]);
     return 0;
 }
 

@@ -331,6 +331,10 @@ PLANT_STATES = Layout("PlantState", _pick("q1 q2 dq1 dq2", "state"))
 PLANT_OUTPUTS = Layout("PlantOutput", _pick("q1 q2 dq1 dq2 ddq1 ddq2 lam x y h phi F_tip lam_sensor", "output"))
 PO = PLANT_OUTPUTS.index
 XP = PLANT_STATES.index
+#: the model-exchange plant's continuous states: the arm's (PLANT_STATES), then, with a force-sensor model
+#: (constraint.sensor_bandwidth > 0), the sensor's first-order low-pass output (its output lam_sensor reads it)
+PLANT_ME_STATES = Layout("PlantMeState", list(PLANT_STATES) + _pick("lam_sensor", "state"))
+XM = PLANT_ME_STATES.index
 
 PLANT_PARAMS = Layout("PlantParam", [
     _p("l1", "m", "length of link 1", "plant.l1"),

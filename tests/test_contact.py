@@ -212,24 +212,22 @@ def test_bad_contact_input_is_located(setting, message, tmp_path):
     assert len(lines) == 1 and message in lines[0] and "Traceback" not in res.output
 
 
-@pytest.mark.parametrize("argv,setting,path", [
-    (["fmu", "export", "plant", "--kind", "me"], "simulation.controller=sampled\nconstraint.sensor_bandwidth=50",
-     "--kind me: constraint.sensor_bandwidth"),
-    (["fmu", "export", "plant", "--kind", "both"], "simulation.controller=sampled\nconstraint.sensor_bandwidth=50",
-     "--kind both: constraint.sensor_bandwidth"),
-])
-def test_the_fmus_refuse_what_has_no_c_mirror(argv, setting, path, tmp_path):
-    """The force sensor has no model-exchange state: a located error, exit 2, nothing written."""
+@pytest.mark.parametrize("kind,says", [("me", "me"), ("both", "both"), (None, "both")])
+def test_the_plant_fmu_takes_a_force_sensor_in_model_exchange(kind, says, tmp_path):
+    """Before, the force sensor had no model-exchange state and --kind me|both was refused (the default
+    fell back to cs); now the model-exchange plant carries it as a state (tests/test_fmu_describe.py
+    exports --kind me with a sensor and runs it): the export's checks pass, the default kind is both
+    (--dry-run: nothing built)."""
     from typer.testing import CliRunner
 
     from nfexp.cli import app
     from conftest import EXPERIMENTS
 
-    extra = ["-o", str(tmp_path / "p.fmu")] if argv[0] == "fmu" else ["--out", str(tmp_path / "res")]
-    sets = [a for s_ in setting.split("\n") for a in ("--set", s_)]
-    res = CliRunner().invoke(app, [*argv, str(EXPERIMENTS / "headline.yaml"), *sets, *extra])
-    assert res.exit_code == 2, res.output
-    assert f"error: {path}" in res.output and "Traceback" not in res.output
+    sets = ["--set", "simulation.controller=sampled", "--set", "constraint.sensor_bandwidth=50"]
+    res = CliRunner().invoke(app, ["fmu", "export", "plant", str(EXPERIMENTS / "headline.yaml"), *sets,
+                                   "-o", str(tmp_path / "p.fmu"), *(["--kind", kind] if kind else []), "--dry-run"])
+    assert res.exit_code == 0 and "error" not in res.output, res.output
+    assert f"(plant, FMI 2, {says})" in res.output, res.output
     assert not any(tmp_path.iterdir())
 
 

@@ -26,7 +26,8 @@ KEYS = [("plant", 2), ("plant", 3), ("controller", 2), ("controller", 3)]
 @pytest.fixture(scope="module")
 def built(tmp_path_factory):
     """The headline experiment's (sampled) FMUs for this machine only: (model, fmi) -> path; plus
-    ("disturbed", fmi): the plant of headline-disturbed with its payload moved to t = 0.4 s."""
+    ("disturbed", fmi): the plant of headline-disturbed with its payload moved to t = 0.4 s, and
+    ("sensor", fmi): the headline's plant with a 50 Hz force sensor (the default kind: both)."""
     from nfexp.fmu.export import export_fmu
 
     d = tmp_path_factory.mktemp("fmu-describe")
@@ -37,6 +38,9 @@ def built(tmp_path_factory):
     dist = experiment("headline-disturbed", ["disturbances.1.t=0.4"])
     for v in (2, 3):
         out[("disturbed", v)] = export_fmu(dist, "plant", d / f"disturbed{v}.fmu", v, platforms=("host",)).path
+    sensor = experiment("headline", ["simulation.controller=sampled", "constraint.sensor_bandwidth=50"])
+    for v in (2, 3):
+        out[("sensor", v)] = export_fmu(sensor, "plant", d / f"sensor{v}.fmu", v, platforms=("host",)).path
     return out
 
 
@@ -45,20 +49,30 @@ def built(tmp_path_factory):
 STATES = ["q1", "q2", "dq1", "dq2"]
 
 
-def _me_and_cs(path, rtol, t_end, out=(*STATES, "lam")):
+def _me(path, rtol, t_end, out, interval=0.01, **kw):
+    """fmpy's model-exchange simulation (CVode); at a time event ME records the instant twice (before and
+    after the event): the row after is kept."""
     from fmpy import simulate_fmu
 
-    out = list(out)
     me = simulate_fmu(str(path), fmi_type="ModelExchange", solver="CVode", relative_tolerance=rtol, stop_time=t_end,
-                      output_interval=0.01, output=out)
+                      output_interval=interval, output=list(out), **kw)
+    t = me["time"]
+    return me[np.append(t[1:] != t[:-1], True)]
+
+
+def _cs(path, dt, t_end, out, interval=0.01, start_values=None, **kw):
+    """fmpy's co-simulation of the plant with communication steps of 1 ms and RK4 steps of dt."""
+    from fmpy import simulate_fmu
+
+    return simulate_fmu(str(path), fmi_type="CoSimulation", stop_time=t_end, step_size=0.001, output_interval=interval,
+                        output=list(out), start_values={"dt": dt, **(start_values or {})}, **kw)
+
+
+def _me_and_cs(path, rtol, t_end, out=(*STATES, "lam")):
+    me = _me(path, rtol, t_end, out)
     # the co-simulation plant with 10 RK4 steps (dt = 0.1 ms) in each 1 ms step: its own error (~1e-11) is far
     # below the solver tolerances compared here
-    cs = simulate_fmu(str(path), fmi_type="CoSimulation", stop_time=t_end, step_size=0.001, output_interval=0.01,
-                      output=out, start_values={"dt": 1e-4})
-    # at a time event ME records the instant twice (before and after the event): keep the row after
-    t = me["time"]
-    keep = np.append(t[1:] != t[:-1], True)
-    me = me[keep]
+    cs = _cs(path, 1e-4, t_end, out)
     assert np.array_equal(me["time"], cs["time"])
     return me, cs
 
@@ -219,16 +233,158 @@ def test_the_contact_derivatives_are_the_python_models(built, fmi, name):
         assert lam_py > 0.0       # in contact: the surface pushes
 
 
+# ----------------------------------------------------------------------------- the force sensor, a state
+
+#: the force sensor's bandwidths compared (Hz; the FMU's sensor_bandwidth parameter, exported with 50)
+BANDWIDTHS = (50.0, 300.0)
+
+
+@pytest.mark.parametrize("fmi,fb", [(2, 50.0), (3, 300.0)])
+def test_the_model_exchange_sensor_agrees_with_co_simulation(built, fmi, fb):
+    """Issue 18 §4: the model-exchange plant carries the force sensor as a fifth state, der(lam_sensor) =
+    2 pi f_b (lam - lam_sensor) (before, a sensor was refused).  The headline arm sweeping the circle under
+    the held start inputs for 0.3 s (the sensor lags lam by up to 0.19 N/m at 50 Hz, 0.032 at 300 Hz): the
+    co-simulation plant's sensor takes lam at each RK4 step's start, held over the step (exact for that),
+    so it lags by about dt / 2 more: a first-order error, measured 3.0e-4 N/m at dt = 10 us and 3.0e-5 at
+    1 us at both bandwidths (CVode at rtol 1e-9).  Its Richardson extrapolation (10 cs(1 us) - cs(10 us)) / 9
+    agrees with CVode to the solver's tolerance, as lam does: measured 3.1e-6 / 3.6e-6 N/m at rtol 1e-7 and
+    5.4e-8 / 1.4e-7 at 1e-9 (50 Hz, FMI 2 / 300 Hz, FMI 3)."""
+    out = ("lam", "lam_sensor")
+    path = built[("sensor", fmi)]
+    sv = {"sensor_bandwidth": fb}
+    me = {rtol: _me(path, rtol, 0.3, out, start_values=sv) for rtol in (1e-7, 1e-9)}
+    cs = {dt: _cs(path, dt, 0.3, out, start_values=sv) for dt in (1e-5, 1e-6)}
+    assert all(np.array_equal(me[1e-9]["time"], c["time"]) for c in cs.values())
+    d = {dt: float(np.max(np.abs(me[1e-9]["lam_sensor"] - c["lam_sensor"]))) for dt, c in cs.items()}
+    ext = (10.0 * cs[1e-6]["lam_sensor"] - cs[1e-5]["lam_sensor"]) / 9.0
+    e = {rtol: float(np.max(np.abs(m["lam_sensor"] - ext))) for rtol, m in me.items()}
+    lag = float(np.max(np.abs(cs[1e-6]["lam"] - cs[1e-6]["lam_sensor"])))
+    scale = float(np.max(np.abs(cs[1e-6]["lam"])))
+    print(f"{fb:g} Hz: CS - ME {d}, extrapolated {e}, lag {lag:.3g} N/m")
+    assert 8.0 < d[1e-5] / d[1e-6] < 12.0, d                          # first order in dt
+    assert e[1e-9] <= 50 * 1e-9 * scale and e[1e-9] < e[1e-7] / 5, e   # then the solver's, shrinking with rtol
+    assert lag > 0.02 and d[1e-6] < 0.01 * lag, (lag, d)                # the sensor really filters
+
+
+def _holding_inputs(exp, q1, q2, lams):
+    """u = G(q) - J(q)^T lam for each lam (N/m), from the tests' own arm model (_arm.py) and J = dh/dq of
+    h = |tip|^2 - R^2: at rest on the circle the rigid plant M q'' = u - G + J^T lam, J q'' = 0 then has
+    q'' = 0 and lam itself as its contact force, so the arm stays at rest."""
+    import math
+
+    from _arm import dynamics, phys_of
+
+    ph = phys_of(exp)
+    _, _, _, G = dynamics(ph, np.array([q1]), np.array([q2]), np.zeros(1), np.zeros(1))
+    l1, l2 = ph["l1"], ph["l2"]
+    x, y = l1 * math.cos(q1) + l2 * math.cos(q2), l1 * math.sin(q1) + l2 * math.sin(q2)
+    J = 2.0 * np.array([-x * l1 * math.sin(q1) + y * l1 * math.cos(q1), -x * l2 * math.sin(q2) + y * l2 * math.cos(q2)])
+    return [G[0] - J * lam for lam in lams]
+
+
 @pytest.mark.parametrize("fmi", [2, 3])
-def test_fmpy_validates_the_model_exchange_plant(built, fmi):
+def test_the_sensor_follows_a_force_step_as_a_first_order_low_pass(built, fmi):
+    """Independent physics: the arm held at rest on the circle (_holding_inputs) with its contact force
+    stepping from 10 to 15 N/m at t1 = 20 ms: the sensor starts settled on 10 N/m (as the co-simulation plant
+    does) and then follows 15 - 5 exp(-2 pi f_b (t - t1)).  Model exchange (CVode) to its tolerance:
+    measured 1.2e-4, 1.2e-6 N/m at rtol 1e-6, 1e-8 (50 and 300 Hz alike); co-simulation to round-off
+    (its step is exact for lam held, as lam is here: 1e-14)."""
+    path = built[("sensor", fmi)]
+    la, lb, t1, t_end = 10.0, 15.0, 0.02, 0.1
+    inp = _force_step(path, t1, t_end, (la, lb))
+    out = ("lam", "lam_sensor", "dq1", "dq2")
+    for fb in BANDWIDTHS:
+        sv = {"sensor_bandwidth": fb, "dq1_0": 0.0, "dq2_0": 0.0}
+        cs = _cs(path, 1e-3, t_end, out, 0.001, sv, input=inp)
+        t = cs["time"]
+        want = np.where(t < t1, la, lb + (la - lb) * np.exp(-2.0 * np.pi * fb * np.clip(t - t1, 0.0, None)))
+        assert float(np.max(np.abs(cs["lam_sensor"] - want))) < 1e-12
+        err = {}
+        for rtol in (1e-6, 1e-8):
+            me = _me(path, rtol, t_end, out, 0.001, start_values=sv, input=inp)
+            assert np.array_equal(me["time"], t)
+            assert float(np.max(np.abs(np.r_[me["dq1"], me["dq2"]]))) < 1e-12        # at rest
+            assert np.allclose(me["lam"], np.where(t < t1, la, lb), rtol=0, atol=1e-9)
+            err[rtol] = float(np.max(np.abs(me["lam_sensor"] - want)))
+        print(f"{fb:g} Hz: ME against the analytic response {err}")
+        assert err[1e-6] <= 50 * 1e-6 * lb and err[1e-8] < err[1e-6] / 20, err
+
+
+def _force_step(path, t1=0.02, t_end=0.1, lams=(10.0, 15.0)):
+    """The input table that holds the arm of the FMU at ``path`` at rest at its start with lam = lams[0],
+    then lams[1] from t1 on (fmpy's input: a step is a repeated time)."""
+    from fmpy import read_model_description
+
+    start = {v.name: v.start for v in read_model_description(str(path)).modelVariables}
+    ua, ub = _holding_inputs(experiment("headline", ["simulation.controller=sampled"]), float(start["q1_0"]),
+                             float(start["q2_0"]), lams)
+    return np.array([(0.0, *ua, 0.0, 0.0), (t1, *ua, 0.0, 0.0), (t1, *ub, 0.0, 0.0), (t_end, *ub, 0.0, 0.0)],
+                    dtype=[("time", float), ("u1", float), ("u2", float), ("tau_d1", float), ("tau_d2", float)])
+
+
+@pytest.mark.parametrize("fmi,fb", [(2, 50.0), (3, 300.0)])
+def test_the_compliant_model_exchange_plant_with_friction_and_a_sensor(built, fmi, fb):
+    """The model-exchange plant carries the compliant contact, friction and the sensor together, with the
+    parameters of the co-simulation plant (k = 1e5 N/m, c = 200 N s/m, mu = 0.2, viscous 1 N s/m): the
+    force step of the test above on the compliant surface (the tip starts on it unloaded, lam ~ 0, sinks,
+    overshoots to 16.7 N/m).  CVode against the co-simulation plant at dt = 10 us: lam within 8.6e-5 /
+    6.0e-5 N/m at rtol 1e-7, 7.7e-7 / 8.4e-7 at 1e-9 (50 / 300 Hz: the solver's, shrinking with it);
+    lam_sensor within 0.0098 / 0.020 N/m at dt = 10 us and 0.099 / 0.21 at 0.1 ms, the co-simulation
+    sensor's first-order error (lam moves fast here)."""
+    path = built[("sensor", fmi)]
+    inp = _force_step(path)
+    sv = {"contact": 1.0, "stiffness": 1e5, "damping": 200.0, "mu": 0.2, "viscous": 1.0, "sensor_bandwidth": fb,
+          "dq1_0": 0.0, "dq2_0": 0.0}
+    out = ("lam", "lam_sensor", "dq1")
+    me = {rtol: _me(path, rtol, 0.1, out, 0.001, start_values=sv, input=inp) for rtol in (1e-7, 1e-9)}
+    cs = {dt: _cs(path, dt, 0.1, out, 0.001, sv, input=inp) for dt in (1e-4, 1e-5)}
+    d_lam = {rtol: float(np.max(np.abs(m["lam"] - cs[1e-5]["lam"]))) for rtol, m in me.items()}
+    d_s = {dt: float(np.max(np.abs(me[1e-9]["lam_sensor"] - c["lam_sensor"]))) for dt, c in cs.items()}
+    lam = cs[1e-5]["lam"]
+    print(f"{fb:g} Hz: lam {d_lam}, lam_sensor {d_s}")
+    assert lam[0] < 1e-9 and float(np.min(lam)) >= 0.0 and float(np.max(lam)) > 15.5   # compliant, in contact
+    assert d_lam[1e-9] < 1e-6 * float(np.max(lam)) and d_lam[1e-9] < d_lam[1e-7] / 5, d_lam
+    assert 8.0 < d_s[1e-4] / d_s[1e-5] < 12.0, d_s
+
+
+@pytest.mark.parametrize("key,fb", [("plant", 50.0), ("sensor", 0.0)])
+def test_the_model_exchange_states_are_those_of_the_export(built, key, fb):
+    """The continuous states are fixed at export: the plant exported with an ideal sensor (4 states) given a
+    bandwidth, or the one with a sensor (5) given 0, refuses its derivatives with the reason logged."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Model, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+    path = built[(key, 2)]
+    md = read_model_description(str(path))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    msgs = []
+    m = FMU2Model(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier="NFPlant", instanceName="n")
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(lambda env, n, st, cat, msg: msgs.append(msg.decode()))
+    m.instantiate(callbacks=cb)
+    m.setupExperiment(startTime=0.0)
+    m.enterInitializationMode()
+    m.setReal([vr["sensor_bandwidth"]], [fb])
+    m.exitInitializationMode()
+    with pytest.raises(Exception):
+        m.getReal([vr["der(dq1)"]])
+    m.freeInstance()
+    assert any(f"sensor_bandwidth = {fb:g} Hz: this model-exchange plant was exported "
+               f"{'with' if key == 'sensor' else 'without'} a force-sensor state" in x for x in msgs), msgs
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+@pytest.mark.parametrize("key", ["plant", "sensor"])
+def test_fmpy_validates_the_model_exchange_plant(built, fmi, key):
     from fmpy.validation import validate_fmu
 
-    assert validate_fmu(str(built[("plant", fmi)])) == []
+    assert validate_fmu(str(built[(key, fmi)])) == []
 
 
 def test_the_export_chooses_the_interface(tmp_path):
-    """--kind: the plant cs (no ModelExchange element, no der() variables), me only, or both (the
-    default); the controller refuses model exchange with exit 2 and nothing written."""
+    """--kind: the plant cs (no ModelExchange element, no der() variables), me only (here with a force
+    sensor: before, refused), or both (the default); the controller refuses model exchange with exit 2
+    and nothing written."""
     from fmpy import read_model_description
 
     from nfexp.fmu.export import export_fmu
@@ -238,9 +394,12 @@ def test_the_export_chooses_the_interface(tmp_path):
     md = read_model_description(str(cs))
     assert md.modelExchange is None and md.coSimulation is not None
     assert not any(v.name.startswith("der(") for v in md.modelVariables)
-    me = export_fmu(exp, "plant", tmp_path / "me.fmu", 3, platforms=("host",), kind="me").path
+    sensor = experiment("headline", ["simulation.controller=sampled", "constraint.sensor_bandwidth=300"])
+    me = export_fmu(sensor, "plant", tmp_path / "me.fmu", 3, platforms=("host",), kind="me").path
     md = read_model_description(str(me))
     assert md.modelExchange is not None and md.coSimulation is None
+    assert [d.variable.name for d in md.derivatives] == [f"der({x})" for x in (*STATES, "lam_sensor")]
+    assert float({v.name: v.start for v in md.modelVariables}["sensor_bandwidth"]) == 300.0
     out = tmp_path / "c.fmu"
     res = subprocess.run(["nfexp", "fmu", "export", "controller",
                           str(EXPERIMENTS / "headline.yaml"), "-o", str(out), "--kind", "me"],
@@ -354,6 +513,15 @@ def test_the_model_exchange_dependencies_name_the_states(built):
     assert by["der(q1)"] == ["dq1"] and by["x"] == ["q1", "q2"] and by["q1"] == ["q1"]
     assert [d.variable.name for d in md.derivatives] == [f"der({x})" for x in STATES]
     assert names[-4:] == [f"der({x})" for x in STATES]   # appended: the other value references are CS's
+    assert by["lam_sensor"] == sorted(STATES + ["u1", "u2", "tau_d1", "tau_d2"])   # lam itself (ideal sensor)
+    # with a force sensor: its state lam_sensor is the output (no input reaches it directly), and its
+    # derivative 2 pi f_b (lam - lam_sensor) reads lam (the arm's states and the inputs) and the state itself
+    md = read_model_description(str(built[("sensor", 2)]))
+    by = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.outputs + md.derivatives}
+    assert by["lam_sensor"] == ["lam_sensor"]
+    assert by["der(lam_sensor)"] == sorted(STATES + ["lam_sensor", "u1", "u2", "tau_d1", "tau_d2"])
+    assert [d.variable.name for d in md.derivatives] == [f"der({x})" for x in (*STATES, "lam_sensor")]
+    assert [v.name for v in md.modelVariables][:len(names) - 4] == names[:-4]   # the CS references unchanged
 
 
 @pytest.mark.parametrize("key", KEYS)

@@ -48,8 +48,7 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
            fmi: int = typer.Option(2, "--fmi", metavar="2|3", help="FMI version"),
            kind: Optional[str] = typer.Option(None, "--kind", metavar="cs|me|both",
                                               help="the FMI interfaces: co-simulation, model exchange or both in one "
-                                                   "archive (default: both for the plant, cs with a force sensor; cs for "
-                                                   "the controller)"),
+                                                   "archive (default: both for the plant; cs for the controller)"),
            set_: Optional[List[str]] = typer.Option(None, "--set", metavar="PATH=VALUE", help=SET_HELP),
            build_dir: Optional[str] = typer.Option(None, "--build-dir", metavar="DIR",
                                                    help="keep the unzipped FMU tree (generated header, XML) here"),
@@ -58,7 +57,7 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
     """Build a native C FMI co-simulation FMU of the experiment's controller or plant, or the loop as SSP."""
     from ..runs.files import output_problem
     from .compile import FmuBuildError, build_dir_problem, compiler
-    from .export import default_kind, kind_problem, sensor_kind_problem
+    from .export import default_kind, kind_problem
 
     problems = []
     if model not in ("controller", "plant", "system"):
@@ -84,11 +83,9 @@ def export(model: str = typer.Argument(..., metavar="MODEL", help="controller, p
     exp = _load(file, set_, notice=False)     # an export compiles no loop: only the packing's kernels
     if not dry_run and _packing_cold():
         typer.echo("compiling the model kernels once (a few seconds); later exports start at once", err=True)
-    if model == "plant" and kind is not None and sensor_kind_problem(exp, kind):
-        raise frontdoor.error(f"--kind {kind}: {sensor_kind_problem(exp, kind)}")
     if dry_run:
         typer.echo(f"ok: {file} ({exp.name}): would write {out} ({model}, FMI {fmi}, "
-                   f"{kind or ('both' if model == 'system' else default_kind(model, exp))})")
+                   f"{kind or ('both' if model == 'system' else default_kind(model))})")
         raise typer.Exit(0)
     try:
         compiler()

@@ -16,7 +16,7 @@ from __future__ import annotations
 import xml.etree.ElementTree as ET
 
 from ..version import __version__
-from .interface import PLANT_STATE_DEPENDS, ModelSpec
+from .interface import PLANT_SENSOR_STATE_DEPENDS, PLANT_STATE_DEPENDS, ModelSpec
 from .units import DISPLAY, exponents, modelica
 
 #: the log categories of the FMI glue, fmu/instance.h (a master enables them with fmi2SetDebugLogging)
@@ -85,7 +85,9 @@ def depends(spec: ModelSpec, v) -> list[str]:
     deps = set(v.depends or ())
     if spec.me:
         ours = {x.ours: x.name for x in spec.vars}
-        deps |= {ours[d] for d in PLANT_STATE_DEPENDS[v.ours]}
+        states = {x.ours for x in spec.states}
+        table = PLANT_SENSOR_STATE_DEPENDS if "lam_sensor" in states else PLANT_STATE_DEPENDS
+        deps |= {ours[d] for d in table[v.ours]}
     return sorted(deps)
 
 

@@ -15,21 +15,10 @@ MODELS = ("controller", "plant")
 KIND_CHOICES = {"cs": ("cs",), "me": ("me",), "both": KINDS}
 
 
-def default_kind(model: str, exp=None) -> str:
-    """The plant: both, or co-simulation only with a force-sensor model (constraint.sensor_bandwidth > 0:
-    a low-pass advanced per RK4 step, which model exchange has no state for); the controller: cs."""
-    if model == "plant" and (exp is None or exp.constraint.sensor_bandwidth == 0):
-        return "both"
-    return "cs"
-
-
-def sensor_kind_problem(exp, kind: str) -> str | None:
-    """Why the plant of ``exp`` cannot be exported with ``kind`` (a force-sensor model in model exchange), or None."""
-    fb = exp.constraint.sensor_bandwidth
-    if fb > 0 and "me" in KIND_CHOICES.get(kind, ()):
-        return (f"constraint.sensor_bandwidth: {fb:g}: the force sensor's low-pass advances with the plant's own "
-                f"RK4 steps; the model-exchange plant has no state for it: use --kind cs, or a bandwidth of 0")
-    return None
+def default_kind(model: str) -> str:
+    """The plant: both (with a force-sensor model, constraint.sensor_bandwidth > 0, the model-exchange
+    plant has the sensor's low-pass as a fifth state); the controller: cs."""
+    return "both" if model == "plant" else "cs"
 
 
 def kind_problem(model: str, kind: str) -> str | None:
@@ -53,8 +42,8 @@ class Exported:
 def model_spec(exp, model: str, rename: dict | None = None, kind: str | None = None) -> ModelSpec:
     """The interface of ``model`` (controller | plant) for an experiment (resolved here); ``kind``:
     cs, me or both (:data:`KIND_CHOICES`; default :func:`default_kind`)."""
-    kind = kind or default_kind(model, exp)
-    why = kind_problem(model, kind) or (sensor_kind_problem(exp, kind) if model == "plant" else None)
+    kind = kind or default_kind(model)
+    why = kind_problem(model, kind)
     if why:
         raise ValueError(f"--kind {kind}: {why}")
     res = resolve(exp)

@@ -27,7 +27,7 @@ import numpy as np
 from ..prepare.pack import Packed
 from ..layout import (CONTROLLER_INPUTS, CONTROLLER_OUTPUTS, CONTROLLER_PARAMS, CO, CO_N, DISTURBANCE_KINDS,
                       DISTURBANCE_TABLE, DT, GHAT_DOC, LIMITS, NF as NFC, PLANT_INPUTS, PLANT_OUTPUTS, PLANT_PARAMS,
-                      PLANT_SEGMENTS, PLANT_STATES, RULE_STATE, TRACKING, rulebase_names)
+                      PLANT_ME_STATES, PLANT_SEGMENTS, PLANT_STATES, PP, RULE_STATE, TRACKING, rulebase_names)
 from ..models.disturbances import disturbance
 from ..models.plant import plant_segment, plant_solve
 from ..sim.loops import approach_start, closed_loop, workspace
@@ -92,16 +92,27 @@ PLANT_TUNABLE = {"alpha", "beta"}
 #: the FMI interfaces an FMU can carry: co-simulation (its own solver) and model exchange (the
 #: importer's solver integrates the states); the plant carries both in one archive by default
 KINDS = ("cs", "me")
-#: the plant's continuous states (model exchange): q1, q2, dq1, dq2 - its outputs of the same names
-PLANT_ME_STATES = ("q1", "q2", "dq1", "dq2")
-_X = set(PLANT_ME_STATES)
-#: model exchange: what each plant output and state derivative depends on among the inputs and the
-#: states (the FMI knowns); each state output is its own state
+_X = set(PLANT_STATES.names)
+#: model exchange: what each plant output and state derivative depends on among the states (the FMI
+#: knowns; the inputs are PLANT_DEPENDS and, for a derivative, in its own entry); each state output is its
+#: own state
 PLANT_STATE_DEPENDS: dict[str, set[str]] = {
     "q1": {"q1"}, "q2": {"q2"}, "dq1": {"dq1"}, "dq2": {"dq2"}, "ddq1": _X, "ddq2": _X, "lam": _X,
     "x": {"q1", "q2"}, "y": {"q1", "q2"}, "h": {"q1", "q2"}, "phi": {"q1", "q2"}, "F_tip": _X, "lam_sensor": _X,
     "der(q1)": {"dq1"}, "der(q2)": {"dq2"}, "der(dq1)": _X | _KKT, "der(dq2)": _X | _KKT,
 }
+#: ... with a force-sensor model (constraint.sensor_bandwidth > 0: the fifth state, layout PLANT_ME_STATES):
+#: lam_sensor is that state, and der(lam_sensor) = 2 pi f_b (lam - lam_sensor) reads lam (the states, the inputs)
+PLANT_SENSOR_STATE_DEPENDS: dict[str, set[str]] = {
+    **PLANT_STATE_DEPENDS, "lam_sensor": {"lam_sensor"}, "der(lam_sensor)": _X | {"lam_sensor"} | _KKT,
+}
+
+
+def plant_me_states(sensor: bool) -> tuple[str, ...]:
+    """The model-exchange plant's continuous states (layout PLANT_ME_STATES; its outputs of the same names):
+    q1, q2, dq1, dq2, and lam_sensor with a force-sensor model (constraint.sensor_bandwidth > 0)."""
+    names = PLANT_ME_STATES.names
+    return tuple(names if sensor else names[:len(PLANT_STATES)])
 
 
 @dataclass
@@ -382,7 +393,8 @@ def _rule_units(NF) -> list[str]:
 def plant_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarray | None = None,
                kinds: tuple[str, ...] = KINDS) -> ModelSpec:
     """The plant FMU's interface: inputs u, tau_d; outputs q, dq, lam, tip, h, F_tip, lam_sensor; its parameters;
-    with model exchange (``"me" in kinds``) the derivatives der(q1) .. der(dq2) of its states q1 .. dq2."""
+    with model exchange (``"me" in kinds``) the derivatives der(q1) .. der(dq2) of its states q1 .. dq2, and
+    der(lam_sensor) of the force sensor's state lam_sensor with constraint.sensor_bandwidth > 0."""
     pl, di = pk.plant, pk.disturbances
     if noise is None:
         noise = noise_table(pk, 1)
@@ -396,9 +408,11 @@ def plant_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarray | 
         desc = v.description + (" (added to the torque events the plant evaluates itself)"
                                 if v.name.startswith("tau_d") else "")
         b.add(v.name, "Real", "input", "continuous", "INPUT", i, start[v.name], v.unit, desc)
+    sensor = bool(pl.P[PP.sensor_bandwidth] > 0.0)
     for i, v in enumerate(PLANT_OUTPUTS):
-        b.add(v.name, "Real", "output", "continuous", "OUTPUT", i, None, v.unit, v.description,
-              sorted(PLANT_DEPENDS[v.name]))
+        # with a sensor model lam_sensor is the sensor's state: it depends on no input directly
+        deps = set() if (sensor and v.name == "lam_sensor") else PLANT_DEPENDS[v.name]
+        b.add(v.name, "Real", "output", "continuous", "OUTPUT", i, None, v.unit, v.description, sorted(deps))
     for i, v in enumerate(PLANT_PARAMS):
         calc = v.causality == "calculatedParameter"
         var = "tunable" if v.name in PLANT_TUNABLE else "fixed"
@@ -428,10 +442,12 @@ def plant_spec(exp, pk: Packed, rename: dict | None = None, noise: np.ndarray | 
                   val if np.isfinite(val) else float(np.finfo(float).max), _TORQUE_UNITS[c],
                   f"torque event {j + 1} (evaluated at every RK4 stage time, eq. 2.5): {_TORQUE_DOC[c]}")
     if "me" in kinds:   # appended: the value references above are those of a co-simulation-only FMU
-        for i, x in enumerate(PLANT_ME_STATES):
+        for i, x in enumerate(plant_me_states(sensor)):
             st = b.vars[[v.ours for v in b.vars].index(x)]
+            what = (" (the force sensor's first-order low-pass: 2 pi sensor_bandwidth (lam - lam_sensor))"
+                    if x == "lam_sensor" else "")
             b.add(f"der({x})", "Real", "local", "continuous", "DER", i, None, inverse_time(st.unit),
-                  f"derivative of the state {st.name} (model exchange)")
+                  f"derivative of the state {st.name}{what} (model exchange)")
             b.vars[-1].derivative = st.name
     sizes = {"N_SEG": nseg, "N_TD": len(rows)}
     spec = ModelSpec("plant", PLANT_ID,
