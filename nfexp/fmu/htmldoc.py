@@ -76,8 +76,11 @@ def _timing(spec, fmi_version: int) -> str:
            f"Gauss-Seidel master that reads the controller's u first sees lam under the u it applies.</p>\n")
     if spec.me:
         states = ", ".join(f"<code>{escape(v.name)}</code>" for v in spec.states)
+        what = "absolute joint angles and rates" + (
+            "; the force sensor's first-order low-pass, d lam_sensor/dt = 2 pi sensor_bandwidth (lam - lam_sensor)"
+            if len(spec.states) > len(L.PLANT_STATES) else "")
         out += (f"<p><b>Model exchange</b>: the importer's solver integrates the continuous states {states} "
-                f"(absolute joint angles and rates) from the derivatives "
+                f"({what}) from the derivatives "
                 f"{', '.join('<code>' + escape(v.name) + '</code>' for v in spec.vars if v.derivative)}. The model "
                 f"has no event indicators; a change of the true parameters (a payload, <code>change_k.*</code>) "
                 f"is a time event (the next one is announced by the event update). Inputs are taken as given "
