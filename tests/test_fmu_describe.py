@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import html
 import re
-import subprocess
 import xml.etree.ElementTree as ET
 import zipfile
 
@@ -400,16 +399,18 @@ def test_the_export_chooses_the_interface(tmp_path):
     assert md.modelExchange is not None and md.coSimulation is None
     assert [d.variable.name for d in md.derivatives] == [f"der({x})" for x in (*STATES, "lam_sensor")]
     assert float({v.name: v.start for v in md.modelVariables}["sensor_bandwidth"]) == 300.0
-    out = tmp_path / "c.fmu"
-    res = subprocess.run(["nfexp", "fmu", "export", "controller",
-                          str(EXPERIMENTS / "headline.yaml"), "-o", str(out), "--kind", "me"],
-                         capture_output=True, text=True, timeout=300)
-    assert res.returncode == 2 and "--kind me: the controller is a sampled controller" in res.stderr, res.stderr
-    assert "Traceback" not in res.stderr and not out.exists()
-    res = subprocess.run(["nfexp", "fmu", "export", "plant",
-                          str(EXPERIMENTS / "headline.yaml"), "-o", str(out), "--kind", "cosim"],
-                         capture_output=True, text=True, timeout=300)
-    assert res.returncode == 2 and "--kind cosim: use one of cs, me, both" in res.stderr, res.stderr
+    from typer.testing import CliRunner
+
+    from nfexp.cli import app
+
+    out = tmp_path / "c.fmu"     # the command line in-process (the refusals come before anything is built)
+    res = CliRunner().invoke(app, ["fmu", "export", "controller", str(EXPERIMENTS / "headline.yaml"), "-o", str(out),
+                                   "--kind", "me"])
+    assert res.exit_code == 2 and "--kind me: the controller is a sampled controller" in res.output, res.output
+    assert "Traceback" not in res.output and not out.exists()
+    res = CliRunner().invoke(app, ["fmu", "export", "plant", str(EXPERIMENTS / "headline.yaml"), "-o", str(out),
+                                   "--kind", "cosim"])
+    assert res.exit_code == 2 and "--kind cosim: use one of cs, me, both" in res.output, res.output
 
 
 # ----------------------------------------------------------------------------- the description
