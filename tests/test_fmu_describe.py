@@ -26,7 +26,8 @@ KEYS = [("plant", 2), ("plant", 3), ("controller", 2), ("controller", 3)]
 def built(tmp_path_factory):
     """The headline experiment's (sampled) FMUs for this machine only: (model, fmi) -> path; plus
     ("disturbed", fmi): the plant of headline-disturbed with its payload moved to t = 0.4 s, and
-    ("sensor", fmi): the headline's plant with a 50 Hz force sensor (the default kind: both)."""
+    ("sensor", fmi): the headline's plant with a 50 Hz force sensor (FMI 2: the default kind, both; FMI 3:
+    --kind me, whose tests compare with the co-simulation interface of the FMI 2 archive)."""
     from nfexp.fmu.export import export_fmu
 
     d = tmp_path_factory.mktemp("fmu-describe")
@@ -38,8 +39,8 @@ def built(tmp_path_factory):
     for v in (2, 3):
         out[("disturbed", v)] = export_fmu(dist, "plant", d / f"disturbed{v}.fmu", v, platforms=("host",)).path
     sensor = experiment("headline", ["simulation.controller=sampled", "constraint.sensor_bandwidth=50"])
-    for v in (2, 3):
-        out[("sensor", v)] = export_fmu(sensor, "plant", d / f"sensor{v}.fmu", v, platforms=("host",)).path
+    for v, kind in ((2, None), (3, "me")):
+        out[("sensor", v)] = export_fmu(sensor, "plant", d / f"sensor{v}.fmu", v, platforms=("host",), kind=kind).path
     return out
 
 
@@ -249,10 +250,10 @@ def test_the_model_exchange_sensor_agrees_with_co_simulation(built, fmi, fb):
     agrees with CVode to the solver's tolerance, as lam does: measured 3.1e-6 / 3.6e-6 N/m at rtol 1e-7 and
     5.4e-8 / 1.4e-7 at 1e-9 (50 Hz, FMI 2 / 300 Hz, FMI 3)."""
     out = ("lam", "lam_sensor")
-    path = built[("sensor", fmi)]
+    path, cs_path = built[("sensor", fmi)], built[("sensor", 2)]
     sv = {"sensor_bandwidth": fb}
     me = {rtol: _me(path, rtol, 0.3, out, start_values=sv) for rtol in (1e-7, 1e-9)}
-    cs = {dt: _cs(path, dt, 0.3, out, start_values=sv) for dt in (1e-5, 1e-6)}
+    cs = {dt: _cs(cs_path, dt, 0.3, out, start_values=sv) for dt in (1e-5, 1e-6)}
     assert all(np.array_equal(me[1e-9]["time"], c["time"]) for c in cs.values())
     d = {dt: float(np.max(np.abs(me[1e-9]["lam_sensor"] - c["lam_sensor"]))) for dt, c in cs.items()}
     ext = (10.0 * cs[1e-6]["lam_sensor"] - cs[1e-5]["lam_sensor"]) / 9.0
@@ -288,13 +289,13 @@ def test_the_sensor_follows_a_force_step_as_a_first_order_low_pass(built, fmi):
     does) and then follows 15 - 5 exp(-2 pi f_b (t - t1)).  Model exchange (CVode) to its tolerance:
     measured 1.2e-4, 1.2e-6 N/m at rtol 1e-6, 1e-8 (50 and 300 Hz alike); co-simulation to round-off
     (its step is exact for lam held, as lam is here: 1e-14)."""
-    path = built[("sensor", fmi)]
+    path, cs_path = built[("sensor", fmi)], built[("sensor", 2)]
     la, lb, t1, t_end = 10.0, 15.0, 0.02, 0.1
     inp = _force_step(path, t1, t_end, (la, lb))
     out = ("lam", "lam_sensor", "dq1", "dq2")
     for fb in BANDWIDTHS:
         sv = {"sensor_bandwidth": fb, "dq1_0": 0.0, "dq2_0": 0.0}
-        cs = _cs(path, 1e-3, t_end, out, 0.001, sv, input=inp)
+        cs = _cs(cs_path, 1e-3, t_end, out, 0.001, sv, input=inp)
         t = cs["time"]
         want = np.where(t < t1, la, lb + (la - lb) * np.exp(-2.0 * np.pi * fb * np.clip(t - t1, 0.0, None)))
         assert float(np.max(np.abs(cs["lam_sensor"] - want))) < 1e-12
@@ -330,13 +331,13 @@ def test_the_compliant_model_exchange_plant_with_friction_and_a_sensor(built, fm
     6.0e-5 N/m at rtol 1e-7, 7.7e-7 / 8.4e-7 at 1e-9 (50 / 300 Hz: the solver's, shrinking with it);
     lam_sensor within 0.0098 / 0.020 N/m at dt = 10 us and 0.099 / 0.21 at 0.1 ms, the co-simulation
     sensor's first-order error (lam moves fast here)."""
-    path = built[("sensor", fmi)]
+    path, cs_path = built[("sensor", fmi)], built[("sensor", 2)]
     inp = _force_step(path)
     sv = {"contact": 1.0, "stiffness": 1e5, "damping": 200.0, "mu": 0.2, "viscous": 1.0, "sensor_bandwidth": fb,
           "dq1_0": 0.0, "dq2_0": 0.0}
     out = ("lam", "lam_sensor", "dq1")
     me = {rtol: _me(path, rtol, 0.1, out, 0.001, start_values=sv, input=inp) for rtol in (1e-7, 1e-9)}
-    cs = {dt: _cs(path, dt, 0.1, out, 0.001, sv, input=inp) for dt in (1e-4, 1e-5)}
+    cs = {dt: _cs(cs_path, dt, 0.1, out, 0.001, sv, input=inp) for dt in (1e-4, 1e-5)}
     d_lam = {rtol: float(np.max(np.abs(m["lam"] - cs[1e-5]["lam"]))) for rtol, m in me.items()}
     d_s = {dt: float(np.max(np.abs(me[1e-9]["lam_sensor"] - c["lam_sensor"]))) for dt, c in cs.items()}
     lam = cs[1e-5]["lam"]
@@ -380,10 +381,10 @@ def test_fmpy_validates_the_model_exchange_plant(built, fmi, key):
     assert validate_fmu(str(built[(key, fmi)])) == []
 
 
-def test_the_export_chooses_the_interface(tmp_path):
-    """--kind: the plant cs (no ModelExchange element, no der() variables), me only (here with a force
-    sensor: before, refused), or both (the default); the controller refuses model exchange with exit 2
-    and nothing written."""
+def test_the_export_chooses_the_interface(built, tmp_path):
+    """--kind: the plant cs (no ModelExchange element, no der() variables), me only (the fixture's, with a
+    force sensor: before, refused), or both (the default); the controller refuses model exchange with
+    exit 2 and nothing written."""
     from fmpy import read_model_description
 
     from nfexp.fmu.export import export_fmu
@@ -393,12 +394,12 @@ def test_the_export_chooses_the_interface(tmp_path):
     md = read_model_description(str(cs))
     assert md.modelExchange is None and md.coSimulation is not None
     assert not any(v.name.startswith("der(") for v in md.modelVariables)
-    sensor = experiment("headline", ["simulation.controller=sampled", "constraint.sensor_bandwidth=300"])
-    me = export_fmu(sensor, "plant", tmp_path / "me.fmu", 3, platforms=("host",), kind="me").path
-    md = read_model_description(str(me))
+    md = read_model_description(str(built[("sensor", 3)]))
     assert md.modelExchange is not None and md.coSimulation is None
     assert [d.variable.name for d in md.derivatives] == [f"der({x})" for x in (*STATES, "lam_sensor")]
-    assert float({v.name: v.start for v in md.modelVariables}["sensor_bandwidth"]) == 300.0
+    assert float({v.name: v.start for v in md.modelVariables}["sensor_bandwidth"]) == 50.0
+    md = read_model_description(str(built[("sensor", 2)]))
+    assert md.modelExchange is not None and md.coSimulation is not None
     from typer.testing import CliRunner
 
     from nfexp.cli import app
