@@ -55,8 +55,9 @@ sw = load_sweep_file(Path(sys.argv[1]))
 t1 = time.perf_counter()
 outcome, rows = run_sweep(sw, Path(sys.argv[2]), Options(jobs=int(sys.argv[3])))
 t2 = time.perf_counter()
+me, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
 print(f"PLAN {t1 - t0:.3f} RUN {t2 - t1:.3f} STATE {outcome.state} OK {outcome.counts.ok} "
-      f"MAXRSS_KB {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss}")
+      f"MAXRSS_KB {me.ru_maxrss} CPU {me.ru_utime + me.ru_stime:.2f} KIDS {kids.ru_utime + kids.ru_stime:.2f}")
 """
 
 
@@ -185,9 +186,10 @@ def main() -> None:
     p = coordinator(f, out, a.jobs)
     stdout, stderr = p.communicate()
     wall = time.perf_counter() - t
-    m = re.search(r"PLAN (\S+) RUN (\S+) STATE (\S+) OK (\d+) MAXRSS_KB (\d+)", stdout)
+    m = re.search(r"PLAN (\S+) RUN (\S+) STATE (\S+) OK (\d+) MAXRSS_KB (\d+) CPU (\S+) KIDS (\S+)", stdout)
     assert p.returncode == 0 and m, (stdout, stderr[-2000:])
     plan_s, run_s, state, ok, rss_kb = float(m[1]), float(m[2]), m[3], int(m[4]), int(m[5])
+    cpu_me, cpu_kids = float(m[6]), float(m[7])
     t_sum = pd.read_parquet(out / "summary")
     n = len(t_sum)
     kernel_sum = float(t_sum["kernel_wall_s"].sum())
@@ -198,6 +200,8 @@ def main() -> None:
     print(f"kernel time summed / {a.jobs}: {ideal:.1f} s -> wall / ideal = {wall / ideal:.2f}x "
           f"(running phase alone {run_s / ideal:.2f}x)")
     print(f"coordinator peak memory {rss_kb / 1024:.0f} MB; {n_files} files in the sweep folder")
+    print(f"CPU per run: coordinator {1e3 * cpu_me / n:.2f} ms, workers and the plan's processes "
+          f"{1e3 * cpu_kids / n:.2f} ms (the kernel {1e3 * kernel_sum / n:.2f} ms of it)")
     lines = [f"| runs | workers | wall | plan | running | kernels / {a.jobs} | wall / ideal | running / ideal | "
              f"coordinator peak | files |",
              "|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",

@@ -268,8 +268,22 @@ def _parse(text: str) -> Parsed:
 
 
 def parse_value(text: str):
-    """A ``--set`` value: a YAML scalar or flow collection, read with the same rules as a file."""
-    p = parse(text)
-    if p.problems:
-        raise ValueError(p.problems[0][2])
-    return p.data
+    """A ``--set`` value: a YAML scalar or flow collection, read with the same rules as a file.
+
+    A study's runs repeat the same few values (each axis value in many runs): they are read once
+    (:func:`_parse_value`) and each caller gets its own copy of the result."""
+    problem, data = _parse_value(text) if len(text) <= 200 else _read_value(text)
+    if problem is not None:
+        raise ValueError(problem)
+    return _copy_tree(data)
+
+
+def _read_value(text: str):
+    """(the first problem or None, the data) of a value; not through the files' cache, which values
+    would push the files out of."""
+    p = _parse.__wrapped__(text)
+    return (p.problems[0][2] if p.problems else None), p.data
+
+
+#: short values (every axis value of a study) are read once
+_parse_value = functools.lru_cache(maxsize=4096)(_read_value)

@@ -8,6 +8,7 @@ parameter changes) and its initial state; the disturbance source gets its event 
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -72,22 +73,35 @@ class Packed:
     ctrl_every: int
 
 
+@functools.lru_cache(maxsize=None)
+def _steps(path: str) -> tuple:
+    """A dotted config path as its steps: names (str) and list indices (int)."""
+    return tuple(int(p) if p.isdigit() else p for p in path.replace("]", "").replace("[", ".").split("."))
+
+
 def config_value(exp: Experiment, path: str):
     """The value at a dotted config path such as ``controller.gains.K_D[0]``."""
     cur = exp
-    for part in path.replace("]", "").replace("[", ".").split("."):
-        cur = cur[int(part)] if part.isdigit() else getattr(cur, part)
+    for part in _steps(path):
+        cur = cur[part] if type(part) is int else getattr(cur, part)
     return cur
 
 
 def _from_sources(layout, exp: Experiment) -> np.ndarray:
     """A parameter block with every slot that declares a config ``source`` filled from it."""
     P = np.zeros(len(layout))
-    for i, v in enumerate(layout):
-        if v.source:
-            val = config_value(exp, v.source)
-            P[i] = v.codes[val] if v.codes is not None else float(val)
+    for i, steps, codes in _sourced(layout):
+        cur = exp
+        for part in steps:
+            cur = cur[part] if type(part) is int else getattr(cur, part)
+        P[i] = codes[cur] if codes is not None else float(cur)
     return P
+
+
+@functools.lru_cache(maxsize=None)
+def _sourced(layout) -> tuple:
+    """(slot, the steps of its config path, its codes) of every slot of ``layout`` that has a ``source``."""
+    return tuple((i, _steps(v.source), v.codes) for i, v in enumerate(layout) if v.source)
 
 
 def _elbow(exp: Experiment) -> float:

@@ -273,7 +273,9 @@ class ParquetStream:
         final = self.parts / f"part-{k:05d}.parquet"
         tmp = self.parts / f".part-{k:05d}.parquet{PARTIAL}"      # hidden: a dataset reader skips it
         try:
-            table = pa.Table.from_arrays([pa.array(c) for c in columns], schema=self.schema)
+            # (typed: pa.array infers an untyped array's type value by value, 70x as slow)
+            table = pa.Table.from_arrays([pa.array(c, type=f.type) for c, f in zip(columns, self.schema)],
+                                         schema=self.schema)
             # no dictionary (float samples do not repeat) and statistics of t only: a row group of a
             # wide table costs per column (about 60 us each), whatever its rows
             pq.write_table(table, tmp, use_dictionary=False, write_statistics=["t"] if "t" in self.columns else False)

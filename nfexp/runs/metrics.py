@@ -65,45 +65,53 @@ class MetricsAccumulator:
         self.t_prev = math.nan
         self.lam_peak = -math.inf
         self.pen_max = -math.inf
+        self._cols = self._names = self._row = None     # the columns update reads (set at its first chunk)
 
     def update(self, rows: np.ndarray) -> None:
         if rows.shape[0] == 0:
             return
-        c = self.idx
-        for name, col in list(c.items()) + [(k, v) for k, v in self.cidx.items() if v is not None]:
+        if self._cols is None:
+            self._names = list(self.idx) + [k for k, v in self.cidx.items() if v is not None]
+            self._cols = [self.idx.get(k, self.cidx.get(k)) for k in self._names]
+            self._row = {k: i for i, k in enumerate(self._names)}
+        # the columns read, gathered once into contiguous rows (the sums and maxima below read each
+        # column in the table's order, as a strided column would be read: the same results, bit for bit)
+        X = np.ascontiguousarray(rows[:, self._cols].T)
+        r = self._row
+        fin = np.isfinite(X)
+        for name, i in r.items():
             if not self.recorded.get(name):
-                self.recorded[name] = bool(np.any(np.isfinite(rows[:, col])))
-        t, e = rows[:, c["t"]], rows[:, c["e"]]
+                self.recorded[name] = bool(fin[i].any())
+        t, e = X[r["t"]], X[r["e"]]
         self.n += len(t)
         self.e_sq += float(np.sum(e * e))
         self.e_max = max(self.e_max, float(np.max(np.abs(e))))
         f = t >= self.force_from - 1e-12
-        if np.any(f):
-            le, ld = rows[f, c["lam_err"]], rows[f, c["lam_d"]]
-            self.f_n += int(f.sum())
+        every = bool(f.all())
+        if every or f.any():
+            le, ld = (X[r["lam_err"]], X[r["lam_d"]]) if every else (X[r["lam_err"], f], X[r["lam_d"], f])
+            self.f_n += len(le)
             self.f_err_sq += float(np.sum(le * le))
             self.f_d_sq += float(np.sum(ld * ld))
             self.f_err_max = max(self.f_err_max, float(np.max(np.abs(le))))
             self.f_d_max = max(self.f_d_max, float(np.max(np.abs(ld))))
-        self.h_max = max(self.h_max, float(np.max(np.abs(rows[:, c["h"]]))))
-        self.u_sq += float(np.sum(rows[:, c["u1"]] ** 2 + rows[:, c["u2"]] ** 2))
-        self.nonfinite |= not np.all(np.isfinite(rows[:, [c[k] for k in _NEEDED if self.recorded.get(k)]]))
-        ci = self.cidx
-        if ci["contact"] is not None:
-            on = rows[:, ci["contact"]]
+        self.h_max = max(self.h_max, float(np.max(np.abs(X[r["h"]]))))
+        self.u_sq += float(np.sum(X[r["u1"]] ** 2 + X[r["u2"]] ** 2))
+        self.nonfinite |= not bool(fin[[r[k] for k in _NEEDED if self.recorded.get(k)]].all())
+        if "contact" in r:
+            on = X[r["contact"]]
             tt = np.concatenate([[self.t_prev], t]) if math.isfinite(self.t_prev) else t
             oo = np.concatenate([[self.c_prev], on]) if math.isfinite(self.t_prev) else on
             self.c_time += float(np.sum(np.diff(tt) * (oo[:-1] > 0.5)))
             self.c_losses += int(np.sum((oo[:-1] > 0.5) & (oo[1:] <= 0.5)))
             self.c_prev = float(on[-1])
             self.t_prev = float(t[-1])
-        if ci["lam"] is not None:
-            self.lam_peak = max(self.lam_peak, float(np.max(rows[:, ci["lam"]])))
-        if ci["penetration"] is not None:
-            self.pen_max = max(self.pen_max, float(np.max(rows[:, ci["penetration"]])))
+        if "lam" in r:
+            self.lam_peak = max(self.lam_peak, float(np.max(X[r["lam"]])))
+        if "penetration" in r:
+            self.pen_max = max(self.pen_max, float(np.max(X[r["penetration"]])))
         self.t_last = float(t[-1])
-        tip = rows[:, c["phi_d"]] - rows[:, c["phi"]]
-        self._tail.append(np.stack([t, e, tip], axis=1))
+        self._tail.append(np.stack([t, e, X[r["phi_d"]] - X[r["phi"]]], axis=1))
         keep_from = self.t_last - self.last_window - 1e-12
         while self._tail and self._tail[0][-1, 0] < keep_from:
             self._tail.pop(0)
