@@ -256,6 +256,27 @@ def test_ids_do_not_depend_on_axis_order_name_or_output_dir():
     assert run_id(resolved([])) != run_id(resolved(["output.every=2"]))      # changes what is written
 
 
+def test_the_id_is_the_documented_hash_of_the_canonical_json():
+    """The run id, built section by section with memoised sections, is the sha256 of the resolved
+    config as one canonical JSON (``json.dumps(model_dump(mode="json"), sort_keys=True)``, name,
+    description and output.dir left out), written again here; for every shipped experiment, a
+    disturbance list and the same sections twice (the memo's hits)."""
+    import hashlib
+    import json
+
+    def documented(exp):
+        d = exp.model_dump(mode="json")
+        d.pop("name"), d.pop("description"), d["output"].pop("dir")
+        blob = json.dumps(d, sort_keys=True, separators=(",", ":"), allow_nan=False)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+    for f in sorted((ROOT / "experiments").glob("*.yaml")):
+        for sets in ([], ["controller.gains.K_F=0.7"], ["output.dir=elsewhere", "name=x"]):
+            exp = resolve(load_experiment(f, sets=sets))
+            assert run_id(exp) == documented(exp), (f.name, sets)
+            assert run_id(exp) == run_id(exp)
+
+
 def test_ids_are_stable_across_processes():
     code = ("from nfexp.config import load_experiment; from nfexp.prepare import resolve; "
             "from nfexp.studies.plan import run_id; "

@@ -7,6 +7,7 @@ kernel: validating a file never compiles anything.
 """
 from __future__ import annotations
 
+import functools
 import math
 import typing
 from dataclasses import dataclass
@@ -481,7 +482,7 @@ class RegressorLaw(Strict):
             asym = max(abs(G[i][j] - G[j][i]) for i in range(7) for j in range(7))
             if asym > 1e-12 * max(1.0, max(abs(x) for r in G for x in r)):
                 errs.append(PathError(("Gamma",), self.Gamma, "must be symmetric"))
-            elif not _positive_definite(G):
+            elif not _positive_definite(tuple(map(tuple, G))):
                 errs.append(PathError(("Gamma",), self.Gamma, "must be positive definite"))
         if isinstance(self.initial, list) and len(self.initial) != 7:
             errs.append(PathError(("initial",), self.initial, f"has {len(self.initial)} values: give a1..a7"))
@@ -498,8 +499,10 @@ class RegressorLaw(Strict):
         return self
 
 
-def _positive_definite(G) -> bool:
-    """Cholesky without numpy (the schema imports no heavy module): True when every pivot is > 0."""
+@functools.lru_cache(maxsize=256)
+def _positive_definite(G: tuple) -> bool:
+    """Cholesky without numpy (the schema imports no heavy module): True when every pivot is > 0.
+    (Memoised: a study's runs repeat one Gamma; ``G`` is a tuple of rows.)"""
     n = len(G)
     L = [[0.0] * n for _ in range(n)]
     for i in range(n):

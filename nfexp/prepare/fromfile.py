@@ -14,7 +14,7 @@ import numpy as np
 from ..config.errors import ConfigError, ConfigProblem, MISSING
 from ..config.loader import read_experiment
 from ..layout import CONTROLLER_PARAMS, PLANT_PARAMS
-from .pack import pack
+from .pack import controller_params, pack
 from .resolve import locate, resolve
 
 #: where to blame a packed value that has no config source of its own
@@ -41,14 +41,17 @@ def prepare(path=None, sets: list[str] | None = None, text: str | None = None, o
     if on_read is not None:
         on_read(r.experiment)
     loc8 = r.locator
-    res = resolve(r.experiment, loc8)
+    P = controller_params(r.experiment)          # (resolving changes nothing it is made of: made once)
+    res = resolve(r.experiment, loc8, P)
     try:
-        pk = pack(res)
+        pk = pack(res, P)
     except np.linalg.LinAlgError as ex:
         raise ConfigError([locate(loc8, ("controller", "compensator", "fit", "ridge"), res.controller.compensator.fit.ridge,
                                   f"the offline fit's least-squares problem is singular ({ex}): give a ridge > 0")]) from None
     problems: list[ConfigProblem] = []
     for layout, block, owner in ((CONTROLLER_PARAMS, pk.controller.P, "controller"), (PLANT_PARAMS, pk.plant.P, "plant")):
+        if np.all(np.isfinite(block)):
+            continue
         for var, v in zip(layout, block):
             if not math.isfinite(v):
                 problems.append(locate(loc8, _source_loc(var), MISSING,

@@ -159,8 +159,9 @@ def controller_structure(exp: Experiment) -> np.ndarray:
     return NF
 
 
-def pack_controller(exp: Experiment) -> ControllerBlocks:
-    P = controller_params(exp)
+def pack_controller(exp: Experiment, P: np.ndarray | None = None) -> ControllerBlocks:
+    """The controller's blocks; ``P``: its parameter block if the caller has it (a copy is kept)."""
+    P = controller_params(exp) if P is None else P.copy()
     NF = controller_structure(exp)
     W0, C0, R0 = initial_rule_base(exp, NF, P)
     comp = exp.controller.compensator.type
@@ -254,10 +255,11 @@ def steps_of(exp: Experiment) -> int:
     return int(round(exp.simulation.t_end / exp.simulation.dt))
 
 
-def pack(exp: Experiment) -> Packed:
-    """Turn a *resolved* experiment into the blocks of the controller, the plant and the disturbances."""
+def pack(exp: Experiment, P: np.ndarray | None = None) -> Packed:
+    """Turn a *resolved* experiment into the blocks of the controller, the plant and the disturbances
+    (``P``: the controller's parameter block, :func:`controller_params`, if the caller has it)."""
     sim = exp.simulation
-    ctl = pack_controller(exp)
+    ctl = pack_controller(exp, P)
     n_steps = steps_of(exp)
     cdt = sim.controller_dt if sim.controller_dt is not None else sim.dt
     ctrl_every = max(1, int(round(cdt / sim.dt)))

@@ -30,15 +30,16 @@ def reference_table(P: np.ndarray, t: np.ndarray) -> np.ndarray:
     return out
 
 
-def signal_ranges(exp: Experiment, locator=None) -> dict[str, tuple[float, float]]:
+def signal_ranges(exp: Experiment, locator=None, P: np.ndarray | None = None) -> dict[str, tuple[float, float]]:
     """Default spread of the membership-function centres for each input signal.
 
     Spans are taken over the whole move (one period for periodic motion), independent of
     simulation.t_end.  theta (and theta_d) span the controller's theta_d; velocities (dtheta, v,
     dtheta_d) span +-max|theta_d'|; accelerations (dv, ddtheta_d) +-max|theta_d''|; e: +-0.05 rad;
     de, s: +-0.2 rad/s.  Degenerate spans get a floor (0.1 rad, 0.05 rad/s, 0.05 rad/s^2).
+    ``P``: the controller's parameter block of ``exp`` if the caller has it (:func:`controller_params`).
     """
-    P = controller_params(exp)
+    P = controller_params(exp) if P is None else P
     pa = exp.reference.path
     key = (P[list(_PATH_SLOTS)].tobytes(), pa.model_dump_json())
     hit = _RANGES.get(key)
@@ -88,12 +89,13 @@ def locate(locator, loc: tuple, value, reason: str) -> ConfigProblem:
     return locator.problem(loc, value, reason) if locator is not None else ConfigProblem(fmt_loc(loc), value, reason)
 
 
-def resolve(exp: Experiment, locator=None) -> Experiment:
+def resolve(exp: Experiment, locator=None, P: np.ndarray | None = None) -> Experiment:
     """A new :class:`Experiment` with the rule base and its centre spans filled in.
 
     Loading its dump gives the same object, and resolving a resolved experiment changes nothing
     (and evaluates no reference).  ``locator`` (from :func:`nfexp.config.loader.read_experiment`)
-    places a problem in the user's file.
+    places a problem in the user's file; ``P``: the controller's parameter block of ``exp`` if the
+    caller has it (resolution changes nothing it is made of).
 
     Resolution changes the compensator section only, and the resolved section is a pure function
     of the given section and (when an input's range is open) the reference's spans: it is memoised
@@ -107,7 +109,7 @@ def resolve(exp: Experiment, locator=None) -> Experiment:
     comp = exp.controller.compensator
     open_ = comp.subsystems is None or any(inp.range is None and inp.centres is None
                                            for sub in comp.subsystems for inp in sub.inputs)
-    ranges = signal_ranges(exp, locator) if open_ else None
+    ranges = signal_ranges(exp, locator, P) if open_ else None
     key = (comp.model_dump_json(), None if ranges is None else tuple(sorted(ranges.items())))
     hit = _RESOLVED.get(key)
     if hit is not None:

@@ -30,16 +30,44 @@ ID_EXCLUDES = ("name", "description", "output.dir")
 
 
 def run_id(exp) -> str:
-    """The run's id: 16 hex digits of the sha256 of its resolved config minus :data:`ID_EXCLUDES`."""
-    d = exp.model_dump(mode="json")
+    """The run's id: 16 hex digits of the sha256 of its resolved config minus :data:`ID_EXCLUDES`,
+    as canonical JSON (sorted keys, no spaces): ``json.dumps(exp.model_dump(mode="json") minus the
+    excludes, sort_keys=True, separators=(",", ":"))``, built section by section (:func:`_canonical`:
+    the sections a sweep leaves alone are written once, not at every run; the same bytes)."""
+    excl: dict[str, set] = {}
     for key in ID_EXCLUDES:
-        *head, last = key.split(".")
-        cur = d
-        for h in head:
-            cur = cur.get(h, {})
-        cur.pop(last, None)
-    blob = json.dumps(d, sort_keys=True, separators=(",", ":"), allow_nan=False)
-    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+        head, _, last = key.partition(".")
+        excl.setdefault(head, set()).update([last] if last else [])
+    parts = []
+    for name in sorted(type(exp).model_fields):
+        if name in excl and not excl[name]:
+            continue
+        parts.append(json.dumps(name) + ":" + _canonical(getattr(exp, name), frozenset(excl.get(name, ()))))
+    return hashlib.sha256(("{" + ",".join(parts) + "}").encode()).hexdigest()[:16]
+
+
+#: canonical JSON of config sections by (their type, exclusions, their JSON): see :func:`_canonical`
+_CANONICAL: dict = {}
+
+
+def _canonical(v, exclude: frozenset = frozenset()) -> str:
+    """``v`` (a config section, a list of them, or a plain value) as canonical JSON; a section's is
+    memoised on its own JSON (pydantic's, in Rust: a tenth of the cost of sorting it in Python)."""
+    from pydantic import BaseModel
+
+    if isinstance(v, BaseModel):
+        key = (type(v), exclude, v.model_dump_json(exclude=set(exclude) or None))
+        hit = _CANONICAL.get(key)
+        if hit is None:
+            hit = json.dumps(v.model_dump(mode="json", exclude=set(exclude) or None), sort_keys=True,
+                             separators=(",", ":"), allow_nan=False)
+            if len(_CANONICAL) >= 4096:
+                _CANONICAL.clear()
+            _CANONICAL[key] = hit
+        return hit
+    if isinstance(v, (list, tuple)):
+        return "[" + ",".join(_canonical(x) for x in v) + "]"
+    return json.dumps(v, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
 def lean_blob(exp, packed) -> bytes:
