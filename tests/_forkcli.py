@@ -344,16 +344,15 @@ def run_line(line: str, *, cwd, env, timeout):
     holds anything else a shell would do (the caller runs it in a shell)."""
     import shlex
 
-    if re.search(r"[|&;<`$(){}*?~\[\]\\\n]|>>|2>", line):
+    special = _shell_specials(line)
+    if special - {">"} or line.count(">") > 1:
         return None
-    words = shlex.split(line)
-    target = None
-    if ">" in words:
-        i = words.index(">")
-        if i != len(words) - 2 or ">" in words[:i]:
+    words, target = shlex.split(line), None
+    if special:                                       # `... > FILE`, the last two words
+        if len(words) < 3 or words[-2] != ">":
             return None
-        target, words = words[-1], words[:i]
-    if not words or words[0] != "nfexp" or any(">" in w for w in words):
+        target, words = words[-1], words[:-2]
+    if not words or words[0] != "nfexp":
         return None
     args = [sys.executable, "-m", "nfexp.cli", *words[1:]]
     if not servable(args, cwd=cwd, env=env):
@@ -362,6 +361,24 @@ def run_line(line: str, *, cwd, env, timeout):
         return run(args, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
     with open(os.path.join(cwd, target), "w") as f:
         return run(args, cwd=cwd, env=env, stdout=f, stderr=subprocess.PIPE, text=True, timeout=timeout)
+
+
+def _shell_specials(line: str) -> set[str]:
+    """The characters a shell would act on in ``line``: outside quotes, and ``$ ` \\`` within double
+    quotes (so that only plain words, quoted or not, and one ``>`` are run without a shell)."""
+    out, quote = set(), None
+    for ch in line:
+        if quote == "'":
+            quote = None if ch == "'" else quote
+        elif quote == '"':
+            if ch in '$`\\':
+                out.add(ch)
+            quote = None if ch == '"' else quote
+        elif ch in "'\"":
+            quote = ch
+        elif ch in "|&;<>()$`\\*?[]{}~#!\n\t":
+            out.add(ch)
+    return out | ({"unclosed"} if quote else set())
 
 
 # ----------------------------------------------------------------------------- the server

@@ -71,6 +71,7 @@ import sys  # noqa: E402
 
 import pytest  # noqa: E402
 
+import _forkcli  # noqa: E402
 from _review import runs, study, sweep, _rerun_home  # noqa: E402,F401  (fixtures)
 
 
@@ -209,8 +210,10 @@ def _run_line(cmd, cwd, runs, sweep, study):
     py = shlex.quote(sys.executable)
     shell = re.sub(r"^nfexp\b", f"{py} -m nfexp.cli", line)
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")])}
-    p = subprocess.run(shell, shell=True, cwd=cwd, capture_output=True, text=True, timeout=600,
-                       env=env)                    # this tree's nfexp, not whichever is installed
+    p = _forkcli.run_line(line, cwd=cwd, env=env, timeout=600)      # the shell's words, without its start-up
+    if p is None:                                  # a line needing more of a shell than words and `> file`
+        p = subprocess.run(shell, shell=True, cwd=cwd, capture_output=True, text=True, timeout=600,
+                           env=env)                # this tree's nfexp, not whichever is installed
     assert p.returncode == 0, (line, p.stdout[-1500:], p.stderr[-1500:])
     assert "Traceback" not in p.stderr
     _check_produced(line, roots, before, _files(roots.values()), p.stdout)
