@@ -63,8 +63,7 @@ class _Server:
     def __init__(self):
         self.dir = tempfile.mkdtemp(prefix="nfexp-fork-")
         self.path = os.path.join(self.dir, "s")
-        pp = os.environ.get("PYTHONPATH", "")
-        self.env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), *([pp] if pp else [])])}
+        self.env = _base_env()
         self.proc = subprocess.Popen([sys.executable, __file__, self.path], cwd=ROOT, env=self.env,
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
                                      start_new_session=True)
@@ -85,6 +84,12 @@ class _Server:
                 os.unlink(p) if p == self.path else os.rmdir(p)
             except OSError:
                 pass
+
+
+def _base_env() -> dict:
+    """The environment a server starts with: this process's, this tree first on PYTHONPATH."""
+    pp = os.environ.get("PYTHONPATH", "")
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), *([pp] if pp else [])])}
 
 
 _SERVER: _Server | None | bool = None        # None: not started yet; False: cannot be used
@@ -136,7 +141,7 @@ def servable(args, cwd=None, env=None, **kw) -> bool:
         return False
     cwd = os.path.realpath(cwd if cwd is not None else os.getcwd())
     env = dict(os.environ if env is None else env)
-    base = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep)}
+    base = _SERVER.env if _SERVER else _base_env()      # what the server has (or will have) read at start-up
     for k in {*env, *base}:
         if STARTUP_VARS.match(k) and k != "PYTHONPATH" and env.get(k) != base.get(k):
             return False
@@ -423,6 +428,10 @@ def _child(req: dict, fds: list[int], conn: socket.socket, ready: int) -> None:
         os.environ.update(req["env"])
         sys.path[0] = req["cwd"]
         tempfile.tempdir = None
+        import warnings
+
+        warnings._filters_mutated()                 # a warning the server's warm-up showed is shown again
+        warnings.onceregistry.clear()
         from nfexp.runs import provenance
 
         provenance.git_commit.cache_clear()

@@ -13,6 +13,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
+import _forkcli
 from nfexp.cli import app
 from nfexp.prepare import resolve
 from nfexp.config import Experiment, dump_yaml, load_experiment
@@ -141,9 +142,9 @@ def test_real_process_bad_input_has_no_traceback(tmp_path):
     f = tmp_path / "exp.yaml"
     f.write_text("controller:\n  gains:\n    K_F: [1, 2]\n")
     out = tmp_path / "out"
-    p = subprocess.run([sys.executable, "-m", "nfexp.cli", "run", str(f), "--out", str(out),
-                        "--set", "simulation.t_end=0.5", "--set", "controller.gains.K_X=3"],
-                       capture_output=True, text=True, timeout=120)
+    p = _forkcli.run([sys.executable, "-m", "nfexp.cli", "run", str(f), "--out", str(out),
+                      "--set", "simulation.t_end=0.5", "--set", "controller.gains.K_X=3"],
+                     capture_output=True, text=True, timeout=120)
     assert p.returncode == 2, p.stderr
     assert p.stdout == "" and "Traceback" not in p.stderr
     lines = p.stderr.splitlines()
@@ -315,8 +316,8 @@ def test_command_line_is_recorded_only_when_typed(tmp_path):
     from nfexp.runs import run_to_folder
 
     out = tmp_path / "out"
-    p = subprocess.run([sys.executable, "-m", "nfexp.cli", "run", str(HEADLINE), "--out", str(out), "-q",
-                        "--set", "simulation.t_end=0.05"], capture_output=True, text=True, timeout=300, cwd=ROOT)
+    p = _forkcli.run([sys.executable, "-m", "nfexp.cli", "run", str(HEADLINE), "--out", str(out), "-q",
+                      "--set", "simulation.t_end=0.05"], capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert p.returncode == 0, p.stderr
     rec = json.loads((Path(p.stdout.strip()) / "run.json").read_text())
     assert rec["command"] == f"nfexp run {HEADLINE} --out {out} -q --set simulation.t_end=0.05"

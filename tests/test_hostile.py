@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+import _forkcli
 from conftest import EXPERIMENTS, ROOT
 
 HEADLINE = EXPERIMENTS / "headline.yaml"
@@ -48,8 +49,9 @@ def _run_cli(args, tmp_path, limit_mib=None):
     def limit():
         if limit_mib:
             resource.setrlimit(resource.RLIMIT_DATA, (limit_mib * 2 ** 20, limit_mib * 2 ** 20))
-    out = subprocess.run([sys.executable, "-m", "nfexp.cli", *map(str, args)], cwd=ROOT, capture_output=True,
-                         text=True, timeout=300, preexec_fn=limit)
+    run = subprocess.run if limit_mib else _forkcli.run      # a limit: a process of its own size
+    out = run([sys.executable, "-m", "nfexp.cli", *map(str, args)], cwd=ROOT, capture_output=True,
+              text=True, timeout=300, **({"preexec_fn": limit} if limit_mib else {}))
     return out
 
 

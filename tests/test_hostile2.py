@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pytest
 
+import _forkcli
 from conftest import EXPERIMENTS, ROOT
 
 HEADLINE = EXPERIMENTS / "headline.yaml"
@@ -27,7 +28,7 @@ SHORT = ["--set", "simulation.t_end=0.01"]
 def cli(*args, cwd=ROOT, env=None, timeout=300):
     e = dict(os.environ, PYTHONPATH=str(ROOT))
     e.update(env or {})
-    return subprocess.run([sys.executable, "-m", "nfexp.cli", *map(str, args)], cwd=cwd, capture_output=True,
+    return _forkcli.run([sys.executable, "-m", "nfexp.cli", *map(str, args)], cwd=cwd, capture_output=True,
                           text=True, timeout=timeout, env=e)
 
 
@@ -306,8 +307,8 @@ def test_stdout_on_a_full_device_is_one_line(args):
     """Was: stdout on /dev/full an OSError traceback (and 'Exception ignored' at exit)."""
     with open("/dev/full", "w") as full:              # opened for writing only: nothing is replaced
         e = dict(os.environ, PYTHONPATH=str(ROOT))
-        p = subprocess.run([sys.executable, "-m", "nfexp.cli", *map(str, args)], cwd=ROOT, stdout=full,
-                           stderr=subprocess.PIPE, text=True, timeout=120, env=e)
+        p = _forkcli.run([sys.executable, "-m", "nfexp.cli", *map(str, args)], cwd=ROOT, stdout=full,
+                         stderr=subprocess.PIPE, text=True, timeout=120, env=e)
     one_error(p, "cannot write to the standard output", "No space left", code=1)
 
 
@@ -476,8 +477,8 @@ def _start_long_run(out: Path):
     import time
 
     e = dict(os.environ, PYTHONPATH=str(ROOT))
-    p = subprocess.Popen([sys.executable, "-m", "nfexp.cli", "run", HEADLINE, "--out", out, "-q", *LONG], cwd=ROOT,
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=e, start_new_session=True)
+    p = _forkcli.Popen([sys.executable, "-m", "nfexp.cli", "run", HEADLINE, "--out", out, "-q", *LONG], cwd=ROOT,
+                       stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=e, start_new_session=True)
     deadline = time.time() + 120
     while time.time() < deadline:
         found = list(out.glob("*/*/timeseries.parquet.parts/part-*.parquet"))

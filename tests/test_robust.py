@@ -16,6 +16,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
+import _forkcli
 from conftest import EXPERIMENTS, ROOT
 
 HEADLINE = EXPERIMENTS / "headline.yaml"
@@ -35,8 +36,8 @@ def _folder(out: Path) -> Path:
 
 
 def _cli(*args, **kw):
-    return subprocess.Popen([sys.executable, "-m", "nfexp.cli", *map(str, args)], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+    return _forkcli.Popen([sys.executable, "-m", "nfexp.cli", *map(str, args)], cwd=ROOT,
+                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
 
 def _assert_final_files_read(folder: Path):

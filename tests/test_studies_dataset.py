@@ -21,6 +21,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
+import _forkcli
 from nfexp.cli import app
 from nfexp.studies import plan as plan_mod
 from nfexp.studies.dataset import Dataset, decimation, read_series, read_summary
@@ -151,8 +152,8 @@ def test_sigkill_then_resume_every_run_exactly_once(tmp_path):
                                  "batch_runs": 2,
                                  "axes": [{"path": "controller.gains.K_F", "values": f"linspace(0.5,1.5,{n})"}]}))
     out = tmp_path / "s"
-    p = subprocess.Popen([sys.executable, "-m", "nfexp.cli", "sweep", str(f), "--out", str(out), "--jobs", "1", "-q"],
-                         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    p = _forkcli.Popen([sys.executable, "-m", "nfexp.cli", "sweep", str(f), "--out", str(out), "--jobs", "1", "-q"],
+                       cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     t0 = time.monotonic()
     while len(list((out / "summary").glob("part-*.parquet")) if (out / "summary").exists() else []) < 2:
         assert p.poll() is None, p.communicate()

@@ -24,6 +24,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
+import _forkcli
 from nfexp.cli import app
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -215,9 +216,9 @@ def test_fail_fast_stops_at_the_first_bad_run(tmp_path):
 
 
 def start(args, out: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "nfexp.cli", "sweep", *map(str, args), "--out", str(out), "-q"],
-                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+    return _forkcli.Popen([sys.executable, "-m", "nfexp.cli", "sweep", *map(str, args), "--out", str(out), "-q"],
+                          cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          start_new_session=True)
 
 
 def wait_for_rows(out: Path, n: int, proc, timeout: float = 120.0) -> None:
