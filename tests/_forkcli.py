@@ -435,7 +435,7 @@ def _child(req: dict, fds: list[int], conn: socket.socket, ready: int) -> None:
         from nfexp.runs import provenance
 
         provenance.git_commit.cache_clear()
-        enc, errs = locale.getpreferredencoding(False), sys.stdout.errors
+        enc, errs = sys.__stdout__.encoding, sys.__stdout__.errors      # as Python chose them for the server
         tty = os.isatty(1)
         sys.stdin = sys.__stdin__ = io.TextIOWrapper(io.open(0, "rb", closefd=False), encoding=enc, errors=errs)
         sys.stdout = sys.__stdout__ = io.TextIOWrapper(io.open(1, "wb", closefd=False), encoding=enc, errors=errs,

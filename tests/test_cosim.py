@@ -16,6 +16,7 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
+import _forkcli
 from conftest import EXPERIMENTS, experiment
 
 runner = CliRunner()
@@ -491,10 +492,10 @@ def test_sigint_stops_a_cosim_at_its_next_chunk(tmp_path):
 
     root = EXPERIMENTS.parent
     out = tmp_path / "res"
-    p = subprocess.Popen([sys.executable, "-m", "nfexp.cli", "cosim", str(EXPERIMENTS / "headline-cosim.yaml"),
-                          "--controller", "python", "--plant", "python", "--out", str(out), "-q",
-                          "--set", "simulation.t_end=600"], cwd=root, stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
+    p = _forkcli.Popen([sys.executable, "-m", "nfexp.cli", "cosim", str(EXPERIMENTS / "headline-cosim.yaml"),
+                        "--controller", "python", "--plant", "python", "--out", str(out), "-q",
+                        "--set", "simulation.t_end=600"], cwd=root, stdout=subprocess.PIPE,
+                       stderr=subprocess.PIPE, text=True)
     deadline = time.time() + 120
     while not list(out.glob("headline-cosim/*/timeseries.parquet*")) and time.time() < deadline:
         time.sleep(0.2)

@@ -18,6 +18,7 @@ import pandas as pd
 import pytest
 from typer.testing import CliRunner
 
+import _forkcli
 from _review import _rerun_home, make_run, runs, study, sweep  # noqa: F401  (fixtures)
 from nfexp.layout import SIGNAL_TABLE, signal_names
 
@@ -242,9 +243,9 @@ def test_output_rerun_writes_the_recording_and_says_so(tmp_path):
 
 def test_cli_run_rerun_flag(tmp_path):
     out = tmp_path / "res"
-    res = subprocess.run([sys.executable, "-m", "nfexp.cli", "run", str(ROOT / "experiments" / "headline.yaml"),
-                          "--out", str(out), "-q", "--rerun", "--set", "simulation.t_end=0.2"],
-                         cwd=ROOT, capture_output=True, text=True, timeout=300)
+    res = _forkcli.run([sys.executable, "-m", "nfexp.cli", "run", str(ROOT / "experiments" / "headline.yaml"),
+                        "--out", str(out), "-q", "--rerun", "--set", "simulation.t_end=0.2"],
+                       cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
     folder = Path(res.stdout.strip())
     assert (folder / "run.rrd").stat().st_size > 0
