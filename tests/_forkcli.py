@@ -24,6 +24,12 @@ import, nfexp/jit.py --, the locale, the loader, the BLAS/OpenMP threads) or whe
 imported from (``cwd`` and ``PYTHONPATH`` must lead to this tree first, ``cwd`` holding no Python
 module of its own); or when the server cannot start.  Tests of the start-up itself (test_startup.py:
 imports, ``sys.modules``, the first compile) use :mod:`subprocess` directly.
+
+What still differs from a fresh process, so a test must not rely on it through this module: the
+modules the server loaded are in ``sys.modules`` (and in the memory a child maps: a memory cap wants a
+real subprocess, as test_hostile's does); the child's parent is a monitor fork of the server, not
+the test; numpy's global random state is the server's (nfexp seeds its own generators).  Asked
+anew in each child: the git commit of the provenance, the temporary folder, every warning.
 """
 from __future__ import annotations
 
@@ -365,7 +371,9 @@ def run_line(line: str, *, cwd, env, timeout):
     if target is None:
         return run(args, cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout)
     with open(os.path.join(cwd, target), "w") as f:
-        return run(args, cwd=cwd, env=env, stdout=f, stderr=subprocess.PIPE, text=True, timeout=timeout)
+        p = run(args, cwd=cwd, env=env, stdout=f, stderr=subprocess.PIPE, text=True, timeout=timeout)
+    p.stdout = ""                                     # as the shell's captured stdout: all went to the file
+    return p
 
 
 def _shell_specials(line: str) -> set[str]:
