@@ -77,6 +77,7 @@ class _Server:
         if line.strip() != b"ready":
             self.proc.kill()
             self.proc.wait()
+            self.close()
             raise OSError(f"the fork server did not start ({line!r})")
 
     def close(self):
