@@ -500,7 +500,9 @@ def _controller_fmu(built, res, held: bool, tmp_path_factory) -> Path:
 
     sim = res.simulation
     key = (sim.dt, sim.controller_dt, held)
-    cache = built.setdefault("controllers", {})
+    base = BASE["simulation"]                  # headline-cosim's rates: the fixture's two FMUs are those
+    cache = built.setdefault("controllers", {(base["dt"], base["controller_dt"], False): built["feedthrough"],
+                                             (base["dt"], base["controller_dt"], True): built["held"]})
     if key not in cache:
         exp = experiment("headline-cosim", [f"simulation.delay={1 if held else 0}", f"simulation.dt={sim.dt!r}",
                                             f"simulation.controller_dt={sim.controller_dt!r}"])
@@ -554,8 +556,9 @@ def test_cosim_equals_sampled_run_bit_for_bit(built, tmp_path_factory, e, sides,
 
     res = _resolve(e)
     ref = simulate(res)
-    ctl = _controller_fmu(built, res, held and res.simulation.delay == 1, tmp_path_factory)
-    got = cosimulate(res, str(ctl) if sides[0] == "fmu" else "python",
+    # each side's FMU is built only when that side is an FMU (a controller FMU is one build per rates)
+    got = cosimulate(res, str(_controller_fmu(built, res, held and res.simulation.delay == 1, tmp_path_factory))
+                     if sides[0] == "fmu" else "python",
                      str(_plant_fmu(built, res, tmp_path_factory)) if sides[1] == "fmu" else "python",
                      folder=tmp_path_factory.mktemp("c"))
     # both stop, or neither (CI found a force over simulation.limits.force at the last sample, under

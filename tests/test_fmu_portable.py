@@ -366,24 +366,31 @@ def test_both_models_link_into_one_shared_object(built, tmp_path):
 # ----------------------------------------------------------------------------- reproducible exports
 
 
-def test_an_export_is_byte_reproducible(tmp_path):
+def test_an_export_is_byte_reproducible(built, tmp_path):
     """The same experiment and sources give the same .fmu bytes (every platform's binary, fixed zip
     time stamps and order) wherever it is built, so the sha256 in run.json identifies the FMU;
-    another parameter value gives another file."""
+    another parameter value gives another file.  The first build of each pair is the module's
+    (``built``: other file names, other build folders), so only the second is built here; the SSP
+    archive holds those same FMU bytes and the loop's SystemStructure.ssd, with fixed time stamps."""
     _need("zig", "the ziglang PyPI package (pip install ziglang)")
-    from nfexp.fmu.export import export_fmu
-    from nfexp.fmu.ssp import export_system
+    from nfexp.fmu.compile import sha256
+    from nfexp.fmu.export import export_fmu, model_spec
+    from nfexp.fmu.ssp import export_system, system_structure
 
-    exp = experiment("headline")
-    a = export_fmu(exp, "controller", tmp_path / "a" / "c.fmu", 3, build_dir=tmp_path / "tree-a")
+    exp = experiment("headline", SAMPLED0)
+    a = built[("controller", 3)][0]
     b = export_fmu(exp, "controller", tmp_path / "b" / "other-name.fmu", 3, build_dir=tmp_path / "elsewhere" / "t")
-    assert a.sha256 == b.sha256 and a.path.read_bytes() == b.path.read_bytes()
-    with zipfile.ZipFile(a.path) as zf:
+    assert sha256(a) == b.sha256 and a.read_bytes() == b.path.read_bytes()
+    with zipfile.ZipFile(a) as zf:
         infos = zf.infolist()
     assert [i.filename for i in infos] == sorted(i.filename for i in infos)
     assert {i.date_time for i in infos} == {(1980, 1, 1, 0, 0, 0)} and len(infos) >= 12
-    c = export_fmu(experiment("headline", ["controller.gains.K_F=0.7"]), "controller", tmp_path / "c.fmu", 3)
-    assert c.sha256 != a.sha256
-    s1 = export_system(exp, tmp_path / "s1.ssp")
-    s2 = export_system(exp, tmp_path / "s2" / "s2.ssp")
-    assert s1.read_bytes() == s2.read_bytes()
+    c = export_fmu(experiment("headline", SAMPLED0 + ["controller.gains.K_F=0.7"]), "controller", tmp_path / "c.fmu", 3)
+    assert c.sha256 != b.sha256
+    s = export_system(exp, tmp_path / "s2" / "s2.ssp")
+    cs, ps = model_spec(exp, "controller"), model_spec(exp, "plant")
+    with zipfile.ZipFile(s) as zf:
+        assert {i.date_time for i in zf.infolist()} == {(1980, 1, 1, 0, 0, 0)}
+        assert zf.read("SystemStructure.ssd").decode() == system_structure(exp.name, cs, ps)
+        assert zf.read(f"resources/{cs.identifier}.fmu") == built[("controller", 2)][0].read_bytes()
+        assert zf.read(f"resources/{ps.identifier}.fmu") == built[("plant", 2)][0].read_bytes()

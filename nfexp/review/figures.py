@@ -784,9 +784,12 @@ def study_ratios(study: TableFolder, metric: str):
     ctrl = list(dict.fromkeys(tab["controller"].astype(str)))
     base = study_baseline(study, ctrl)
 
+    first = {}                                 # (controller, scenario) -> the metric of its first row
+    for c, s, v in zip(tab["controller"].astype(str), tab["scenario"].astype(str), tab[metric]):
+        first.setdefault((c, s), v)
+
     def value(c, s):
-        rows = tab[(tab["scenario"].astype(str) == s) & (tab["controller"].astype(str) == c)]
-        return finite(rows[metric].iloc[0]) if len(rows) else math.nan
+        return finite(first[(c, s)]) if (c, s) in first else math.nan
 
     R = {}
     for c in ctrl:
