@@ -22,6 +22,7 @@ HEADLINE = ROOT / "experiments" / "headline.yaml"
 SHORT = ["--set", "simulation.t_end=0.3", "--set", "metrics.force_from=0.1", "--set", "metrics.last_window=0.1",
          "--set", "reference.force.rise_time=0.2", "--set", "output.rulebase_every=50"]
 runner = CliRunner()
+FAST_YAML = getattr(yaml, "CSafeLoader", yaml.SafeLoader)   # libyaml's safe loader: the same documents, 130 of them
 
 
 def invoke(*args):
@@ -47,7 +48,7 @@ def test_default_battery_gives_every_scenario_and_controller(tmp_path):
     md = (out / "study.md").read_text()
     assert md.count("## ") == 4 and all(f"| {s} |" in md for s in battery["scenarios"])
     for _, row in t.iterrows():
-        cfg = yaml.safe_load((out / row.run_dir / "config.resolved.yaml").read_text())
+        cfg = yaml.load((out / row.run_dir / "config.resolved.yaml").read_text(), Loader=FAST_YAML)
         assert cfg["name"] == f"{row.controller}.{row.scenario}"
         want = {"pd": "none", "exact": "exact", "regressor-force": "regressor", "rbf-force": "rbf"}.get(
             row.controller, row.controller if row.controller in ("regressor", "rbf") else "neuro_fuzzy")
