@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from _fmucache import fmu_builds_once  # noqa: F401  (an FMU of the same content is built once)
 from conftest import EXPERIMENTS, experiment
 
 SAMPLED = ["simulation.controller=sampled"]
