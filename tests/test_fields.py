@@ -295,9 +295,21 @@ def test_the_table_names_every_schema_field():
     assert named - leaves == set(), f"cases for fields the schema does not have: {sorted(named - leaves)}"
 
 
+#: (base, sets) -> the fingerprint of the unchanged run: a run is a function of its config (the same
+#: tables, metrics, status and files every time), so the 166 cases' 30 distinct baselines run once each
+_BASELINES: dict = {}
+
+
+def _baseline(base, sets, tmp_path):
+    key = (base, tuple(sets))
+    if key not in _BASELINES:
+        _BASELINES[key] = _fingerprint(base, sets, tmp_path)
+    return _BASELINES[key]
+
+
 @pytest.mark.parametrize("field", sorted(CASES))
 def test_field_changes_what_a_run_produces(field, tmp_path):
     base, sets, change = CASES[field]
-    a = _fingerprint(base, sets, tmp_path / "a")
+    a = _baseline(base, sets, tmp_path / "a")
     b = _fingerprint(base, list(sets) + [change], tmp_path / "b")
     assert _differs(a, b), f"{field}: changing it ({change}) changed nothing a run produces"
