@@ -81,23 +81,36 @@ def test_the_third_party_plant_cosimulates_through_the_mapping_alone(fmus, tmp_p
     assert m["e_rms"] is not None and m["force_err_rms_pct"] < 10
 
 
+ONE_SECOND = ["simulation.t_end=1.0", "disturbances=[]"]
+
+
+@pytest.fixture(scope="module")
+def with_every_convention(fmus, tmp_path_factory):
+    """The 1 s runs every case below compares with (the same for each: a co-simulation is a function
+    of its FMUs and its experiment): our plant held, and theirs through the whole mapping."""
+    from nfexp.fmu.cosim import cosimulate
+
+    theirs, ours, ctl = fmus
+    d = tmp_path_factory.mktemp("conventions")
+    ref = _ours_held(ours, ctl, ONE_SECOND, folder=d / "ref")
+    return ref, cosimulate(experiment("third-party-plant", ONE_SECOND), str(ctl), str(theirs), folder=d / "y")
+
+
 @pytest.mark.parametrize("drop", [
     "cosim.plant.angles=absolute", "cosim.plant.torques=generalised", "cosim.plant.signals.q1={unit: deg}",
     "cosim.plant.signals.lam={unit: N}", "cosim.plant.signals.q2={}", 'cosim.plant.parameters={l1: arm.l1, l2: arm.l2, '
     'R: arm.R, a1: arm.a1, a2: arm.a2, a3: arm.a3, a4: arm.a4, a5: arm.a5, a6: arm.a6, a7: arm.a7}'])
-def test_every_convention_of_the_mapping_is_needed(fmus, tmp_path, drop):
+def test_every_convention_of_the_mapping_is_needed(fmus, with_every_convention, tmp_path, drop):
     """Without any one of them (the offset, the sign, the unit, relative angles, motor torques, the
     initial state set in their convention) the run is another one, or diverges."""
     from nfexp.fmu.cosim import cosimulate
 
     theirs, ours, ctl = fmus
-    sets = ["simulation.t_end=1.0", "disturbances=[]"]
-    ref = _ours_held(ours, ctl, sets, folder=tmp_path / "ref")
-    got = cosimulate(experiment("third-party-plant", sets + [drop]), str(ctl), str(theirs), folder=tmp_path / "x")
+    ref, got_all = with_every_convention
+    got = cosimulate(experiment("third-party-plant", ONE_SECOND + [drop]), str(ctl), str(theirs), folder=tmp_path / "x")
     if got.status == "ok":
         n = min(len(got.signals), len(ref.signals))
         assert np.max(np.abs(got.signals.q1.to_numpy()[:n] - ref.signals.q1.to_numpy()[:n])) > 1e-4
-    got_all = cosimulate(experiment("third-party-plant", sets), str(ctl), str(theirs), folder=tmp_path / "y")
     assert got_all.status == "ok"
     assert np.max(np.abs(got_all.signals.q1.to_numpy() - ref.signals.q1.to_numpy())) < 1e-11
 
