@@ -584,18 +584,18 @@ def test_ssp_loads_in_fmpy_with_both_components_and_every_connection(tmp_path):
         assert {"resources/NFController.fmu", "resources/NFPlant.fmu"} <= set(zf.namelist())
 
 
-def test_the_controller_declares_its_timing(tmp_path):
+def test_the_controller_declares_its_timing(fmus):
     """Exported with delay 0, u depends directly on q1, q2, dq1 and lam; with delay 1 no output
-    depends directly on an input (outputs held over a step), and reading after new inputs shows it."""
+    depends directly on an input (outputs held over a step), and reading after new inputs shows it.
+    The module's FMUs: the headline's controller (delay 0) and headline-cosim's (delay 1)."""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
-    from nfexp.fmu.export import export_fmu
-
+    assert experiment("headline", ["simulation.controller=sampled"]).simulation.delay == 0
+    assert experiment("headline-cosim").simulation.delay == 1
     deps = {}
     for d in (0, 1):
-        path = export_fmu(experiment("headline", ["simulation.controller=sampled", f"simulation.delay={d}"]),
-                          "controller", tmp_path / f"c{d}.fmu", 2, platforms=("host",)).path
+        path = fmus[("controller" if d == 0 else "held", 2)][0]
         md = read_model_description(str(path))
         deps[d] = {u.variable.name: sorted(v.name for v in u.dependencies) for u in md.outputs}
         vr = {v.name: v.valueReference for v in md.modelVariables}
