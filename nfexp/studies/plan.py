@@ -43,7 +43,8 @@ def run_id(exp) -> str:
         if name in excl and not excl[name]:
             continue
         parts.append(json.dumps(name) + ":" + _canonical(getattr(exp, name), frozenset(excl.get(name, ()))))
-    return hashlib.sha256(("{" + ",".join(parts) + "}").encode()).hexdigest()[:16]
+    blob = "{" + ",".join(parts) + "}"
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
 
 #: canonical JSON of config sections by (their type, exclusions, their JSON): see :func:`_canonical`
