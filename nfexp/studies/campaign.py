@@ -102,7 +102,6 @@ class Campaign:
         self._added: set[str] = set()                  # run ids added to the dataset this session
         self.retry: dict[str, str] = {}                # run id -> why it failed (environmental; not committed)
         self.queue: deque[RunSpec] = deque()           # to run, not submitted yet (run_all's window)
-        self._runs_dir: str | None = None              # the store's runs folder, resolved once
 
     @property
     def ex(self):
@@ -144,9 +143,7 @@ class Campaign:
         return "todo"
 
     def submit(self, spec: RunSpec) -> None:
-        if self._runs_dir is None:
-            self._runs_dir = str(self.store.runs_dir.resolve())
-        task = task_of(spec, self.store, self.ex.return_files, self._runs_dir)
+        task = task_of(spec, self.store, self.ex.return_files)
         task.update(self.lean)
         self.inflight[self.ex.submit(task)] = spec
         self.counts.running = len(self.inflight)

@@ -25,11 +25,9 @@ from .plan import RunSpec
 from .store import StudyFolder
 
 
-def task_of(spec: RunSpec, store: StudyFolder, return_files: bool = False, runs_dir: str | None = None) -> dict:
-    """A planned run as a worker's task; ``runs_dir``: the store's runs folder resolved, if the caller
-    has it (resolving it costs a system call per path component, at every run)."""
+def task_of(spec: RunSpec, store: StudyFolder, return_files: bool = False) -> dict:
     return {"index": spec.index, "run_id": spec.run_id, "config": spec.config, "mode": spec.mode,
-            "runs_dir": runs_dir or str(store.runs_dir.resolve()), "return_files": return_files, "lean": spec.lean}
+            "runs_dir": store.runs_dir_resolved, "return_files": return_files, "lean": spec.lean}
 
 
 def _failed(spec: RunSpec, message: str) -> dict:

@@ -17,6 +17,8 @@ import pickle
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from pydantic import BaseModel
+
 from ..prepare.fromfile import prepare
 from ..config.errors import ConfigError, ConfigProblem, MISSING, escape, fmt_loc
 from ..config.loader import problems_from_validation
@@ -29,20 +31,29 @@ PATH_PROBLEMS = ("no such setting", "unknown key")
 ID_EXCLUDES = ("name", "description", "output.dir")
 
 
+def _by_section(keys) -> dict[str, frozenset]:
+    """``section.field`` keys by section: a section -> the fields named in it (empty: the whole section)."""
+    out: dict[str, frozenset] = {}
+    for key in keys:
+        head, _, last = key.partition(".")
+        out[head] = out.get(head, frozenset()) | ({last} if last else set())
+    return out
+
+
+#: :data:`ID_EXCLUDES` by section
+_EXCLUDED = _by_section(ID_EXCLUDES)
+
+
 def run_id(exp) -> str:
     """The run's id: 16 hex digits of the sha256 of its resolved config minus :data:`ID_EXCLUDES`,
     as canonical JSON (sorted keys, no spaces): ``json.dumps(exp.model_dump(mode="json") minus the
     excludes, sort_keys=True, separators=(",", ":"))``, built section by section (:func:`_canonical`:
     the sections a sweep leaves alone are written once, not at every run; the same bytes)."""
-    excl: dict[str, set] = {}
-    for key in ID_EXCLUDES:
-        head, _, last = key.partition(".")
-        excl.setdefault(head, set()).update([last] if last else [])
     parts = []
     for name in sorted(type(exp).model_fields):
-        if name in excl and not excl[name]:
+        if name in _EXCLUDED and not _EXCLUDED[name]:
             continue
-        parts.append(json.dumps(name) + ":" + _canonical(getattr(exp, name), frozenset(excl.get(name, ()))))
+        parts.append(json.dumps(name) + ":" + _canonical(getattr(exp, name), _EXCLUDED.get(name, frozenset())))
     blob = "{" + ",".join(parts) + "}"
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
@@ -54,8 +65,6 @@ _CANONICAL: dict = {}
 def _canonical(v, exclude: frozenset = frozenset()) -> str:
     """``v`` (a config section, a list of them, or a plain value) as canonical JSON; a section's is
     memoised on its own JSON (pydantic's, in Rust: a tenth of the cost of sorting it in Python)."""
-    from pydantic import BaseModel
-
     if isinstance(v, BaseModel):
         key = (type(v), exclude, v.model_dump_json(exclude=set(exclude) or None))
         hit = _CANONICAL.get(key)

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import errno
 import fcntl
+import functools
 import json
 import os
 import platform
@@ -170,6 +171,12 @@ class StudyFolder:
         self.table_path = self.path / tname
         self.runs_dir = self.path / "runs"
         self._lock = None
+
+    @functools.cached_property
+    def runs_dir_resolved(self) -> str:
+        """:attr:`runs_dir` as an absolute path, resolved once (a system call per path component),
+        for the workers' tasks."""
+        return str(self.runs_dir.resolve())
 
     # -- lock
 
