@@ -14,7 +14,7 @@ import numpy as np
 from ..config.errors import ConfigError, ConfigProblem, MISSING
 from ..config.loader import read_experiment
 from ..layout import CONTROLLER_PARAMS, PLANT_PARAMS
-from .pack import controller_params, pack
+from .pack import controller_params, pack, path_steps
 from .resolve import locate, resolve
 
 #: where to blame a packed value that has no config source of its own
@@ -25,7 +25,7 @@ _BLAME = {"a": ("controller", "model"), "phi_start": ("reference", "path", "star
 
 def _source_loc(var) -> tuple:
     if var.source:
-        return tuple(int(p) if p.isdigit() else p for p in var.source.replace("]", "").replace("[", ".").split("."))
+        return path_steps(var.source)
     return _BLAME.get(var.name, _BLAME["a"] if var.name[:1] == "a" and var.name[1:].isdigit() else ("plant",))
 
 

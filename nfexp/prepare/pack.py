@@ -74,34 +74,37 @@ class Packed:
 
 
 @functools.lru_cache(maxsize=None)
-def _steps(path: str) -> tuple:
-    """A dotted config path as its steps: names (str) and list indices (int)."""
+def path_steps(path: str) -> tuple:
+    """A dotted config path such as ``controller.gains.K_D[0]`` as its steps: names (str) and list
+    indices (int); split once per path."""
     return tuple(int(p) if p.isdigit() else p for p in path.replace("]", "").replace("[", ".").split("."))
+
+
+def _at(exp: Experiment, steps: tuple):
+    cur = exp
+    for part in steps:
+        cur = cur[part] if type(part) is int else getattr(cur, part)
+    return cur
 
 
 def config_value(exp: Experiment, path: str):
     """The value at a dotted config path such as ``controller.gains.K_D[0]``."""
-    cur = exp
-    for part in _steps(path):
-        cur = cur[part] if type(part) is int else getattr(cur, part)
-    return cur
+    return _at(exp, path_steps(path))
 
 
 def _from_sources(layout, exp: Experiment) -> np.ndarray:
     """A parameter block with every slot that declares a config ``source`` filled from it."""
     P = np.zeros(len(layout))
     for i, steps, codes in _sourced(layout):
-        cur = exp
-        for part in steps:
-            cur = cur[part] if type(part) is int else getattr(cur, part)
-        P[i] = codes[cur] if codes is not None else float(cur)
+        val = _at(exp, steps)
+        P[i] = codes[val] if codes is not None else float(val)
     return P
 
 
 @functools.lru_cache(maxsize=None)
 def _sourced(layout) -> tuple:
     """(slot, the steps of its config path, its codes) of every slot of ``layout`` that has a ``source``."""
-    return tuple((i, _steps(v.source), v.codes) for i, v in enumerate(layout) if v.source)
+    return tuple((i, path_steps(v.source), v.codes) for i, v in enumerate(layout) if v.source)
 
 
 def _elbow(exp: Experiment) -> float:

@@ -65,15 +65,14 @@ class MetricsAccumulator:
         self.t_prev = math.nan
         self.lam_peak = -math.inf
         self.pen_max = -math.inf
-        self._cols = self._names = self._row = None     # the columns update reads (set at its first chunk)
+        # the columns update reads: their places in a chunk, and each one's row in update's gathered block
+        read = {**idx, **{k: v for k, v in self.cidx.items() if v is not None}}
+        self._cols = list(read.values())
+        self._row = {k: i for i, k in enumerate(read)}
 
     def update(self, rows: np.ndarray) -> None:
         if rows.shape[0] == 0:
             return
-        if self._cols is None:
-            self._names = list(self.idx) + [k for k, v in self.cidx.items() if v is not None]
-            self._cols = [self.idx.get(k, self.cidx.get(k)) for k in self._names]
-            self._row = {k: i for i, k in enumerate(self._names)}
         # the columns read, gathered once into contiguous rows (the sums and maxima below read each
         # column in the table's order, as a strided column would be read: the same results, bit for bit)
         X = np.ascontiguousarray(rows[:, self._cols].T)
