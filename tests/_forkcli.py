@@ -412,7 +412,7 @@ def _load() -> None:
     import warm_kernels
 
     warm_kernels.warm()
-    for m in ("nfexp.review", "nfexp.studies.cli", "nfexp.fmu.cli", "nfexp.fmu.export", "scipy.integrate",
+    for m in ("nfexp.review", "nfexp.studies.cli", "nfexp.fmu.cli", "nfexp.fmu.export", "scipy.integrate", "scipy.signal",
               "pydantic", "yaml"):
         try:
             __import__(m)

@@ -143,8 +143,36 @@ SLOW_FILES = ("test_studies_", "test_review_", "test_cosim.py", "test_cosim_grid
               "test_differential.py", "test_hooks.py", "test_fmu_portable.py", "test_mutants.py", "test_fmu_describe.py")
 
 
+#: pytest's cache key of each test file's time in the last run that ran it (seconds, every phase)
+FILE_TIMES = "nfexp/file-seconds"
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         name = Path(str(item.fspath)).name
         if any(name.startswith(s) if s.endswith("_") else name == s or name.startswith(s) for s in SLOW_FILES):
             item.add_marker(pytest.mark.slow)
+    # The longest files first (a file whose time is not known yet before them): xdist's loadfile
+    # hands out whole files in this order, so the short ones fill in at the end and neither worker
+    # waits long for the other (the makespan of longest-first). Each worker reads the same cache,
+    # so all collect the same order; the tests of a file keep theirs.
+    cache = getattr(config, "cache", None)
+    seconds = cache.get(FILE_TIMES, {}) if cache is not None else {}
+    if seconds:
+        items.sort(key=lambda item: -seconds.get(item.nodeid.split("::")[0], float("inf")))
+
+
+_file_seconds: dict[str, float] = {}
+
+
+def pytest_runtest_logreport(report):
+    """Sum each file's time (in the process that sees every report: the xdist controller, or the
+    only process)."""
+    _file_seconds[report.nodeid.split("::")[0]] = _file_seconds.get(report.nodeid.split("::")[0], 0.0) + report.duration
+
+
+def pytest_sessionfinish(session):
+    cache = getattr(session.config, "cache", None)
+    if cache is None or hasattr(session.config, "workerinput") or not _file_seconds:
+        return
+    cache.set(FILE_TIMES, {**cache.get(FILE_TIMES, {}), **{f: round(t, 2) for f, t in _file_seconds.items()}})

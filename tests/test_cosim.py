@@ -383,6 +383,7 @@ def test_without_gcc_zig_builds_the_fmu_and_without_either_the_cli_says_what_to_
 
     monkeypatch.delenv("CC", raising=False)
     monkeypatch.setenv("PATH", str(tmp_path))
+    monkeypatch.setenv("NFEXP_FMU_CACHE", "off")          # zig compiles here, not the build cache
     out = tmp_path / "c.fmu"
     if build.zig() is not None:      # a machine without cc: zig (the ziglang dependency) builds every binary
         r = _invoke("fmu", "export", "plant", EXPERIMENTS / "headline.yaml", "-o", out)

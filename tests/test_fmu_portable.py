@@ -158,9 +158,12 @@ def test_every_fmu_carries_linux_windows_and_macos_binaries_exporting_fmi_only(b
     assert cpu == 0x0100000C and names == api                    # CPU_TYPE_ARM64
 
 
-def test_sources_compile_cleanly_under_strict_c99_for_every_platform(built, tmp_path):
-    """-std=c99 -Wall -Wextra -Werror -pedantic, with gcc for Linux and zig for Windows and macOS."""
+def test_sources_compile_cleanly_under_strict_c99_for_every_platform(built, tmp_path, monkeypatch):
+    """-std=c99 -Wall -Wextra -Werror -pedantic, with gcc for Linux and zig for Windows and macOS
+    (compiled here: not from the build cache)."""
     from nfexp.fmu.compile import PLATFORMS, STRICT, compile_libraries, host_platform
+
+    monkeypatch.setenv("NFEXP_FMU_CACHE", "off")
 
     gcc = _need("gcc", "the Debian package gcc")
     jobs = []
@@ -366,12 +369,14 @@ def test_both_models_link_into_one_shared_object(built, tmp_path):
 # ----------------------------------------------------------------------------- reproducible exports
 
 
-def test_an_export_is_byte_reproducible(built, tmp_path):
+def test_an_export_is_byte_reproducible(built, tmp_path, monkeypatch):
     """The same experiment and sources give the same .fmu bytes (every platform's binary, fixed zip
     time stamps and order) wherever it is built, so the sha256 in run.json identifies the FMU;
     another parameter value gives another file.  The first build of each pair is the module's
     (``built``: other file names, other build folders), so only the second is built here; the SSP
-    archive holds those same FMU bytes and the loop's SystemStructure.ssd, with fixed time stamps."""
+    archive holds those same FMU bytes and the loop's SystemStructure.ssd, with fixed time stamps.
+    The second build compiles (the build cache off); the module's may have come from the cache, so
+    this also checks that a cached binary is what compiling gives."""
     _need("zig", "the ziglang PyPI package (pip install ziglang)")
     from nfexp.fmu.compile import sha256
     from nfexp.fmu.export import export_fmu, model_spec
@@ -379,7 +384,9 @@ def test_an_export_is_byte_reproducible(built, tmp_path):
 
     exp = experiment("headline", SAMPLED0)
     a = built[("controller", 3)][0]
-    b = export_fmu(exp, "controller", tmp_path / "b" / "other-name.fmu", 3, build_dir=tmp_path / "elsewhere" / "t")
+    with monkeypatch.context() as m:
+        m.setenv("NFEXP_FMU_CACHE", "off")
+        b = export_fmu(exp, "controller", tmp_path / "b" / "other-name.fmu", 3, build_dir=tmp_path / "elsewhere" / "t")
     assert sha256(a) == b.sha256 and a.read_bytes() == b.path.read_bytes()
     with zipfile.ZipFile(a) as zf:
         infos = zf.infolist()
@@ -394,3 +401,108 @@ def test_an_export_is_byte_reproducible(built, tmp_path):
         assert zf.read("SystemStructure.ssd").decode() == system_structure(exp.name, cs, ps)
         assert zf.read(f"resources/{cs.identifier}.fmu") == built[("controller", 2)][0].read_bytes()
         assert zf.read(f"resources/{ps.identifier}.fmu") == built[("plant", 2)][0].read_bytes()
+
+
+# ----------------------------------------------------------------------------- the build cache
+
+
+def _count_compiles(monkeypatch) -> list:
+    """Every compiler process nfexp.fmu.compile starts from now on (its argv)."""
+    import nfexp.fmu.compile as build
+
+    started, real = [], subprocess.Popen
+
+    def popen(cmd, *a, **k):
+        started.append(cmd)
+        return real(cmd, *a, **k)
+
+    monkeypatch.setattr(build.subprocess, "Popen", popen)
+    return started
+
+
+def test_a_second_export_takes_the_cached_binaries_and_equals_a_fresh_build(tmp_path, monkeypatch):
+    """The first export compiles the four binaries and keeps them; the next export of the same model
+    (other folders, other file name) starts no compiler and gives the same bytes; with the cache off
+    it compiles again, to the same bytes; another parameter value (another config.h) compiles again."""
+    _need("zig", "the ziglang PyPI package (pip install ziglang)")
+    from nfexp.fmu.compile import PLATFORMS
+    from nfexp.fmu.export import export_fmu
+
+    monkeypatch.setenv("NFEXP_FMU_CACHE", str(tmp_path / "cache"))
+    exp = experiment("headline", SAMPLED0)
+    started = _count_compiles(monkeypatch)
+    a = export_fmu(exp, "plant", tmp_path / "a.fmu", 2)
+    assert len(started) == len(PLATFORMS) and len(list((tmp_path / "cache").iterdir())) == len(PLATFORMS)
+    b = export_fmu(exp, "plant", tmp_path / "x" / "b.fmu", 2, build_dir=tmp_path / "tree")
+    assert len(started) == len(PLATFORMS) and b.path.read_bytes() == a.path.read_bytes()
+    assert {p.name for p in (tmp_path / "tree" / "binaries").rglob("*.*")} == {
+        "NFPlant" + p.suffix for p in PLATFORMS.values()}
+    monkeypatch.setenv("NFEXP_FMU_CACHE", "off")
+    c = export_fmu(exp, "plant", tmp_path / "c.fmu", 2)
+    assert len(started) == 2 * len(PLATFORMS) and c.path.read_bytes() == a.path.read_bytes()
+    monkeypatch.setenv("NFEXP_FMU_CACHE", str(tmp_path / "cache"))
+    export_fmu(experiment("headline", SAMPLED0 + ["plant.m2=1.9"]), "plant", tmp_path / "d.fmu", 2,
+               platforms=("host",))
+    assert len(started) == 2 * len(PLATFORMS) + 1
+
+
+def test_the_cache_key_is_every_input_of_the_compile_and_no_folder(tmp_path, monkeypatch):
+    """The same sources in another folder (and another output folder) have the same key; one byte
+    of one source, a flag, the target, an include-path variable or another compiler change it."""
+    from nfexp.fmu import buildcache
+    from nfexp.fmu.compile import PLATFORMS, fmi_headers, library_command, write_sources
+    from nfexp.fmu.export import model_spec
+
+    spec = model_spec(experiment("headline", SAMPLED0), "controller")
+    keys = {}
+    for where in ("one", "two"):
+        cfiles = write_sources(spec, 2, tmp_path / where / "sources")
+        cmd = library_command(tmp_path / where / "sources", cfiles, tmp_path / where / "bin" / "NFController.so")
+        keys[where] = buildcache.key(cmd, tmp_path / where / "sources", tmp_path / where / "bin" / "NFController.so",
+                                     fmi_headers())
+    src, out = tmp_path / "two" / "sources", tmp_path / "two" / "bin" / "NFController.so"
+    assert keys["one"] == keys["two"] and len(keys["one"]) == 64
+
+    def key(extra=(), plat=None):
+        return buildcache.key(library_command(src, cfiles, out, plat, extra), src, out, fmi_headers())
+
+    changed = {"flag": key(("-DNFEXP_EXPORT_HELPERS",)), "target": key(plat=PLATFORMS["x86_64-windows"])}
+    monkeypatch.setenv("CPATH", str(tmp_path))
+    changed["CPATH"] = key()
+    monkeypatch.delenv("CPATH")
+    cc = tmp_path / "cc"                              # another compiler: the same gcc saying another version
+    cc.write_text(f"#!/bin/sh\n[ \"$1\" = --version ] && echo 'other 1.0' && exit 0\nexec {shutil.which('gcc')} \"$@\"\n")
+    cc.chmod(0o755)
+    monkeypatch.setenv("CC", str(cc))
+    changed["compiler"] = key()
+    monkeypatch.delenv("CC")
+    (src / "config.h").write_text((src / "config.h").read_text().replace(" ", "  ", 1))
+    changed["config.h"] = key()
+    assert key() != keys["one"] and len({keys["one"], *changed.values()}) == len(changed) + 1, changed
+
+
+def test_the_cache_keeps_under_its_bound_trimming_the_least_recently_used(tmp_path, monkeypatch):
+    """After a store the cache holds at most NFEXP_FMU_CACHE_MB; a binary just taken is trimmed
+    last; a temporary file an hour old is removed; an unusable cache folder never fails a build."""
+    import time
+
+    from nfexp.fmu import buildcache
+    from nfexp.fmu.export import export_fmu
+
+    d = tmp_path / "cache"
+    d.mkdir()
+    monkeypatch.setenv("NFEXP_FMU_CACHE", str(d))
+    now = time.time()
+    for i, name in enumerate(["a", "b", "c"]):
+        (d / f"{name}.so").write_bytes(bytes(1000))
+        os.utime(d / f"{name}.so", (now - 300 + i, now - 300 + i))       # a oldest, c newest
+    (d / ".x.1.part").write_bytes(bytes(10))
+    os.utime(d / ".x.1.part", (now - 4000, now - 4000))
+    assert buildcache.fetch("a", tmp_path / "got.so") and (tmp_path / "got.so").stat().st_size == 1000
+    (tmp_path / "new.so").write_bytes(bytes(1000))
+    monkeypatch.setenv("NFEXP_FMU_CACHE_MB", "0.0025")                 # room for two of the four
+    buildcache.store("d", tmp_path / "new.so")
+    assert sorted(p.name for p in d.iterdir()) == ["a.so", "d.so"]
+    monkeypatch.setenv("NFEXP_FMU_CACHE", str(tmp_path / "new.so"))     # a file where the folder should be
+    e = export_fmu(experiment("headline", SAMPLED0), "controller", tmp_path / "e.fmu", 2, platforms=("host",))
+    assert zipfile.ZipFile(e.path).getinfo("binaries/linux64/NFController.so").file_size > 10_000

@@ -367,4 +367,13 @@ def load_experiment(path: str | Path | None = None, sets: list[str] | None = Non
 
 def dump_yaml(exp: Experiment) -> str:
     """The experiment as YAML (``mode='json'`` so tuples become lists)."""
-    return yaml.safe_dump(exp.model_dump(mode="json"), sort_keys=False, default_flow_style=None, width=100)
+    return yaml_text(exp.model_dump(mode="json"))
+
+
+def yaml_text(data) -> str:
+    """Plain data as the YAML of a run's ``config.resolved.yaml``: keys in their order, short lists
+    inline, lines of about 100 characters.  libyaml's emitter where PyYAML has it (its wheels
+    do): 5x as fast as the pure-Python one (12 -> 2.6 ms for the headline; it wrote 3 % of the
+    suite's time); it folds long quoted strings at other places, the same data either way."""
+    return yaml.dump(data, Dumper=getattr(yaml, "CSafeDumper", yaml.SafeDumper), sort_keys=False,
+                     default_flow_style=None, width=100)

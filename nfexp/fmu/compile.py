@@ -23,6 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..runs.files import check_output
+from . import buildcache
 from .cgen import config_header, layout_header
 from .describe import HEADERS, MODEL_SOURCES, build_description, glue, model_description
 from .htmldoc import documentation_html
@@ -193,17 +194,23 @@ def _finish(proc: subprocess.Popen, cmd: list[str], out: Path) -> None:
 
 
 def compile_libraries(jobs: list[tuple[Path, list[str], Path, Platform | None, tuple[str, ...]]]) -> None:
-    """Compile several libraries at once (sources, cfiles, out, platform, extra flags)."""
-    procs = []
+    """Compile several libraries at once (sources, cfiles, out, platform, extra flags); a library
+    whose sources, compiler and flags were compiled before is copied from :mod:`.buildcache`."""
+    procs, built = [], []
+    cached = buildcache.cache_dir() is not None
     try:
         for sources, cfiles, out, plat, extra in jobs:
             out.parent.mkdir(parents=True, exist_ok=True)
             cmd = library_command(sources, cfiles, out, plat, extra)
+            k = buildcache.key(cmd, sources, out, fmi_headers()) if cached else None
+            if k is not None and buildcache.fetch(k, out):
+                continue
             try:
                 procs.append((subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True),
                               cmd, out))
             except OSError as ex:
                 raise FmuBuildError(f"cannot run the C compiler {cmd[0]}: {ex}") from ex
+            built.append((k, out))
         while procs:
             _finish(*procs.pop(0))
     finally:
@@ -214,6 +221,9 @@ def compile_libraries(jobs: list[tuple[Path, list[str], Path, Platform | None, t
         if out.suffix == ".dll":
             for junk in list(out.parent.glob("*.pdb")) + list(out.parent.glob("*.lib")):
                 junk.unlink()
+    for k, out in built:
+        if k is not None and out.is_file() and out.stat().st_size > 0:
+            buildcache.store(k, out)
 
 
 def compile_library(sources: Path, cfiles: list[str], out: Path, plat: Platform | None = None,

@@ -323,7 +323,9 @@ class DatasetRun(RunFolder):
 
     @property
     def config_text(self) -> str:
-        return yaml.safe_dump(self.config, sort_keys=False, default_flow_style=None, width=100)
+        from ..config.loader import yaml_text
+
+        return yaml_text(self.config)
 
     @cached_property
     def metrics(self) -> dict:
