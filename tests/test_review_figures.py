@@ -424,6 +424,10 @@ def readability_problems(fig) -> list[str]:
     probs = [f"warning: {w.message}" for w in caught if "layout" in str(w.message) or "collapsed" in str(w.message)]
     r = fig.canvas.get_renderer()
     texts = [(t.get_window_extent(r), t.get_text(), what) for t, what in _texts(fig)]
+    W, H = fig.bbox.width, fig.bbox.height           # the saved figure is this canvas (no tight crop)
+    for bb, text, what in texts:
+        if bb.x0 < -0.5 or bb.y0 < -0.5 or bb.x1 > W + 0.5 or bb.y1 > H + 0.5:
+            probs.append(f"text outside the figure: {what} {text!r}")
     for i in range(len(texts)):
         for j in range(i + 1, len(texts)):
             (a, ta, wa), (b, tb, wb) = texts[i], texts[j]
@@ -484,7 +488,8 @@ def test_every_kind_of_figure_is_readable(runs, sweep, study, tmp_path):
 
 
 def test_the_readability_check_finds_what_it_looks_for():
-    """The check itself: overlapping labels, a legend on the data and a collapsed panel are each reported."""
+    """The check itself: overlapping labels, a legend on the data, a text beyond the figure's edge
+    and a collapsed panel are each reported."""
     import matplotlib.pyplot as plt
 
     from nfexp.review.figures import paper_style
@@ -499,6 +504,12 @@ def test_the_readability_check_finds_what_it_looks_for():
         plt.close(fig)
         assert any(p.startswith("text overlap") and "one text" in p for p in probs)
         assert any(p.startswith("legend") and "covers" in p for p in probs)
+        assert not any(p.startswith("text outside") for p in probs)
+        fig, ax = plt.subplots(figsize=(3, 2), layout="none")     # (the constrained layout would make room)
+        ax.text(1.02, 0.5, "beyond the right edge", transform=fig.transFigure)
+        probs = readability_problems(fig)
+        plt.close(fig)
+        assert any(p.startswith("text outside the figure") and "beyond the right edge" in p for p in probs), probs
         fig = plt.figure(figsize=(3, 2), layout="none")
         fig.add_axes([0.1, 0.1, 0.8, 0.05])
         probs = readability_problems(fig)
