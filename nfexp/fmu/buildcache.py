@@ -36,7 +36,7 @@ import shutil
 import subprocess
 from pathlib import Path
 
-#: the cache's size bound when NFEXP_FMU_CACHE_MB is not set, in megabytes (a binary is 60-140 kB)
+#: the cache's size bound when NFEXP_FMU_CACHE_MB is not set, in megabytes (a binary is 60-150 kB)
 DEFAULT_MB = 256
 #: bumped when the key's definition changes, so that old entries are never taken
 KEY_VERSION = b"nfexp-fmu-binary-1"
