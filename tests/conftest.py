@@ -168,7 +168,8 @@ _file_seconds: dict[str, float] = {}
 def pytest_runtest_logreport(report):
     """Sum each file's time (in the process that sees every report: the xdist controller, or the
     only process)."""
-    _file_seconds[report.nodeid.split("::")[0]] = _file_seconds.get(report.nodeid.split("::")[0], 0.0) + report.duration
+    f = report.nodeid.split("::")[0]
+    _file_seconds[f] = _file_seconds.get(f, 0.0) + report.duration
 
 
 def pytest_sessionfinish(session):

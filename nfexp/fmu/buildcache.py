@@ -34,6 +34,7 @@ import hashlib
 import os
 import shutil
 import subprocess
+import time
 from pathlib import Path
 
 #: the cache's size bound when NFEXP_FMU_CACHE_MB is not set, in megabytes (a binary is 60-150 kB)
@@ -103,7 +104,7 @@ def _headers_digest(folder: str, stamp: tuple) -> bytes:
 
 def headers_digest(folder: Path) -> bytes:
     """The sha256 of the ``*.h`` files of ``folder`` (memoised on their names, sizes and times)."""
-    stamp = tuple((p.name, p.stat().st_size, p.stat().st_mtime_ns) for p in sorted(Path(folder).glob("*.h")))
+    stamp = tuple((p.name, st.st_size, st.st_mtime_ns) for p in sorted(Path(folder).glob("*.h")) for st in [p.stat()])
     return _headers_digest(str(folder), stamp)
 
 
@@ -165,14 +166,12 @@ def store(k: str, out: Path) -> None:
 def trim(d: Path, limit: int) -> None:
     """Delete the least recently used binaries of ``d`` until their total size is at most ``limit``
     (and temporary files older than an hour)."""
-    import time
-
     try:
-        scan = [e for e in os.scandir(d) if e.is_file()]
-        entries = [(e.stat().st_mtime_ns, e.stat().st_size, e.path) for e in scan if not e.name.startswith(".")]
-        stale = [e.path for e in scan if e.name.endswith(".part") and e.stat().st_mtime < time.time() - 3600]
+        scan = [(e, e.stat()) for e in os.scandir(d) if e.is_file()]
     except OSError:
         return
+    entries = [(st.st_mtime_ns, st.st_size, e.path) for e, st in scan if not e.name.startswith(".")]
+    stale = [e.path for e, st in scan if e.name.endswith(".part") and st.st_mtime < time.time() - 3600]
     for path in stale:                        # left by an export that was killed while storing
         try:
             os.unlink(path)
