@@ -122,6 +122,7 @@ def concrete(cmd: str, run_dir: Path, sweep_dir: Path, study_dir: Path) -> str:
 def test_the_readme_shows_commands():
     cmds = readme_commands()
     assert len(cmds) >= 8 and any(c.startswith("nfexp run") for c in cmds)
+    assert set(DEEP_CHECKS) <= set(cmds), set(DEEP_CHECKS) - set(cmds)      # each deep check has its command
 
 
 #: what each README command must produce: (regex on the concrete command line, files that must be
@@ -216,7 +217,14 @@ def _run_line(cmd, cwd, runs, sweep, study):
                            env=env)                # this tree's nfexp, not whichever is installed
     assert p.returncode == 0, (line, p.stdout[-1500:], p.stderr[-1500:])
     assert "Traceback" not in p.stderr
-    _check_produced(line, roots, before, _files(roots.values()), p.stdout)
+    after = _files(roots.values())
+    _check_produced(line, roots, before, after, p.stdout)
+    return {f for f, m in after.items() if before.get(f) != m}
+
+
+#: documented commands whose product a test module checks in full, on the files the command wrote
+#: as written here (the whole default battery is run once in the suite: this README command)
+DEEP_CHECKS = {"nfexp disturb experiments/headline.yaml": ("test_studies_disturb", "check_default_battery")}
 
 
 @pytest.mark.parametrize("cmd", readme_commands())
@@ -224,7 +232,13 @@ def test_readme_command_runs(cmd, tmp_path, runs, sweep, study):
     """Each command shown, run as written (in a copy of the project's experiments), exits 0 and
     produces what it must (:data:`PRODUCES`)."""
     shutil.copytree(ROOT / "experiments", tmp_path / "experiments")
-    _run_line(cmd, tmp_path, runs, sweep, study)
+    changed = _run_line(cmd, tmp_path, runs, sweep, study)
+    if cmd in DEEP_CHECKS:
+        import importlib
+
+        module, check = DEEP_CHECKS[cmd]
+        (table,) = [f for f in changed if f.name == "study.parquet"]
+        getattr(importlib.import_module(module), check)(table.parent, tmp_path)
 
 
 def test_the_docs_show_sequences():

@@ -582,3 +582,30 @@ def test_a_run_that_did_not_end_ok_is_marked_in_the_study_bars(study, tmp_path):
         assert [b.get_hatch() for b in bars] == [None, "xxxx" if marked else None]
         labels = [t.get_text() for t in fig.legends[0].get_texts()]
         assert ("did not end ok (up to its stop)" in labels) == marked
+
+
+def test_tick_labels_are_plain_text_and_the_power_of_ten_is_mathtext():
+    """Under the paper style a tick label is plain text (the numbers of matplotlib's own formatter,
+    not parsed as mathtext one by one) and the axis' power of ten is still set as mathtext; a log
+    axis keeps its own formatter."""
+    import matplotlib.pyplot as plt
+    from matplotlib.ticker import LogFormatterSciNotation, ScalarFormatter
+
+    from nfexp.review.figures import STYLE, paper_style
+
+    with paper_style() as plt:
+        fig, (ax, lx) = plt.subplots(1, 2)
+        ax.plot([0.0, 1.0], [1.0e-5, 3.0e-5])
+        lx.plot([1.0, 1.0e4], [1.0, 2.0])
+        lx.set_xscale("log")
+    fig.canvas.draw()
+    labels = [t.get_text() for t in ax.get_yticklabels()]
+    with plt.style.context(str(STYLE)):
+        plain = ScalarFormatter(useMathText=False)
+    plain.set_axis(ax.yaxis)
+    want = plain.format_ticks(ax.yaxis.get_ticklocs())
+    assert labels and labels == want and not any("$" in s for s in labels), (labels, want)
+    off = ax.yaxis.get_offset_text().get_text()
+    assert off.startswith(r"$\times") and "10^{\N{MINUS SIGN}5}" in off, off      # x10^-5, as mathtext
+    assert isinstance(lx.xaxis.get_major_formatter(), LogFormatterSciNotation)
+    plt.close(fig)

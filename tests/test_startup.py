@@ -85,6 +85,22 @@ def test_validate_compiles_no_kernel():
     assert "numba" not in loaded and "llvmlite" not in loaded, loaded
 
 
+@pytest.mark.parametrize("verb", ["run", "cosim"])
+def test_a_file_that_does_not_validate_is_refused_before_anything_heavy_loads(tmp_path, verb):
+    """run and cosim refuse a file the schema refuses (every problem, exit 2) before the models,
+    numba or the FMU tools are imported (in half the time); a file that validates does load them."""
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("plant: {m1: -1.0}\nsimulation: {t_end: fast}\n")
+    loaded, p = loaded_by(verb, str(bad), "--out", str(tmp_path / "out"))
+    assert p.returncode == 2 and "plant.m1" in p.stderr and "simulation.t_end" in p.stderr, p.stderr
+    assert loaded == [], loaded
+    assert not (tmp_path / "out").exists()
+    # the check of the check: past validation the models load (a derived number refused by the packing)
+    bad.write_text("reference: {path: {duration: 1.0e-300}}\n")
+    loaded, p = loaded_by("run", str(bad))
+    assert p.returncode == 2 and "too fast" in p.stderr and "numba" in loaded, (p.stderr, loaded)
+
+
 def test_version_plain_and_verbose():
     from importlib import metadata
 

@@ -1,5 +1,5 @@
-"""Disturbance studies: the default battery on a short horizon gives every scenario x controller
-row; a user's battery (YAML fragments) reaches the runs as the disturbances and controllers it
+"""Disturbance studies: the default battery gives every scenario x controller row
+(:func:`check_default_battery`, on the README's command as tests/test_docs.py runs it); a user's battery (YAML fragments) reaches the runs as the disturbances and controllers it
 names (checked against their definitions in the runs' tables); the ratios to the PD baseline are
 the metrics' quotients; resume and bad input as for sweeps."""
 from __future__ import annotations
@@ -29,10 +29,12 @@ def invoke(*args):
     return runner.invoke(app, [str(a) for a in args])
 
 
-def test_default_battery_gives_every_scenario_and_controller(tmp_path):
-    out = tmp_path / "study"
-    r = invoke("disturb", HEADLINE, *SHORT, "--out", out, "--jobs", 2)
-    assert r.exit_code == 0, (r.output, r.exception)
+def check_default_battery(out: Path, tmp_path: Path) -> None:
+    """The study of the default battery in ``out`` has every scenario and controller.
+
+    Called by tests/test_docs.py on the study of the README's ``nfexp disturb
+    experiments/headline.yaml``, run there as written (130 runs of 10 s): the one run of the whole
+    battery in the suite, not a second one with shorter runs here."""
     battery = yaml.safe_load(DEFAULT_BATTERY.read_text())
     t = pd.read_parquet(out / "study.parquet")
     assert len(t) == len(battery["scenarios"]) * len(battery["controllers"]) == 130

@@ -120,16 +120,16 @@ def cosim(file: str = typer.Argument(..., metavar="CONFIG", help="experiment YAM
           dry_run: bool = typer.Option(False, "--dry-run", help="check the file, the sides and the results folder "
                                                                 "and print what the run would cost; run nothing")):
     """Co-simulate the controller and the plant (FMUs or Python) with a fixed-step master; write a run folder."""
-    from ..review import after_hooks
+    if fmi is not None:
+        _fmi(fmi)
+    exp = _load(file, set_, notice=False)        # the notice of the cosim's own kernels, after the checks
+    from ..review import after_hooks             # (imported once the file is valid: a bad one is refused at once)
     from .checks import check_sides
     from .compile import FmuBuildError, compiler
     from .cosim import CosimSimulation, cold_kernels
     from .scheme import force_loop_warnings
     from .sides import CosimError
 
-    if fmi is not None:
-        _fmi(fmi)
-    exp = _load(file, set_, notice=False)        # the notice of the cosim's own kernels, after the checks
     for w in force_loop_warnings(exp, cosim=True):
         frontdoor.warn(w)
     try:

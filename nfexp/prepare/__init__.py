@@ -6,7 +6,7 @@
 * :mod:`.prepare`  - all of it from a file, with every derived number checked (``validate`` and ``run``).
 """
 from .pack import Packed, pack
-from .fromfile import prepare
+from .fromfile import prepare, prepare_read
 from .resolve import resolve
 
-__all__ = ["Packed", "pack", "prepare", "resolve"]
+__all__ = ["Packed", "pack", "prepare", "prepare_read", "resolve"]

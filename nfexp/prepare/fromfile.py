@@ -40,6 +40,12 @@ def prepare(path=None, sets: list[str] | None = None, text: str | None = None, o
         raise ConfigError(r.problems)
     if on_read is not None:
         on_read(r.experiment)
+    return prepare_read(r)
+
+
+def prepare_read(r):
+    """:func:`prepare` of a file already read and valid (:func:`nfexp.config.loader.read_experiment`
+    with no problems): resolve, pack, check every derived number."""
     loc8 = r.locator
     P = controller_params(r.experiment)          # (resolving changes nothing it is made of: made once)
     res = resolve(r.experiment, loc8, P)

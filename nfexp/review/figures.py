@@ -21,6 +21,7 @@ component of a path); a controller or experiment has one colour in every figure 
 """
 from __future__ import annotations
 
+import functools
 import math
 from contextlib import contextmanager
 from pathlib import Path
@@ -47,10 +48,47 @@ def _plt():
 
 @contextmanager
 def paper_style():
-    """The paper style, for the figures made inside the block."""
+    """The paper style, for the figures made inside the block (their tick labels: :func:`plain_ticks`)."""
     plt = _plt()
+    before = set(plt.get_fignums())
     with plt.style.context(str(STYLE)):
-        yield plt
+        try:
+            yield plt
+        finally:
+            for n in set(plt.get_fignums()) - before:
+                plain_ticks(plt.figure(n))
+
+
+_MATH = r"$\mathdefault{"
+
+
+@functools.lru_cache(maxsize=1)
+def _plain_ticks_formatter():
+    from matplotlib.ticker import ScalarFormatter
+
+    class PlainTicks(ScalarFormatter):
+        """matplotlib's ScalarFormatter of the style (``axes.formatter.use_mathtext``: the offset and
+        the power of ten, e.g. x10^-3, set as mathtext) whose tick labels are plain text: the same
+        DejaVu Sans glyphs and Unicode minus, without parsing each label as mathtext (measured: 17 %
+        of drawing and saving a run's four figures; matplotlib caches 50 parsed expressions)."""
+
+        def __call__(self, x, pos=None):
+            s = super().__call__(x, pos)
+            return s[len(_MATH):-2] if s.startswith(_MATH) and s.endswith("}$") else s
+
+    return PlainTicks
+
+
+def plain_ticks(fig) -> None:
+    """Give every axis of ``fig`` whose major formatter is matplotlib's plain ScalarFormatter the
+    :class:`PlainTicks` one (log axes and others keep theirs)."""
+    from matplotlib.ticker import ScalarFormatter
+
+    cls = _plain_ticks_formatter()
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            if type(axis.get_major_formatter()) is ScalarFormatter:
+                axis.set_major_formatter(cls())
 
 
 def _unit(col: str) -> str:
@@ -119,7 +157,6 @@ def _colors(plt, n):
 def _quiet(fn):
     """Draw with numpy's floating-point warnings off: a diverged run's NaN and inf are drawn as gaps,
     not reported as RuntimeWarnings with source lines on stderr."""
-    import functools
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):

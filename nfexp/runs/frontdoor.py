@@ -3,8 +3,9 @@
 run loop with its stop flag, progress bar, summary and exit codes, written once.
 
 * :func:`prepare`: the file and its ``--set`` overrides read, validated, resolved and packed, every
-  derived number checked (:func:`nfexp.prepare.prepare`, what ``nfexp validate`` does), the one line
-  before a first compile; any problem is exit 2 with one ``error:`` line each, nothing written.
+  derived number checked (:func:`nfexp.prepare.prepare`, what ``nfexp validate`` does; a file that
+  does not validate is refused before the models and numba are imported), the one line before a
+  first compile; any problem is exit 2 with one ``error:`` line each, nothing written.
 * :func:`results_base`: where runs go (``--out`` or ``output.dir``) checked and made, or exit 2.
 * :func:`execute`: the run streamed to its folder (:func:`nfexp.runs.run_to_folder`, any
   :class:`nfexp.sim.chunked.ChunkedSimulation` ``simulation``), stopped by SIGINT / SIGTERM / SIGHUP at its
@@ -56,11 +57,18 @@ def unwritable(what: str, where, ex: OSError) -> SystemExit:
 def prepare(file: str, sets: list[str] | None = None, notice: bool = True):
     """``(resolved experiment, packed blocks)`` of ``file`` with ``sets``, or exit 2 with every problem.
     ``notice``: say so on stderr before the kernels compile for the first time."""
-    from ..prepare import prepare as _prepare
-    from ..config import ConfigError
+    from ..config.errors import ConfigError
+    from ..config.loader import read_experiment
+
+    r = read_experiment(file, list(sets or []))
+    if r.problems:                    # a file that does not validate is refused before the models
+        raise errors(r.problems)      # (and numba) are imported: in half the time
+    if notice:
+        compile_notice(r.experiment)
+    from ..prepare import prepare_read
 
     try:
-        return _prepare(file, sets=list(sets or []), on_read=compile_notice if notice else None)
+        return prepare_read(r)
     except ConfigError as err:
         raise errors(err.problems) from None
 
