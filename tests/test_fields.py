@@ -211,6 +211,8 @@ EVENTS = {
 EXEMPT = {
     "description": "free text: copied into config.resolved.yaml (tests/test_config.py round trip)",
     "constraint.type": "a single choice ('circle'): nothing to change it to yet",
+    "output.flush_seconds": "when rows reach the disk, not what they are (the final files are the same): "
+                            "test_robust.py::test_flush_seconds_is_how_long_rows_wait_for_the_disk",
     # read by nfexp cosim only; tests/test_cosim.py observes each in a co-simulation
     "cosim.fmi": "nfexp cosim: the FMI version of the FMUs it builds (test_cli_cosim_writes_a_run_folder_like_nfexp_run)",
     "cosim.plant.fmu": "nfexp cosim: the plant FMU (test_a_plant_with_other_names_plugs_in_through_the_cosim_section)",

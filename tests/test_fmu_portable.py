@@ -158,12 +158,14 @@ def test_every_fmu_carries_linux_windows_and_macos_binaries_exporting_fmi_only(b
     assert cpu == 0x0100000C and names == api                    # CPU_TYPE_ARM64
 
 
-def test_sources_compile_cleanly_under_strict_c99_for_every_platform(built, tmp_path, monkeypatch):
-    """-std=c99 -Wall -Wextra -Werror -pedantic, with gcc for Linux and zig for Windows and macOS
-    (compiled here: not from the build cache)."""
-    from nfexp.fmu.compile import PLATFORMS, STRICT, compile_libraries, host_platform
+def test_sources_compile_cleanly_under_strict_c99_for_every_platform(built, tmp_path):
+    """-std=c99 -Wall -Wextra -Werror -pedantic, with gcc for Linux and zig for Windows and macOS.
 
-    monkeypatch.setenv("NFEXP_FMU_CACHE", "off")
+    Through the build cache as every build: its key holds each source byte, the flags (-Werror among
+    them) and the compiler's version, and it keeps only what compiled, so a binary found there is a
+    clean compile of these very inputs; a changed source, flag or compiler is compiled here again
+    (test_the_cache_key_is_every_input_of_the_compile_and_no_folder)."""
+    from nfexp.fmu.compile import PLATFORMS, STRICT, compile_libraries, host_platform
 
     gcc = _need("gcc", "the Debian package gcc")
     jobs = []

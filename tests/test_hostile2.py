@@ -469,7 +469,8 @@ def test_schema_refuses_two_schemas_at_once():
 
 # ============================================================================ 2. never lose what a run wrote
 
-LONG = ["--set", "simulation.t_end=3000", "--set", "output.every=10", "--set", "output.rulebase_every=1000"]
+LONG = ["--set", "simulation.t_end=3000", "--set", "output.every=10", "--set", "output.rulebase_every=1000",
+        "--set", "output.flush_seconds=0.5"]          # its first rows on disk within half a second
 
 
 def _start_long_run(out: Path):

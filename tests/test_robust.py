@@ -139,6 +139,34 @@ def test_signal_stops_at_the_next_chunk_and_keeps_the_rows(tmp_path, sig, code):
     assert not list(folder.glob("*.partial"))
 
 
+def test_flush_seconds_is_how_long_rows_wait_for_the_disk(tmp_path):
+    """output.flush_seconds: a run whose chunks come slowly (a progress callback that sleeps 60 ms)
+    commits its rows as parts once they are that old -- at about every chunk at 50 ms, none in the
+    run's half second at the default 5 s -- and the final tables are the same either way."""
+    from nfexp.prepare import prepare
+    from nfexp.runs import files, run_to_folder
+
+    def parts_seen(flush):          # 3001 steps: a first chunk of 2000, then 200 a chunk (chunk_seconds 0)
+        exp, _ = prepare(HEADLINE, sets=["simulation.t_end=3", f"output.flush_seconds={flush}"])
+        seen = []
+
+        def slow(sim):
+            time.sleep(0.06)
+            found = tmp_path.glob(f"{flush}/*/*/timeseries.parquet.parts/part-*.parquet")   # (and via latest)
+            seen.append(len({p.resolve() for p in found}))
+
+        r = run_to_folder(exp, tmp_path / str(flush), progress=slow, chunk_seconds=0.0)
+        assert r.status == "ok"
+        return seen, pd.read_parquet(r.folder / "timeseries.parquet")
+
+    assert files.FLUSH_SECONDS == 5.0
+    fast, ts_fast = parts_seen(0.05)
+    slow, ts_slow = parts_seen(5.0)
+    assert len(fast) == len(slow) >= 5 and fast == sorted(fast) and fast[-1] >= 3, fast    # ~a part a chunk
+    assert slow == [0] * len(slow), slow
+    pd.testing.assert_frame_equal(ts_fast, ts_slow)
+
+
 def test_sigkill_leaves_no_broken_file_under_a_final_name(tmp_path):
     out = tmp_path / "out"
     p = _cli("run", HEADLINE, "--out", out, "-q", "--set", "simulation.t_end=2000", start_new_session=True)

@@ -246,10 +246,10 @@ def test_the_resolved_rule_base_is_memoised_and_equals_a_fresh_resolution():
     assert ranges(moved) != ranges(base) and three.controller.compensator.subsystems[0].inputs[0].n == 4
 
 
-def test_ids_do_not_depend_on_axis_order_name_or_output_dir():
+def test_ids_do_not_depend_on_axis_order_name_or_output_dir_or_flush():
     a = load_quick(HEADLINE, ["controller.gains.K_F=0.5,2", "controller.gains.Lambda=2,5"])
     b = load_quick(HEADLINE, ["controller.gains.Lambda=2,5", "controller.gains.K_F=0.5,2"],
-                   extra_sets=["name=other", "output.dir=/tmp/elsewhere", "description=x"])
+                   extra_sets=["name=other", "output.dir=/tmp/elsewhere", "description=x", "output.flush_seconds=0.5"])
     assert {r.run_id for r in a.runs} == {r.run_id for r in b.runs}
     assert len({r.run_id for r in a.runs}) == 4
     assert run_id(resolved([])) != run_id(resolved(["controller.gains.K_F=1.0000001"]))
@@ -259,19 +259,19 @@ def test_ids_do_not_depend_on_axis_order_name_or_output_dir():
 def test_the_id_is_the_documented_hash_of_the_canonical_json():
     """The run id, built section by section with memoised sections, is the sha256 of the resolved
     config as one canonical JSON (``json.dumps(model_dump(mode="json"), sort_keys=True)``, name,
-    description and output.dir left out), written again here; for every shipped experiment, a
-    disturbance list and the same sections twice (the memo's hits)."""
+    description, output.dir and output.flush_seconds left out), written again here; for every
+    shipped experiment, a disturbance list and the same sections twice (the memo's hits)."""
     import hashlib
     import json
 
     def documented(exp):
         d = exp.model_dump(mode="json")
-        d.pop("name"), d.pop("description"), d["output"].pop("dir")
+        d.pop("name"), d.pop("description"), d["output"].pop("dir"), d["output"].pop("flush_seconds")
         blob = json.dumps(d, sort_keys=True, separators=(",", ":"), allow_nan=False)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
     for f in sorted((ROOT / "experiments").glob("*.yaml")):
-        for sets in ([], ["controller.gains.K_F=0.7"], ["output.dir=elsewhere", "name=x"]):
+        for sets in ([], ["controller.gains.K_F=0.7"], ["output.dir=elsewhere", "name=x", "output.flush_seconds=1"]):
             exp = resolve(load_experiment(f, sets=sets))
             assert run_id(exp) == documented(exp), (f.name, sets)
             assert run_id(exp) == run_id(exp)

@@ -749,6 +749,10 @@ class Output(Strict):
     every: int = F(1, "", ge=1, le=10**12, description="write every n-th step to timeseries.parquet")
     rulebase_every: int = F(10, "", ge=1, le=10**12, description="write the weights, centres and widths every n-th step to rulebase.parquet")
     rerun: bool = F(False, description="also write run.rrd, the Rerun recording of the run folder (nfexp view RUN_DIR opens it)")
+    flush_seconds: float = F(5.0, "s", gt=0.0, le=3600.0,
+                             description="rows wait at most this long (wall time) before they are committed to disk: "
+                                         "what a crash or a kill can lose; shorter: more, smaller parts while the run "
+                                         "goes (the final file is the same); not part of a sweep's run id")
 
 
 #: the units a plant signal may be given in, other than ours: which of our signals each fits

@@ -163,8 +163,9 @@ def _unlink(p: Path) -> None:
         pass
 
 
-#: a row group is also written when its oldest buffered row is this old (wall time): after a
-#: SIGKILL the rows up to the last few seconds are on disk, whatever the run's speed
+#: a row group is also written when its oldest buffered row is this old (wall time; the default of
+#: ``output.flush_seconds``): after a SIGKILL the rows up to the last few seconds are on disk,
+#: whatever the run's speed
 FLUSH_SECONDS = 5.0
 #: a row group has at least this many rows whatever the table's width (memory permitting:
 #: :data:`MAX_GROUP_BYTES`).  Each part is a Parquet file whose footer holds about 160 bytes a
@@ -195,7 +196,8 @@ class ParquetStream:
     54-column signal table, 7 700 of the 271-column rule base) but never with fewer than
     ``min_rows`` rows (:data:`MIN_GROUP_ROWS`; a 99 001-column rule base, whose 16 MB would be
     21 rows, each part costing a footer of its width, gets 169), nor more than
-    :data:`MAX_GROUP_BYTES` (128 MiB); or when its oldest row is :data:`FLUSH_SECONDS` old (for a table of
+    :data:`MAX_GROUP_BYTES` (128 MiB); or when its oldest row is ``flush_seconds`` old (``output.flush_seconds``,
+    default :data:`FLUSH_SECONDS`; for a table of
     :data:`WIDE_COLUMNS` columns or more, once it holds ``min_rows`` rows).  Memory is bounded by a
     few groups whatever the width.  Each row group is written by one background thread while the
     caller goes on (the compiled loops release the GIL, so the two overlap) as a complete Parquet
@@ -214,7 +216,7 @@ class ParquetStream:
     """
 
     def __init__(self, path: Path, columns: list[str], group_bytes: int = 16 * 2 ** 20,
-                 min_rows: int | None = None, max_bytes: int | None = None):
+                 min_rows: int | None = None, max_bytes: int | None = None, flush_seconds: float = FLUSH_SECONDS):
         import pyarrow as pa
 
         self.path = Path(path)
@@ -227,6 +229,7 @@ class ParquetStream:
         row_bytes = 8 * max(1, len(self.columns))
         self.group_rows = max(1, min(max(int(group_bytes) // row_bytes, int(min_rows)), int(max_bytes) // row_bytes))
         self.time_rows = min(self.group_rows, int(min_rows)) if len(self.columns) >= WIDE_COLUMNS else 1
+        self.flush_seconds = float(flush_seconds)
         self._buf: list[np.ndarray] = []
         self._n_buf = 0
         self._t_buf = 0.0              # wall time of the oldest buffered row
@@ -253,7 +256,7 @@ class ParquetStream:
             i += take
             if self._n_buf >= self.group_rows:
                 self.flush()
-        if self._n_buf >= self.time_rows and time.monotonic() - self._t_buf >= FLUSH_SECONDS:
+        if self._n_buf >= self.time_rows and time.monotonic() - self._t_buf >= self.flush_seconds:
             self.flush()
 
     def _wait(self) -> None:

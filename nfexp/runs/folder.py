@@ -191,8 +191,8 @@ def run_to_folder(exp, base: str | Path | None = None, command: list[str] | None
     metrics: dict = {}
     try:
         sim = Simulation(res) if simulation is None else simulation(res, folder)
-        ts = ParquetStream(folder / "timeseries.parquet", sim.columns)
-        rb = ParquetStream(folder / "rulebase.parquet", sim.rb_columns)
+        ts = ParquetStream(folder / "timeseries.parquet", sim.columns, flush_seconds=res.output.flush_seconds)
+        rb = ParquetStream(folder / "rulebase.parquet", sim.rb_columns, flush_seconds=res.output.flush_seconds)
         acc = MetricsAccumulator(res.metrics.last_window, res.metrics.force_from)
         cap = chunk_steps_cap(len(sim.columns), res.output.every, len(sim.rb_columns), res.output.rulebase_every)
         status, message = None, ""

@@ -5,8 +5,8 @@ its point), built by :func:`nfexp.prepare.prepare` exactly as ``nfexp run --set`
 bad value is reported with the same reasons, located in the study file (or the ``-p`` option).
 
 A run's **id** is a content hash of its resolved config: the first 16 hex digits of the sha256 of
-the resolved experiment as canonical JSON (sorted keys), leaving out ``name``, ``description`` and
-``output.dir``, which do not change what is computed.  The same config gives the same id in any
+the resolved experiment as canonical JSON (sorted keys), leaving out ``name``, ``description``,
+``output.dir`` and ``output.flush_seconds``, which do not change what is computed.  The same config gives the same id in any
 sweep, from any axis order, in any process.
 """
 from __future__ import annotations
@@ -28,7 +28,7 @@ from ..config.yamlread import parse, read_text
 PATH_PROBLEMS = ("no such setting", "unknown key")
 
 #: fields of the resolved experiment left out of the run id (they do not change the result)
-ID_EXCLUDES = ("name", "description", "output.dir")
+ID_EXCLUDES = ("name", "description", "output.dir", "output.flush_seconds")
 
 
 def _by_section(keys) -> dict[str, frozenset]:
