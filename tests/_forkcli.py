@@ -2,7 +2,7 @@
 
 A test that runs the CLI as a user does (a subprocess: its exit code, its output, its files) pays
 ~1.5 s of CPU per process before the command does anything: Python, numpy, numba, pandas, pyarrow,
-typer, pydantic, the cached kernels.  :func:`run` and :func:`Popen` (shaped like :mod:`subprocess`'s)
+typer, pydantic, the cached kernels (and matplotlib's pyplot for a figure: 0.5-1 s more).  :func:`run` and :func:`Popen` (shaped like :mod:`subprocess`'s)
 instead ask a server (one per pytest worker, started on first use, gone when the worker ends) that
 has imported all that once and starts no thread; per command it forks a child that
 
@@ -413,11 +413,21 @@ def _load() -> None:
 
     warm_kernels.warm()
     for m in ("nfexp.review", "nfexp.studies.cli", "nfexp.fmu.cli", "nfexp.fmu.export", "scipy.integrate", "scipy.signal",
-              "pydantic", "yaml"):
+              "pydantic", "yaml", "nfexp.review.figures"):
         try:
             __import__(m)
         except Exception:
             pass
+    try:            # pyplot on the Agg backend nfexp's figures choose (0.5-1 s a process) and mathtext's grammar
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot  # noqa: F401
+        from matplotlib.mathtext import MathTextParser
+
+        MathTextParser("agg").parse(r"$\lambda_d$")
+    except Exception:
+        pass
 
 
 def _child(req: dict, fds: list[int], conn: socket.socket, ready: int) -> None:

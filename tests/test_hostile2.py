@@ -767,10 +767,10 @@ def test_the_time_flush_of_a_wide_table_waits_for_its_minimum_of_rows(tmp_path, 
 
     from nfexp.runs import files
 
-    monkeypatch.setattr(files, "FLUSH_SECONDS", 0.0)                   # every write is "late"
     monkeypatch.setattr(files, "WIDE_COLUMNS", 100 if wide else 10 ** 9)
     cols = [f"c{i}" for i in range(200)]
-    s = files.ParquetStream(tmp_path / "w.parquet", cols, group_bytes=2 ** 30, min_rows=10)
+    s = files.ParquetStream(tmp_path / "w.parquet", cols, group_bytes=2 ** 30, min_rows=10,
+                            flush_seconds=0.0)                           # every write is "late"
     x = np.arange(40 * len(cols), dtype=float).reshape(40, len(cols))
     for i in range(0, 40, 2):
         s.write(x[i:i + 2])

@@ -326,7 +326,7 @@ def test_progress_bar_on_a_terminal_only(tmp_path):
     args = [sys.executable, "-m", "nfexp.cli", "run", str(HEADLINE), "--out", str(tmp_path / "o"),
             "--set", "simulation.t_end=260"]          # estimated at 2.2 s: just over the bar's threshold
     master, slave = pty.openpty()
-    p = subprocess.Popen(args, cwd=ROOT, stdin=slave, stdout=slave, stderr=slave)
+    p = _forkcli.Popen(args, cwd=ROOT, stdin=slave, stdout=slave, stderr=slave)
     os.close(slave)
     seen = b""
     while True:
@@ -341,5 +341,5 @@ def test_progress_bar_on_a_terminal_only(tmp_path):
     os.close(master)
     assert p.returncode == 0
     assert b"simulating" in seen and b"/ 260 s" in seen
-    piped = subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    piped = _forkcli.run(args, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert piped.returncode == 0 and "simulating" not in piped.stderr

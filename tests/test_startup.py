@@ -95,10 +95,10 @@ def test_a_file_that_does_not_validate_is_refused_before_anything_heavy_loads(tm
     assert p.returncode == 2 and "plant.m1" in p.stderr and "simulation.t_end" in p.stderr, p.stderr
     assert loaded == [], loaded
     assert not (tmp_path / "out").exists()
-    # the check of the check: past validation the models load (a derived number refused by the packing)
-    bad.write_text("reference: {path: {duration: 1.0e-300}}\n")
-    loaded, p = loaded_by("run", str(bad))
-    assert p.returncode == 2 and "too fast" in p.stderr and "numba" in loaded, (p.stderr, loaded)
+    if verb == "run":     # the check of the check: past validation the models load (a number the packing refuses)
+        bad.write_text("reference: {path: {duration: 1.0e-300}}\n")
+        loaded, p = loaded_by("run", str(bad))
+        assert p.returncode == 2 and "too fast" in p.stderr and "numba" in loaded, (p.stderr, loaded)
 
 
 def test_version_plain_and_verbose():

@@ -69,8 +69,9 @@ def _plain_ticks_formatter():
     class PlainTicks(ScalarFormatter):
         """matplotlib's ScalarFormatter of the style (``axes.formatter.use_mathtext``: the offset and
         the power of ten, e.g. x10^-3, set as mathtext) whose tick labels are plain text: the same
-        DejaVu Sans glyphs and Unicode minus, without parsing each label as mathtext (measured: 17 %
-        of drawing and saving a run's four figures; matplotlib caches 50 parsed expressions)."""
+        DejaVu Sans glyphs and Unicode minus, without parsing each label as mathtext (measured under
+        cProfile: mathtext's parser was 39 % of drawing and saving a run's four figures, 5 % with
+        plain tick labels; matplotlib caches 50 parsed expressions)."""
 
         def __call__(self, x, pos=None):
             s = super().__call__(x, pos)
