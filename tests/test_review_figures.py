@@ -588,7 +588,6 @@ def test_tick_labels_are_plain_text_and_the_power_of_ten_is_mathtext():
     """Under the paper style a tick label is plain text (the numbers of matplotlib's own formatter,
     not parsed as mathtext one by one) and the axis' power of ten is still set as mathtext; a log
     axis keeps its own formatter."""
-    import matplotlib.pyplot as plt
     from matplotlib.ticker import LogFormatterSciNotation, ScalarFormatter
 
     from nfexp.review.figures import STYLE, paper_style

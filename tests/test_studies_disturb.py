@@ -1,7 +1,8 @@
 """Disturbance studies: the default battery gives every scenario x controller row
-(:func:`check_default_battery`, on the README's command as tests/test_docs.py runs it); a user's battery (YAML fragments) reaches the runs as the disturbances and controllers it
-names (checked against their definitions in the runs' tables); the ratios to the PD baseline are
-the metrics' quotients; resume and bad input as for sweeps."""
+(:func:`check_default_battery`, on the README's command as tests/test_docs.py runs it); a user's
+battery (YAML fragments) reaches the runs as the disturbances and controllers it names (checked
+against their definitions in the runs' tables); the ratios to the PD baseline are the metrics'
+quotients; resume and bad input as for sweeps."""
 from __future__ import annotations
 
 import json
