@@ -413,18 +413,17 @@ def _load() -> None:
 
     warm_kernels.warm()
     for m in ("nfexp.review", "nfexp.studies.cli", "nfexp.fmu.cli", "nfexp.fmu.export", "scipy.integrate", "scipy.signal",
-              "pydantic", "yaml", "nfexp.review.figures"):
+              "pydantic", "yaml"):
         try:
             __import__(m)
         except Exception:
             pass
-    try:            # pyplot on the Agg backend nfexp's figures choose (0.5-1 s a process) and mathtext's grammar
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot  # noqa: F401
+    try:            # pyplot on the Agg backend, as nfexp's figures load it (0.5-1 s a process), and mathtext's grammar
         from matplotlib.mathtext import MathTextParser
 
+        from nfexp.review.figures import _plt
+
+        _plt()
         MathTextParser("agg").parse(r"$\lambda_d$")
     except Exception:
         pass

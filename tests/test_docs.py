@@ -167,12 +167,11 @@ def _files(roots) -> dict:
     return {p: p.stat().st_mtime_ns for r in roots for p in Path(r).rglob("*") if p.is_file()}
 
 
-def _check_produced(line, roots, before, after, stdout):
-    """The files the command had to write are new (or rewritten), and its stdout says what it must."""
+def _check_produced(line, roots, changed, stdout):
+    """The files the command had to write are new (or rewritten: ``changed``), and its stdout says what it must."""
     rule = next((r for r in PRODUCES if re.search(r[0], line)), None)
     assert rule is not None, f"no expectation for the documented command {line!r}: add one to PRODUCES"
     _, globs, out = rule
-    changed = {p for p, m in after.items() if before.get(p) != m}
     if not globs:
         assert not changed, (line, "wrote", sorted(map(str, changed))[:5])
     for alternatives in globs:
@@ -217,9 +216,9 @@ def _run_line(cmd, cwd, runs, sweep, study):
                            env=env)                # this tree's nfexp, not whichever is installed
     assert p.returncode == 0, (line, p.stdout[-1500:], p.stderr[-1500:])
     assert "Traceback" not in p.stderr
-    after = _files(roots.values())
-    _check_produced(line, roots, before, after, p.stdout)
-    return {f for f, m in after.items() if before.get(f) != m}
+    changed = {f for f, m in _files(roots.values()).items() if before.get(f) != m}
+    _check_produced(line, roots, changed, p.stdout)
+    return changed
 
 
 #: documented commands whose product a test module checks in full, on the files the command wrote
